@@ -1,0 +1,1 @@
+# plantsim: see README
