@@ -1,1 +1,5 @@
-# bus: see README
+# bus: the contract beyond the .lcm types (channels, faults, version), fixed-buffer
+# codec, the LCM owner and the lockstep exchange.
+add_library(relayrig_bus STATIC contract.cpp lcm_bus.cpp heartbeat.cpp)
+target_include_directories(relayrig_bus PUBLIC ${CMAKE_SOURCE_DIR})
+target_link_libraries(relayrig_bus PUBLIC relayrig_lcmtypes lcm::lcm)

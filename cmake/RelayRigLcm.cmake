@@ -19,6 +19,7 @@ function(relayrig_add_lcm_types target)
   add_custom_target(${target}_generate DEPENDS ${headers})
   add_library(${target} INTERFACE)
   add_dependencies(${target} ${target}_generate)
-  target_include_directories(${target} INTERFACE ${gen_dir})
+  # SYSTEM: lcm-gen's code trips -Wpedantic (void* vs function pointer in nested hashes).
+  target_include_directories(${target} SYSTEM INTERFACE ${gen_dir})
   target_link_libraries(${target} INTERFACE lcm::lcm)
 endfunction()

@@ -1,0 +1,53 @@
+#pragma once
+// The rig's message contract beyond the .lcm types: version, channel names,
+// fault bits and the default bus URL (docs/lcm-contract.md).
+#include <cstdint>
+#include <string>
+#include <string_view>
+
+namespace relayrig::bus {
+
+// Bumped on any change of a type, a channel or a rule of docs/lcm-contract.md.
+inline constexpr std::int32_t kContractVersion = 1;
+
+// UDP multicast on the host only: ttl=0 keeps every datagram on this machine.
+// Point the rig at a real LAN with e.g. --lcm-url "udpm://239.255.76.67:7667?ttl=1".
+inline constexpr const char* kDefaultLcmUrl = "udpm://239.255.76.67:7667?ttl=0";
+
+// Bits of phase_sensors_t.fault_flags, scalar_sensors_t.fault_flags and
+// plant_status_t.fault_flags. Latched by the plant until a scenario reset.
+inline constexpr std::int32_t kFaultOverCurrent = 1 << 0;   // phase current above the trip level
+inline constexpr std::int32_t kFaultOverSpeed = 1 << 1;     // mechanical speed above the trip level
+inline constexpr std::int32_t kFaultOverVoltage = 1 << 2;   // DC link above the trip level
+inline constexpr std::int32_t kFaultWatchdog = 1 << 3;      // controller silent for N lockstep timeouts
+inline constexpr std::int32_t kFaultBadCommand = 1 << 4;    // non-finite or out-of-range actuation
+inline constexpr std::int32_t kFaultUnderVoltage = 1 << 5;  // DC link below the minimum
+
+// Channel names: RIG.<rig_id>.<NAME>.
+namespace channel_name {
+inline constexpr std::string_view kSensors = "SENSORS";              // phase_sensors_t
+inline constexpr std::string_view kScalarSensors = "SENSORS1";       // scalar_sensors_t
+inline constexpr std::string_view kActuation = "ACTUATION";          // phase_actuation_t
+inline constexpr std::string_view kScalarActuation = "ACTUATION1";   // scalar_actuation_t
+inline constexpr std::string_view kCtrlCommand = "CTRL_CMD";         // ctrl_command_t
+inline constexpr std::string_view kCtrlAck = "CTRL_ACK";             // ctrl_ack_t
+inline constexpr std::string_view kTestRecord = "RECORD";            // test_record_t
+inline constexpr std::string_view kScenario = "SCENARIO";            // scenario_t
+inline constexpr std::string_view kPlantStatus = "PLANT_STATUS";     // plant_status_t
+inline constexpr std::string_view kGroundTruth = "GROUND_TRUTH";     // ground_truth_t
+inline constexpr std::string_view kTelemetry = "TELEMETRY";          // telemetry_t
+inline constexpr std::string_view kEvents = "EVENTS";                // tuning_event_t
+inline constexpr std::string_view kHeartbeat = "HEARTBEAT";          // heartbeat_t
+}  // namespace channel_name
+
+// A rig id is 1-32 characters of [A-Za-z0-9_-], so that it is safe inside a
+// channel name (LCM channels are at most 63 characters) and a URL path.
+bool valid_rig_id(std::string_view rig_id);
+
+// "RIG.<rig_id>.<name>"; throws std::invalid_argument naming the rig id if invalid.
+std::string channel(std::string_view rig_id, std::string_view name);
+
+// Extracts the rig id of a channel "RIG.<id>.<NAME>"; empty if not a rig channel.
+std::string_view rig_id_of_channel(std::string_view channel);
+
+}  // namespace relayrig::bus

@@ -1,0 +1,130 @@
+#pragma once
+// A thin owner of one LCM instance (C API, so that receiving a message builds no
+// std::string for its channel). Typed subscriptions decode into a message held
+// by the subscription and count what they reject; the one place a process
+// blocks on the bus is wait().
+#include <array>
+#include <chrono>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "bus/codec.hpp"
+
+struct _lcm_t;
+struct _lcm_subscription_t;
+struct _lcm_recv_buf_t;
+
+namespace relayrig::bus {
+
+// LCM treats a subscription channel as a regular expression; this quotes one.
+std::string regex_quote(const std::string& channel);
+
+struct bus_error : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// What a subscription refused, for logging outside the real-time path.
+// What a handler learns about a message besides its content.
+struct message_info {
+  const char* channel;       // channel it arrived on
+  std::int64_t recv_utime;   // [us] receive time (CLOCK_REALTIME) stamped by LCM
+};
+
+struct rejection_counts {
+  std::int64_t foreign_fingerprint = 0;
+  std::int64_t malformed = 0;
+  std::int64_t total() const { return foreign_fingerprint + malformed; }
+};
+
+class lcm_bus {
+ public:
+  // Opens the LCM provider at `url` (e.g. kDefaultLcmUrl); throws bus_error naming
+  // the URL when LCM refuses it (bad URL, no multicast route).
+  explicit lcm_bus(const std::string& url);
+  ~lcm_bus();
+  lcm_bus(const lcm_bus&) = delete;
+  lcm_bus& operator=(const lcm_bus&) = delete;
+
+  const std::string& url() const { return url_; }
+
+  // Publishes raw bytes; returns false if LCM failed to send. Real-time safe
+  // for messages below one datagram (udpm sends them in place).
+  bool publish_raw(const char* channel, const void* data, int size);
+
+  // Encodes into an internal buffer and publishes. Not for concurrent use.
+  template <class Msg>
+  bool publish(const std::string& channel, const Msg& msg) {
+    const int size = msg.getEncodedSize();
+    if (static_cast<std::size_t>(size) > scratch_.size()) scratch_.resize(static_cast<std::size_t>(size));
+    if (msg.encode(scratch_.data(), 0, size) < 0) return false;
+    return publish_raw(channel.c_str(), scratch_.data(), size);
+  }
+
+  // Calls `on_message(msg, info)` for every message on `channel` that decodes as
+  // Msg; counts and drops others. The message object is owned by the
+  // subscription and reused, so fixed-size types are decoded without allocation.
+  template <class Msg, class Handler>
+  void subscribe(const std::string& channel, Handler on_message) {
+    add_subscription(std::make_unique<typed_subscription<Msg, Handler>>(channel, std::move(on_message)),
+                     regex_quote(channel));
+  }
+  // The same for every channel matching an LCM regular expression (anchored),
+  // e.g. "RIG\\..*\\.HEARTBEAT".
+  template <class Msg, class Handler>
+  void subscribe_matching(const std::string& channel_regex, Handler on_message) {
+    add_subscription(std::make_unique<typed_subscription<Msg, Handler>>(channel_regex, std::move(on_message)),
+                     channel_regex);
+  }
+
+  // Waits at most `timeout` for traffic, then dispatches every message already
+  // received (without waiting again). Returns the number of messages dispatched,
+  // 0 on timeout. The single blocking point of every lockstep exchange.
+  int wait(std::chrono::microseconds timeout);
+
+  // Rejections since the last call, summed over all subscriptions, with the
+  // channel and kind of the most recent one; for status messages and logs
+  // (counting happens on the real-time path, logging outside it).
+  rejection_counts take_rejections(std::string* last_channel = nullptr, std::string* last_kind = nullptr);
+  rejection_counts total_rejections() const { return total_rejections_; }
+
+ private:
+  struct subscription_base {
+    explicit subscription_base(std::string c) : channel(std::move(c)) {}
+    virtual ~subscription_base() = default;
+    virtual decode_status deliver(const void* data, std::size_t size, const message_info& info) = 0;
+    std::string channel;  // as given: a name, or a regex for subscribe_matching
+    _lcm_subscription_t* handle = nullptr;
+    lcm_bus* owner = nullptr;
+    rejection_counts rejected;
+  };
+  template <class Msg, class Handler>
+  struct typed_subscription final : subscription_base {
+    typed_subscription(std::string c, Handler h) : subscription_base(std::move(c)), handler(std::move(h)) {}
+    decode_status deliver(const void* data, std::size_t size, const message_info& info) override {
+      const decode_status s = decode(data, size, message);
+      if (s == decode_status::ok) handler(static_cast<const Msg&>(message), info);
+      return s;
+    }
+    Msg message{};
+    Handler handler;
+  };
+
+  void add_subscription(std::unique_ptr<subscription_base> sub, const std::string& regex);
+  static void on_raw(const _lcm_recv_buf_t* rbuf, const char* channel, void* user);
+
+  std::string url_;
+  _lcm_t* lcm_ = nullptr;
+  int fd_ = -1;
+  std::vector<std::unique_ptr<subscription_base>> subscriptions_;
+  std::vector<std::uint8_t> scratch_ = std::vector<std::uint8_t>(4096);
+  rejection_counts pending_rejections_{};
+  rejection_counts total_rejections_{};
+  std::array<char, 64> last_rejected_channel_{};  // LCM channels are at most 63 characters
+  decode_status last_rejected_kind_ = decode_status::ok;
+};
+
+}  // namespace relayrig::bus

@@ -1,0 +1,217 @@
+#pragma once
+// The lockstep exchange between a plant and the controller under test
+// (docs/lcm-contract.md, "Lockstep"):
+//  - the plant publishes the sensors of step k and may advance to k + 1 once it
+//    holds the command that acts during step k: with the converter's one-period
+//    delay that is the answer to step k - 1, so two steps are in flight;
+//  - after a timeout the plant re-publishes every sensor message still
+//    unanswered (retransmit = 1); after N consecutive timeouts it gives up and
+//    reports the watchdog;
+//  - a controller that receives a step it already answered re-sends its cached
+//    answer without stepping again; it steps strictly in order.
+// Both ends are templates over the message pair, so the phase and the
+// single-channel forms share one implementation. Nothing here allocates after
+// construction.
+#include <array>
+#include <chrono>
+#include <cstdint>
+#include <string>
+
+#include "bus/codec.hpp"
+#include "bus/lcm_bus.hpp"
+
+namespace relayrig::bus {
+
+struct lockstep_config {
+  std::chrono::microseconds timeout{20000};  // wait for an answer before re-publishing
+  int watchdog_timeouts = 25;                // consecutive timeouts before giving up
+};
+
+struct lockstep_plant_stats {
+  std::int64_t answers = 0;        // answers accepted (each step once)
+  std::int64_t duplicates = 0;     // answers for a step already held (retransmit echoes)
+  std::int64_t stale = 0;          // answers for steps older than the window
+  std::int64_t unexpected = 0;     // answers for steps never published
+  std::int64_t timeouts = 0;       // waits that ran out
+  std::int64_t retransmits = 0;    // sensor messages re-published
+};
+
+enum class wait_status { answered, watchdog };
+
+// Ring of the last few steps, indexed by step modulo its size.
+inline constexpr int kLockstepWindow = 8;
+
+template <class Sensors, class Actuation>
+class lockstep_plant_link {
+ public:
+  lockstep_plant_link(lcm_bus& bus, std::string sensors_channel, std::string actuation_channel,
+                      lockstep_config config = {})
+      : bus_(bus), sensors_channel_(std::move(sensors_channel)), config_(config) {
+    bus_.subscribe<Actuation>(actuation_channel, [this](const Actuation& a, const message_info&) { on_answer(a); });
+  }
+
+  // Publishes the sensors of step s.step (which must be newest_ + 1, or the first
+  // step) and keeps them for retransmission. Real-time safe.
+  bool publish(const Sensors& s) {
+    slot& sl = ring_[index(s.step)];
+    sl.step = s.step;
+    sl.answered = false;
+    newest_ = s.step;
+    const int n = encode(s, sl.encoded);
+    if (n < 0) return false;
+    sl.encoded_size = n;
+    return bus_.publish_raw(sensors_channel_.c_str(), sl.encoded.data(), n);
+  }
+
+  // Blocks until the answer to `step` is held (copied into `out`) or the
+  // watchdog expires. `step` must have been published. The only wait of the plant.
+  wait_status wait_for_answer(std::int64_t step, Actuation& out) {
+    int consecutive = 0;
+    auto deadline = std::chrono::steady_clock::now() + config_.timeout;
+    for (;;) {
+      const slot& sl = ring_[index(step)];
+      if (sl.step == step && sl.answered) {
+        out = sl.answer;
+        return wait_status::answered;
+      }
+      const auto now = std::chrono::steady_clock::now();
+      if (now >= deadline) {
+        ++stats_.timeouts;
+        if (++consecutive >= config_.watchdog_timeouts) return wait_status::watchdog;
+        retransmit_unanswered(step);
+        deadline = now + config_.timeout;
+        continue;
+      }
+      bus_.wait(std::chrono::duration_cast<std::chrono::microseconds>(deadline - now));
+    }
+  }
+
+  const lockstep_plant_stats& stats() const { return stats_; }
+
+ private:
+  struct slot {
+    std::int64_t step = -1;
+    bool answered = false;
+    Actuation answer{};
+    std::array<std::uint8_t, 512> encoded{};
+    int encoded_size = 0;
+  };
+  static int index(std::int64_t step) { return static_cast<int>(step % kLockstepWindow); }
+
+  void on_answer(const Actuation& a) {
+    const std::int64_t k = a.answers_step;
+    if (k > newest_ || k < 0) {
+      ++stats_.unexpected;
+      return;
+    }
+    if (k <= newest_ - kLockstepWindow) {
+      ++stats_.stale;
+      return;
+    }
+    slot& sl = ring_[index(k)];
+    if (sl.step != k) {
+      ++stats_.stale;
+      return;
+    }
+    if (sl.answered) {
+      ++stats_.duplicates;
+      return;
+    }
+    sl.answer = a;
+    sl.answered = true;
+    ++stats_.answers;
+  }
+
+  void retransmit_unanswered(std::int64_t from_step) {
+    for (std::int64_t k = from_step; k <= newest_; ++k) {
+      slot& sl = ring_[index(k)];
+      if (sl.step != k || sl.answered) continue;
+      // Mark the copy as a retransmission (byte-exact: re-encode with the flag).
+      Sensors s{};
+      if (decode(sl.encoded.data(), static_cast<std::size_t>(sl.encoded_size), s) != decode_status::ok) continue;
+      s.retransmit = 1;
+      std::array<std::uint8_t, 512> buf{};
+      const int n = encode(s, buf);
+      if (n > 0 && bus_.publish_raw(sensors_channel_.c_str(), buf.data(), n)) ++stats_.retransmits;
+    }
+  }
+
+  lcm_bus& bus_;
+  std::string sensors_channel_;
+  lockstep_config config_;
+  std::array<slot, kLockstepWindow> ring_{};
+  std::int64_t newest_ = -1;
+  lockstep_plant_stats stats_{};
+};
+
+struct lockstep_controller_stats {
+  std::int64_t steps = 0;            // steps computed (each exactly once)
+  std::int64_t resent = 0;           // cached answers re-sent for retransmitted sensors
+  std::int64_t ahead = 0;            // sensors beyond the next expected step (a gap): ignored
+  std::int64_t stale = 0;            // sensors older than the cache: ignored
+  std::int64_t sessions = 0;         // plant (re)starts detected
+};
+
+// Controller end: `step(const Sensors&, Actuation&)` is called exactly once per
+// step, in order; its answer is cached and published. Real-time safe when the
+// step function is.
+template <class Sensors, class Actuation, class StepFunction>
+class lockstep_controller_link {
+ public:
+  lockstep_controller_link(lcm_bus& bus, const std::string& sensors_channel, std::string actuation_channel,
+                           StepFunction step)
+      : bus_(bus), actuation_channel_(std::move(actuation_channel)), step_(std::move(step)) {
+    bus_.subscribe<Sensors>(sensors_channel, [this](const Sensors& s, const message_info&) { on_sensors(s); });
+  }
+
+  const lockstep_controller_stats& stats() const { return stats_; }
+  std::int64_t next_expected_step() const { return next_; }
+
+ private:
+  struct slot {
+    std::int64_t step = -1;
+    std::array<std::uint8_t, 512> encoded{};
+    int encoded_size = 0;
+  };
+
+  void on_sensors(const Sensors& s) {
+    const std::int64_t k = s.step;
+    if (next_ < 0 || k < next_ - kLockstepWindow) {
+      // First contact, or a plant that restarted from a lower step: a new session.
+      ++stats_.sessions;
+      next_ = k;
+    }
+    if (k == next_) {
+      Actuation a{};
+      step_(s, a);
+      a.answers_step = k;
+      slot& sl = cache_[static_cast<int>(k % kLockstepWindow)];
+      sl.step = k;
+      sl.encoded_size = encode(a, sl.encoded);
+      if (sl.encoded_size > 0) bus_.publish_raw(actuation_channel_.c_str(), sl.encoded.data(), sl.encoded_size);
+      ++stats_.steps;
+      ++next_;
+      return;
+    }
+    if (k < next_) {
+      const slot& sl = cache_[static_cast<int>(k % kLockstepWindow)];
+      if (sl.step == k && sl.encoded_size > 0) {
+        bus_.publish_raw(actuation_channel_.c_str(), sl.encoded.data(), sl.encoded_size);
+        ++stats_.resent;
+      } else {
+        ++stats_.stale;
+      }
+      return;
+    }
+    ++stats_.ahead;  // k > next_: wait for the plant to retransmit the missing step
+  }
+
+  lcm_bus& bus_;
+  std::string actuation_channel_;
+  StepFunction step_;
+  std::array<slot, kLockstepWindow> cache_{};
+  std::int64_t next_ = -1;
+  lockstep_controller_stats stats_{};
+};
+
+}  // namespace relayrig::bus
