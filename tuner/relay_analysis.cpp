@@ -1,0 +1,213 @@
+#include "tuner/relay_analysis.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <sstream>
+
+namespace relayrig::tuner {
+namespace {
+
+constexpr double pi = std::numbers::pi;
+
+std::string text(double x) {
+  std::ostringstream s;
+  s.precision(6);
+  s << x;
+  return s.str();
+}
+
+double relative_change(double previous, double current) {
+  const double scale = std::max(std::abs(previous), std::abs(current));
+  return scale > 0.0 ? std::abs(current - previous) / scale : 0.0;
+}
+
+relay_analysis failed(relay_failure kind, std::string reason) {
+  relay_analysis out;
+  out.failure = kind;
+  out.failure_reason = std::move(reason);
+  return out;
+}
+
+struct cycle {
+  std::size_t begin = 0, end = 0;  // rising switch to next rising switch
+  std::size_t high_samples = 0;    // samples at +U
+  double amplitude = 0.0;          // (max - min)/2 of the relay input
+  double bias = 0.0;               // (max + min)/2 of the relay input
+  std::size_t length() const { return end - begin; }
+};
+
+}  // namespace
+
+double lagging_phase_rad(std::complex<double> response) {
+  double phase = std::arg(response);  // (-pi, pi]
+  if (phase > 0.0) phase -= 2.0 * pi;
+  return phase;
+}
+
+nyquist_point to_nyquist_point(double omega, std::complex<double> response) {
+  return {omega, std::abs(response), lagging_phase_rad(response)};
+}
+
+nyquist_point describing_function_point(double omega, double a, double u, double tau_s, double tf_s) {
+  const double tf_omega = tf_s * omega;
+  nyquist_point point;
+  point.omega_rad_s = omega;
+  point.phase_rad = -pi + tau_s * omega + std::atan(tf_omega);              // seed 1 eq. 13
+  point.magnitude = pi * a / (4.0 * u) * std::sqrt(1.0 + tf_omega * tf_omega);  // seed 1 eq. 13
+  return point;
+}
+
+std::complex<double> first_harmonic(std::span<const double> x, std::size_t first, std::size_t count, double omega,
+                                    double ts) {
+  std::complex<double> sum{0.0, 0.0};
+  // The phasor is evaluated afresh at each sample (no recurrence), so that the
+  // rounding error does not grow with the length of the window.
+  for (std::size_t i = 0; i < count; ++i) {
+    const std::size_t n = first + i;
+    sum += x[n] * std::polar(1.0, -omega * static_cast<double>(n) * ts);
+  }
+  return sum;
+}
+
+std::complex<double> fourier_response(std::span<const double> u, std::span<const double> y, std::size_t first,
+                                      std::size_t count, double omega, double ts) {
+  return first_harmonic(y, first, count, omega, ts) / first_harmonic(u, first, count, omega, ts);
+}
+
+relay_analysis analyze_relay_record(const relay_record& rec, const relay_analysis_options& opt) {
+  if (!(opt.sample_time_s > 0.0) || !std::isfinite(opt.sample_time_s))
+    return failed(relay_failure::bad_record, "sample_time_s: expected a finite value > 0");
+  const std::size_t size = rec.relay_output.size();
+  const bool own_plant_input = !rec.plant_input.empty();
+  if (rec.relay_input.size() != size || rec.plant_output.size() != size ||
+      (own_plant_input && rec.plant_input.size() != size))
+    return failed(relay_failure::bad_record, "record: expected columns of equal length");
+  const std::span<const double> u = rec.relay_output, ef = rec.relay_input, y = rec.plant_output;
+  const std::span<const double> plant_u = own_plant_input ? std::span<const double>(rec.plant_input) : u;
+  const std::size_t n = std::min(size, opt.max_samples);
+
+  struct column {
+    const char* name;
+    std::span<const double> x;
+  };
+  for (const column& c : {column{"relay_output", u}, column{"relay_input", ef}, column{"plant_input", plant_u},
+                          column{"plant_output", y}})
+    for (std::size_t i = 0; i < n; ++i)
+      if (!std::isfinite(c.x[i]))
+        return failed(relay_failure::bad_record,
+                      std::string(c.name) + "[" + std::to_string(i) + "]: expected a finite number, got " + text(c.x[i]));
+  if (n < 2) return failed(relay_failure::no_oscillation, "relay_output: expected at least 2 samples");
+
+  const auto [u_min, u_max] = std::minmax_element(u.begin(), u.begin() + n);
+  if (!(*u_max > *u_min)) return failed(relay_failure::no_oscillation, "relay_output: never switched (constant)");
+  const double u_mid = 0.5 * (*u_max + *u_min);
+  auto high = [&](std::size_t i) { return u[i] > u_mid; };
+
+  // Switching instants; an excursion shorter than min_half_period_samples is
+  // chatter and both of its switches are removed (switches keep alternating).
+  std::vector<std::size_t> switches;
+  int chatter = 0;
+  for (std::size_t i = 1; i < n; ++i) {
+    if (high(i) == high(i - 1)) continue;
+    if (!switches.empty() && i - switches.back() < static_cast<std::size_t>(std::max(1, opt.min_half_period_samples))) {
+      switches.pop_back();
+      ++chatter;
+    } else {
+      switches.push_back(i);
+    }
+  }
+  if (switches.empty()) return failed(relay_failure::no_oscillation, "relay_output: never switched");
+
+  // Whole cycles from rising switch to rising switch.
+  std::vector<cycle> cycles;
+  for (std::size_t s = 0; s + 2 < switches.size(); ++s) {
+    if (!high(switches[s])) continue;
+    cycle c;
+    c.begin = switches[s];
+    c.end = switches[s + 2];
+    c.high_samples = switches[s + 1] - switches[s];
+    const auto [lo, hi] = std::minmax_element(ef.begin() + c.begin, ef.begin() + c.end);
+    c.amplitude = 0.5 * (*hi - *lo);
+    c.bias = 0.5 * (*hi + *lo);
+    cycles.push_back(c);
+  }
+  const int need = std::max(1, opt.min_clean_cycles);
+  if (static_cast<int>(cycles.size()) < need)
+    return failed(relay_failure::too_few_cycles, "cycles: expected at least " + std::to_string(need) +
+                                                     " complete relay cycles, found " + std::to_string(cycles.size()));
+
+  // The settled run at the end: consecutive cycles whose period and amplitude
+  // change by less than settle_rel_tol.
+  std::size_t first_clean = cycles.size() - 1;
+  double worst_period_change = 0.0, worst_amplitude_change = 0.0;
+  while (first_clean > 0) {
+    const cycle& a = cycles[first_clean - 1];
+    const cycle& b = cycles[first_clean];
+    const double dp = relative_change(static_cast<double>(a.length()), static_cast<double>(b.length()));
+    const double da = relative_change(a.amplitude, b.amplitude);
+    if (dp >= opt.settle_rel_tol || da >= opt.settle_rel_tol) {
+      worst_period_change = dp;
+      worst_amplitude_change = da;
+      break;
+    }
+    --first_clean;
+  }
+  const std::size_t clean = cycles.size() - first_clean;
+  if (static_cast<int>(clean) < need)
+    return failed(relay_failure::not_settled,
+                  "oscillation: expected " + std::to_string(need) + " settled cycles (period and amplitude changing by < " +
+                      text(opt.settle_rel_tol) + " relative), found " + std::to_string(clean) +
+                      " at the end; last change: period " + text(worst_period_change) + ", amplitude " +
+                      text(worst_amplitude_change) + " (within the first " + std::to_string(n) + " samples)");
+
+  relay_analysis out;
+  out.relay_amplitude = 0.5 * (*u_max - *u_min);
+  out.first_sample = cycles[first_clean].begin;
+  out.span_samples = cycles.back().end - out.first_sample;
+  const double ts = opt.sample_time_s;
+  const double k = static_cast<double>(clean);
+  out.period_samples = static_cast<double>(out.span_samples) / k;
+  double high_sum = 0.0, amp_sum = 0.0, bias_sum = 0.0;
+  double p_min = 1e300, p_max = 0.0, a_min = 1e300, a_max = 0.0;
+  for (std::size_t c = first_clean; c < cycles.size(); ++c) {
+    high_sum += static_cast<double>(cycles[c].high_samples);
+    amp_sum += cycles[c].amplitude;
+    bias_sum += cycles[c].bias;
+    p_min = std::min(p_min, static_cast<double>(cycles[c].length()));
+    p_max = std::max(p_max, static_cast<double>(cycles[c].length()));
+    a_min = std::min(a_min, cycles[c].amplitude);
+    a_max = std::max(a_max, cycles[c].amplitude);
+  }
+  out.half_period_high_samples = high_sum / k;
+  out.half_period_low_samples = out.period_samples - out.half_period_high_samples;
+  out.amplitude = amp_sum / k;
+  out.bias = bias_sum / k;
+  const double omega = 2.0 * pi / (out.period_samples * ts);
+  out.describing_function =
+      describing_function_point(omega, out.amplitude, out.relay_amplitude, opt.loop_delay_s, opt.filter_tc_s);
+  const std::complex<double> g = fourier_response(plant_u, y, out.first_sample, out.span_samples, omega, ts);
+  out.fourier = to_nyquist_point(omega, g);
+
+  relay_quality& q = out.quality;
+  q.clean_cycles = static_cast<int>(clean);
+  q.period_spread_rel = (p_max - p_min) / out.period_samples;
+  q.amplitude_spread_rel = out.amplitude > 0.0 ? (a_max - a_min) / out.amplitude : 0.0;
+  q.chatter_removed = chatter;
+  for (std::size_t c = first_clean; c < cycles.size(); ++c) {
+    const double wc = 2.0 * pi / (static_cast<double>(cycles[c].length()) * ts);
+    const auto gc = fourier_response(plant_u, y, cycles[c].begin, cycles[c].length(), wc, ts);
+    q.fourier_spread_rel = std::max(q.fourier_spread_rel, std::abs(gc - g) / std::abs(g));
+  }
+  double mean = 0.0;
+  for (std::size_t i = 0; i < out.span_samples; ++i) mean += y[out.first_sample + i];
+  mean /= static_cast<double>(out.span_samples);
+  double ac_power = 0.0;
+  for (std::size_t i = 0; i < out.span_samples; ++i) ac_power += std::pow(y[out.first_sample + i] - mean, 2);
+  const double y1 = std::abs(first_harmonic(y, out.first_sample, out.span_samples, omega, ts));
+  q.output_first_harmonic_share =
+      ac_power > 0.0 ? 2.0 * y1 * y1 / (static_cast<double>(out.span_samples) * ac_power) : 0.0;
+  return out;
+}
+
+}  // namespace relayrig::tuner
