@@ -1,0 +1,278 @@
+#include "firmware/controller.hpp"
+
+#include <cmath>
+#include <numbers>
+
+namespace relayrig::firmware {
+namespace {
+
+bool finite(double x) { return std::isfinite(x); }
+
+std::string number(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.17g", x);
+  return buf;
+}
+
+}  // namespace
+
+std::string validate(const ctrl_command_t& c) {
+  if (c.mode < ctrl_command_t::MODE_DISABLED || c.mode > ctrl_command_t::MODE_STEP)
+    return "mode: expected 0 (disabled), 1 (closed loop), 2 (relay) or 3 (step), got " + std::to_string(c.mode);
+  if (c.loop < ctrl_command_t::LOOP_CURRENT_D || c.loop > ctrl_command_t::LOOP_SCALAR)
+    return "loop: expected 0 (current d), 1 (current q), 2 (speed) or 3 (scalar), got " + std::to_string(c.loop);
+  const std::pair<const char*, double> gains[] = {{"current_kp", c.current_kp},
+                                                  {"current_ki", c.current_ki},
+                                                  {"speed_kp", c.speed_kp},
+                                                  {"speed_ki", c.speed_ki},
+                                                  {"reference", c.reference},
+                                                  {"step_amplitude", c.step_amplitude},
+                                                  {"relay_bias", c.relay_bias}};
+  for (const auto& [name, v] : gains)
+    if (!finite(v)) return std::string(name) + ": expected a finite number, got " + number(v);
+  if (c.current_kp < 0 || c.current_ki < 0 || c.speed_kp < 0 || c.speed_ki < 0)
+    return "gains: expected K_p >= 0 and K_i >= 0";
+  if (!finite(c.current_limit_a) || c.current_limit_a <= 0)
+    return "current_limit_a: expected a value > 0, got " + number(c.current_limit_a);
+  if (!finite(c.voltage_limit_v) || c.voltage_limit_v <= 0)
+    return "voltage_limit_v: expected a value > 0, got " + number(c.voltage_limit_v);
+  if (c.mode == ctrl_command_t::MODE_RELAY) {
+    if (!finite(c.relay_amplitude) || c.relay_amplitude <= 0)
+      return "relay_amplitude: expected a value > 0, got " + number(c.relay_amplitude);
+    if (c.relay_delay_samples < 0 || c.relay_delay_samples > kMaxRelayDelaySamples)
+      return "relay_delay_samples: expected 0.." + std::to_string(kMaxRelayDelaySamples) + ", got " +
+             std::to_string(c.relay_delay_samples);
+    if (!finite(c.relay_filter_tc_s) || c.relay_filter_tc_s < 0)
+      return "relay_filter_tc_s: expected a value >= 0, got " + number(c.relay_filter_tc_s);
+  }
+  if (c.record_samples < 0 || c.record_samples > 10'000'000)
+    return "record_samples: expected 0..10000000, got " + std::to_string(c.record_samples);
+  return {};
+}
+
+controller::controller(controller_config config) : cfg_(config) {
+  active_.mode = ctrl_command_t::MODE_DISABLED;
+  active_.current_limit_a = 1.0;
+  active_.voltage_limit_v = 1.0;
+}
+
+void controller::command(const ctrl_command_t& cmd, ctrl_ack_t& ack) {
+  ack.request_id = cmd.request_id;
+  ack.current_sample_time_s = cfg_.current_sample_time_s;
+  ack.speed_sample_time_s = cfg_.current_sample_time_s * cfg_.speed_loop_divider;
+  ack.reason = validate(cmd);
+  ack.accepted = ack.reason.empty() ? 1 : 0;
+  ack.effective_step = steps_;
+  if (ack.accepted) {
+    pending_ = cmd;
+    has_pending_ = true;
+    ack.applied = cmd;
+  } else {
+    ack.applied = has_pending_ ? pending_ : active_;
+  }
+}
+
+void controller::apply_pending(std::int64_t step) {
+  if (!has_pending_) return;
+  has_pending_ = false;
+  active_ = pending_;
+  mode_start_step_ = step;
+  const double ts = cfg_.current_sample_time_s;
+  const double ts_speed = ts * cfg_.speed_loop_divider;
+  current_d_.configure({active_.current_kp, active_.current_ki}, ts, active_.voltage_limit_v);
+  current_q_.configure({active_.current_kp, active_.current_ki}, ts, active_.voltage_limit_v);
+  scalar_.configure({active_.current_kp, active_.current_ki}, ts, active_.voltage_limit_v);
+  speed_.configure({active_.speed_kp, active_.speed_ki}, ts_speed, active_.current_limit_a);
+  current_d_.reset();
+  current_q_.reset();
+  scalar_.reset();
+  speed_.reset();
+  iq_reference_a_ = 0.0;
+  speed_phase_ = 0;
+  if (active_.mode == ctrl_command_t::MODE_RELAY)
+    relay_.start({active_.relay_amplitude, active_.relay_bias, active_.relay_delay_samples, active_.relay_filter_tc_s},
+                 active_.loop == ctrl_command_t::LOOP_SPEED ? ts_speed : ts);
+  record_remaining_ = active_.record_samples;
+  block_ = test_record_t{};
+  block_.request_id = active_.request_id;
+  record_ready_ = false;
+}
+
+double controller::tested_reference(std::int64_t step) const {
+  if (active_.mode == ctrl_command_t::MODE_STEP && step >= mode_start_step_) return active_.reference + active_.step_amplitude;
+  return active_.reference;
+}
+
+void controller::record(double relay_output, double relay_input, double loop_input, double loop_output,
+                        double utime_us, std::int64_t step, double sample_time_s) {
+  if (record_remaining_ <= 0 || record_ready_) return;  // a full block not yet taken is never overwritten
+  if (block_.count == 0) {
+    block_.first_step = step;
+    block_.utime = static_cast<std::int64_t>(utime_us);
+    block_.sample_time_s = sample_time_s;
+  }
+  const int i = block_.count++;
+  block_.relay_output[i] = relay_output;
+  block_.relay_input[i] = relay_input;
+  block_.loop_input[i] = loop_input;
+  block_.loop_output[i] = loop_output;
+  --record_remaining_;
+  block_.last_block = record_remaining_ == 0 ? 1 : 0;
+  if (block_.count == 64 || record_remaining_ == 0) record_ready_ = true;
+}
+
+void controller::record_taken() {
+  record_ready_ = false;
+  const auto request = block_.request_id;
+  block_ = test_record_t{};
+  block_.request_id = request;
+}
+
+void controller::step_scalar(const scalar_sensors_t& s, scalar_actuation_t& a) {
+  apply_pending(s.step);
+  ++steps_;
+  a.utime = s.utime;
+  a.answers_step = s.step;
+  const double y = s.y;
+  double u = 0.0;
+  double relay_in = 0.0;
+  if (!std::isfinite(y) || s.fault_flags != 0) {
+    // A non-finite measurement or a plant fault: disarm (one disarm path).
+    a.u = 0.0;
+    a.enable = 0;
+    return;
+  }
+  const double e = tested_reference(s.step) - y;
+  switch (active_.mode) {
+    case ctrl_command_t::MODE_CLOSED_LOOP:
+    case ctrl_command_t::MODE_STEP:
+      u = scalar_.step(e);
+      break;
+    case ctrl_command_t::MODE_RELAY: {
+      const relay_sample r = relay_.step(e);
+      u = r.output;
+      relay_in = r.input;
+      break;
+    }
+    default:
+      u = 0.0;
+  }
+  a.u = u;
+  a.enable = active_.mode == ctrl_command_t::MODE_DISABLED ? 0 : 1;
+  if (active_.mode != ctrl_command_t::MODE_DISABLED)
+    record(u, relay_in, u, y, static_cast<double>(s.utime), s.step,
+           cfg_.current_sample_time_s);
+}
+
+void controller::step_phase(const phase_sensors_t& s, phase_actuation_t& a) {
+  apply_pending(s.step);
+  ++steps_;
+  a.utime = s.utime;
+  a.answers_step = s.step;
+  a.command_kind = 1;
+  a.active_short = 0;
+  const double ia = s.phase_current_a[0], ib = s.phase_current_a[1], ic = s.phase_current_a[2];
+  const double theta = s.rotor_angle_rad;
+  const bool bad = !std::isfinite(ia) || !std::isfinite(ib) || !std::isfinite(ic) || !std::isfinite(theta) ||
+                   !std::isfinite(s.dc_link_v) || s.fault_flags != 0;
+  if (bad || active_.mode == ctrl_command_t::MODE_DISABLED || active_.loop == ctrl_command_t::LOOP_SCALAR) {
+    a.inverter_enable = 0;
+    for (int i = 0; i < 3; ++i) a.phase_voltage_v[i] = a.duty[i] = 0.0;
+    have_theta_ = false;
+    return;
+  }
+  // Amplitude-invariant Clarke and Park transforms.
+  const double i_alpha = (2.0 * ia - ib - ic) / 3.0;
+  const double i_beta = (ib - ic) / std::numbers::sqrt3;
+  const double c = std::cos(theta), sn = std::sin(theta);
+  id_a_ = c * i_alpha + sn * i_beta;
+  iq_a_ = -sn * i_alpha + c * i_beta;
+
+  // Speed from the resolver: unwrapped electrical angle over one speed period.
+  const double ts = cfg_.current_sample_time_s;
+  if (have_theta_) {
+    double d = theta - theta_prev_rad_;
+    if (d > std::numbers::pi) d -= 2.0 * std::numbers::pi;
+    if (d < -std::numbers::pi) d += 2.0 * std::numbers::pi;
+    theta_accum_rad_ += d;
+  }
+  theta_prev_rad_ = theta;
+  have_theta_ = true;
+  const bool speed_tick = ++speed_phase_ >= cfg_.speed_loop_divider;
+  if (speed_tick) {
+    speed_phase_ = 0;
+    speed_rad_s_ = theta_accum_rad_ / (cfg_.pole_pairs * ts * cfg_.speed_loop_divider);
+    theta_accum_rad_ = 0.0;
+  }
+
+  const double ref = tested_reference(s.step);
+  const auto loop = active_.loop;
+  const bool relay = active_.mode == ctrl_command_t::MODE_RELAY;
+  double vd = 0.0, vq = 0.0, id_ref = 0.0;
+  double rec_u = 0.0, rec_in = 0.0, rec_y = 0.0;
+  bool rec_now = true;
+
+  if (loop == ctrl_command_t::LOOP_SPEED) {
+    if (speed_tick) {
+      const double e = ref - speed_rad_s_;
+      if (relay) {
+        const relay_sample r = relay_.step(e);
+        iq_reference_a_ = std::clamp(r.output, -active_.current_limit_a, active_.current_limit_a);
+        rec_u = r.output;
+        rec_in = r.input;
+      } else {
+        iq_reference_a_ = speed_.step(e);
+        rec_u = iq_reference_a_;
+      }
+      rec_y = speed_rad_s_;
+    } else {
+      rec_now = false;
+    }
+  } else if (loop == ctrl_command_t::LOOP_CURRENT_Q) {
+    iq_reference_a_ = ref;
+  } else {
+    iq_reference_a_ = 0.0;
+    id_ref = ref;
+  }
+
+  if (relay && loop == ctrl_command_t::LOOP_CURRENT_D) {
+    const relay_sample r = relay_.step(id_ref - id_a_);
+    vd = r.output;
+    vq = current_q_.step(iq_reference_a_ - iq_a_);
+    rec_u = vd, rec_in = r.input, rec_y = id_a_;
+  } else if (relay && loop == ctrl_command_t::LOOP_CURRENT_Q) {
+    const relay_sample r = relay_.step(iq_reference_a_ - iq_a_);
+    vq = r.output;
+    vd = current_d_.step(id_ref - id_a_);
+    rec_u = vq, rec_in = r.input, rec_y = iq_a_;
+  } else {
+    vd = current_d_.step(id_ref - id_a_);
+    vq = current_q_.step(iq_reference_a_ - iq_a_);
+    if (loop == ctrl_command_t::LOOP_CURRENT_D) rec_u = vd, rec_y = id_a_;
+    if (loop == ctrl_command_t::LOOP_CURRENT_Q) rec_u = vq, rec_y = iq_a_;
+  }
+  // Voltage vector limit: the linear range of the modulator and the command's limit.
+  const double v_max = std::min(active_.voltage_limit_v, s.dc_link_v / std::numbers::sqrt3);
+  const double v_mag = std::hypot(vd, vq);
+  if (v_mag > v_max && v_mag > 0.0) {
+    vd *= v_max / v_mag;
+    vq *= v_max / v_mag;
+  }
+  // Inverse Park at the angle the command will act at (converter delay), then
+  // inverse Clarke to phase voltages.
+  const double theta_cmd = theta + cfg_.angle_advance_periods * ts * cfg_.pole_pairs * speed_rad_s_;
+  const double cc = std::cos(theta_cmd), sc = std::sin(theta_cmd);
+  const double v_alpha = cc * vd - sc * vq;
+  const double v_beta = sc * vd + cc * vq;
+  a.phase_voltage_v[0] = v_alpha;
+  a.phase_voltage_v[1] = -0.5 * v_alpha + 0.5 * std::numbers::sqrt3 * v_beta;
+  a.phase_voltage_v[2] = -0.5 * v_alpha - 0.5 * std::numbers::sqrt3 * v_beta;
+  for (int i = 0; i < 3; ++i)
+    a.duty[i] = s.dc_link_v > 0.0 ? std::clamp(0.5 + a.phase_voltage_v[i] / s.dc_link_v, 0.0, 1.0) : 0.5;
+  a.inverter_enable = 1;
+  if (rec_now)
+    record(rec_u, rec_in, loop == ctrl_command_t::LOOP_CURRENT_D ? vd : (loop == ctrl_command_t::LOOP_CURRENT_Q ? vq : rec_u),
+           rec_y, static_cast<double>(s.utime), s.step, loop == ctrl_command_t::LOOP_SPEED ? ts * cfg_.speed_loop_divider : ts);
+}
+
+}  // namespace relayrig::firmware

@@ -1,0 +1,91 @@
+#pragma once
+// The emulated DSP firmware: field-oriented current and speed control of a PMSM
+// (or one loop on a single-channel plant), the relay test of seed 1 Fig. 5 on any
+// of its loops, step tests, and the full-rate test record. It only sees what the
+// sensors report. Commands are validated when they arrive and take effect at the
+// next step boundary. step_*() are real-time safe: no allocation, no locks, no I/O.
+#include <array>
+#include <cstdint>
+#include <string>
+
+#include "firmware/pi_controller.hpp"
+#include "firmware/relay_test.hpp"
+#include "relayrig/ctrl_ack_t.hpp"
+#include "relayrig/ctrl_command_t.hpp"
+#include "relayrig/phase_actuation_t.hpp"
+#include "relayrig/phase_sensors_t.hpp"
+#include "relayrig/scalar_actuation_t.hpp"
+#include "relayrig/scalar_sensors_t.hpp"
+#include "relayrig/test_record_t.hpp"
+
+namespace relayrig::firmware {
+
+struct controller_config {
+  double current_sample_time_s = 80e-6;  // T_s of the current loop (seed 1 section 4.2)
+  int speed_loop_divider = 50;           // speed loop every 50 current periods = 4 ms
+  int pole_pairs = 10;                   // nameplate value the firmware is built with
+  // Angle advance applied in the inverse Park transform, in periods of the
+  // current loop: 1.5 compensates the one-period converter delay plus half a
+  // period of the PWM average.
+  double angle_advance_periods = 1.5;
+};
+
+// Why a command was refused: "<field>: <what was expected>", empty if valid.
+std::string validate(const ctrl_command_t& command);
+
+class controller {
+ public:
+  explicit controller(controller_config config);
+
+  // Called from the message handler (not real-time): validates and latches the
+  // command for the next step; fills `ack` (accepted or refused with a reason).
+  void command(const ctrl_command_t& cmd, ctrl_ack_t& ack);
+
+  // One current-loop period of the single-channel plant / of the drive.
+  void step_scalar(const scalar_sensors_t& sensors, scalar_actuation_t& actuation);
+  void step_phase(const phase_sensors_t& sensors, phase_actuation_t& actuation);
+
+  // A full block of the test record is ready (or the record ended): publish it
+  // and call record_taken(). Real-time safe.
+  bool record_ready() const { return record_ready_; }
+  const test_record_t& record_block() const { return block_; }
+  void record_taken();
+
+  const ctrl_command_t& active() const { return active_; }
+  std::int64_t steps() const { return steps_; }
+  double speed_estimate_rad_s() const { return speed_rad_s_; }  // mechanical [rad/s]
+  double id_a() const { return id_a_; }
+  double iq_a() const { return iq_a_; }
+
+ private:
+  void apply_pending(std::int64_t step);
+  void record(double relay_output, double relay_input, double loop_input, double loop_output, double utime_us,
+              std::int64_t step, double sample_time_s);
+  double tested_reference(std::int64_t step) const;
+
+  controller_config cfg_;
+  ctrl_command_t active_{};
+  ctrl_command_t pending_{};
+  bool has_pending_ = false;
+  std::int64_t mode_start_step_ = 0;
+  std::int64_t steps_ = 0;
+
+  pi_controller current_d_, current_q_, speed_, scalar_;
+  relay_test relay_;
+
+  // Speed estimate from resolver angle differences over one speed period.
+  double theta_prev_rad_ = 0.0;
+  double theta_accum_rad_ = 0.0;
+  bool have_theta_ = false;
+  int speed_phase_ = 0;
+  double speed_rad_s_ = 0.0;
+  double iq_reference_a_ = 0.0;
+  double id_a_ = 0.0, iq_a_ = 0.0;
+
+  // Test record.
+  std::int64_t record_remaining_ = 0;
+  test_record_t block_{};
+  bool record_ready_ = false;
+};
+
+}  // namespace relayrig::firmware

@@ -1,0 +1,37 @@
+#pragma once
+// `rig ctrl`: the emulated controller under test on the bus. Answers the
+// plant's sensors in lockstep (phase or single-channel messages, whichever the
+// plant sends), takes mode commands on CTRL_CMD and acknowledges them on
+// CTRL_ACK, streams the full-rate test record on RECORD and a heartbeat.
+#include <atomic>
+#include <cstdint>
+#include <string>
+
+#include "firmware/controller.hpp"
+
+namespace relayrig::rig {
+
+struct ctrl_service_options {
+  std::string rig_id;
+  std::string lcm_url;
+  firmware::controller_config firmware{};
+  // Stop after this many control steps (0 = run until stopped); for tests/benchmarks.
+  std::int64_t max_steps = 0;
+  // Stop after this long without any sensor message once stepping began (0 = never) [s].
+  double idle_exit_s = 0.0;
+};
+
+struct ctrl_service_summary {
+  std::int64_t steps = 0;
+  std::int64_t resent = 0;       // cached answers re-sent (plant retransmits)
+  std::int64_t ahead = 0;        // sensors that arrived before the expected step
+  std::int64_t commands = 0;     // ctrl_command_t received
+  std::int64_t refused = 0;      // of which refused
+  std::int64_t record_blocks = 0;
+  std::int64_t rejected_messages = 0;  // malformed or foreign-fingerprint messages
+};
+
+// Runs until `stop` becomes true, max_steps are done or the idle timeout expires.
+ctrl_service_summary run_ctrl_service(const ctrl_service_options& options, const std::atomic<bool>& stop);
+
+}  // namespace relayrig::rig

@@ -1,0 +1,8 @@
+add_executable(test_firmware test_firmware.cpp)
+target_link_libraries(test_firmware PRIVATE relayrig_firmware GTest::gtest_main)
+gtest_discover_tests(test_firmware)
+
+add_executable(test_firmware_allocations test_firmware_allocations.cpp)
+target_link_libraries(test_firmware_allocations PRIVATE relayrig_firmware relayrig_alloc_counter GTest::gtest_main)
+target_include_directories(test_firmware_allocations PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+gtest_discover_tests(test_firmware_allocations)

@@ -1,0 +1,239 @@
+// The emulated DSP firmware: PI with anti-windup, the relay test of seed 1
+// Fig. 5, field-oriented transforms and command validation.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+#include <vector>
+
+#include "firmware/controller.hpp"
+#include "firmware/pi_controller.hpp"
+#include "firmware/relay_test.hpp"
+
+namespace relayrig::firmware {
+namespace {
+
+constexpr double kTs = 80e-6;  // [s] seed 1 section 4.2
+
+// Exact ZOH discretisation of k/(s + p): y[n+1] = a y[n] + (k/p)(1 - a) u[n], a = e^{-p T_s}.
+struct zoh_first_order {
+  double k, p, ts, y = 0.0;
+  double step(double u) {
+    const double a = std::exp(-p * ts);
+    y = a * y + k / p * (1.0 - a) * u;
+    return y;
+  }
+};
+
+TEST(PiController, IntegralOfAConstantErrorGrowsAtKi) {
+  pi_controller pi;
+  pi.configure({2.0, 100.0}, 1e-3, 1e9);
+  double u = 0.0;
+  for (int n = 0; n < 1000; ++n) u = pi.step(1.0);
+  // Tustin integral of e = 1 over 1000 samples from e[-1] = 0: K_i T_s (1000 - 0.5).
+  EXPECT_NEAR(u, 2.0 + 100.0 * 1e-3 * 999.5, 1e-9);
+}
+
+TEST(PiController, SaturatedOutputDoesNotWindUp) {
+  pi_controller pi;
+  pi.configure({1.0, 1000.0}, 1e-3, 5.0);
+  for (int n = 0; n < 10000; ++n) EXPECT_LE(pi.step(10.0), 5.0);
+  EXPECT_LE(pi.integral(), 5.0);
+  // After the error reverses, the output leaves the limit at once (no wound-up integral to unwind).
+  EXPECT_LT(pi.step(-10.0), 0.0);
+}
+
+TEST(RelayTest, TustinFilterHasThePoleAndGainOfSeed1Eq20) {
+  // T_f = T_s / 0.3 (seed 1 eq. 19 with lg 0.5 ~ -0.3): pole 0.7391, gain 0.1304 on (z + 1).
+  relay_test relay;
+  relay.start({1.0, 0.0, 0, kTs / 0.3}, kTs);
+  const relay_sample first = relay.step(1.0);   // ef[0] = b (1 + 0)
+  const relay_sample second = relay.step(0.0);  // ef[1] = a ef[0] + b (0 + 1)
+  const double b = first.input;
+  const double a = (second.input - b) / b;
+  EXPECT_NEAR(b, 0.1304, 5e-5);
+  EXPECT_NEAR(a, 0.7391, 5e-5);
+}
+
+TEST(RelayTest, DelayLineDelaysByWholeSamples) {
+  relay_test relay;
+  relay.start({1.0, 0.0, 3, 0.0}, kTs);
+  std::vector<double> in;
+  for (int n = 0; n < 6; ++n) in.push_back(relay.step(n == 0 ? -1.0 : 0.0).input);
+  EXPECT_EQ(in, (std::vector<double>{0, 0, 0, -1, 0, 0}));
+}
+
+TEST(RelayTest, StartsAtPlusUAndHoldsItsOutputWhileTheInputIsZero) {
+  relay_test relay;
+  relay.start({5.0, 0.0, 0, 0.0}, kTs);
+  EXPECT_EQ(relay.step(0.0).output, 5.0);
+  EXPECT_EQ(relay.step(-1.0).output, -5.0);
+  EXPECT_EQ(relay.step(0.0).output, -5.0);  // no sign change: keeps -U
+  EXPECT_EQ(relay.step(2.0).output, 5.0);
+}
+
+TEST(RelayTest, ReproducesTheOscillationPeriodsOfSeed1Table1) {
+  // 500/(s + 250) at 80 us, tau = 80..720 us (M = 1, 3, 5, 7, 9), T_f = T_s/0.3:
+  // Table 1's frequencies 781.25 ... 271.74 Hz are periods of 16, 24, 32, 40, 46 samples.
+  const int delays[] = {1, 3, 5, 7, 9};
+  const int periods[] = {16, 24, 32, 40, 46};
+  for (int i = 0; i < 5; ++i) {
+    relay_test relay;
+    relay.start({5.0, 0.0, delays[i], kTs / 0.3}, kTs);
+    zoh_first_order plant{500.0, 250.0, kTs};
+    std::vector<int> rising;
+    double u_prev = 5.0;
+    for (int n = 0; n < 20000; ++n) {
+      const double u = relay.step(0.0 - plant.y).output;
+      if (u > 0 && u_prev < 0) rising.push_back(n);
+      u_prev = u;
+      plant.step(u);
+    }
+    ASSERT_GE(rising.size(), 10u);
+    EXPECT_EQ(rising[rising.size() - 1] - rising[rising.size() - 2], periods[i]) << "M = " << delays[i];
+    EXPECT_EQ(rising[rising.size() - 2] - rising[rising.size() - 3], periods[i]) << "M = " << delays[i];
+  }
+}
+
+ctrl_command_t valid_command() {
+  ctrl_command_t c{};
+  c.request_id = 1;
+  c.mode = ctrl_command_t::MODE_CLOSED_LOOP;
+  c.loop = ctrl_command_t::LOOP_SCALAR;
+  c.current_kp = 3.157;
+  c.current_ki = 3.157 * 1388.0;
+  c.current_limit_a = 20.0;
+  c.voltage_limit_v = 100.0;
+  c.reference = 1.0;
+  return c;
+}
+
+TEST(CommandValidation, NonFiniteGainIsRefusedNamingTheField) {
+  auto c = valid_command();
+  c.current_kp = std::nan("");
+  const std::string reason = validate(c);
+  EXPECT_EQ(reason.rfind("current_kp:", 0), 0u) << reason;
+  EXPECT_NE(reason.find("nan"), std::string::npos) << reason;
+}
+
+TEST(CommandValidation, RelayNeedsAPositiveAmplitudeAndABoundedDelay) {
+  auto c = valid_command();
+  c.mode = ctrl_command_t::MODE_RELAY;
+  c.relay_amplitude = 0.0;
+  EXPECT_EQ(validate(c).rfind("relay_amplitude:", 0), 0u);
+  c.relay_amplitude = 5.0;
+  c.relay_delay_samples = kMaxRelayDelaySamples + 1;
+  EXPECT_EQ(validate(c).rfind("relay_delay_samples:", 0), 0u);
+  c.relay_delay_samples = 5;
+  EXPECT_EQ(validate(c), "");
+  c.mode = 9;
+  EXPECT_EQ(validate(c).rfind("mode:", 0), 0u);
+}
+
+TEST(Controller, RefusedCommandLeavesTheActiveModeUnchanged) {
+  controller ctrl({});
+  ctrl_ack_t ack{};
+  auto c = valid_command();
+  ctrl.command(c, ack);
+  ASSERT_TRUE(ack.accepted);
+  scalar_sensors_t s{};
+  scalar_actuation_t a{};
+  ctrl.step_scalar(s, a);
+  c.voltage_limit_v = -1.0;
+  c.request_id = 2;
+  ctrl.command(c, ack);
+  EXPECT_FALSE(ack.accepted);
+  EXPECT_EQ(ack.request_id, 2);
+  s.step = 1;
+  ctrl.step_scalar(s, a);
+  EXPECT_EQ(ctrl.active().request_id, 1);
+  EXPECT_EQ(ctrl.active().voltage_limit_v, 100.0);
+}
+
+TEST(Controller, ClosedScalarLoopRemovesTheSteadyStateError) {
+  controller ctrl({});
+  ctrl_ack_t ack{};
+  ctrl.command(valid_command(), ack);
+  zoh_first_order plant{500.0, 250.0, kTs};
+  scalar_sensors_t s{};
+  scalar_actuation_t a{};
+  for (int n = 0; n < 5000; ++n) {
+    s.step = n;
+    s.y = plant.y;
+    ctrl.step_scalar(s, a);
+    plant.step(a.u);
+  }
+  EXPECT_NEAR(plant.y, 1.0, 1e-6);  // integral action; the loop settles within ~2 ms
+}
+
+TEST(Controller, NonFiniteMeasurementDisarms) {
+  controller ctrl({});
+  ctrl_ack_t ack{};
+  ctrl.command(valid_command(), ack);
+  scalar_sensors_t s{};
+  s.y = std::numeric_limits<double>::infinity();
+  scalar_actuation_t a{};
+  a.u = 3.0;
+  ctrl.step_scalar(s, a);
+  EXPECT_EQ(a.enable, 0);
+  EXPECT_EQ(a.u, 0.0);
+}
+
+TEST(Controller, TestRecordComesInBlocksOf64AndEnds) {
+  controller ctrl({});
+  ctrl_ack_t ack{};
+  auto c = valid_command();
+  c.mode = ctrl_command_t::MODE_RELAY;
+  c.relay_amplitude = 5.0;
+  c.record_samples = 150;
+  ctrl.command(c, ack);
+  zoh_first_order plant{500.0, 250.0, kTs};
+  std::vector<int> counts;
+  std::vector<std::int64_t> first_steps;
+  scalar_sensors_t s{};
+  scalar_actuation_t a{};
+  for (int n = 0; n < 400; ++n) {
+    s.step = n;
+    s.y = plant.y;
+    ctrl.step_scalar(s, a);
+    plant.step(a.u);
+    if (ctrl.record_ready()) {
+      counts.push_back(ctrl.record_block().count);
+      first_steps.push_back(ctrl.record_block().first_step);
+      EXPECT_EQ(ctrl.record_block().last_block, counts.size() == 3 ? 1 : 0);
+      ctrl.record_taken();
+    }
+  }
+  EXPECT_EQ(counts, (std::vector<int>{64, 64, 22}));
+  EXPECT_EQ(first_steps, (std::vector<std::int64_t>{0, 64, 128}));
+}
+
+TEST(Controller, ParkTransformRecoversDqCurrentsAtAnyAngle) {
+  controller ctrl({});
+  ctrl_ack_t ack{};
+  auto c = valid_command();
+  c.loop = ctrl_command_t::LOOP_CURRENT_D;
+  ctrl.command(c, ack);
+  const double id = 1.5, iq = -2.5;
+  for (double theta : {0.0, 0.7, 2.0, 4.0, 6.0}) {
+    // Inverse Park + inverse Clarke (amplitude invariant) to phase currents.
+    const double ia = id * std::cos(theta) - iq * std::sin(theta);
+    const double ib = id * std::cos(theta - 2 * std::numbers::pi / 3) - iq * std::sin(theta - 2 * std::numbers::pi / 3);
+    const double ic = -ia - ib;
+    phase_sensors_t s{};
+    s.phase_current_a[0] = ia;
+    s.phase_current_a[1] = ib;
+    s.phase_current_a[2] = ic;
+    s.rotor_angle_rad = theta;
+    s.dc_link_v = 270.0;
+    phase_actuation_t a{};
+    ctrl.step_phase(s, a);
+    EXPECT_NEAR(ctrl.id_a(), id, 1e-12) << theta;
+    EXPECT_NEAR(ctrl.iq_a(), iq, 1e-12) << theta;
+    EXPECT_EQ(a.inverter_enable, 1);
+    EXPECT_NEAR(a.phase_voltage_v[0] + a.phase_voltage_v[1] + a.phase_voltage_v[2], 0.0, 1e-9);  // no zero sequence
+  }
+}
+
+}  // namespace
+}  // namespace relayrig::firmware

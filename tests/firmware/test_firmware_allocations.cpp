@@ -1,0 +1,56 @@
+// The controller step allocates nothing (it runs once per 80 us period).
+#include <gtest/gtest.h>
+
+#include "firmware/controller.hpp"
+#include "support/alloc_counter.hpp"
+
+namespace relayrig::firmware {
+namespace {
+
+TEST(ControllerStep, ScalarAndPhaseStepsAllocateNothingInAnyMode) {
+  controller ctrl({});
+  ctrl_ack_t ack{};
+  ctrl_command_t c{};
+  c.current_kp = 1.0;
+  c.current_ki = 100.0;
+  c.speed_kp = 0.1;
+  c.speed_ki = 1.0;
+  c.current_limit_a = 10.0;
+  c.voltage_limit_v = 100.0;
+  c.relay_amplitude = 2.0;
+  c.relay_delay_samples = 4;
+  c.relay_filter_tc_s = 2e-4;
+  c.record_samples = 100000;
+  scalar_sensors_t ss{};
+  scalar_actuation_t sa{};
+  phase_sensors_t ps{};
+  ps.dc_link_v = 270.0;
+  phase_actuation_t pa{};
+  std::int64_t step = 0;
+  for (std::int8_t loop : {ctrl_command_t::LOOP_SCALAR, ctrl_command_t::LOOP_CURRENT_D, ctrl_command_t::LOOP_SPEED}) {
+    for (std::int8_t mode : {ctrl_command_t::MODE_CLOSED_LOOP, ctrl_command_t::MODE_RELAY, ctrl_command_t::MODE_STEP}) {
+      c.mode = mode;
+      c.loop = loop;
+      ctrl.command(c, ack);  // commands are latched outside the step (they carry a string)
+      ASSERT_TRUE(ack.accepted) << ack.reason;
+      testing::allocation_scope scope;
+      for (int n = 0; n < 2000; ++n, ++step) {
+        ss.step = ps.step = step;
+        ss.y = 0.001 * (n % 50);
+        ps.phase_current_a[0] = 0.01 * (n % 7);
+        ps.phase_current_a[1] = -0.005 * (n % 7);
+        ps.phase_current_a[2] = -0.005 * (n % 7);
+        ps.rotor_angle_rad = std::fmod(0.01 * n, 6.283);
+        if (loop == ctrl_command_t::LOOP_SCALAR)
+          ctrl.step_scalar(ss, sa);
+        else
+          ctrl.step_phase(ps, pa);
+        if (ctrl.record_ready()) ctrl.record_taken();
+      }
+      EXPECT_EQ(scope.count(), 0) << "loop " << int(loop) << " mode " << int(mode);
+    }
+  }
+}
+
+}  // namespace
+}  // namespace relayrig::firmware
