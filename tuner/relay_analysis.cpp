@@ -161,12 +161,18 @@ relay_analysis analyze_relay_record(const relay_record& rec, const relay_analysi
                       " at the end; last change: period " + text(worst_period_change) + ", amplitude " +
                       text(worst_amplitude_change) + " (within the first " + std::to_string(n) + " samples)");
 
+  // The estimates use the later half of the settled run (at least `need`
+  // cycles): a tolerance loose enough for noisy records also admits the tail of
+  // the transient at the run's start, and the later cycles are the settled ones.
+  first_clean = cycles.size() - std::max<std::size_t>(static_cast<std::size_t>(need), clean / 2);
+  const std::size_t clean_used = cycles.size() - first_clean;
+
   relay_analysis out;
   out.relay_amplitude = 0.5 * (*u_max - *u_min);
   out.first_sample = cycles[first_clean].begin;
   out.span_samples = cycles.back().end - out.first_sample;
   const double ts = opt.sample_time_s;
-  const double k = static_cast<double>(clean);
+  const double k = static_cast<double>(clean_used);
   out.period_samples = static_cast<double>(out.span_samples) / k;
   double high_sum = 0.0, amp_sum = 0.0, bias_sum = 0.0;
   double p_min = 1e300, p_max = 0.0, a_min = 1e300, a_max = 0.0;
@@ -190,7 +196,7 @@ relay_analysis analyze_relay_record(const relay_record& rec, const relay_analysi
   out.fourier = to_nyquist_point(omega, g);
 
   relay_quality& q = out.quality;
-  q.clean_cycles = static_cast<int>(clean);
+  q.clean_cycles = static_cast<int>(clean_used);
   q.period_spread_rel = (p_max - p_min) / out.period_samples;
   q.amplitude_spread_rel = out.amplitude > 0.0 ? (a_max - a_min) / out.amplitude : 0.0;
   q.chatter_removed = chatter;

@@ -68,7 +68,7 @@ struct relay_analysis_options {
 enum class relay_failure { none, bad_record, no_oscillation, too_few_cycles, not_settled };
 
 struct relay_quality {
-  int clean_cycles = 0;               // settled cycles used for the estimates
+  int clean_cycles = 0;               // settled cycles used for the estimates (later half of the run)
   double period_spread_rel = 0.0;     // (max - min)/mean of the cycle periods used
   double amplitude_spread_rel = 0.0;  // (max - min)/mean of the cycle amplitudes used
   // max |G_cycle - G| / |G| over the per-cycle Fourier estimates: how well the
@@ -100,7 +100,7 @@ struct relay_analysis {
 // Detects the settled oscillation at the end of the record (the last run of
 // cycles, rising relay switch to rising relay switch, whose period and amplitude
 // change by less than settle_rel_tol from cycle to cycle) and estimates the
-// Nyquist point from it. Never throws on bad data: a non-finite sample, a
+// Nyquist point from the later half of that run (at least min_clean_cycles). Never throws on bad data: a non-finite sample, a
 // constant relay output or too few settled cycles give a failure with a reason.
 relay_analysis analyze_relay_record(const relay_record& record, const relay_analysis_options& options);
 
