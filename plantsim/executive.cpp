@@ -1,0 +1,184 @@
+#include "plantsim/executive.hpp"
+
+#include <cmath>
+
+#include "bus/contract.hpp"
+#include "plantsim/rng.hpp"
+
+namespace relayrig::plantsim {
+
+const char* to_string(actuation_verdict v) {
+  switch (v) {
+    case actuation_verdict::accepted: return "accepted";
+    case actuation_verdict::duplicate: return "duplicate";
+    case actuation_verdict::stale: return "stale";
+    case actuation_verdict::future_step: return "answer to a step never published";
+    case actuation_verdict::non_finite: return "non-finite command";
+    case actuation_verdict::out_of_range: return "command out of range";
+  }
+  return "?";
+}
+
+plant_executive::plant_executive(const plant_config& config, std::uint64_t run_seed)
+    : config_(config), run_seed_(run_seed) {
+  if (config_.machine == machine_kind::first_order) {
+    fo_ = std::make_unique<first_order_plant>(config_);
+    delay_ = 0;
+  } else {
+    drive_ = std::make_unique<drive_plant>(config_);
+    sensors_ = std::make_unique<drive_sensors>(config_.sensors, experiment_seed(run_seed_, 0));
+    delay_ = config_.inverter.converter_delay_steps;
+  }
+}
+
+std::int64_t plant_executive::step() const { return drive_ ? drive_->step_index() : fo_->step_index(); }
+double plant_executive::time_s() const { return drive_ ? drive_->time_s() : fo_->time_s(); }
+std::int32_t plant_executive::faults() const { return drive_ ? drive_->faults() : fo_faults_; }
+
+void plant_executive::fill(phase_sensors_t& s) {
+  const phase_sample m = sensors_->sample(*drive_);
+  s.step = step();
+  s.utime = static_cast<std::int64_t>(std::llround(time_s() * 1e6));
+  s.retransmit = 0;
+  for (int k = 0; k < 3; ++k) s.phase_current_a[k] = m.phase_current_a[static_cast<std::size_t>(k)];
+  s.rotor_angle_rad = m.rotor_angle_rad;
+  s.dc_link_v = m.dc_link_v;
+  s.fault_flags = faults();
+  newest_published_ = s.step;
+}
+
+void plant_executive::fill(scalar_sensors_t& s) {
+  s.step = step();
+  s.utime = static_cast<std::int64_t>(std::llround(time_s() * 1e6));
+  s.retransmit = 0;
+  s.y = fo_->output();
+  s.fault_flags = fo_faults_;
+  newest_published_ = s.step;
+}
+
+void plant_executive::bad_command(const char* cause) {
+  ++counters_.rejected;
+  if (drive_) drive_->latch_fault(bus::kFaultBadCommand, cause);
+  else fo_faults_ |= bus::kFaultBadCommand;
+  last_ = held_command{};  // inverter disabled, scalar input 0
+}
+
+actuation_verdict plant_executive::check_order(std::int64_t j) {
+  if (j > newest_published_ || j < 0) {
+    bad_command("bad command: answer to a step never published");
+    return actuation_verdict::future_step;
+  }
+  if (j == newest_accepted_) return ++counters_.duplicates, actuation_verdict::duplicate;
+  if (j < newest_accepted_) return ++counters_.stale, actuation_verdict::stale;
+  return actuation_verdict::accepted;
+}
+
+actuation_verdict plant_executive::accept(const phase_actuation_t& a) {
+  if (!drive_) {
+    bad_command("bad command: phase actuation for a first-order plant");
+    return actuation_verdict::out_of_range;
+  }
+  const std::int64_t j = a.answers_step;
+  if (const auto v = check_order(j); v != actuation_verdict::accepted) return v;
+  for (int k = 0; k < 3; ++k)
+    if (!std::isfinite(a.phase_voltage_v[k]) || !std::isfinite(a.duty[k])) {
+      bad_command("bad command: non-finite actuation (NaN or Inf)");
+      return actuation_verdict::non_finite;
+    }
+  held_command h;
+  h.acts_on_step = j + delay_;
+  if (a.inverter_enable == 0) {
+    h.drive.command = inverter_command::disabled;
+  } else if (a.active_short != 0) {
+    h.drive.command = inverter_command::short_circuit;
+  } else if (a.command_kind == 1) {
+    h.drive.command = inverter_command::pole_voltages;
+    for (int k = 0; k < 3; ++k) h.drive.pole_v[k] = a.phase_voltage_v[k];
+  } else if (a.command_kind == 2) {
+    for (int k = 0; k < 3; ++k)
+      if (a.duty[k] < 0.0 || a.duty[k] > 1.0) {
+        bad_command("bad command: duty cycle outside [0, 1]");
+        return actuation_verdict::out_of_range;
+      }
+    // Average leg voltage of a duty cycle, on the link voltage of the moment.
+    h.drive.command = inverter_command::pole_voltages;
+    const double vdc = drive_->dc_link_v();
+    for (int k = 0; k < 3; ++k) h.drive.pole_v[k] = (a.duty[k] - 0.5) * vdc;
+  } else {
+    bad_command("bad command: command_kind is neither 1 (voltages) nor 2 (duties)");
+    return actuation_verdict::out_of_range;
+  }
+  newest_accepted_ = j;
+  slot_for(h.acts_on_step) = h;
+  ++counters_.accepted;
+  return actuation_verdict::accepted;
+}
+
+actuation_verdict plant_executive::accept(const scalar_actuation_t& a) {
+  if (!fo_) {
+    bad_command("bad command: scalar actuation for a machine plant");
+    return actuation_verdict::out_of_range;
+  }
+  const std::int64_t j = a.answers_step;
+  if (const auto v = check_order(j); v != actuation_verdict::accepted) return v;
+  if (!std::isfinite(a.u)) {
+    bad_command("bad command: non-finite actuation (NaN or Inf)");
+    return actuation_verdict::non_finite;
+  }
+  held_command h;
+  h.acts_on_step = j + delay_;
+  h.u = a.enable ? a.u : 0.0;
+  newest_accepted_ = j;
+  slot_for(h.acts_on_step) = h;
+  ++counters_.accepted;
+  return actuation_verdict::accepted;
+}
+
+void plant_executive::advance() {
+  const std::int64_t k = step();
+  held_command& h = slot_for(k);
+  if (h.acts_on_step == k) {
+    last_ = h;
+  } else if (k >= delay_) {
+    ++counters_.late_commands;  // hold the last command, as a real inverter does
+  }
+  h.acts_on_step = -1;
+  if (drive_) {
+    drive_->step(last_.drive);
+  } else {
+    fo_->step(fo_faults_ ? 0.0 : last_.u);
+  }
+}
+
+void plant_executive::watchdog() {
+  if (drive_) drive_->latch_fault(bus::kFaultWatchdog, "watchdog: controller silent");
+  else fo_faults_ |= bus::kFaultWatchdog;
+  last_ = held_command{};
+}
+
+void plant_executive::apply_scenario(const scenario_t& s) {
+  if (s.seed != 0) run_seed_ = static_cast<std::uint64_t>(s.seed);
+  if (s.reset) {
+    ++counters_.experiments;
+    if (drive_) {
+      drive_->reset();
+      sensors_->reseed(experiment_seed(run_seed_, static_cast<std::uint64_t>(counters_.experiments)));
+    } else {
+      fo_->reset();
+      fo_faults_ = 0;
+    }
+    for (auto& p : pending_) p = held_command{};
+    last_ = held_command{};
+    newest_published_ = -1;
+    newest_accepted_ = -1;
+  }
+  if (drive_) {
+    if (s.load_resistance_ohm > 0 && std::isfinite(s.load_resistance_ohm))
+      drive_->set_load_resistance(s.load_resistance_ohm);
+    drive_->set_load_torque(s.load_torque_nm);
+    drive_->set_rotor_locked(s.rotor_locked != 0);
+    drive_->set_load_connected(s.load_connected != 0);
+  }
+}
+
+}  // namespace relayrig::plantsim

@@ -1,0 +1,118 @@
+// The I/O-free core of `plantsim run`: one plant (drive or first-order), its
+// sensors, the converter's command pipeline and the gate that validates
+// actuation. The LCM loop (run.hpp) only moves messages in and out of it.
+//
+// Pipeline: the answer to sensors of step j acts during step j + d, where d is
+// the preset's converter_delay_steps (1 for a drive, 0 for the first-order
+// plant). advance() integrates step k with the command held for k; when none
+// arrived (a late controller in realtime mode) the last command is held.
+//
+// Real-time safe: fill(), accept(), advance() and apply_scenario() allocate
+// nothing and lock nothing.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <optional>
+
+#include "plantsim/first_order.hpp"
+#include "plantsim/params.hpp"
+#include "plantsim/plant.hpp"
+#include "plantsim/sensors.hpp"
+#include "relayrig/phase_actuation_t.hpp"
+#include "relayrig/phase_sensors_t.hpp"
+#include "relayrig/scalar_actuation_t.hpp"
+#include "relayrig/scalar_sensors_t.hpp"
+#include "relayrig/scenario_t.hpp"
+
+namespace relayrig::plantsim {
+
+enum class actuation_verdict {
+  accepted,
+  duplicate,     // an answer to a step whose answer is already held (retransmit echo): dropped
+  stale,         // an answer older than one already accepted (reordered on the bus): dropped
+  future_step,   // an answer to a step never published: bad-command fault, dropped
+  non_finite,    // NaN or Inf in a command: bad-command fault, never integrated
+  out_of_range,  // unknown command_kind or a duty outside [0, 1]: bad-command fault, dropped
+};
+const char* to_string(actuation_verdict v);
+
+struct executive_counters {
+  std::int64_t accepted = 0;
+  std::int64_t duplicates = 0;
+  std::int64_t stale = 0;
+  std::int64_t rejected = 0;       // future, non-finite, out-of-range (each also a fault)
+  std::int64_t late_commands = 0;  // periods that began without their command (last one held)
+  std::int64_t experiments = 0;    // resets so far (the experiment index of the noise seed)
+};
+
+class plant_executive {
+ public:
+  plant_executive(const plant_config& config, std::uint64_t run_seed);
+
+  bool scalar() const { return fo_ != nullptr; }
+  int converter_delay_steps() const { return delay_; }
+  std::int64_t step() const;
+  double time_s() const;
+  std::int32_t faults() const;
+
+  /// Sensors of the current step k (the plant's state at the start of period k).
+  void fill(phase_sensors_t& s);
+  void fill(scalar_sensors_t& s);
+
+  /// Validates an answer to sensors of step `answers_step`; an accepted answer
+  /// becomes the command of step answers_step + delay.
+  actuation_verdict accept(const phase_actuation_t& a);
+  actuation_verdict accept(const scalar_actuation_t& a);
+
+  /// True when the command that acts during the current step is held.
+  bool command_ready() const { return slot_for(step()).acts_on_step == step(); }
+  /// The step whose answer the current step needs (step - delay), or -1 at the start.
+  std::int64_t awaited_answer() const { return step() - delay_; }
+
+  /// Integrates the current step with its command (or the last one, counted
+  /// late) and moves to the next step.
+  void advance();
+
+  /// Latches the watchdog fault (controller silent): inverter disabled.
+  void watchdog();
+
+  /// Applies a scenario at a step boundary (reset, clutch, load, lock, seed).
+  void apply_scenario(const scenario_t& s);
+
+  const executive_counters& counters() const { return counters_; }
+  drive_plant* drive() { return drive_.get(); }
+  const drive_plant* drive() const { return drive_.get(); }
+  first_order_plant* first_order() { return fo_.get(); }
+  const plant_config& config() const { return config_; }
+
+ private:
+  struct held_command {
+    std::int64_t acts_on_step = -1;
+    drive_command drive{};
+    double u = 0;
+  };
+  void bad_command(const char* cause);
+  /// accepted if answer j is the next one in order; otherwise the verdict (counted).
+  actuation_verdict check_order(std::int64_t j);
+  // Answers may arrive one step ahead of their use (two in flight): a small ring
+  // of held commands keyed by the step they act on.
+  held_command& slot_for(std::int64_t k) { return pending_[static_cast<std::size_t>(k & 3)]; }
+  const held_command& slot_for(std::int64_t k) const { return pending_[static_cast<std::size_t>(k & 3)]; }
+
+  plant_config config_;
+  std::unique_ptr<drive_plant> drive_;
+  std::unique_ptr<first_order_plant> fo_;
+  std::unique_ptr<drive_sensors> sensors_;
+  int delay_ = 1;
+  std::uint64_t run_seed_ = 0;
+  std::array<held_command, 4> pending_{};
+  held_command last_{};
+  std::int64_t newest_published_ = -1;
+  std::int64_t newest_accepted_ = -1;
+  std::int32_t fo_faults_ = 0;
+  executive_counters counters_{};
+};
+
+}  // namespace relayrig::plantsim

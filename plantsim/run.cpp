@@ -1,0 +1,393 @@
+#include "plantsim/run.hpp"
+
+#include <sched.h>
+#include <sys/mman.h>
+#include <sys/prctl.h>
+#include <time.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <csignal>
+#include <cstdio>
+#include <cstring>
+#include <ostream>
+
+#include <nlohmann/json.hpp>
+
+#include "bus/codec.hpp"
+#include "bus/contract.hpp"
+#include "bus/heartbeat.hpp"
+#include "bus/lcm_bus.hpp"
+#include "bus/lockstep.hpp"
+#include "plantsim/executive.hpp"
+#include "relayrig/ground_truth_t.hpp"
+#include "relayrig/plant_status_t.hpp"
+#include "relayrig/scenario_t.hpp"
+
+namespace relayrig::plantsim {
+namespace {
+
+std::atomic<bool> g_stop{false};
+extern "C" void on_signal(int) { g_stop.store(true); }
+
+std::int64_t wall_utime() {
+  return std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+std::int64_t mono_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
+}
+
+/// Lateness of period starts, 1 us bins up to 20 ms (fixed storage: no allocation in the loop).
+struct lateness_histogram {
+  static constexpr int kBins = 20000;
+  std::array<std::int64_t, kBins + 1> bins{};
+  std::int64_t count = 0;
+  std::int64_t max_ns = 0;
+  void add(std::int64_t ns) {
+    if (ns < 0) ns = 0;
+    max_ns = std::max(max_ns, ns);
+    ++count;
+    ++bins[static_cast<std::size_t>(std::min<std::int64_t>(ns / 1000, kBins))];
+  }
+  double quantile_us(double q) const {
+    if (count == 0) return 0;
+    const auto target = static_cast<std::int64_t>(std::ceil(q * static_cast<double>(count)));
+    std::int64_t acc = 0;
+    for (int i = 0; i <= kBins; ++i) {
+      acc += bins[static_cast<std::size_t>(i)];
+      if (acc >= target) return i;  // lower edge of the bin [us]
+    }
+    return kBins;
+  }
+};
+
+/// Scenario commands arrive in a bus callback and are applied at the next step
+/// boundary, in order (a small ring; the oldest is dropped, and counted, when full).
+struct scenario_inbox {
+  std::array<scenario_t, 8> ring{};
+  int head = 0, size = 0;
+  std::int64_t dropped = 0;
+  void push(const scenario_t& s) {
+    if (size == static_cast<int>(ring.size())) {
+      head = (head + 1) % static_cast<int>(ring.size());
+      --size;
+      ++dropped;
+    }
+    ring[static_cast<std::size_t>((head + size) % static_cast<int>(ring.size()))] = s;
+    ++size;
+  }
+  bool pop(scenario_t& out) {
+    if (size == 0) return false;
+    out = ring[static_cast<std::size_t>(head)];
+    head = (head + 1) % static_cast<int>(ring.size());
+    --size;
+    return true;
+  }
+};
+
+class plant_process {
+ public:
+  plant_process(const run_options& o, std::ostream& err)
+      : o_(o),
+        err_(err),
+        bus_(o.lcm_url),
+        ex_(o.config, o.seed),
+        heartbeat_(bus_, o.rig_id, "plantsim"),
+        status_channel_(bus::channel(o.rig_id, bus::channel_name::kPlantStatus)),
+        truth_channel_(bus::channel(o.rig_id, bus::channel_name::kGroundTruth)) {
+    bus_.subscribe<scenario_t>(bus::channel(o.rig_id, bus::channel_name::kScenario),
+                               [this](const scenario_t& s, const bus::message_info&) { inbox_.push(s); });
+    status_.preset = o.config.name;
+    status_.trip_cause.reserve(200);
+    status_.sample_time_s = o.config.sample_time_s;
+    hb_state_.reserve(96);
+  }
+
+  int run(std::ostream& out) {
+    std::signal(SIGINT, on_signal);
+    std::signal(SIGTERM, on_signal);
+    publish_ground_truth();
+    const auto t0 = std::chrono::steady_clock::now();
+    if (ex_.scalar()) {
+      o_.realtime ? realtime_loop<scalar_sensors_t, scalar_actuation_t>(bus::channel_name::kScalarSensors,
+                                                                       bus::channel_name::kScalarActuation)
+                  : lockstep_loop<scalar_sensors_t, scalar_actuation_t>(bus::channel_name::kScalarSensors,
+                                                                       bus::channel_name::kScalarActuation);
+    } else {
+      o_.realtime ? realtime_loop<phase_sensors_t, phase_actuation_t>(bus::channel_name::kSensors,
+                                                                     bus::channel_name::kActuation)
+                  : lockstep_loop<phase_sensors_t, phase_actuation_t>(bus::channel_name::kSensors,
+                                                                     bus::channel_name::kActuation);
+    }
+    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    publish_status();
+    out << summary(elapsed).dump(2) << "\n";
+    return 0;
+  }
+
+ private:
+  bool done() const { return g_stop.load(std::memory_order_relaxed) || (o_.steps >= 0 && steps_done_ >= o_.steps); }
+
+  /// Everything between two steps that is not the exchange: scenario commands
+  /// (at the step boundary), status ~10 Hz and after changes, heartbeat 1 Hz,
+  /// ground truth on change.
+  void between_steps() {
+    scenario_t s;
+    bool changed = false;
+    while (inbox_.pop(s)) {
+      ex_.apply_scenario(s);
+      status_.last_request_id = s.request_id;
+      if (s.mode != (o_.realtime ? scenario_t::MODE_REALTIME : scenario_t::MODE_LOCKSTEP)) ++mode_mismatches_;
+      changed = true;
+    }
+    if (ex_.faults() != last_faults_) {
+      last_faults_ = ex_.faults();
+      changed = true;
+    }
+    const auto now = std::chrono::steady_clock::now();
+    if (changed || now - last_status_ >= std::chrono::milliseconds(100)) {
+      last_status_ = now;
+      publish_status();
+      if ((now - last_heartbeat_) >= std::chrono::seconds(1) || !heartbeat_sent_) {
+        last_heartbeat_ = now;
+        heartbeat_sent_ = true;
+        char buf[96];
+        std::snprintf(buf, sizeof buf, "%s step %lld", o_.realtime ? "realtime" : "lockstep",
+                      static_cast<long long>(ex_.step()));
+        hb_state_.assign(buf);
+        heartbeat_.publish(hb_state_);
+      }
+      if (truth_changed()) publish_ground_truth();
+    }
+  }
+
+  bool truth_changed() const {
+    const auto* d = ex_.drive();
+    if (!d) return false;
+    return d->total_inertia_kgm2() != truth_inertia_ || d->total_friction_nms() != truth_friction_;
+  }
+
+  void publish_status() {
+    status_.utime = wall_utime();
+    status_.mode = o_.realtime ? scenario_t::MODE_REALTIME : scenario_t::MODE_LOCKSTEP;
+    status_.step = ex_.step();
+    status_.time_s = ex_.time_s();
+    status_.fault_flags = ex_.faults();
+    const auto* d = ex_.drive();
+    status_.trip_cause.assign(d ? d->trip_cause() : (ex_.faults() ? "fault latched" : ""));
+    status_.load_connected = d && d->load_connected() ? 1 : 0;
+    status_.inverter_enabled = d ? (d->inverter_enabled() ? 1 : 0) : (ex_.faults() ? 0 : 1);
+    status_.speed_rad_s = d ? d->state()[sx::omega_m_rad_s] : 0.0;
+    status_.lockstep_timeouts = timeouts_;
+    status_.retransmits = retransmits_;
+    status_.watchdog_trips = watchdog_trips_;
+    status_.deadline_misses = deadline_misses_;
+    status_.late_commands = ex_.counters().late_commands;
+    status_.rejected_messages = bus_.total_rejections().total() + ex_.counters().rejected + ex_.counters().stale;
+    bus_.publish(status_channel_, status_);
+  }
+
+  void publish_ground_truth() {
+    ground_truth_t g{};
+    const auto& c = o_.config;
+    g.utime = wall_utime();
+    g.preset = c.name;
+    g.machine = to_string(c.machine);
+    g.sample_time_s = c.sample_time_s;
+    g.converter_delay_steps = ex_.converter_delay_steps();
+    g.parameters_json = c.parameters_json;
+    if (const auto* d = ex_.drive()) {
+      g.rs_ohm = c.motor.rs_ohm;
+      g.ld_h = c.motor.ld_h;
+      g.lq_h = c.motor.lq_h;
+      g.flux_wb = c.motor.flux_wb;
+      g.pole_pairs = c.motor.pole_pairs;
+      g.inertia_kgm2 = truth_inertia_ = d->total_inertia_kgm2();
+      g.friction_nms = truth_friction_ = d->total_friction_nms();
+      g.dc_link_v = c.inverter.dc_link_v;
+    } else {
+      g.k = c.first_order.k;
+      g.p = c.first_order.p;
+      g.dead_time_s = c.first_order.dead_time_s;
+    }
+    bus_.publish(truth_channel_, g);
+  }
+
+  template <class Sensors, class Actuation>
+  void lockstep_loop(std::string_view sensors_name, std::string_view actuation_name) {
+    bus::lockstep_config lc;
+    lc.timeout = std::chrono::microseconds(o_.timeout_us);
+    lc.watchdog_timeouts = o_.watchdog_timeouts;
+    bus::lockstep_plant_link<Sensors, Actuation> link(bus_, bus::channel(o_.rig_id, sensors_name),
+                                                      bus::channel(o_.rig_id, actuation_name), lc);
+    Sensors s{};
+    Actuation a{};
+    ex_.fill(s);
+    link.publish(s);
+    while (!done()) {
+      const std::int64_t j = ex_.awaited_answer();
+      if (j >= 0 && !ex_.command_ready()) {
+        // The single bounded wait of the step (retransmits inside on timeout).
+        if (link.wait_for_answer(j, a) == bus::wait_status::watchdog) {
+          ++watchdog_trips_;
+          ex_.watchdog();
+        } else {
+          ex_.accept(a);
+        }
+      } else {
+        bus_.wait(std::chrono::microseconds(0));  // nothing to wait for: only dispatch (scenario)
+      }
+      ex_.advance();
+      ++steps_done_;
+      between_steps();
+      ex_.fill(s);
+      link.publish(s);
+      timeouts_ = link.stats().timeouts;
+      retransmits_ = link.stats().retransmits;
+    }
+    const auto& st = link.stats();
+    link_answers_ = st.answers;
+    link_duplicates_ = st.duplicates;
+    link_stale_ = st.stale;
+    link_unexpected_ = st.unexpected;
+  }
+
+  void setup_realtime() {
+    if (prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL) != 0)
+      err_ << "warning: PR_SET_TIMERSLACK refused (" << std::strerror(errno) << "): wake-ups ~50 us late\n";
+    if (o_.lock_memory && mlockall(MCL_CURRENT | MCL_FUTURE) != 0)
+      err_ << "warning: mlockall refused (" << std::strerror(errno) << "): page faults may delay periods\n";
+    if (o_.rt_priority > 0) {
+      sched_param sp{};
+      sp.sched_priority = o_.rt_priority;
+      if (sched_setscheduler(0, SCHED_FIFO, &sp) != 0)
+        err_ << "warning: SCHED_FIFO priority " << o_.rt_priority << " refused (" << std::strerror(errno)
+             << "): running SCHED_OTHER\n";
+      else
+        rt_granted_ = true;
+    }
+  }
+
+  template <class Sensors, class Actuation>
+  void realtime_loop(std::string_view sensors_name, std::string_view actuation_name) {
+    setup_realtime();
+    const std::string sensors_channel = bus::channel(o_.rig_id, sensors_name);
+    bus_.subscribe<Actuation>(bus::channel(o_.rig_id, actuation_name),
+                              [this](const Actuation& a, const bus::message_info&) { ex_.accept(a); });
+    const std::int64_t period_ns = std::llround(o_.config.sample_time_s * 1e9);
+    const std::int64_t spin_ns = static_cast<std::int64_t>(o_.spin_us) * 1000;
+    Sensors s{};
+    std::array<std::uint8_t, 512> buf{};
+    auto publish = [&] {
+      ex_.fill(s);
+      const int n = bus::encode(s, buf);
+      if (n > 0) bus_.publish_raw(sensors_channel.c_str(), buf.data(), n);
+    };
+    publish();
+    std::int64_t deadline = mono_ns() + period_ns;
+    while (!done()) {
+      // Wait on the bus (commands arrive meanwhile) until shortly before the
+      // deadline, then spin: absolute deadlines, no drift.
+      for (std::int64_t now = mono_ns(); now < deadline - spin_ns; now = mono_ns())
+        bus_.wait(std::chrono::microseconds((deadline - spin_ns - now) / 1000));
+      while (mono_ns() < deadline) bus_.wait(std::chrono::microseconds(0));
+      const std::int64_t late = mono_ns() - deadline;
+      lateness_.add(late);
+      if (late >= period_ns) ++deadline_misses_;
+      ex_.advance();
+      ++steps_done_;
+      between_steps();
+      publish();
+      deadline += period_ns;
+      // After a long stall (hypervisor, page fault) do not try to catch up by
+      // running periods back to back: skip them, counted as misses.
+      const std::int64_t behind = mono_ns() - deadline;
+      if (behind > 10 * period_ns) {
+        const std::int64_t skipped = behind / period_ns;
+        deadline_misses_ += skipped;
+        deadline += skipped * period_ns;
+      }
+    }
+  }
+
+  nlohmann::json summary(double elapsed_s) const {
+    const auto& c = ex_.counters();
+    nlohmann::json j = {
+        {"mode", o_.realtime ? "realtime" : "lockstep"},
+        {"preset", o_.config.name},
+        {"rig_id", o_.rig_id},
+        {"steps", steps_done_},
+        {"elapsed_s", elapsed_s},
+        {"steps_per_s", elapsed_s > 0 ? static_cast<double>(steps_done_) / elapsed_s : 0.0},
+        {"converter_delay_steps", ex_.converter_delay_steps()},
+        {"answers_accepted", c.accepted},
+        {"late_commands", c.late_commands},
+        {"rejected_commands", c.rejected},
+        {"bus_rejected_messages", bus_.total_rejections().total()},
+        {"faults", ex_.faults()},
+        {"trip_cause", ex_.drive() ? ex_.drive()->trip_cause() : ""},
+        {"scenario_mode_mismatches", mode_mismatches_},
+        {"scenarios_dropped", inbox_.dropped},
+    };
+    if (o_.realtime) {
+      j["deadline_misses"] = deadline_misses_;
+      j["lateness_us"] = {{"p50", lateness_.quantile_us(0.5)},
+                          {"p99", lateness_.quantile_us(0.99)},
+                          {"max", static_cast<double>(lateness_.max_ns) / 1000.0}};
+      j["sched_fifo"] = rt_granted_;
+      j["stale_answers"] = c.stale;
+      j["duplicate_answers"] = c.duplicates;
+    } else {
+      j["duplicate_answers"] = link_duplicates_;
+      j["reordered_answers"] = link_stale_ + link_unexpected_ + c.stale;
+      j["lost_answers"] = watchdog_trips_;
+      j["timeouts"] = timeouts_;
+      j["retransmits"] = retransmits_;
+      j["watchdog_trips"] = watchdog_trips_;
+    }
+    return j;
+  }
+
+  run_options o_;
+  std::ostream& err_;
+  bus::lcm_bus bus_;
+  plant_executive ex_;
+  bus::heartbeat_publisher heartbeat_;
+  std::string status_channel_, truth_channel_;
+  scenario_inbox inbox_;
+  plant_status_t status_{};
+  std::string hb_state_;
+  std::chrono::steady_clock::time_point last_status_{}, last_heartbeat_{};
+  bool heartbeat_sent_ = false;
+  std::int32_t last_faults_ = 0;
+  double truth_inertia_ = 0, truth_friction_ = 0;
+  std::int64_t steps_done_ = 0;
+  std::int64_t timeouts_ = 0, retransmits_ = 0, watchdog_trips_ = 0, deadline_misses_ = 0;
+  std::int64_t link_answers_ = 0, link_duplicates_ = 0, link_stale_ = 0, link_unexpected_ = 0;
+  std::int64_t mode_mismatches_ = 0;
+  lateness_histogram lateness_{};
+  bool rt_granted_ = false;
+};
+
+}  // namespace
+
+int run_plant(const run_options& o, std::ostream& out, std::ostream& err) {
+  try {
+    // The process object is large (histogram); keep it off the stack.
+    auto p = std::make_unique<plant_process>(o, err);
+    return p->run(out);
+  } catch (const bus::bus_error& e) {
+    err << "error: " << e.what() << "\n";
+    return 2;
+  }
+}
+
+}  // namespace relayrig::plantsim

@@ -1,0 +1,32 @@
+// `plantsim run`: the plant process on the LCM bus, in lockstep with the
+// controller or paced by the wall clock (docs/plantsim.md). Not real-time as a
+// whole: the loop inside is (it waits in exactly one place per step, bounded).
+#pragma once
+
+#include <cstdint>
+#include <iosfwd>
+#include <string>
+
+#include "plantsim/params.hpp"
+
+namespace relayrig::plantsim {
+
+struct run_options {
+  plant_config config;
+  std::string rig_id;
+  bool realtime = false;
+  std::string lcm_url;
+  std::int64_t steps = -1;        // end after this many steps (-1: run until SIGINT/SIGTERM)
+  std::uint64_t seed = 1;         // run seed of the sensor noise
+  int timeout_us = 20000;         // lockstep: wait before re-publishing
+  int watchdog_timeouts = 25;     // lockstep: consecutive timeouts before the watchdog trips
+  int rt_priority = 0;            // realtime: SCHED_FIFO priority (0 = do not ask)
+  bool lock_memory = false;       // realtime: mlockall
+  int spin_us = 50;               // realtime: spin this long before each deadline
+};
+
+/// Runs until `steps` are done or a signal; prints the JSON summary on `out`.
+/// Returns the process exit code.
+int run_plant(const run_options& o, std::ostream& out, std::ostream& err);
+
+}  // namespace relayrig::plantsim

@@ -1,0 +1,19 @@
+# plantsim tests: physical invariants of the models, the run-path pipeline, bad
+# input, and (in its own binary, with a counting global allocator) zero heap
+# allocations on the real-time path.
+add_library(relayrig_plantsim_test_support INTERFACE)
+target_include_directories(relayrig_plantsim_test_support INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
+
+add_executable(plantsim_physics_test physics_test.cpp)
+target_link_libraries(plantsim_physics_test PRIVATE relayrig_plantsim relayrig_plantsim_test_support GTest::gtest_main)
+gtest_discover_tests(plantsim_physics_test DISCOVERY_TIMEOUT 60)
+
+add_executable(plantsim_input_test bad_input_test.cpp sensors_test.cpp)
+target_link_libraries(plantsim_input_test PRIVATE relayrig_plantsim relayrig_plantsim_test_support GTest::gtest_main)
+gtest_discover_tests(plantsim_input_test DISCOVERY_TIMEOUT 60)
+
+# Own binary: the shared counting allocator replaces the global operator new/delete.
+add_executable(plantsim_zero_allocation_test zero_allocation_test.cpp)
+target_link_libraries(plantsim_zero_allocation_test PRIVATE relayrig_plantsim relayrig_plantsim_test_support
+                      relayrig_alloc_counter GTest::gtest_main)
+gtest_discover_tests(plantsim_zero_allocation_test DISCOVERY_TIMEOUT 60)
