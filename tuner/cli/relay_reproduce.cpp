@@ -15,32 +15,14 @@
 #include "tuner/cli/commands.hpp"
 #include "tuner/cli/common.hpp"
 #include "tuner/nyquist_design.hpp"
+#include "tuner/relay_seed1_tables.hpp"
 
 namespace relayrig::tuner::cli {
 namespace {
 
 constexpr double pi = std::numbers::pi;
-constexpr double ts_s = 80e-6;          // [s] seed 1 section 4.2
-constexpr double filter_tc_s = ts_s / 0.3;  // [s] seed 1 eq. 19 with lg 0.5 ~ -0.3 (errata)
-const first_order_plant seed_plant{500.0, 250.0, 0.0};  // seed 1 eq. 25
-
-// seed 1 Table 1 as printed: tau [us], omega [Hz], A_omega, phi_omega [rad], omega_n [Hz], zeta, "K_i" (= 1/T_i), K_p.
-struct table1_row {
-  double tau_us, omega_hz, a_omega, phi_omega, omega_n_hz, zeta, ki_printed, kp;
-};
-constexpr table1_row printed_table1[] = {
-    {80, 781.25, 0.1307, -1.8293, 886.9, 2.416, 1331, 7.383},  {240, 520.83, 0.2052, -1.6377, 598.7, 1.360, 1606, 4.373},
-    {400, 390.63, 0.2757, -1.5794, 436.3, 1.098, 1388, 3.157}, {560, 312.50, 0.3491, -1.5588, 342.3, 0.971, 1164, 2.463},
-    {720, 271.74, 0.4048, -1.4842, 300.9, 0.817, 1193, 2.024}};
-// seed 1 Table 2 as printed (the tau = 400 us test): phi_m [deg], omega_n [Hz], zeta, "K_i", K_p.
-struct table2_row {
-  double pm_deg, omega_n_hz, zeta, ki_printed, kp;
-};
-constexpr table2_row printed_table2[] = {{60.0, 437.4, 1.097, 1388, 3.157},
-                                         {52.5, 470.1, 0.884, 1848, 2.897},
-                                         {45.0, 489.2, 0.703, 2409, 2.588},
-                                         {37.5, 513.9, 0.546, 3138, 2.234},
-                                         {30.0, 546.5, 0.406, 4161, 1.842}};
+constexpr double ts_s = seed1::sample_time_s;
+const first_order_plant seed_plant = seed1::plant;
 
 nlohmann::json cell(const nlohmann::json& paper, double computed) {
   nlohmann::json c = {{"paper", paper}, {"computed", number_or_null(computed)}};
@@ -59,12 +41,7 @@ std::string fmt(const char* f, double a, double b) {
 }
 
 relay_identification seed_experiment(int delay_samples) {
-  relay_experiment_config cfg;
-  cfg.sample_time_s = ts_s;
-  cfg.relay_amplitude = 5.0;  // any U: the identified point does not depend on it (linear plant)
-  cfg.loop_delay_samples = delay_samples;
-  cfg.filter_tc_s = filter_tc_s;
-  cfg.filter = loop_filter::tustin;
+  const auto cfg = seed1::relay_config(delay_samples);
   auto id = identify_by_relay(seed_plant, cfg);
   if (!id.experiment.settled) throw no_answer("relay oscillation", id.experiment.failure_reason);
   return id;
@@ -102,7 +79,7 @@ std::vector<std::string> common_errata() {
 nlohmann::json table1() {
   nlohmann::json rows = nlohmann::json::array();
   double worst_df_phase = 0.0, ratio_min = 1e9, ratio_max = 0.0;
-  for (const auto& r : printed_table1) {
+  for (const auto& r : seed1::table1) {
     const int m = static_cast<int>(std::lround(r.tau_us * 1e-6 / ts_s));
     const auto id = seed_experiment(m);
     const auto paper_point = paper_convention(id.describing_function);
@@ -117,7 +94,7 @@ nlohmann::json table1() {
         {"period_samples", cell(1.0 / (r.omega_hz * ts_s), id.experiment.period_samples)},
         {"omega_hz", cell(r.omega_hz, w / (2.0 * pi))},
         {"A_omega", cell(r.a_omega, paper_point.magnitude)},
-        {"phi_omega_rad", cell(r.phi_omega, id.describing_function.phase_rad)},
+        {"phi_omega_rad", cell(r.phi_omega_rad, id.describing_function.phase_rad)},
         {"omega_n_hz", cell(r.omega_n_hz, hz(achieved_bandwidth_rad_s(design, seed_plant, ts_s, w)))},
         {"zeta", cell(r.zeta, paper_zeta(design))},
         {"Ki_printed", cell(r.ki_printed, 1.0 / design.ti_s)},
@@ -146,16 +123,16 @@ nlohmann::json table1() {
 }
 
 nlohmann::json table2() {
-  const auto id = seed_experiment(5);  // tau = 400 us
+  const auto id = seed_experiment(seed1::table2_delay_samples);  // tau = 400 us
   const auto paper_point = paper_convention(id.describing_function);
   const double w = id.experiment.omega_rad_s;
   nlohmann::json rows = nlohmann::json::array();
-  for (const auto& r : printed_table2) {
-    const double pm = r.pm_deg * pi / 180.0;
+  for (const auto& r : seed1::table2) {
+    const double pm = r.phase_margin_deg * pi / 180.0;
     const auto design = design_pi_from_point(paper_point, pm).gains;
     const auto fourier = design_pi_from_point(id.fourier, pm).gains;
     rows.push_back({
-        {"phi_m_deg", cell(r.pm_deg, r.pm_deg)},
+        {"phi_m_deg", cell(r.phase_margin_deg, r.phase_margin_deg)},
         {"omega_n_hz", cell(r.omega_n_hz, hz(achieved_bandwidth_rad_s(design, seed_plant, ts_s, w)))},
         {"zeta", cell(r.zeta, paper_zeta(design))},
         {"Ki_printed", cell(r.ki_printed, 1.0 / design.ti_s)},

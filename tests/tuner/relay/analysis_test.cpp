@@ -10,22 +10,15 @@
 
 #include "tuner/campaign.hpp"
 #include "tuner/relay_analysis.hpp"
+#include "tuner/relay_seed1_tables.hpp"
 #include "tuner/relay_simulation.hpp"
 
 namespace relayrig::tuner {
 namespace {
 
-constexpr double ts = 80e-6;
-const first_order_plant seed_plant{500.0, 250.0, 0.0};
-
-relay_experiment_config seed_config(int m) {
-  relay_experiment_config c;
-  c.sample_time_s = ts;
-  c.relay_amplitude = 5.0;
-  c.loop_delay_samples = m;
-  c.filter_tc_s = ts / 0.3;
-  return c;
-}
+constexpr double ts = seed1::sample_time_s;
+const first_order_plant seed_plant = seed1::plant;
+relay_experiment_config seed_config(int m) { return seed1::relay_config(m); }
 
 relay_analysis_options options_for(const relay_experiment_config& c) {
   relay_analysis_options o;

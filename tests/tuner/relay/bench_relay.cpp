@@ -3,20 +3,13 @@
 #include <benchmark/benchmark.h>
 
 #include "tuner/campaign.hpp"
+#include "tuner/relay_seed1_tables.hpp"
 
 namespace relayrig::tuner {
 namespace {
 
-const first_order_plant seed_plant{500.0, 250.0, 0.0};
-
-relay_experiment_config seed_config(int m) {
-  relay_experiment_config c;
-  c.sample_time_s = 80e-6;
-  c.relay_amplitude = 5.0;
-  c.loop_delay_samples = m;
-  c.filter_tc_s = 80e-6 / 0.3;
-  return c;
-}
+const first_order_plant seed_plant = seed1::plant;
+relay_experiment_config seed_config(int m) { return seed1::relay_config(m); }
 
 void BM_RelaySimAndDesign(benchmark::State& state) {
   for (auto _ : state) {
