@@ -1,6 +1,7 @@
 // Seed 1 subcommands: relay-design, relay-sim, grid, target, fit, analyze
 // (README, "tuner"). reproduce seed1-* lives in relay_reproduce.cpp.
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <memory>
 #include <numbers>
@@ -67,6 +68,16 @@ std::vector<int> delays_flag(const relay_flag_values& f) {
   return delays;
 }
 
+void write_relay_csv(const std::string& path, const relay_record& rec) {
+  std::FILE* file = std::fopen(path.c_str(), "w");
+  if (!file) throw bad_input("--record", "expected a writable path, got '" + path + "'");
+  std::fputs("step,relay_output,relay_input,loop_input,loop_output\n", file);
+  for (std::size_t i = 0; i < rec.relay_output.size(); ++i)
+    std::fprintf(file, "%zu,%.17g,%.17g,%.17g,%.17g\n", i, rec.relay_output[i], rec.relay_input[i], rec.relay_output[i],
+                 rec.plant_output[i]);
+  std::fclose(file);
+}
+
 void add_relay_design(CLI::App& app) {
   auto st = std::make_shared<relay_command_state>();
   auto* cmd = app.add_subcommand("relay-design", "PI from a relay test's omega and relay-input peak (seed 1 eqs. 13, 16, 17)");
@@ -98,6 +109,8 @@ void add_relay_sim(CLI::App& app) {
   add_relay_loop_flags(*cmd, st->flags, true);
   st->flags.add(*cmd, "--phase-margin", "requested phase margin [deg], in (0, 90)");
   st->flags.add(*cmd, "--estimator", "df (seed 1 eq. 13) or fourier (first harmonic, default)");
+  st->flags.add(*cmd, "--record", "also write the experiment as a CSV for `analyze` (step,relay_output,relay_input,"
+                                  "loop_input,loop_output) to this path");
   cmd->callback([st] {
     const auto& f = st->flags;
     const first_order_plant plant = st->plant.plant();
@@ -106,6 +119,7 @@ void add_relay_sim(CLI::App& app) {
     const nyquist_estimator est = estimator_flag(f);
     const relay_identification id = identify_by_relay(plant, cfg, settle_rule_flag(f));
     if (!id.experiment.settled) throw no_answer("relay oscillation", id.experiment.failure_reason);
+    if (f.given("--record")) write_relay_csv(f.text("--record"), record_relay_experiment(plant, cfg, id.experiment.samples_run));
     const relay_design_row row = design_and_verify(id, est, pm, plant);
     if (!row.design.reachable) throw no_answer("--phase-margin", unreachable_reason(id.point(est), row.design, pm));
     nlohmann::json out = identification_json(id);
