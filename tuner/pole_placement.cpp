@@ -51,12 +51,12 @@ double pole_assignment_residual(const first_order_plant& plant, double kp, doubl
   return std::abs(eq.value(s)) / eq.term_scale(s);
 }
 
-std::optional<pi_gains> direct_pole_placement(const first_order_plant& plant, double zeta, double omega_n) {
+std::optional<pi_gain_pair> direct_pole_placement(const first_order_plant& plant, double zeta, double omega_n) {
   const auto poles = poles_for(zeta, omega_n);
   const double h = plant.dead_time_s;
   // f(s) = s^2 + p s + k (K_p s + K_i) e^{-hs} = 0  <=>  K_p s + K_i = c(s) = -(s^2 + p s) e^{hs}/k.
   auto c = [&](complex_d s) { return -(s * s + plant.p * s) * std::exp(h * s) / plant.k; };
-  pi_gains g;
+  pi_gain_pair g;
   if (poles.complex_pair) {
     const complex_d l = poles.first, cl = c(l);
     if (l.imag() == 0.0) return std::nullopt;
@@ -124,7 +124,7 @@ pole_placement_outcome design_lambert_w_pi(const first_order_plant& plant, doubl
                                            int rightmost_count) {
   pole_placement_outcome outcome;
   const auto poles = poles_for(zeta, omega_n);
-  auto residual_at_poles = [&](const pi_gains& g) {
+  auto residual_at_poles = [&](const pi_gain_pair& g) {
     return std::max(pole_assignment_residual(plant, g.kp, g.ki, poles.first),
                     pole_assignment_residual(plant, g.kp, g.ki, poles.second));
   };
