@@ -1,0 +1,596 @@
+// The only translation unit of RelayRig that includes Boost.Beast (it costs ~40 s
+// and ~0.9 GB to compile). Structure after Beast's chat-multi and advanced_server
+// examples: shared_state, listener, http_session, websocket_session, with what they
+// lack added: bounded per-client queues, body and frame limits, timeouts, a
+// connection limit and a graceful stop.
+//
+// Every connection runs on its own strand; completion handlers hold the session
+// alive through shared_from_this(); a session has at most one write in flight; a
+// broadcast is one immutable shared buffer queued to each client, with the list of
+// clients copied under the lock and the sends made outside it.
+#include "web/server.hpp"
+
+#include <atomic>
+#include <deque>
+#include <mutex>
+#include <optional>
+#include <stdexcept>
+#include <thread>
+#include <unordered_map>
+#include <utility>
+#include <vector>
+
+#include <boost/asio/dispatch.hpp>
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/post.hpp>
+#include <boost/asio/steady_timer.hpp>
+#include <boost/asio/strand.hpp>
+#include <boost/beast/core.hpp>
+#include <boost/beast/http.hpp>
+#include <boost/beast/websocket.hpp>
+#include <nlohmann/json.hpp>
+
+#include "web/dispatch.hpp"
+
+namespace relayrig::web {
+namespace {
+
+namespace beast = boost::beast;
+namespace http = beast::http;
+namespace websocket = beast::websocket;
+namespace net = boost::asio;
+using tcp = net::ip::tcp;
+using error_code = beast::error_code;
+
+constexpr const char* server_name = "relayrig-web";
+constexpr std::string_view ws_path = "/ws";
+
+std::string error_frame(const std::string& what) {
+  return nlohmann::json{{"type", "error"}, {"error", what}}.dump(-1, ' ', false,
+                                                                  nlohmann::json::error_handler_t::replace);
+}
+
+class websocket_session;
+
+// What all connections share: options, routes, callbacks, counters and the list
+// of WebSocket subscribers.
+class shared_state {
+ public:
+  explicit shared_state(server_options o) : options(std::move(o)) {}
+
+  const server_options options;
+  route_table routes;
+  std::function<std::string(const std::string&)> on_message;
+  std::function<std::string()> on_connect;
+
+  std::atomic<std::uint64_t> http_requests{0};
+  std::atomic<std::uint64_t> http_errors{0};
+  std::atomic<std::uint64_t> ws_clients{0};
+  std::atomic<std::uint64_t> ws_frames_sent{0};
+  std::atomic<std::uint64_t> ws_frames_dropped{0};
+  std::atomic<std::uint64_t> ws_bad_frames{0};
+  std::atomic<std::size_t> connections{0};
+  std::atomic<bool> stopping{false};
+
+  void join(websocket_session* session, std::weak_ptr<websocket_session> handle) {
+    std::lock_guard lock(mutex_);
+    sessions_.emplace(session, std::move(handle));
+    ws_clients.fetch_add(1);
+  }
+  void leave(websocket_session* session) {
+    std::lock_guard lock(mutex_);
+    if (sessions_.erase(session) != 0) ws_clients.fetch_sub(1);
+  }
+  // A copy, so that sending happens outside the lock.
+  std::vector<std::weak_ptr<websocket_session>> subscribers() const {
+    std::lock_guard lock(mutex_);
+    std::vector<std::weak_ptr<websocket_session>> out;
+    out.reserve(sessions_.size());
+    for (const auto& [key, handle] : sessions_) out.push_back(handle);
+    return out;
+  }
+
+  void count_reply(unsigned status) {
+    http_requests.fetch_add(1);
+    if (status >= 400) http_errors.fetch_add(1);
+  }
+
+ private:
+  mutable std::mutex mutex_;
+  std::unordered_map<websocket_session*, std::weak_ptr<websocket_session>> sessions_;
+};
+
+// One of options.max_connections, held by a connection for its lifetime (moved
+// from its http_session into its websocket_session on upgrade).
+class connection_slot {
+ public:
+  connection_slot() = default;
+  explicit connection_slot(std::shared_ptr<shared_state> state) : state_(std::move(state)) {
+    state_->connections.fetch_add(1);
+  }
+  connection_slot(connection_slot&& other) noexcept : state_(std::move(other.state_)) {}
+  connection_slot& operator=(connection_slot&&) = delete;
+  connection_slot(const connection_slot&) = delete;
+  ~connection_slot() {
+    if (state_) state_->connections.fetch_sub(1);
+  }
+
+ private:
+  std::shared_ptr<shared_state> state_;
+};
+
+// ---------------------------------------------------------------------------
+// websocket_session: one /ws client.
+class websocket_session : public std::enable_shared_from_this<websocket_session> {
+ public:
+  websocket_session(tcp::socket&& socket, std::shared_ptr<shared_state> state, connection_slot slot)
+      : ws_(std::move(socket)), state_(std::move(state)), slot_(std::move(slot)) {}
+
+  ~websocket_session() { state_->leave(this); }
+
+  void run(http::request<http::string_body> upgrade) {
+    const server_options& o = state_->options;
+    beast::get_lowest_layer(ws_).expires_never();  // the websocket stream's own timeouts take over
+    websocket::stream_base::timeout timeouts{};
+    timeouts.handshake_timeout = o.request_timeout;
+    timeouts.idle_timeout = o.ws_idle_timeout;
+    timeouts.keep_alive_pings = true;  // a silent peer gets a ping at half the idle time
+    ws_.set_option(timeouts);
+    ws_.set_option(websocket::stream_base::decorator(
+        [](websocket::response_type& res) { res.set(http::field::server, server_name); }));
+    ws_.read_message_max(o.max_ws_frame_bytes);
+    ws_.auto_fragment(false);  // one message, one frame: simplest for every client
+    ws_.async_accept(upgrade, beast::bind_front_handler(&websocket_session::on_accept, shared_from_this()));
+  }
+
+  // Any thread: queue a frame to this client (on its strand).
+  void send(std::shared_ptr<const std::string> frame) {
+    net::post(ws_.get_executor(),
+              beast::bind_front_handler(&websocket_session::enqueue, shared_from_this(), std::move(frame)));
+  }
+
+  // Any thread: send what is queued ahead, then close with 1001 (going away).
+  void close() { net::post(ws_.get_executor(), beast::bind_front_handler(&websocket_session::begin_close, shared_from_this())); }
+
+ private:
+  void on_accept(error_code ec) {
+    if (ec) return;  // handshake failed or timed out: the session ends here
+    if (state_->on_connect) {
+      std::string greeting;
+      try {
+        greeting = state_->on_connect();
+      } catch (const std::exception& e) {
+        greeting = error_frame(std::string("greeting failed: ") + e.what());
+      }
+      if (!greeting.empty()) enqueue(std::make_shared<const std::string>(std::move(greeting)));
+    }
+    // Joined on the strand after the greeting is queued: any broadcast comes after it.
+    state_->join(this, weak_from_this());
+    if (state_->stopping.load()) begin_close();
+    do_read();
+  }
+
+  void do_read() { ws_.async_read(buffer_, beast::bind_front_handler(&websocket_session::on_read, shared_from_this())); }
+
+  void on_read(error_code ec, std::size_t bytes) {
+    if (ec) {
+      // Beast has already failed the connection for these (1009 too big, 1007 bad UTF-8, 1002 protocol).
+      // A normal close, a timeout or a reset is not the client's bad frame.
+      if (ec.category() == error_code(websocket::error::closed).category() && ec != websocket::error::closed) {
+        state_->ws_bad_frames.fetch_add(1);
+      }
+      return;
+    }
+    if (!ws_.got_text()) {
+      state_->ws_bad_frames.fetch_add(1);
+      enqueue(std::make_shared<const std::string>(
+          error_frame("frame: expected a UTF-8 text frame holding a JSON object, got a binary frame of " +
+                      std::to_string(bytes) + " bytes")));
+    } else {
+      std::string reply = answer(beast::buffers_to_string(buffer_.data()));
+      if (!reply.empty()) enqueue(std::make_shared<const std::string>(std::move(reply)));
+    }
+    buffer_.consume(buffer_.size());
+    do_read();
+  }
+
+  std::string answer(const std::string& text) {
+    const nlohmann::json message = nlohmann::json::parse(text, nullptr, false);
+    if (message.is_discarded() || !message.is_object()) {
+      state_->ws_bad_frames.fetch_add(1);
+      return error_frame("frame: expected a JSON object such as {\"type\":\"ping\"}, got " +
+                         std::to_string(text.size()) + " bytes that are not one");
+    }
+    const auto type = message.find("type");
+    if (type != message.end() && *type == "ping") return R"({"type":"pong"})";
+    if (!state_->on_message) {
+      return error_frame("type: expected \"ping\" (this server has no other message handler), got " +
+                         (type == message.end() ? std::string("no type") : type->dump()));
+    }
+    try {
+      return state_->on_message(text);
+    } catch (const std::exception& e) {
+      return error_frame(std::string("message handler failed: ") + e.what());
+    } catch (...) {
+      return error_frame("message handler failed: unknown exception");
+    }
+  }
+
+  void enqueue(std::shared_ptr<const std::string> frame) {
+    if (closing_) return;
+    const std::size_t limit = std::max<std::size_t>(state_->options.max_ws_queue, 1);
+    if (queue_.size() >= limit) {
+      // Drop the oldest frame that is not being written; with only the in-flight
+      // frame queued (limit 1) the new one is dropped instead.
+      const auto oldest = writing_ ? std::next(queue_.begin()) : queue_.begin();
+      state_->ws_frames_dropped.fetch_add(1);
+      if (oldest == queue_.end()) return;
+      queue_.erase(oldest);
+    }
+    queue_.push_back(std::move(frame));
+    if (!writing_) do_write();
+  }
+
+  void do_write() {
+    writing_ = true;
+    ws_.text(true);
+    ws_.async_write(net::buffer(*queue_.front()),
+                    beast::bind_front_handler(&websocket_session::on_write, shared_from_this()));
+  }
+
+  void on_write(error_code ec, std::size_t) {
+    writing_ = false;
+    if (ec) {
+      queue_.clear();
+      return;  // the pending read fails too, and the session ends
+    }
+    queue_.pop_front();
+    state_->ws_frames_sent.fetch_add(1);
+    if (!queue_.empty()) {
+      do_write();
+    } else if (close_requested_) {
+      do_close();
+    }
+  }
+
+  void begin_close() {
+    if (close_requested_) return;
+    close_requested_ = true;
+    if (!writing_) do_close();
+  }
+
+  void do_close() {
+    closing_ = true;
+    queue_.clear();
+    ws_.async_close(websocket::close_reason(websocket::close_code::going_away, "server stopping"),
+                    beast::bind_front_handler(&websocket_session::on_close, shared_from_this()));
+  }
+
+  void on_close(error_code) {}
+
+  websocket::stream<beast::tcp_stream> ws_;
+  beast::flat_buffer buffer_;
+  std::shared_ptr<shared_state> state_;
+  connection_slot slot_;
+  std::deque<std::shared_ptr<const std::string>> queue_;  // front is in flight while writing_
+  bool writing_ = false;
+  bool close_requested_ = false;
+  bool closing_ = false;
+};
+
+// ---------------------------------------------------------------------------
+// http_session: one HTTP connection (keep-alive), until it upgrades to /ws.
+
+// The authority of an Origin header ("http://127.0.0.1:8080" → "127.0.0.1:8080").
+std::string_view origin_authority(std::string_view origin) {
+  const std::size_t scheme_end = origin.find("://");
+  if (scheme_end != std::string_view::npos) origin.remove_prefix(scheme_end + 3);
+  const std::size_t slash = origin.find('/');
+  return origin.substr(0, slash);
+}
+
+class http_session : public std::enable_shared_from_this<http_session> {
+ public:
+  http_session(tcp::socket&& socket, std::shared_ptr<shared_state> state, connection_slot slot, bool over_limit)
+      : stream_(std::move(socket)), state_(std::move(state)), slot_(std::move(slot)), over_limit_(over_limit) {}
+
+  void run() {
+    net::dispatch(stream_.get_executor(), beast::bind_front_handler(&http_session::start, shared_from_this()));
+  }
+
+ private:
+  void start() {
+    if (over_limit_) {
+      send_error(http::status::service_unavailable, 11,
+                 "connections: at most " + std::to_string(state_->options.max_connections) +
+                     " at once; try again later",
+                 false);
+      return;
+    }
+    do_read();
+  }
+
+  void do_read() {
+    parser_.emplace();
+    parser_->body_limit(state_->options.max_body_bytes);
+    parser_->header_limit(16 * 1024);
+    stream_.expires_after(state_->options.request_timeout);
+    http::async_read(stream_, buffer_, *parser_, beast::bind_front_handler(&http_session::on_read, shared_from_this()));
+  }
+
+  void on_read(error_code ec, std::size_t) {
+    if (ec == http::error::end_of_stream) return do_close();
+    if (ec == http::error::body_limit) {
+      return send_error(http::status::payload_too_large, 11,
+                        "body: expected at most " + std::to_string(state_->options.max_body_bytes) + " bytes",
+                        false);
+    }
+    if (ec == http::error::header_limit) {
+      return send_error(http::status::request_header_fields_too_large, 11,
+                        "headers: expected at most 16384 bytes", false);
+    }
+    if (ec && ec.category() == error_code(http::error::bad_target).category()) {
+      return send_error(http::status::bad_request, 11, "request: expected HTTP/1.1, got " + ec.message(), false);
+    }
+    if (ec) return;  // timeout, reset, ...: nothing to answer
+
+    http::request<http::string_body>& req = parser_->get();
+    const std::string_view target(req.target().data(), req.target().size());
+    const std::string_view path = target.substr(0, target.find('?'));
+    const bool to_ws = path == ws_path;
+
+    if (state_->options.same_origin_only && (websocket::is_upgrade(req) || !is_safe_method(req.method()))) {
+      const auto origin = req.find(http::field::origin);
+      const auto host = req.find(http::field::host);
+      if (origin != req.end()) {
+        const std::string_view authority = origin_authority({origin->value().data(), origin->value().size()});
+        const std::string_view host_value =
+            host == req.end() ? std::string_view{} : std::string_view{host->value().data(), host->value().size()};
+        if (authority != host_value) {
+          return send_error(http::status::forbidden, req.version(),
+                            "origin: expected the server's own origin (" + std::string(host_value) + "), got '" +
+                                std::string(origin->value().data(), origin->value().size()) + "'",
+                            false);
+        }
+      }
+    }
+
+    if (websocket::is_upgrade(req)) {
+      if (!to_ws) {
+        return send_error(http::status::not_found, req.version(),
+                          "path: WebSocket upgrades are served at /ws, got " + std::string(path), false);
+      }
+      stream_.expires_never();
+      std::make_shared<websocket_session>(stream_.release_socket(), state_, std::move(slot_))->run(parser_->release());
+      return;
+    }
+    if (to_ws) {
+      return send_error(http::status::upgrade_required, req.version(),
+                        "upgrade: expected a WebSocket upgrade request at /ws", req.keep_alive());
+    }
+
+    dispatched_reply out = state_->routes.dispatch(std::string(req.method_string()), target, std::move(req.body()));
+    auto res = std::make_shared<http::response<http::string_body>>(static_cast<http::status>(out.reply.status),
+                                                                   req.version());
+    res->set(http::field::server, server_name);
+    res->set(http::field::content_type, out.reply.content_type);
+    res->set("X-Content-Type-Options", "nosniff");
+    if (!out.allow.empty()) res->set(http::field::allow, out.allow);
+    if (out.no_cache) res->set(http::field::cache_control, "no-cache");
+    res->keep_alive(req.keep_alive());
+    if (out.head_only) {
+      res->content_length(out.reply.body.size());
+    } else {
+      res->body() = std::move(out.reply.body);
+      res->prepare_payload();
+    }
+    write(std::move(res));
+  }
+
+  static bool is_safe_method(http::verb method) {
+    return method == http::verb::get || method == http::verb::head || method == http::verb::options;
+  }
+
+  void send_error(http::status status, unsigned version, const std::string& what, bool keep_alive) {
+    auto res = std::make_shared<http::response<http::string_body>>(status, version);
+    res->set(http::field::server, server_name);
+    res->set(http::field::content_type, "application/json");
+    res->keep_alive(keep_alive);
+    res->body() = json_error(what);
+    res->prepare_payload();
+    write(std::move(res));
+  }
+
+  void write(std::shared_ptr<http::response<http::string_body>> res) {
+    state_->count_reply(res->result_int());
+    response_ = std::move(res);  // kept alive until the write completes
+    stream_.expires_after(state_->options.request_timeout);
+    http::async_write(stream_, *response_,
+                      beast::bind_front_handler(&http_session::on_write, shared_from_this(), response_->keep_alive()));
+  }
+
+  void on_write(bool keep_alive, error_code ec, std::size_t) {
+    response_.reset();
+    if (ec) return;
+    if (!keep_alive) return do_close();
+    do_read();
+  }
+
+  void do_close() {
+    error_code ignored;
+    stream_.socket().shutdown(tcp::socket::shutdown_send, ignored);
+  }
+
+  beast::tcp_stream stream_;
+  beast::flat_buffer buffer_;
+  std::shared_ptr<shared_state> state_;
+  connection_slot slot_;
+  bool over_limit_;
+  std::optional<http::request_parser<http::string_body>> parser_;
+  std::shared_ptr<http::response<http::string_body>> response_;
+};
+
+// ---------------------------------------------------------------------------
+// listener: accepts connections, each onto a strand of its own.
+class listener : public std::enable_shared_from_this<listener> {
+ public:
+  listener(net::io_context& ioc, const std::shared_ptr<shared_state>& state)
+      : ioc_(ioc), acceptor_(net::make_strand(ioc)), retry_(acceptor_.get_executor()), state_(state) {
+    const server_options& o = state->options;
+    const std::string where = o.address + ":" + std::to_string(o.port);
+    error_code ec;
+    const auto address = net::ip::make_address(o.address, ec);
+    if (ec) throw std::runtime_error("web server: cannot bind " + where + ": address: expected an IP address, got '" +
+                                     o.address + "'");
+    const tcp::endpoint endpoint(address, o.port);
+    auto check = [&](const char* step) {
+      if (ec) throw std::runtime_error("web server: cannot bind " + where + ": " + step + ": " + ec.message());
+    };
+    acceptor_.open(endpoint.protocol(), ec);
+    check("open");
+    acceptor_.set_option(net::socket_base::reuse_address(true), ec);
+    check("set reuse_address");
+    acceptor_.bind(endpoint, ec);
+    check("bind");
+    acceptor_.listen(net::socket_base::max_listen_connections, ec);
+    check("listen");
+  }
+
+  unsigned short port() const { return acceptor_.local_endpoint().port(); }
+
+  void run() { net::dispatch(acceptor_.get_executor(), beast::bind_front_handler(&listener::do_accept, shared_from_this())); }
+
+  void stop() {
+    net::post(acceptor_.get_executor(), [self = shared_from_this()] {
+      error_code ignored;
+      self->acceptor_.close(ignored);
+      self->retry_.cancel();
+    });
+  }
+
+ private:
+  void do_accept() {
+    acceptor_.async_accept(net::make_strand(ioc_), beast::bind_front_handler(&listener::on_accept, shared_from_this()));
+  }
+
+  void on_accept(error_code ec, tcp::socket socket) {
+    if (!acceptor_.is_open() || ec == net::error::operation_aborted) return;
+    if (ec) {
+      // E.g. out of file descriptors: retry shortly instead of spinning.
+      retry_.expires_after(std::chrono::milliseconds(50));
+      retry_.async_wait([self = shared_from_this()](error_code wait_ec) {
+        if (!wait_ec) self->do_accept();
+      });
+      return;
+    }
+    const bool over_limit = state_->connections.load() >= state_->options.max_connections;
+    connection_slot slot = over_limit ? connection_slot{} : connection_slot{state_};
+    std::make_shared<http_session>(std::move(socket), state_, std::move(slot), over_limit)->run();
+    do_accept();
+  }
+
+  net::io_context& ioc_;
+  tcp::acceptor acceptor_;
+  net::steady_timer retry_;
+  std::shared_ptr<shared_state> state_;
+};
+
+}  // namespace
+
+// ---------------------------------------------------------------------------
+struct server::impl {
+  explicit impl(server_options o) : state(std::make_shared<shared_state>(std::move(o))) {
+    state->routes.set_static_dir(state->options.static_dir);
+  }
+  std::shared_ptr<shared_state> state;
+  std::unique_ptr<net::io_context> ioc;
+  std::shared_ptr<listener> acceptor;
+  std::vector<std::thread> threads;
+  unsigned short port = 0;
+  std::mutex lifecycle;
+  bool started = false;
+  bool stopped = false;
+};
+
+server::server(server_options options) : impl_(std::make_unique<impl>(std::move(options))) {}
+
+server::~server() { stop(); }
+
+void server::route(std::string method, std::string path, route_handler handler) {
+  std::lock_guard lock(impl_->lifecycle);
+  if (impl_->started) throw std::logic_error("web server: route(" + method + " " + path + ") after start()");
+  impl_->state->routes.add(std::move(method), std::move(path), std::move(handler));
+}
+
+void server::on_ws_message(std::function<std::string(const std::string&)> handler) {
+  std::lock_guard lock(impl_->lifecycle);
+  if (impl_->started) throw std::logic_error("web server: on_ws_message() after start()");
+  impl_->state->on_message = std::move(handler);
+}
+
+void server::on_ws_connect(std::function<std::string()> greeting) {
+  std::lock_guard lock(impl_->lifecycle);
+  if (impl_->started) throw std::logic_error("web server: on_ws_connect() after start()");
+  impl_->state->on_connect = std::move(greeting);
+}
+
+void server::start() {
+  std::lock_guard lock(impl_->lifecycle);
+  if (impl_->started) throw std::logic_error("web server: start() called twice");
+  const std::size_t threads = std::max<std::size_t>(impl_->state->options.io_threads, 1);
+  impl_->ioc = std::make_unique<net::io_context>(static_cast<int>(threads));
+  impl_->acceptor = std::make_shared<listener>(*impl_->ioc, impl_->state);  // throws naming address:port
+  impl_->port = impl_->acceptor->port();
+  impl_->acceptor->run();
+  impl_->started = true;
+  for (std::size_t i = 0; i < threads; ++i) {
+    impl_->threads.emplace_back([ioc = impl_->ioc.get()] { ioc->run(); });
+  }
+}
+
+void server::stop() {
+  std::lock_guard lock(impl_->lifecycle);
+  if (!impl_->started || impl_->stopped) return;
+  impl_->stopped = true;
+  impl_->state->stopping.store(true);
+  impl_->acceptor->stop();
+  for (const auto& weak : impl_->state->subscribers()) {
+    if (auto session = weak.lock()) session->close();
+  }
+  // Give clients a moment to complete the closing handshake; a client that does
+  // not read cannot hold the stop up longer than this.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(1);
+  while (impl_->state->ws_clients.load() > 0 && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  impl_->ioc->stop();
+  for (auto& thread : impl_->threads) thread.join();
+  impl_->threads.clear();
+  impl_->acceptor.reset();
+  impl_->ioc.reset();  // destroys the handlers still queued, and with them the sessions and sockets
+}
+
+unsigned short server::port() const { return impl_->port; }
+
+void server::broadcast(std::string text) {
+  if (impl_->state->stopping.load()) return;
+  const auto frame = std::make_shared<const std::string>(std::move(text));
+  for (const auto& weak : impl_->state->subscribers()) {
+    if (auto session = weak.lock()) session->send(frame);
+  }
+}
+
+server::statistics server::stats() const {
+  const shared_state& s = *impl_->state;
+  statistics out;
+  out.http_requests = s.http_requests.load();
+  out.http_errors = s.http_errors.load();
+  out.ws_clients = s.ws_clients.load();
+  out.ws_frames_sent = s.ws_frames_sent.load();
+  out.ws_frames_dropped = s.ws_frames_dropped.load();
+  out.ws_bad_frames = s.ws_bad_frames.load();
+  return out;
+}
+
+}  // namespace relayrig::web

@@ -1,0 +1,110 @@
+// relayrig::web — the HTTP/WebSocket server behind the dashboard.
+//
+// A small, generic server: JSON routes registered by the caller, static files for
+// the dashboard, and one WebSocket endpoint (/ws) that broadcasts text frames to
+// every client. Boost.Beast lives only in web/server.cpp; this header does not
+// include it, so every other translation unit stays cheap to compile.
+//
+// Threading: start() runs the server on its own I/O threads. Route handlers and
+// the WebSocket callbacks are called on those threads (one connection's calls are
+// never concurrent with each other, different connections' can be): keep them
+// short and thread-safe. broadcast() and stats() may be called from any thread.
+// None of this is real-time safe: it allocates and locks.
+#pragma once
+
+#include <chrono>
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+
+namespace relayrig::web {
+
+struct http_request {
+  std::string method;                       // "GET", "POST", ...
+  std::string path;                         // percent-decoded, without the query, e.g. "/api/runs/17"
+  std::map<std::string, std::string> query; // percent-decoded; "a=1&b" → {a:"1", b:""}
+  std::string body;
+};
+
+struct http_reply {
+  int status = 200;
+  std::string body;
+  std::string content_type = "application/json";
+};
+
+using route_handler = std::function<http_reply(const http_request&)>;
+
+struct server_options {
+  std::string address = "127.0.0.1";
+  unsigned short port = 8080;                    // 0 = pick a free port (tests)
+  std::string static_dir;                        // dashboard files; "" = no static files
+  std::size_t max_body_bytes = 64 * 1024;        // larger request bodies → 413
+  std::chrono::seconds request_timeout{30};      // per HTTP read/write and WebSocket handshake
+  std::size_t max_ws_queue = 256;                // per-client outgoing frames; beyond → drop oldest (counted)
+  std::size_t max_ws_frame_bytes = 16 * 1024;    // larger incoming frames → close 1009 (message too big)
+  std::size_t max_connections = 64;              // HTTP + WebSocket; beyond → 503 and close
+  std::size_t io_threads = 2;                    // threads that run the server (each connection on a strand)
+  std::chrono::seconds ws_idle_timeout{60};      // nothing (not even a pong) from a client for this long → close
+  bool same_origin_only = true;                  // refuse (403) a browser's cross-site POST/PUT/DELETE or /ws
+                                                 // upgrade: its Origin header must name this Host
+};
+
+// Builds {"error":"<what>"} with `what` escaped as a JSON string.
+std::string json_error(const std::string& what);
+
+class server {
+ public:
+  explicit server(server_options options);
+  ~server();  // stop()s
+  server(const server&) = delete;
+  server& operator=(const server&) = delete;
+
+  // Exact path, or every path below it if `path` ends with '/' (the longest
+  // matching prefix wins; exact routes win over prefixes). Call before start().
+  // A path that matches a route of another method gives 405 with an Allow header.
+  void route(std::string method, std::string path, route_handler handler);
+
+  // Called for each incoming text frame that is a JSON object whose "type" is not
+  // "ping" (the server answers {"type":"ping"} with {"type":"pong"} itself). The
+  // returned text is sent to that client ("" = no reply); an exception becomes an
+  // error frame {"type":"error","error":"..."}. Call before start().
+  void on_ws_message(std::function<std::string(const std::string& text)> handler);
+
+  // The greeting sent to each new /ws client before any broadcast ("" = none).
+  // Call before start().
+  void on_ws_connect(std::function<std::string()> greeting);
+
+  // Binds and listens (throws std::runtime_error naming address:port on failure),
+  // then serves on io_threads threads of its own.
+  void start();
+
+  // Stops accepting, closes WebSocket clients with 1001 (going away), waits up to
+  // one second for them, then ends every connection and joins the threads.
+  // Idempotent; also called by the destructor.
+  void stop();
+
+  unsigned short port() const;  // the bound port (valid after start())
+
+  // Thread-safe. One immutable shared buffer is queued to every /ws client; a
+  // client whose queue holds max_ws_queue frames loses its oldest unsent frame.
+  void broadcast(std::string text);
+
+  struct statistics {
+    std::uint64_t http_requests = 0;      // complete HTTP requests answered (any status)
+    std::uint64_t http_errors = 0;        // of those, status >= 400 (plus unparseable requests)
+    std::uint64_t ws_clients = 0;         // WebSocket clients connected now
+    std::uint64_t ws_frames_sent = 0;     // frames written to clients
+    std::uint64_t ws_frames_dropped = 0;  // frames dropped by full client queues
+    std::uint64_t ws_bad_frames = 0;      // binary, non-JSON, non-UTF-8 or oversized incoming frames
+  };
+  statistics stats() const;
+
+ private:
+  struct impl;
+  std::unique_ptr<impl> impl_;
+};
+
+}  // namespace relayrig::web
