@@ -129,6 +129,11 @@ nlohmann::json run_bench(int periods, int repeats) {
   bench_drive("pmsm+dc-load+inverter+sensors", "ema-pmsm-10pp with dc-load's DC machine clutched (rigid), 4 RK4 substeps",
               full);
 
+  plant_config coarse = full;
+  coarse.substeps = 2;
+  bench_drive("pmsm+dc-load+inverter+sensors/2-substeps",
+              "as above with 2 RK4 substeps (h = 40 us, w_e h <= 0.16 rad at base speed)", coarse);
+
   plant_config heavy = dcl;
   heavy.load.coupling = coupling_kind::compliant;
   heavy.load.stiffness_nm_rad = 2000;

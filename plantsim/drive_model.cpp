@@ -15,6 +15,46 @@ double sat(double x) { return std::clamp(x, -1.0, 1.0); }
 
 double drive_model::diode_limit_v(double vdc_v) { return vdc_v / std::numbers::sqrt3; }
 
+drive_model::drive_model(plant_config c) : c_(std::move(c)) {
+  const auto& m = c_.motor;
+  const auto& l = c_.load;
+  inv_ld_ = 1.0 / m.ld_h;
+  inv_lq_ = 1.0 / m.lq_h;
+  inv_jr_ = 1.0 / m.inertia_kgm2;
+  inv_jl_ = l.present ? 1.0 / l.inertia_kgm2 : 0.0;
+  inv_jrl_ = 1.0 / (m.inertia_kgm2 + (l.present ? l.inertia_kgm2 : 0.0));
+  inv_la_ = l.present ? 1.0 / l.la_h : 0.0;
+  inv_band_ = 1.0 / c_.inverter.dead_time_band_a;
+}
+
+void drive_model::sincos_near(const angle_ref& ref, double a, double& c, double& s) {
+  const double d = a - ref.angle;
+  if (std::abs(d) > 0.1) {
+    c = std::cos(a);
+    s = std::sin(a);
+    return;
+  }
+  // |d| <= 0.1: the first omitted terms are d^10/10! < 3e-17 and d^11/11! < 3e-19.
+  // Horner form with the reciprocals as constants (a division costs ~15 cycles).
+  const double d2 = d * d;
+  const double cd =
+      1 - d2 * (1.0 / 2) * (1 - d2 * (1.0 / 12) * (1 - d2 * (1.0 / 30) * (1 - d2 * (1.0 / 56) * (1 - d2 * (1.0 / 90)))));
+  const double sd =
+      d * (1 - d2 * (1.0 / 6) * (1 - d2 * (1.0 / 20) * (1 - d2 * (1.0 / 42) * (1 - d2 * (1.0 / 72) * (1 - d2 * (1.0 / 110))))));
+  c = ref.c * cd - ref.s * sd;
+  s = ref.s * cd + ref.c * sd;
+}
+
+angle_ref drive_model::theta_e_ref(const drive_state& x) const {
+  return angle_ref::at(c_.motor.pole_pairs * x[sx::theta_m_rad]);
+}
+
+angle_ref drive_model::cogging_ref(const drive_state& x) const {
+  const auto& m = c_.motor;
+  if (m.cogging_torque_nm == 0.0) return {};
+  return angle_ref::at(m.cogging_order_per_rev * x[sx::theta_m_rad] + m.cogging_phase_rad);
+}
+
 // PM flux linkage of the phases: psi_a = psi_1 cos th + psi_5 cos 5 th + psi_7 cos 7 th
 // (and b, c shifted by -+2 pi/3). The amplitude-invariant Park transform maps
 // the 5th (negative sequence) and 7th (positive sequence) onto the 6th in dq:
@@ -24,12 +64,19 @@ double drive_model::diode_limit_v(double vdc_v) { return vdc_v / std::numbers::s
 // both the EMF (d psi_pm / dt) and the torque below are its derivatives, so the
 // power balance holds exactly in the continuous model.
 drive_model::pm_flux drive_model::pm_flux_at(double theta_e) const {
+  return pm_flux_from(std::cos(theta_e), std::sin(theta_e));
+}
+
+drive_model::pm_flux drive_model::pm_flux_from(double c1, double s1) const {
   const auto& m = c_.motor;
   pm_flux f{m.flux_wb, 0.0, 0.0, 0.0};
   const double a = m.flux_h5_wb + m.flux_h7_wb;
   const double b = m.flux_h7_wb - m.flux_h5_wb;
   if (a != 0.0 || b != 0.0) {
-    const double s6 = std::sin(6.0 * theta_e), c6 = std::cos(6.0 * theta_e);
+    // cos 6th, sin 6th as (c + j s)^6 = ((c + j s)^3)^2: exact to rounding, no libm call.
+    const double c2 = c1 * c1 - s1 * s1, s2 = 2 * c1 * s1;
+    const double c3 = c2 * c1 - s2 * s1, s3 = s2 * c1 + c2 * s1;
+    const double c6 = c3 * c3 - s3 * s3, s6 = 2 * c3 * s3;
     f.psi_d += a * c6;
     f.psi_q = b * s6;
     f.dpsi_d = -6.0 * a * s6;
@@ -68,7 +115,9 @@ drive_state drive_model::derivative(const drive_state& x, const drive_input& u, 
   const double w_e = p * w_m;  // electrical speed couples the axes (seed 1 sec. 2.1 erratum)
   const double vdc = inv.dc_link_capacitor ? std::max(x[sx::vdc_v], 1e-3) : inv.dc_link_v;
 
-  const pm_flux f = pm_flux_at(th_e);
+  double c0, s0;
+  sincos_near(u.theta_e_ref, th_e, c0, s0);
+  const pm_flux f = pm_flux_from(c0, s0);
   const double psi_d = m.ld_h * id + f.psi_d;
   const double psi_q = m.lq_h * iq + f.psi_q;
   // Back-EMF vector: v = R i + L di/dt + e.
@@ -84,7 +133,6 @@ drive_state drive_model::derivative(const drive_state& x, const drive_input& u, 
       vq = u.vq_v;
       break;
     case inverter_command::pole_voltages: {
-      const double c0 = std::cos(th_e), s0 = std::sin(th_e);
       // cos/sin of th -+ 2 pi/3 from the angle-sum formulas (one sincos per call).
       const double cm = c0 * std::cos(k2pi3) + s0 * std::sin(k2pi3);
       const double sm = s0 * std::cos(k2pi3) - c0 * std::sin(k2pi3);
@@ -101,9 +149,9 @@ drive_state drive_model::derivative(const drive_state& x, const drive_input& u, 
         const double ia = id * c0 - iq * s0;
         const double ib = id * cm - iq * sm;
         const double ic = id * cp - iq * sp;
-        va = std::clamp(va - dv * sat(ia / inv.dead_time_band_a), -0.5 * vdc, 0.5 * vdc);
-        vb = std::clamp(vb - dv * sat(ib / inv.dead_time_band_a), -0.5 * vdc, 0.5 * vdc);
-        vc = std::clamp(vc - dv * sat(ic / inv.dead_time_band_a), -0.5 * vdc, 0.5 * vdc);
+        va = std::clamp(va - dv * sat(ia * inv_band_), -0.5 * vdc, 0.5 * vdc);
+        vb = std::clamp(vb - dv * sat(ib * inv_band_), -0.5 * vdc, 0.5 * vdc);
+        vc = std::clamp(vc - dv * sat(ic * inv_band_), -0.5 * vdc, 0.5 * vdc);
       }
       // Amplitude-invariant Park; the common mode of the legs drops out (isolated neutral).
       vd = (2.0 / 3.0) * (va * c0 + vb * cm + vc * cp);
@@ -137,13 +185,18 @@ drive_state drive_model::derivative(const drive_state& x, const drive_input& u, 
   }
 
   if (!currents_frozen) {
-    dx[sx::id_a] = (vd - m.rs_ohm * id - e_d) / m.ld_h;
-    dx[sx::iq_a] = (vq - m.rs_ohm * iq - e_q) / m.lq_h;
+    dx[sx::id_a] = (vd - m.rs_ohm * id - e_d) * inv_ld_;
+    dx[sx::iq_a] = (vq - m.rs_ohm * iq - e_q) * inv_lq_;
   }
 
   // T = 1.5 p (psi_d i_q - psi_q i_d + dpsi_pm/dtheta_e . i) + T_cog; for a PMSM
   // without harmonics this is 1.5 p (psi_f i_q + (L_d - L_q) i_d i_q).
-  const double t_cog = cogging_torque_nm(th_m);
+  double t_cog = 0.0;
+  if (m.cogging_torque_nm != 0.0) {
+    double cc, sc;
+    sincos_near(u.cogging_ref, m.cogging_order_per_rev * th_m + m.cogging_phase_rad, cc, sc);
+    t_cog = -m.cogging_torque_nm * sc;
+  }
   const double t_e = 1.5 * p * (psi_d * iq - psi_q * id + f.dpsi_d * id + f.dpsi_q * iq) + t_cog;
 
   // ---- mechanics ----
@@ -153,7 +206,7 @@ drive_state drive_model::derivative(const drive_state& x, const drive_input& u, 
   if (ld.present) {
     const double r_load = u.load_resistance_ohm;
     const double ia = x[sx::ia_a];
-    dx[sx::ia_a] = (ld.ke_vs_rad * w_l - (ld.ra_ohm + r_load) * ia) / ld.la_h;
+    dx[sx::ia_a] = (ld.ke_vs_rad * w_l - (ld.ra_ohm + r_load) * ia) * inv_la_;
     t_dc = ld.ke_vs_rad * ia;  // k_t = k_e (SI): braking torque of the generator
     fr_l = ld.friction_nms * w_l;
     dx[sx::e_armature_cu_j] = ld.ra_ohm * ia * ia;
@@ -162,12 +215,12 @@ drive_state drive_model::derivative(const drive_state& x, const drive_input& u, 
   const double t_load = u.load_torque_nm;
   switch (u.link) {
     case shaft_link::disconnected:
-      if (!u.rotor_locked) dx[sx::omega_m_rad_s] = (t_e - fr_m - t_load) / m.inertia_kgm2;
-      if (ld.present) dx[sx::omega_l_rad_s] = (-t_dc - fr_l) / ld.inertia_kgm2;
+      if (!u.rotor_locked) dx[sx::omega_m_rad_s] = (t_e - fr_m - t_load) * inv_jr_;
+      if (ld.present) dx[sx::omega_l_rad_s] = (-t_dc - fr_l) * inv_jl_;
       break;
     case shaft_link::rigid:
       if (!u.rotor_locked) {
-        dx[sx::omega_m_rad_s] = (t_e - fr_m - t_load - t_dc - fr_l) / (m.inertia_kgm2 + ld.inertia_kgm2);
+        dx[sx::omega_m_rad_s] = (t_e - fr_m - t_load - t_dc - fr_l) * inv_jrl_;
         dx[sx::omega_l_rad_s] = dx[sx::omega_m_rad_s];
       }
       t_shaft = t_dc + fr_l + ld.inertia_kgm2 * dx[sx::omega_l_rad_s];
@@ -175,8 +228,8 @@ drive_state drive_model::derivative(const drive_state& x, const drive_input& u, 
     case shaft_link::compliant: {
       const double dw = w_m - w_l;
       t_shaft = ld.stiffness_nm_rad * x[sx::twist_rad] + ld.damping_nms_rad * dw;
-      if (!u.rotor_locked) dx[sx::omega_m_rad_s] = (t_e - fr_m - t_load - t_shaft) / m.inertia_kgm2;
-      dx[sx::omega_l_rad_s] = (t_shaft - t_dc - fr_l) / ld.inertia_kgm2;
+      if (!u.rotor_locked) dx[sx::omega_m_rad_s] = (t_e - fr_m - t_load - t_shaft) * inv_jr_;
+      dx[sx::omega_l_rad_s] = (t_shaft - t_dc - fr_l) * inv_jl_;
       dx[sx::twist_rad] = dw;
       dx[sx::e_shaft_damp_j] = ld.damping_nms_rad * dw * dw;
       break;

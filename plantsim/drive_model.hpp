@@ -14,6 +14,7 @@
 // terminals P = 1.5 (v_d i_d + v_q i_q). Phase currents positive into the machine.
 #pragma once
 
+#include <cmath>
 #include <utility>
 
 #include <Eigen/Core>
@@ -60,8 +61,18 @@ enum class inverter_command {
 
 enum class shaft_link { disconnected, rigid, compliant };
 
+/// sin and cos of an angle known at the start of a substep, so that the RK4
+/// stages (which move the angle by at most w h) rotate it instead of calling
+/// the trigonometric functions again (drive_model::sincos_near).
+struct angle_ref {
+  double angle = 0, c = 1, s = 0;
+  static angle_ref at(double a) { return {a, std::cos(a), std::sin(a)}; }
+};
+
 struct drive_input {
   inverter_command command = inverter_command::disabled;
+  angle_ref theta_e_ref{};                  // electrical angle at the substep start
+  angle_ref cogging_ref{};                  // N theta_m + phi at the substep start
   double vd_v = 0, vq_v = 0;                // ideal_dq
   double pole_v[3] = {0, 0, 0};             // pole_voltages [V]
   double load_torque_nm = 0;                // constant torque opposing positive speed
@@ -84,7 +95,7 @@ struct drive_outputs {
 
 class drive_model {
  public:
-  explicit drive_model(plant_config c) : c_(std::move(c)) {}
+  explicit drive_model(plant_config c);
 
   /// d(state)/dt. Real-time safe.
   drive_state derivative(const drive_state& x, const drive_input& u, double t_s, drive_outputs* out = nullptr) const;
@@ -110,8 +121,21 @@ class drive_model {
 
   const plant_config& config() const { return c_; }
 
+  /// cos and sin of `a`, from `ref` by the angle-sum formulas with a Taylor
+  /// series of the small difference (|a - ref| <= 0.1 rad: truncation < 1e-16),
+  /// else by std::cos/std::sin. Same result as the library to rounding.
+  static void sincos_near(const angle_ref& ref, double a, double& c, double& s);
+
+  /// The reference angles of a state (electrical angle, cogging angle).
+  angle_ref theta_e_ref(const drive_state& x) const;
+  angle_ref cogging_ref(const drive_state& x) const;
+
  private:
+  pm_flux pm_flux_from(double c1, double s1) const;
+
   plant_config c_;
+  // reciprocals of the parameters the derivative divides by (divisions are slow)
+  double inv_ld_, inv_lq_, inv_jr_, inv_jl_, inv_jrl_, inv_la_, inv_band_;
 };
 
 }  // namespace relayrig::plantsim

@@ -136,8 +136,13 @@ void drive_plant::step(const drive_command& cmd) {
   const double t0 = time_s();
   for (int n = 0; n < config_.substeps; ++n) {
     // Re-made every substep: a trip or the diodes may change it mid-period.
-    if (make_input(cmd).command != inverter_command::disabled) diodes_blocked_ = false;
-    const drive_input u = make_input(cmd);
+    drive_input u = make_input(cmd);
+    if (u.command != inverter_command::disabled) {
+      diodes_blocked_ = false;
+      u.diodes_blocked = false;
+    }
+    u.theta_e_ref = model_.theta_e_ref(x_);
+    u.cogging_ref = model_.cogging_ref(x_);
     last_input_ = u;
     last_command_ = u.command;
     const drive_state before = x_;
@@ -197,10 +202,15 @@ void drive_plant::after_substep(const drive_state& before) {
 
 void drive_plant::check_protection() {
   const auto& pr = config_.protection;
-  const auto i = phase_currents_a();
-  const double ipk = std::max({std::abs(i[0]), std::abs(i[1]), std::abs(i[2])});
-  if (ipk > pr.over_current_a && !(faults_ & bus::kFaultOverCurrent))
-    trip(bus::kFaultOverCurrent, "over-current: phase current", ipk, pr.over_current_a, "A");
+  // The peak phase current is at most |i_dq| (amplitude-invariant), so the
+  // three phase currents are only computed when the vector is near the limit.
+  const double i2 = x_[sx::id_a] * x_[sx::id_a] + x_[sx::iq_a] * x_[sx::iq_a];
+  if (i2 > pr.over_current_a * pr.over_current_a && !(faults_ & bus::kFaultOverCurrent)) {
+    const auto i = phase_currents_a();
+    const double ipk = std::max({std::abs(i[0]), std::abs(i[1]), std::abs(i[2])});
+    if (ipk > pr.over_current_a)
+      trip(bus::kFaultOverCurrent, "over-current: phase current", ipk, pr.over_current_a, "A");
+  }
   const double w = std::abs(x_[sx::omega_m_rad_s]);
   if (w > pr.over_speed_rad_s && !(faults_ & bus::kFaultOverSpeed))
     trip(bus::kFaultOverSpeed, "over-speed: |omega_m|", w, pr.over_speed_rad_s, "rad/s");
@@ -249,12 +259,12 @@ std::array<double, 3> drive_plant::phase_currents_a() const {
   // Inverse amplitude-invariant Park: i_x = i_d cos(th_x) - i_q sin(th_x).
   const double th = config_.motor.pole_pairs * x_[sx::theta_m_rad];
   const double id = x_[sx::id_a], iq = x_[sx::iq_a];
-  std::array<double, 3> out{};
-  for (int k = 0; k < 3; ++k) {
-    const double a = th - k * (k2pi / 3.0);
-    out[k] = id * std::cos(a) - iq * std::sin(a);
-  }
-  return out;
+  const double c = std::cos(th), s = std::sin(th);
+  constexpr double c120 = -0.5, s120 = std::numbers::sqrt3 / 2;
+  // th - 2 pi/3 and th + 2 pi/3 by the angle-sum formulas
+  const double cb = c * c120 + s * s120, sb = s * c120 - c * s120;
+  const double cc = c * c120 - s * s120, sc = s * c120 + c * s120;
+  return {id * c - iq * s, id * cb - iq * sb, id * cc - iq * sc};
 }
 
 drive_outputs drive_plant::outputs() const {
