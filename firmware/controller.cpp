@@ -57,6 +57,12 @@ controller::controller(controller_config config) : cfg_(config) {
 }
 
 void controller::command(const ctrl_command_t& cmd, ctrl_ack_t& ack) {
+  if (cmd.request_id == last_ack_.request_id && last_ack_.utime != 0) {
+    // A repeated command (the sender missed our acknowledgement): answer again,
+    // apply nothing a second time.
+    ack = last_ack_;
+    return;
+  }
   ack.request_id = cmd.request_id;
   ack.current_sample_time_s = cfg_.current_sample_time_s;
   ack.speed_sample_time_s = cfg_.current_sample_time_s * cfg_.speed_loop_divider;
@@ -70,6 +76,8 @@ void controller::command(const ctrl_command_t& cmd, ctrl_ack_t& ack) {
   } else {
     ack.applied = has_pending_ ? pending_ : active_;
   }
+  last_ack_ = ack;
+  last_ack_.utime = 1;  // marks last_ack_ as set
 }
 
 void controller::apply_pending(std::int64_t step) {

@@ -67,6 +67,7 @@ class controller {
   ctrl_command_t active_{};
   ctrl_command_t pending_{};
   bool has_pending_ = false;
+  ctrl_ack_t last_ack_{};  // answer to the last command, re-sent for a repeated request_id
   std::int64_t mode_start_step_ = 0;
   std::int64_t steps_ = 0;
 

@@ -3,7 +3,9 @@
 # Test programs are kept out of build/bin (which holds the user-facing executables).
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
 add_subdirectory(support)
-foreach(dir bus firmware tuner plantsim rig web)
+# Folders to build tests for (all by default; a subset speeds up work on one part).
+set(RELAYRIG_TEST_FOLDERS "bus;firmware;tuner;plantsim;rig;web" CACHE STRING "test folders to build")
+foreach(dir IN LISTS RELAYRIG_TEST_FOLDERS)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

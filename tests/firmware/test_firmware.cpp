@@ -237,3 +237,35 @@ TEST(Controller, ParkTransformRecoversDqCurrentsAtAnyAngle) {
 
 }  // namespace
 }  // namespace relayrig::firmware
+
+namespace relayrig::firmware {
+namespace {
+TEST(Controller, RepeatedRequestIdIsAcknowledgedAgainWithoutRestartingTheTest) {
+  controller ctrl({});
+  ctrl_ack_t ack{};
+  auto c = valid_command();
+  c.mode = ctrl_command_t::MODE_RELAY;
+  c.relay_amplitude = 5.0;
+  c.record_samples = 1000;
+  c.request_id = 9;
+  ctrl.command(c, ack);
+  scalar_sensors_t s{};
+  scalar_actuation_t a{};
+  for (int n = 0; n < 70; ++n) {
+    s.step = n;
+    ctrl.step_scalar(s, a);
+    if (ctrl.record_ready()) ctrl.record_taken();
+  }
+  ctrl_ack_t again{};
+  ctrl.command(c, again);  // the same request, re-sent
+  EXPECT_TRUE(again.accepted);
+  EXPECT_EQ(again.request_id, 9);
+  EXPECT_EQ(again.effective_step, ack.effective_step);
+  s.step = 70;
+  ctrl.step_scalar(s, a);
+  // Not re-latched: the record goes on from sample 70 (second block), not from 0.
+  EXPECT_EQ(ctrl.record_block().first_step, 64);
+  EXPECT_EQ(ctrl.record_block().count, 7);
+}
+}  // namespace
+}  // namespace relayrig::firmware

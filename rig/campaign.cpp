@@ -1,0 +1,558 @@
+#include "rig/campaign.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <numbers>
+#include <random>
+#include <sstream>
+
+#include "bus/contract.hpp"
+#include "bus/lcm_bus.hpp"
+#include "relayrig/ctrl_ack_t.hpp"
+#include "relayrig/ctrl_command_t.hpp"
+#include "relayrig/ground_truth_t.hpp"
+#include "relayrig/plant_status_t.hpp"
+#include "relayrig/scenario_t.hpp"
+#include "relayrig/test_record_t.hpp"
+#include "relayrig/tuning_event_t.hpp"
+#include "rig/step_metrics.hpp"
+#include "tuner/discrete_plant.hpp"
+#include "tuner/nyquist_design.hpp"
+#include "tuner/relay_analysis.hpp"
+
+namespace relayrig::rig {
+namespace {
+
+using json = nlohmann::json;
+using namespace std::chrono;
+
+std::int64_t wall_utime() {
+  return duration_cast<microseconds>(system_clock::now().time_since_epoch()).count();
+}
+
+std::string text(double x) {
+  std::ostringstream s;
+  s.precision(17);
+  s << x;
+  return s.str();
+}
+
+json number_or_null(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
+json number_or_null(const std::optional<double>& x) { return x ? number_or_null(*x) : json(nullptr); }
+
+json point_json(const tuner::nyquist_point& p) { return {{"magnitude", p.magnitude}, {"phase", p.phase_rad}}; }
+
+std::int8_t loop_code(const std::string& loop) {
+  if (loop == "scalar") return ctrl_command_t::LOOP_SCALAR;
+  if (loop == "current_d") return ctrl_command_t::LOOP_CURRENT_D;
+  if (loop == "current_q") return ctrl_command_t::LOOP_CURRENT_Q;
+  return ctrl_command_t::LOOP_SPEED;
+}
+
+// A failure of the campaign with the reason a user reads.
+struct campaign_failure : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+struct campaign_stopped {};
+struct record_gap : campaign_failure {
+  using campaign_failure::campaign_failure;
+};
+
+// The campaign's own view of one rig on the bus.
+class rig_link {
+ public:
+  rig_link(const std::string& url, const std::string& rig_id, const campaign_observer& obs,
+           const std::atomic<bool>& stop)
+      : lcm_(url), rig_(rig_id), observer_(obs), stop_(stop) {
+    namespace ch = bus::channel_name;
+    lcm_.subscribe<ctrl_ack_t>(bus::channel(rig_, ch::kCtrlAck), [this](const ctrl_ack_t& a, const bus::message_info&) {
+      if (a.request_id == awaited_request_) ack_ = a, have_ack_ = true;
+    });
+    lcm_.subscribe<plant_status_t>(bus::channel(rig_, ch::kPlantStatus),
+                                   [this](const plant_status_t& s, const bus::message_info&) { status_ = s, have_status_ = true; });
+    lcm_.subscribe<ground_truth_t>(bus::channel(rig_, ch::kGroundTruth),
+                                   [this](const ground_truth_t& g, const bus::message_info&) { truth_ = g; });
+    lcm_.subscribe<test_record_t>(bus::channel(rig_, ch::kTestRecord),
+                                  [this](const test_record_t& r, const bus::message_info&) { on_record(r); });
+    events_channel_ = bus::channel(rig_, ch::kEvents);
+    command_channel_ = bus::channel(rig_, ch::kCtrlCommand);
+    scenario_channel_ = bus::channel(rig_, ch::kScenario);
+    std::random_device rd;
+    next_request_ = (static_cast<std::int64_t>(rd()) << 20) & 0x7fffffffffffLL;
+  }
+
+  template <class Pred>
+  bool wait_until(Pred pred, double timeout_s) {
+    const auto deadline = steady_clock::now() + duration<double>(timeout_s);
+    while (!pred()) {
+      if (stop_.load()) throw campaign_stopped{};
+      if (steady_clock::now() > deadline) return false;
+      lcm_.wait(milliseconds(10));
+    }
+    return true;
+  }
+
+  // Sends a scenario and waits until the plant reports it applied.
+  void scenario(scenario_t s, double timeout_s) {
+    s.utime = wall_utime();
+    s.request_id = ++next_request_;
+    lcm_.publish(scenario_channel_, s);
+    const bool ok = wait_until([&] { return have_status_ && status_.last_request_id == s.request_id; }, timeout_s);
+    if (!ok)
+      throw campaign_failure("plant: no plant_status_t answering scenario " + std::to_string(s.request_id) + " on " +
+                             bus::channel(rig_, bus::channel_name::kPlantStatus) + " within " + text(timeout_s) +
+                             " s: is plantsim running for rig '" + rig_ + "'?");
+  }
+
+  // Sends a command and waits for its acknowledgement; throws if refused.
+  ctrl_ack_t command(ctrl_command_t c, double timeout_s) {
+    c.utime = wall_utime();
+    c.request_id = ++next_request_;
+    awaited_request_ = c.request_id;
+    have_ack_ = false;
+    reset_record();
+    record_request_ = c.request_id;
+    // Re-sent once a second until acknowledged: a controller that is still
+    // starting misses the first copy; one that acknowledged it already answers
+    // the same request_id again without re-applying it.
+    bool acked = false;
+    for (double waited = 0.0; !acked && waited < timeout_s; waited += 1.0) {
+      lcm_.publish(command_channel_, c);
+      acked = wait_until([&] { return have_ack_; }, std::min(1.0, timeout_s - waited));
+    }
+    if (!acked)
+      throw campaign_failure("controller: no ctrl_ack_t for command " + std::to_string(c.request_id) + " on " +
+                             bus::channel(rig_, bus::channel_name::kCtrlAck) + " within " + text(timeout_s) +
+                             " s: is the controller under test (rig ctrl) running?");
+    if (!ack_.accepted) throw campaign_failure("controller refused the command: " + ack_.reason);
+    return ack_;
+  }
+
+  // Collects the test record of the last command until its last block.
+  tuner::relay_record collect_record(double timeout_s) {
+    if (!wait_until([&] { return record_done_; }, timeout_s))
+      throw campaign_failure("controller: test record of command " + std::to_string(record_request_) +
+                             " incomplete after " + text(timeout_s) + " s (" +
+                             std::to_string(record_.plant_output.size()) + " samples)");
+    if (!record_error_.empty()) throw record_gap(record_error_);
+    return record_;
+  }
+  double record_sample_time_s() const { return record_ts_; }
+
+  void event(const std::string& campaign_id, const std::string& kind, int point, const json& payload) {
+    tuning_event_t e{};
+    e.utime = wall_utime();
+    e.campaign_id = campaign_id;
+    e.point_index = point;
+    e.kind = kind;
+    e.payload_json = payload.dump();
+    lcm_.publish(events_channel_, e);
+    if (observer_.on_event) observer_.on_event(kind, point, payload);
+  }
+
+  const std::optional<ground_truth_t>& truth() const { return truth_; }
+  const plant_status_t* status() const { return have_status_ ? &status_ : nullptr; }
+
+ private:
+  void on_record(const test_record_t& r) {
+    if (r.request_id != record_request_ || record_done_) return;
+    const auto expected_step = record_first_step_ + static_cast<std::int64_t>(record_.plant_output.size());
+    if (record_.plant_output.empty()) {
+      record_first_step_ = r.first_step;
+      record_ts_ = r.sample_time_s;
+    } else if (r.first_step != expected_step && record_error_.empty()) {
+      record_error_ = "test record: block starts at step " + std::to_string(r.first_step) + ", expected " +
+                      std::to_string(expected_step) + " (a block was lost)";
+    }
+    if (r.count < 1 || r.count > 64) {
+      record_error_ = "test record: block count " + std::to_string(r.count) + ", expected 1..64";
+      record_done_ = true;
+      return;
+    }
+    json scope{{"type", "scope"}, {"rig_id", rig_}, {"first_step", r.first_step}, {"sample_time_s", r.sample_time_s}};
+    for (int i = 0; i < r.count; ++i) {
+      record_.relay_output.push_back(r.relay_output[i]);
+      record_.relay_input.push_back(r.relay_input[i]);
+      record_.plant_input.push_back(r.loop_input[i]);
+      record_.plant_output.push_back(r.loop_output[i]);
+    }
+    if (observer_.on_scope) {
+      scope["channels"] = {{"relay_output", std::vector<double>(r.relay_output, r.relay_output + r.count)},
+                           {"relay_input", std::vector<double>(r.relay_input, r.relay_input + r.count)},
+                           {"loop_input", std::vector<double>(r.loop_input, r.loop_input + r.count)},
+                           {"loop_output", std::vector<double>(r.loop_output, r.loop_output + r.count)}};
+      observer_.on_scope(scope);
+    }
+    if (r.last_block) record_done_ = true;
+  }
+
+ public:
+  void reset_record() {
+    record_ = {};
+    record_done_ = false;
+    record_error_.clear();
+  }
+
+ private:
+  bus::lcm_bus lcm_;
+  std::string rig_;
+  const campaign_observer& observer_;
+  const std::atomic<bool>& stop_;
+  std::string events_channel_, command_channel_, scenario_channel_;
+  std::int64_t next_request_ = 0;
+  std::int64_t awaited_request_ = -1;
+  ctrl_ack_t ack_{};
+  bool have_ack_ = false;
+  plant_status_t status_{};
+  bool have_status_ = false;
+  std::optional<ground_truth_t> truth_;
+  tuner::relay_record record_;
+  std::int64_t record_request_ = -1;
+  std::int64_t record_first_step_ = 0;
+  double record_ts_ = 0.0;
+  bool record_done_ = false;
+  std::string record_error_;
+};
+
+// The loop the campaign tunes, as the plant's ground truth describes it:
+// first-order plants directly; a machine's current loop at standstill as
+// 1/(L s + R) with the converter's delay as dead time. Null when unknown
+// (the speed loop depends on the current loop's design).
+std::optional<tuner::first_order_plant> true_loop_plant(const ground_truth_t& g, const std::string& loop) {
+  const double delay = g.converter_delay_steps * g.sample_time_s;
+  if (g.machine == "first-order") return tuner::first_order_plant{g.k, g.p, g.dead_time_s + delay};
+  if (loop == "current_d" && g.ld_h > 0) return tuner::first_order_plant{1.0 / g.ld_h, g.rs_ohm / g.ld_h, delay};
+  if (loop == "current_q" && g.lq_h > 0) return tuner::first_order_plant{1.0 / g.lq_h, g.rs_ohm / g.lq_h, delay};
+  return std::nullopt;
+}
+
+}  // namespace
+
+campaign_request campaign_request::from_json(const json& j) {
+  if (!j.is_object()) throw std::invalid_argument("request: expected a JSON object");
+  static const char* known[] = {"rig_id", "loop", "delays_samples", "phase_margins_deg", "relay_amplitude",
+                                "relay_bias", "filter_tc_s", "estimator", "record_samples", "current_limit_a",
+                                "voltage_limit_v", "validate", "step_amplitude", "validation_samples",
+                                "experiment_timeout_s", "inner_kp", "inner_ki"};
+  for (const auto& [key, value] : j.items()) {
+    bool ok = false;
+    for (const char* k : known) ok = ok || key == k;
+    if (!ok) throw std::invalid_argument(key + ": unknown field");
+  }
+  campaign_request r;
+  auto number = [&](const char* field, double& out, double lo, double hi, bool lo_open) {
+    if (!j.contains(field)) return;
+    const auto& v = j.at(field);
+    if (!v.is_number()) throw std::invalid_argument(std::string(field) + ": expected a number, got " + v.dump());
+    const double x = v.get<double>();
+    if (!std::isfinite(x) || (lo_open ? x <= lo : x < lo) || x > hi)
+      throw std::invalid_argument(std::string(field) + ": expected a value in " + (lo_open ? "(" : "[") + text(lo) +
+                                  ", " + text(hi) + "], got " + v.dump());
+    out = x;
+  };
+  auto integer = [&](const char* field, int& out, int lo, int hi) {
+    if (!j.contains(field)) return;
+    const auto& v = j.at(field);
+    if (!v.is_number_integer() || v.get<long long>() < lo || v.get<long long>() > hi)
+      throw std::invalid_argument(std::string(field) + ": expected an integer in [" + std::to_string(lo) + ", " +
+                                  std::to_string(hi) + "], got " + v.dump());
+    out = v.get<int>();
+  };
+  if (!j.contains("rig_id") || !j.at("rig_id").is_string())
+    throw std::invalid_argument("rig_id: expected a string");
+  r.rig_id = j.at("rig_id").get<std::string>();
+  if (!bus::valid_rig_id(r.rig_id))
+    throw std::invalid_argument("rig_id: expected 1-32 characters of [A-Za-z0-9_-], got '" + r.rig_id + "'");
+  if (j.contains("loop")) {
+    const auto& v = j.at("loop");
+    const std::string l = v.is_string() ? v.get<std::string>() : "";
+    if (l != "scalar" && l != "current_d" && l != "current_q" && l != "speed")
+      throw std::invalid_argument("loop: expected scalar, current_d, current_q or speed, got " + v.dump());
+    r.loop = l;
+  }
+  if (j.contains("delays_samples")) {
+    const auto& v = j.at("delays_samples");
+    if (!v.is_array() || v.empty() || v.size() > 64)
+      throw std::invalid_argument("delays_samples: expected an array of 1..64 whole sample counts, got " + v.dump());
+    r.delays_samples.clear();
+    for (const auto& d : v) {
+      if (!d.is_number_integer() || d.get<long long>() < 0 || d.get<long long>() > 1024)
+        throw std::invalid_argument("delays_samples: expected whole samples in [0, 1024], got " + d.dump());
+      r.delays_samples.push_back(d.get<int>());
+    }
+  }
+  if (j.contains("phase_margins_deg")) {
+    const auto& v = j.at("phase_margins_deg");
+    if (!v.is_array() || v.empty() || v.size() > 64)
+      throw std::invalid_argument("phase_margins_deg: expected an array of 1..64 angles, got " + v.dump());
+    r.phase_margins_deg.clear();
+    for (const auto& d : v) {
+      if (!d.is_number() || !(d.get<double>() > 0.0) || !(d.get<double>() < 90.0))
+        throw std::invalid_argument("phase_margins_deg: expected degrees in (0, 90), got " + d.dump());
+      r.phase_margins_deg.push_back(d.get<double>());
+    }
+  }
+  number("relay_amplitude", r.relay_amplitude, 0.0, 1e6, true);
+  number("relay_bias", r.relay_bias, -1e6, 1e6, false);
+  if (j.contains("filter_tc_s")) {
+    double tf = 0.0;
+    number("filter_tc_s", tf, 0.0, 10.0, false);
+    r.filter_tc_s = tf;
+  }
+  if (j.contains("estimator")) {
+    const auto& v = j.at("estimator");
+    if (!v.is_string() || (v.get<std::string>() != "fourier" && v.get<std::string>() != "df"))
+      throw std::invalid_argument("estimator: expected \"fourier\" or \"df\", got " + v.dump());
+    r.estimator = v.get<std::string>();
+  }
+  integer("record_samples", r.record_samples, 256, 1'000'000);
+  number("current_limit_a", r.current_limit_a, 0.0, 1e4, true);
+  number("voltage_limit_v", r.voltage_limit_v, 0.0, 1e5, true);
+  if (j.contains("validate")) {
+    if (!j.at("validate").is_boolean()) throw std::invalid_argument("validate: expected true or false, got " + j.at("validate").dump());
+    r.validate = j.at("validate").get<bool>();
+  }
+  number("step_amplitude", r.step_amplitude, -1e6, 1e6, false);
+  if (r.step_amplitude == 0.0) throw std::invalid_argument("step_amplitude: expected a non-zero step");
+  integer("validation_samples", r.validation_samples, 64, 1'000'000);
+  number("experiment_timeout_s", r.experiment_timeout_s, 0.0, 3600.0, true);
+  number("inner_kp", r.inner_kp, 0.0, 1e6, false);
+  number("inner_ki", r.inner_ki, 0.0, 1e9, false);
+  if (r.loop == "speed" && !(r.inner_kp > 0.0))
+    throw std::invalid_argument("inner_kp: the speed loop is tuned with the current loop closed: expected the current "
+                                "loop's K_p > 0 (tune loop current_q first)");
+  return r;
+}
+
+json campaign_request::to_json() const {
+  json j{{"rig_id", rig_id},
+          {"loop", loop},
+          {"delays_samples", delays_samples},
+          {"phase_margins_deg", phase_margins_deg},
+          {"relay_amplitude", relay_amplitude},
+          {"relay_bias", relay_bias},
+          {"estimator", estimator},
+          {"record_samples", record_samples},
+          {"current_limit_a", current_limit_a},
+          {"voltage_limit_v", voltage_limit_v},
+          {"validate", validate},
+          {"step_amplitude", step_amplitude},
+          {"validation_samples", validation_samples},
+          {"experiment_timeout_s", experiment_timeout_s},
+          {"inner_kp", inner_kp},
+          {"inner_ki", inner_ki}};
+  if (filter_tc_s) j["filter_tc_s"] = *filter_tc_s;
+  return j;
+}
+
+campaign_outcome run_campaign(const campaign_request& req, const std::string& lcm_url, run_store* store,
+                              const campaign_observer& observer, const std::atomic<bool>& stop) {
+  campaign_outcome out;
+  {
+    std::ostringstream id;
+    id << "c-" << std::hex << (wall_utime() & 0xffffffffffLL);
+    out.campaign_id = id.str();
+  }
+  rig_link link(lcm_url, req.rig_id, observer, stop);
+  const std::int8_t loop = loop_code(req.loop);
+  const bool current_loop = req.loop == "current_d" || req.loop == "current_q";
+  const double t_exp = req.experiment_timeout_s;
+
+  auto base_command = [&] {
+    ctrl_command_t c{};
+    c.loop = loop;
+    if (req.loop == "speed") c.current_kp = req.inner_kp, c.current_ki = req.inner_ki;
+    c.current_limit_a = req.current_limit_a;
+    c.voltage_limit_v = req.voltage_limit_v;
+    return c;
+  };
+  auto plant_at_rest = [&] {
+    ctrl_command_t off = base_command();
+    off.mode = ctrl_command_t::MODE_DISABLED;
+    link.command(off, 5.0);
+    scenario_t s{};
+    s.reset = 1;
+    s.rotor_locked = current_loop ? 1 : 0;
+    s.load_resistance_ohm = 10.0;
+    s.mode = scenario_t::MODE_LOCKSTEP;
+    s.lockstep_timeout_us = 20000;
+    s.watchdog_timeouts = 25;
+    s.seed = 1;
+    link.scenario(s, 5.0);
+  };
+
+  // Runs one test from rest and returns its record. A lost block (a datagram
+  // dropped by a starved receiver on a loaded host) makes a record useless for
+  // identification: the test is repeated, at most twice, and counted.
+  auto run_test = [&](const ctrl_command_t& command, int index, int& retries) {
+    for (retries = 0;; ++retries) {
+      plant_at_rest();
+      link.command(command, 5.0);
+      try {
+        return link.collect_record(t_exp);
+      } catch (const record_gap& gap) {
+        if (retries >= 2) throw campaign_failure(gap.what());
+        link.event(out.campaign_id, "error", index, {{"error", std::string(gap.what()) + "; repeating the test"}});
+      }
+    }
+  };
+
+  try {
+    plant_at_rest();
+    const std::string plant_name = link.status() ? link.status()->preset : "unknown";
+    if (store) out.run_id = store->begin_run({out.campaign_id, req.rig_id, req.loop, plant_name, req.to_json()});
+    link.event(out.campaign_id, "campaign_started", -1, {{"request", req.to_json()}, {"run_id", out.run_id}, {"plant", plant_name}});
+
+    int index = 0;
+    double omega_min = 1e300, omega_max = 0.0;
+    for (const int delay : req.delays_samples) {
+      ctrl_command_t relay = base_command();
+      relay.mode = ctrl_command_t::MODE_RELAY;
+      relay.relay_amplitude = req.relay_amplitude;
+      relay.relay_bias = req.relay_bias;
+      relay.relay_delay_samples = delay;
+      relay.record_samples = req.record_samples;
+      // The filter's default needs the loop's sample time, which the controller
+      // reports in its acknowledgement: ask, then set.
+      const ctrl_ack_t probe = link.command(base_command(), 5.0);
+      const double ts = req.loop == "speed" ? probe.speed_sample_time_s : probe.current_sample_time_s;
+      const double tf = req.filter_tc_s.value_or(ts / 0.3);
+      relay.relay_filter_tc_s = tf;
+      link.event(out.campaign_id, "experiment_started", index,
+                 {{"delay_samples", delay}, {"filter_tc_s", tf}, {"relay_amplitude", req.relay_amplitude}, {"sample_time_s", ts}});
+      int retries = 0;
+      const tuner::relay_record rec = run_test(relay, index, retries);
+      const double record_ts = link.record_sample_time_s() > 0 ? link.record_sample_time_s() : ts;
+      if (store)
+        store->add_record(out.run_id, index, "relay",
+                          {{"sample_time_s", record_ts}, {"relay_output", rec.relay_output}, {"relay_input", rec.relay_input},
+                           {"loop_input", rec.plant_input}, {"loop_output", rec.plant_output}});
+
+      tuner::relay_analysis_options opt;
+      opt.sample_time_s = record_ts;
+      opt.loop_delay_s = delay * record_ts;
+      opt.filter_tc_s = tf;
+      const tuner::relay_analysis an = tuner::analyze_relay_record(rec, opt);
+      json point{{"index", index},         {"delay_samples", delay},     {"filter_tc_s", tf},
+                 {"sample_time_s", record_ts}, {"experiment_retries", retries}};
+      if (!an.ok()) {
+        point["status"] = "not identified: " + an.failure_reason;
+        link.event(out.campaign_id, "point_identified", index, point);
+        out.points.push_back(point);
+        if (store) store->add_point(out.run_id, index, point);
+        ++index;
+        continue;
+      }
+      const tuner::nyquist_point& chosen = req.estimator == "df" ? *an.describing_function : *an.fourier;
+      omega_min = std::min(omega_min, chosen.omega_rad_s);
+      omega_max = std::max(omega_max, chosen.omega_rad_s);
+      point["omega_rad_s"] = chosen.omega_rad_s;
+      point["period_samples"] = an.period_samples;
+      point["amplitude"] = an.amplitude;
+      point["df"] = point_json(*an.describing_function);
+      point["fourier"] = point_json(*an.fourier);
+      point["quality"] = {{"clean_cycles", an.quality.clean_cycles},
+                          {"period_spread_rel", an.quality.period_spread_rel},
+                          {"fourier_spread_rel", an.quality.fourier_spread_rel},
+                          {"output_first_harmonic_share", an.quality.output_first_harmonic_share}};
+      // Ground truth, labelled as such: the plant's exact sampled response at omega.
+      std::optional<tuner::first_order_plant> truth_plant;
+      if (link.truth()) truth_plant = true_loop_plant(*link.truth(), req.loop);
+      if (truth_plant) {
+        const auto zoh = tuner::discretize_zoh(*truth_plant, record_ts);
+        point["truth"] = point_json(tuner::to_nyquist_point(chosen.omega_rad_s, tuner::zoh_response(zoh, chosen.omega_rad_s)));
+      } else {
+        point["truth"] = nullptr;
+      }
+      link.event(out.campaign_id, "point_identified", index, point);
+
+      json designs = json::array();
+      for (const double pm : req.phase_margins_deg) {
+        const tuner::pi_design d = tuner::design_pi_from_point(chosen, pm * std::numbers::pi / 180.0);
+        json row{{"phase_margin_deg", pm}};
+        if (!d.reachable) {
+          row["status"] = "margin unreachable: plant phase " + text(chosen.phase_rad) + " rad outside (" +
+                          text(d.phase_min_rad) + ", " + text(d.phase_max_rad) + ")";
+          designs.push_back(row);
+          continue;
+        }
+        row["kp"] = d.gains.kp;
+        row["ki"] = d.gains.ki;
+        row["ti"] = d.gains.ti_s;
+        if (truth_plant) {
+          row["achieved_phase_margin_deg"] =
+              number_or_null(tuner::achieved_phase_margin_deg(d.gains, *truth_plant, record_ts, chosen.omega_rad_s));
+          const auto bw = tuner::achieved_bandwidth_rad_s(d.gains, *truth_plant, record_ts, chosen.omega_rad_s);
+          row["bandwidth_hz"] = bw ? json(*bw / (2.0 * std::numbers::pi)) : json(nullptr);
+        }
+        link.event(out.campaign_id, "gains_designed", index, row);
+        if (req.validate) {
+          ctrl_command_t step = base_command();
+          step.mode = ctrl_command_t::MODE_STEP;
+          step.current_kp = d.gains.kp;
+          step.current_ki = d.gains.ki;
+          if (req.loop == "speed") {
+            step.speed_kp = d.gains.kp;
+            step.speed_ki = d.gains.ki;
+            step.current_kp = req.inner_kp;
+            step.current_ki = req.inner_ki;
+          }
+          step.step_amplitude = req.step_amplitude;
+          step.record_samples = req.validation_samples;
+          int step_retries = 0;
+          const tuner::relay_record srec = run_test(step, index, step_retries);
+          const step_metrics m = measure_step(srec.plant_output, req.step_amplitude, record_ts);
+          row["validation"] = m.to_json();
+          if (store)
+            store->add_record(out.run_id, index * 100 + static_cast<int>(designs.size()), "step",
+                              {{"sample_time_s", record_ts}, {"loop_output", srec.plant_output}, {"loop_input", srec.plant_input}});
+          link.event(out.campaign_id, "validation_result", index, row);
+        }
+        designs.push_back(row);
+      }
+      point["designs"] = designs;
+      // The first design's figures at the top level, as the dashboard's table shows them.
+      if (!designs.empty()) {
+        const auto& first = designs[0];
+        for (const char* k : {"phase_margin_deg", "kp", "ki", "ti", "achieved_phase_margin_deg", "bandwidth_hz"})
+          if (first.contains(k)) point[k] = first[k];
+        if (first.contains("validation")) point["overshoot_pct"] = first["validation"]["overshoot_pct"];
+      }
+      point["status"] = "identified";
+      out.points.push_back(point);
+      if (store) store->add_point(out.run_id, index, point);
+      ++index;
+    }
+    // The true Nyquist curve around the identified band, for the plot (ground truth).
+    if (link.truth() && omega_max > 0.0) {
+      if (auto tp = true_loop_plant(*link.truth(), req.loop)) {
+        const auto zoh = tuner::discretize_zoh(*tp, link.truth()->sample_time_s);
+        const double nyquist_rad_s = std::numbers::pi / link.truth()->sample_time_s;
+        json curve = json::array();
+        const double lo = omega_min / 20.0, hi = std::min(omega_max * 5.0, 0.99 * nyquist_rad_s);
+        for (int i = 0; i <= 200; ++i) {
+          const double w = lo * std::pow(hi / lo, i / 200.0);
+          const auto g = tuner::zoh_response(zoh, w);
+          curve.push_back({g.real(), g.imag()});
+        }
+        out.truth_nyquist = curve;
+      }
+    }
+    ctrl_command_t off = base_command();
+    off.mode = ctrl_command_t::MODE_DISABLED;
+    link.command(off, 5.0);
+    out.status = "finished";
+  } catch (const campaign_stopped&) {
+    out.status = "stopped";
+  } catch (const std::exception& e) {
+    out.status = "failed";
+    out.error = e.what();
+    link.event(out.campaign_id, "error", -1, {{"error", out.error}});
+  }
+  const json summary{{"status", out.status}, {"error", out.error}, {"truth_nyquist", out.truth_nyquist}};
+  if (store && out.run_id) store->finish_run(out.run_id, out.status, summary);
+  link.event(out.campaign_id, "campaign_finished", -1, {{"status", out.status}, {"error", out.error}, {"run_id", out.run_id}});
+  return out;
+}
+
+}  // namespace relayrig::rig

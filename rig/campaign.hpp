@@ -1,0 +1,68 @@
+#pragma once
+// A tuning campaign over the bus (seed 1 section 3.2, steps 1-5, on the rig):
+// for each inserted delay, a relay test on the controller under test, its full-
+// rate record analysed by the tuner library, one PI design per phase margin,
+// and a step test of each design on the rig. Only messages cross to the plant and
+// the controller; the plant's ground truth is used to score, never to tune.
+#include <nlohmann/json.hpp>
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "rig/store.hpp"
+
+namespace relayrig::rig {
+
+struct campaign_request {
+  std::string rig_id;
+  std::string loop = "scalar";                    // scalar | current_d | current_q | speed
+  std::vector<int> delays_samples{1, 3, 5, 7, 9};  // inserted delay tau = M T_s, whole samples
+  std::vector<double> phase_margins_deg{60.0};    // each in (0, 90)
+  double relay_amplitude = 5.0;                   // U > 0, plant-input unit (V, or A for the speed loop)
+  double relay_bias = 0.0;
+  std::optional<double> filter_tc_s;              // T_f; default T_s/0.3 (seed 1 eq. 19 as its tables use it)
+  std::string estimator = "fourier";              // "fourier" (exact for a sampled linear plant) or "df" (eq. 13)
+  int record_samples = 3000;                      // relay-test record length [samples]
+  double current_limit_a = 20.0;
+  double voltage_limit_v = 200.0;
+  bool validate = true;                           // step-test every design on the rig
+  double step_amplitude = 1.0;                    // reference step of the validation [loop output unit]
+  int validation_samples = 1500;
+  double experiment_timeout_s = 30.0;             // per experiment, wall clock
+  // Speed loop only: the current loop's gains, closed during the speed loop's
+  // relay test (seed 1 section 3.2: current loop first, then speed).
+  double inner_kp = 0.0;
+  double inner_ki = 0.0;
+
+  // Parses and validates a request (POST /api/campaigns, rig tune --request);
+  // throws std::invalid_argument "<field>: <what was expected>, got <value>".
+  static campaign_request from_json(const nlohmann::json& j);
+  nlohmann::json to_json() const;
+};
+
+// What a campaign reports as it goes (tuning_event_t kinds, docs/lcm-contract.md).
+struct campaign_observer {
+  std::function<void(const std::string& kind, int point_index, const nlohmann::json& payload)> on_event;
+  // A block of a test record as it arrives (for live scopes).
+  std::function<void(const nlohmann::json& scope)> on_scope;
+};
+
+struct campaign_outcome {
+  std::string campaign_id;
+  std::int64_t run_id = 0;          // in the store, 0 without one
+  std::string status;               // "finished", "failed", "stopped"
+  std::string error;                // why it failed
+  nlohmann::json points = nlohmann::json::array();
+  nlohmann::json truth_nyquist;     // [[re, im], ...] or null
+};
+
+// Runs one campaign; bounded in time by experiment_timeout_s per experiment.
+// `store` may be null (nothing kept).
+campaign_outcome run_campaign(const campaign_request& request, const std::string& lcm_url, run_store* store,
+                              const campaign_observer& observer, const std::atomic<bool>& stop);
+
+}  // namespace relayrig::rig

@@ -1,0 +1,10 @@
+#pragma once
+#include <CLI/CLI.hpp>
+
+#include <atomic>
+
+namespace relayrig::rig {
+// rig demo: plantsim + rig ctrl as separate processes on the bus, and tuning
+// campaigns running one after the other, every run kept in a SQLite store.
+void add_demo_command(CLI::App& app, const std::atomic<bool>& stop);
+}  // namespace relayrig::rig

@@ -1,0 +1,170 @@
+#include "rig/store.hpp"
+
+#include <sqlite3.h>
+
+#include <chrono>
+#include <ctime>
+
+namespace relayrig::rig {
+namespace {
+
+// RAII statement with positional binding; errors name the statement's SQL.
+class statement {
+ public:
+  statement(sqlite3* db, const char* sql) : db_(db) {
+    if (sqlite3_prepare_v2(db, sql, -1, &stmt_, nullptr) != SQLITE_OK)
+      throw store_error(std::string("store: cannot prepare '") + sql + "': " + sqlite3_errmsg(db));
+  }
+  ~statement() { sqlite3_finalize(stmt_); }
+  statement& bind(int i, const std::string& v) {
+    sqlite3_bind_text(stmt_, i, v.c_str(), static_cast<int>(v.size()), SQLITE_TRANSIENT);
+    return *this;
+  }
+  statement& bind(int i, std::int64_t v) {
+    sqlite3_bind_int64(stmt_, i, v);
+    return *this;
+  }
+  bool step() {
+    const int rc = sqlite3_step(stmt_);
+    if (rc == SQLITE_ROW) return true;
+    if (rc == SQLITE_DONE) return false;
+    throw store_error(std::string("store: ") + sqlite3_errmsg(db_));
+  }
+  std::string text(int col) const {
+    const auto* p = sqlite3_column_text(stmt_, col);
+    return p ? reinterpret_cast<const char*>(p) : "";
+  }
+  std::int64_t integer(int col) const { return sqlite3_column_int64(stmt_, col); }
+
+ private:
+  sqlite3* db_;
+  sqlite3_stmt* stmt_ = nullptr;
+};
+
+std::string utc_now() {
+  const auto t = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+nlohmann::json parse_or_null(const std::string& s) {
+  if (s.empty()) return nullptr;
+  return nlohmann::json::parse(s, nullptr, false);
+}
+
+}  // namespace
+
+run_store::run_store(const std::string& path) : path_(path) {
+  if (sqlite3_open_v2(path.c_str(), &db_, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX,
+                      nullptr) != SQLITE_OK) {
+    const std::string why = db_ ? sqlite3_errmsg(db_) : "out of memory";
+    sqlite3_close(db_);
+    db_ = nullptr;
+    throw store_error("--store: cannot open SQLite file '" + path + "': " + why);
+  }
+  sqlite3_busy_timeout(db_, 2000);
+  exec("PRAGMA journal_mode=WAL");
+  exec("PRAGMA foreign_keys=ON");
+  exec(R"(CREATE TABLE IF NOT EXISTS runs(
+           id INTEGER PRIMARY KEY AUTOINCREMENT,
+           campaign_id TEXT NOT NULL, started_utc TEXT NOT NULL, finished_utc TEXT,
+           rig_id TEXT NOT NULL, loop TEXT NOT NULL, plant TEXT NOT NULL,
+           status TEXT NOT NULL, request_json TEXT NOT NULL, summary_json TEXT))");
+  exec(R"(CREATE TABLE IF NOT EXISTS points(
+           run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,
+           idx INTEGER NOT NULL, point_json TEXT NOT NULL, PRIMARY KEY(run_id, idx)))");
+  exec(R"(CREATE TABLE IF NOT EXISTS records(
+           run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,
+           idx INTEGER NOT NULL, kind TEXT NOT NULL, record_json TEXT NOT NULL,
+           PRIMARY KEY(run_id, idx, kind)))");
+}
+
+run_store::~run_store() { sqlite3_close(db_); }
+
+void run_store::exec(const char* sql) {
+  char* err = nullptr;
+  if (sqlite3_exec(db_, sql, nullptr, nullptr, &err) != SQLITE_OK) {
+    const std::string why = err ? err : "unknown";
+    sqlite3_free(err);
+    throw store_error("store '" + path_ + "': " + why);
+  }
+}
+
+std::int64_t run_store::begin_run(const run_info& info) {
+  std::lock_guard lock(mutex_);
+  statement st(db_,
+               "INSERT INTO runs(campaign_id, started_utc, rig_id, loop, plant, status, request_json) "
+               "VALUES(?,?,?,?,?,'running',?)");
+  st.bind(1, info.campaign_id).bind(2, utc_now()).bind(3, info.rig_id).bind(4, info.loop).bind(5, info.plant);
+  st.bind(6, info.request.dump());
+  st.step();
+  return sqlite3_last_insert_rowid(db_);
+}
+
+void run_store::add_point(std::int64_t run_id, int index, const nlohmann::json& point) {
+  std::lock_guard lock(mutex_);
+  statement st(db_, "INSERT OR REPLACE INTO points(run_id, idx, point_json) VALUES(?,?,?)");
+  st.bind(1, run_id).bind(2, std::int64_t{index}).bind(3, point.dump());
+  st.step();
+}
+
+void run_store::add_record(std::int64_t run_id, int index, const std::string& kind, const nlohmann::json& record) {
+  std::lock_guard lock(mutex_);
+  statement st(db_, "INSERT OR REPLACE INTO records(run_id, idx, kind, record_json) VALUES(?,?,?,?)");
+  st.bind(1, run_id).bind(2, std::int64_t{index}).bind(3, kind).bind(4, record.dump());
+  st.step();
+}
+
+void run_store::finish_run(std::int64_t run_id, const std::string& status, const nlohmann::json& summary) {
+  std::lock_guard lock(mutex_);
+  statement st(db_, "UPDATE runs SET status = ?, finished_utc = ?, summary_json = ? WHERE id = ?");
+  st.bind(1, status).bind(2, utc_now()).bind(3, summary.dump()).bind(4, run_id);
+  st.step();
+}
+
+static nlohmann::json run_row(statement& st) {
+  return {{"id", st.integer(0)},     {"campaign_id", st.text(1)}, {"started_utc", st.text(2)},
+          {"finished_utc", st.text(3).empty() ? nlohmann::json(nullptr) : nlohmann::json(st.text(3))},
+          {"rig_id", st.text(4)},    {"loop", st.text(5)},        {"plant", st.text(6)},
+          {"status", st.text(7)},    {"points", st.integer(8)}};
+}
+
+static constexpr const char* kRunColumns =
+    "SELECT r.id, r.campaign_id, r.started_utc, r.finished_utc, r.rig_id, r.loop, r.plant, r.status, "
+    "(SELECT COUNT(*) FROM points p WHERE p.run_id = r.id), r.request_json, r.summary_json FROM runs r ";
+
+nlohmann::json run_store::list_runs(int limit) const {
+  std::lock_guard lock(mutex_);
+  statement st(db_, (std::string(kRunColumns) + "ORDER BY r.id DESC LIMIT ?").c_str());
+  st.bind(1, std::int64_t{limit});
+  nlohmann::json runs = nlohmann::json::array();
+  while (st.step()) runs.push_back(run_row(st));
+  return runs;
+}
+
+std::optional<nlohmann::json> run_store::run_details(std::int64_t id) const {
+  std::lock_guard lock(mutex_);
+  statement st(db_, (std::string(kRunColumns) + "WHERE r.id = ?").c_str());
+  st.bind(1, id);
+  if (!st.step()) return std::nullopt;
+  nlohmann::json out{{"run", run_row(st)}, {"request", parse_or_null(st.text(9))}, {"summary", parse_or_null(st.text(10))}};
+  statement pts(db_, "SELECT point_json FROM points WHERE run_id = ? ORDER BY idx");
+  pts.bind(1, id);
+  nlohmann::json points = nlohmann::json::array();
+  while (pts.step()) points.push_back(parse_or_null(pts.text(0)));
+  out["points"] = std::move(points);
+  return out;
+}
+
+std::optional<nlohmann::json> run_store::record(std::int64_t run_id, int index, const std::string& kind) const {
+  std::lock_guard lock(mutex_);
+  statement st(db_, "SELECT record_json FROM records WHERE run_id = ? AND idx = ? AND kind = ?");
+  st.bind(1, run_id).bind(2, std::int64_t{index}).bind(3, kind);
+  if (!st.step()) return std::nullopt;
+  return parse_or_null(st.text(0));
+}
+
+}  // namespace relayrig::rig

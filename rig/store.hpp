@@ -1,0 +1,57 @@
+#pragma once
+// Every tuning run, stored in a SQLite file: what was asked, every identified
+// point with its design and validation, and the raw test records, so that a
+// run can be shown, compared and replayed later (docs/store.md). Thread-safe:
+// the campaign writes while the web server reads.
+#include <nlohmann/json.hpp>
+
+#include <cstdint>
+#include <mutex>
+#include <optional>
+#include <stdexcept>
+#include <string>
+
+struct sqlite3;
+
+namespace relayrig::rig {
+
+struct store_error : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+struct run_info {
+  std::string campaign_id;
+  std::string rig_id;
+  std::string loop;        // "scalar", "current_d", "current_q", "speed"
+  std::string plant;       // plant preset or description as the plant reports it
+  nlohmann::json request;  // the campaign request as given
+};
+
+class run_store {
+ public:
+  // Opens (creating if needed) the store at `path`; ":memory:" for tests.
+  explicit run_store(const std::string& path);
+  ~run_store();
+  run_store(const run_store&) = delete;
+  run_store& operator=(const run_store&) = delete;
+
+  std::int64_t begin_run(const run_info& info);
+  void add_point(std::int64_t run_id, int index, const nlohmann::json& point);
+  // A test record (relay or step test) of one point, for replay: columns of samples.
+  void add_record(std::int64_t run_id, int index, const std::string& kind, const nlohmann::json& record);
+  void finish_run(std::int64_t run_id, const std::string& status, const nlohmann::json& summary);
+
+  // Newest first: [{"id","campaign_id","started_utc","rig_id","loop","plant","status","points"}].
+  nlohmann::json list_runs(int limit = 100) const;
+  // {"run":{...},"points":[...],"summary":{...}} or empty if there is no such run.
+  std::optional<nlohmann::json> run_details(std::int64_t id) const;
+  std::optional<nlohmann::json> record(std::int64_t run_id, int index, const std::string& kind) const;
+
+ private:
+  void exec(const char* sql);
+  sqlite3* db_ = nullptr;
+  std::string path_;
+  mutable std::mutex mutex_;
+};
+
+}  // namespace relayrig::rig

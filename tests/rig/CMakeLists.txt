@@ -1,0 +1,13 @@
+add_executable(test_rig test_store_and_metrics.cpp)
+target_link_libraries(test_rig PRIVATE relayrig_rig GTest::gtest_main)
+gtest_discover_tests(test_rig)
+
+# Crosses processes over the real UDP multicast provider (./rig.sh test runs it
+# in a private network namespace).
+add_executable(test_rig_over_bus test_campaign_over_bus.cpp)
+target_link_libraries(test_rig_over_bus PRIVATE relayrig_rig GTest::gtest_main)
+target_include_directories(test_rig_over_bus PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+target_compile_definitions(test_rig_over_bus PRIVATE RELAYRIG_PLANTSIM="$<TARGET_FILE:plantsim>"
+                                                     RELAYRIG_RIG="$<TARGET_FILE:rig>")
+add_dependencies(test_rig_over_bus plantsim rig)
+gtest_discover_tests(test_rig_over_bus PROPERTIES TIMEOUT 120)

@@ -1,0 +1,112 @@
+// The run store keeps what a campaign writes and gives it back; step metrics
+// follow their definitions on responses with a closed form.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+
+#include "rig/campaign.hpp"
+#include "rig/step_metrics.hpp"
+#include "rig/store.hpp"
+
+namespace relayrig::rig {
+namespace {
+
+TEST(RunStore, RunPointsAndRecordsSurviveReopening) {
+  const auto path = std::filesystem::temp_directory_path() / ("relayrig-store-" + std::to_string(::getpid()) + ".sqlite");
+  std::filesystem::remove(path);
+  std::int64_t id = 0;
+  {
+    run_store store(path.string());
+    id = store.begin_run({"c-1", "bench", "scalar", "seed1-first-order", {{"delays_samples", {1, 3}}}});
+    store.add_point(id, 0, {{"delay_samples", 1}, {"kp", 7.5}});
+    store.add_point(id, 1, {{"delay_samples", 3}, {"kp", 4.4}});
+    store.add_record(id, 0, "relay", {{"loop_output", {0.0, 0.1, 0.2}}});
+    store.finish_run(id, "finished", {{"status", "finished"}});
+  }
+  run_store store(path.string());
+  const auto runs = store.list_runs();
+  ASSERT_EQ(runs.size(), 1u);
+  EXPECT_EQ(runs[0]["status"], "finished");
+  EXPECT_EQ(runs[0]["points"], 2);
+  const auto details = store.run_details(id);
+  ASSERT_TRUE(details);
+  EXPECT_EQ((*details)["points"][1]["kp"], 4.4);
+  EXPECT_EQ((*details)["request"]["delays_samples"][1], 3);
+  EXPECT_EQ((*store.record(id, 0, "relay"))["loop_output"][2], 0.2);
+  EXPECT_FALSE(store.run_details(id + 1));
+  EXPECT_FALSE(store.record(id, 5, "relay"));
+  std::filesystem::remove(path);
+}
+
+TEST(RunStore, UnwritablePathIsAnErrorNamingIt) {
+  try {
+    run_store store("/nonexistent-dir/x.sqlite");
+    FAIL();
+  } catch (const store_error& e) {
+    EXPECT_NE(std::string(e.what()).find("/nonexistent-dir/x.sqlite"), std::string::npos);
+  }
+}
+
+TEST(StepMetrics, FirstOrderResponseHasNoOvershootAndKnownRiseAndSettling) {
+  // y = r (1 - e^{-t/tau}): 10-90 % rise tau ln 9, 2 % settling tau ln 50.
+  const double tau = 0.01, ts = 1e-5, r = 2.0;
+  std::vector<double> y;
+  for (int n = 0; n < 20000; ++n) y.push_back(r * (1.0 - std::exp(-n * ts / tau)));
+  const auto m = measure_step(y, r, ts);
+  EXPECT_NEAR(*m.overshoot_pct, 0.0, 1e-12);
+  // Linear interpolation between samples: error O(ts^2/tau) ~ 1e-8 s.
+  EXPECT_NEAR(*m.rise_time_s, tau * std::log(9.0), 1e-7);
+  // Settling is reported at sample resolution: within one sample.
+  EXPECT_NEAR(*m.settling_time_s, tau * std::log(50.0), ts);
+  // IAE of r e^{-t/tau} over a long record: r tau.
+  EXPECT_NEAR(m.iae, r * tau, r * ts);
+}
+
+TEST(StepMetrics, UnderdampedResponseOvershootMatchesTheSecondOrderFormula) {
+  const double zeta = 0.4, wn = 100.0, ts = 1e-5;
+  const double wd = wn * std::sqrt(1 - zeta * zeta), phi = std::acos(zeta);
+  std::vector<double> y;
+  for (int n = 0; n < 30000; ++n) {
+    const double t = n * ts;
+    y.push_back(1.0 - std::exp(-zeta * wn * t) * std::sin(wd * t + phi) / std::sqrt(1 - zeta * zeta));
+  }
+  const auto m = measure_step(y, 1.0, ts);
+  const double expected = 100.0 * std::exp(-zeta * std::numbers::pi / std::sqrt(1 - zeta * zeta));
+  EXPECT_NEAR(*m.overshoot_pct, expected, 1e-3);  // peak sampled within 1e-5 s of t_p: error ~ (wd ts)^2
+}
+
+TEST(StepMetrics, ResponseThatNeverSettlesHasNoSettlingTime) {
+  std::vector<double> y(100, 0.5);
+  const auto m = measure_step(y, 1.0, 1e-3);
+  EXPECT_FALSE(m.settling_time_s);
+  EXPECT_FALSE(m.rise_time_s);
+}
+
+TEST(CampaignRequest, BadFieldsAreRejectedNamingFieldAndValue) {
+  using nlohmann::json;
+  auto reason = [](const json& j) {
+    try {
+      campaign_request::from_json(j);
+      return std::string("accepted");
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+  };
+  EXPECT_EQ(reason({{"rig_id", "a"}}), "accepted");
+  EXPECT_EQ(reason(json::array()).rfind("request:", 0), 0u);
+  EXPECT_EQ(reason({{"loop", "scalar"}}).rfind("rig_id:", 0), 0u);
+  EXPECT_EQ(reason({{"rig_id", "a.b"}}).rfind("rig_id:", 0), 0u);
+  EXPECT_NE(reason({{"rig_id", "a"}, {"phase_margins_deg", {60, 95}}}).find("95"), std::string::npos);
+  EXPECT_EQ(reason({{"rig_id", "a"}, {"delays_samples", {1, 2.5}}}).rfind("delays_samples:", 0), 0u);
+  EXPECT_EQ(reason({{"rig_id", "a"}, {"relay_amplitude", -1}}).rfind("relay_amplitude:", 0), 0u);
+  EXPECT_EQ(reason({{"rig_id", "a"}, {"relay_amplitude", "5"}}).rfind("relay_amplitude:", 0), 0u);
+  EXPECT_EQ(reason({{"rig_id", "a"}, {"bogus", 1}}), "bogus: unknown field");
+  EXPECT_EQ(reason({{"rig_id", "a"}, {"loop", "speed"}}).rfind("inner_kp:", 0), 0u);
+  // What is accepted is what to_json reports back.
+  const auto r = campaign_request::from_json({{"rig_id", "a"}, {"delays_samples", {2, 4}}, {"estimator", "df"}});
+  EXPECT_EQ(campaign_request::from_json(r.to_json()).to_json(), r.to_json());
+}
+
+}  // namespace
+}  // namespace relayrig::rig
