@@ -37,9 +37,10 @@ double printed_zeta_from_eq6(double kp, double ki_printed) {
   return (seed_plant.p + kp * seed_plant.k) / (2.0 * std::sqrt(ki_printed * seed_plant.k));
 }
 
-// Eqs. 16-17 on the printed (omega, A, phi): the printed point has 4-5
-// significant digits, which moves tan(...) and K_p by up to ~0.1 %; 0.2 % is the
-// issue's bound and twice the largest deviation measured (0.12 %).
+// Eqs. 16-17 on the printed (omega, A, phi). The printed point is rounded to 4-5
+// digits and the paper evidently computed from unrounded values: measured
+// deviations up to 0.12 % (Table 1) and 0.17 % (Table 2, growing as phi_m falls);
+// the bound is the issue's 0.2 %.
 TEST(Seed1Table1, GainsFromPrintedPointMatchWithinPointTwoPercent) {
   for (const auto& r : seed1::table1) {
     const nyquist_point pt{2 * pi * r.omega_hz, r.a_omega, r.phi_omega_rad};
@@ -76,9 +77,9 @@ TEST(Seed1Table1, SimulatedRelayPeriodsAndDescribingFunctionPhaseMatch) {
   }
 }
 
-// The printed A_omega is 4/pi times eq. 13 (design.md errata). Measured ratio of
-// printed to 4/pi eq. 13 from our experiments: 0.987-1.007; the printed values
-// scatter by that much (two rows above, three below), so 1.5 % is the bound.
+// The printed A_omega is 4/pi times eq. 13 (errata). Measured ratio of printed
+// to 4/pi eq. 13 from our experiments: 0.993-1.013, scattered both ways (not a
+// second factor), so the bound is 1.5 %.
 TEST(Seed1Table1, PrintedAmplitudeIsFourOverPiTimesEq13) {
   for (const auto& r : seed1::table1) {
     const int m = delay_samples(r);
@@ -88,8 +89,8 @@ TEST(Seed1Table1, PrintedAmplitudeIsFourOverPiTimesEq13) {
   }
 }
 
-// zeta from eq. 6 with the printed K_i: printed to 3-4 digits, so rounding alone
-// is up to 5e-4; measured worst 4e-4; bound 0.002 (issue).
+// zeta from eq. 6 with the printed K_i: zeta is printed to 3 decimals (rounding
+// 5e-4) from rounded K_p and K_i; measured worst 5.5e-4; bound 0.002 (issue).
 TEST(Seed1Tables, ZetaFromEq6WithPrintedKiMatchesWithin0002) {
   for (const auto& r : seed1::table1) EXPECT_NEAR(printed_zeta_from_eq6(r.kp, r.ki_printed), r.zeta, 0.002);
   for (const auto& r : seed1::table2) EXPECT_NEAR(printed_zeta_from_eq6(r.kp, r.ki_printed), r.zeta, 0.002);
