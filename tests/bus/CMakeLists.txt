@@ -12,3 +12,10 @@ add_executable(test_bus_allocations test_codec_allocations.cpp)
 target_link_libraries(test_bus_allocations PRIVATE relayrig_bus relayrig_alloc_counter GTest::gtest_main)
 target_include_directories(test_bus_allocations PRIVATE ${CMAKE_SOURCE_DIR}/tests)
 gtest_discover_tests(test_bus_allocations)
+
+# Benchmark command (not a test): scripts/bench.sh runs it in a private network namespace.
+add_executable(bench_lockstep bench_lockstep.cpp)
+target_link_libraries(bench_lockstep PRIVATE relayrig_bus)
+target_include_directories(bench_lockstep PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+target_compile_definitions(bench_lockstep PRIVATE RELAYRIG_BUS_TEST_PEER="$<TARGET_FILE:bus_test_peer>")
+add_dependencies(bench_lockstep bus_test_peer)

@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Runs every benchmark of the project and writes JSON to build/bench/ (called by
+# `./rig.sh bench`, which builds first). Bus benchmarks run in a private network
+# namespace with only loopback. The README's performance figures come from here.
+set -euo pipefail
+cd "$(dirname "$(readlink -f "$0")")/.."
+BUILD=${RELAYRIG_BUILD_DIR:-$PWD/build}
+OUT=$BUILD/bench
+mkdir -p "$OUT"
+machine="$(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ *//'), $(uname -r)"
+echo "machine: $machine" | tee "$OUT/machine.txt"
+
+run() {  # name, command...
+  local name=$1; shift
+  echo "== $name" >&2
+  "$@" > "$OUT/$name.json"
+  echo "   -> $OUT/$name.json" >&2
+}
+
+run lockstep ./rig.sh _in-private-net "$BUILD/tests/bench_lockstep" 100000
+run plantsim "$BUILD/bin/plantsim" bench
+for b in bench_tuner_relay bench_tuner_design bench_plantsim; do
+  if [ -x "$BUILD/tests/$b" ]; then
+    run "$b" "$BUILD/tests/$b" --benchmark_format=json --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+  fi
+done
+if [ -x "$BUILD/bin/plantsim" ] && "$BUILD/bin/plantsim" run --help >/dev/null 2>&1; then
+  run plant_lockstep ./rig.sh _in-private-net scripts/bench-plant-lockstep.sh "$BUILD"
+fi
+echo "done: $OUT" >&2
