@@ -4,3 +4,20 @@ add_executable(test_web test_http.cpp test_websocket.cpp)
 target_link_libraries(test_web PRIVATE relayrig_web nlohmann_json::nlohmann_json GTest::gtest_main)
 target_include_directories(test_web PRIVATE ${CMAKE_SOURCE_DIR}/tests)
 gtest_discover_tests(test_web DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 60)
+
+# The dashboard with fixture data (a stand-in for `rig serve`), and its test in
+# headless Chromium via playwright-core from web/node_modules. Skipped (exit 77)
+# only when web/node_modules is absent.
+add_executable(dashboard_fixture_server dashboard_fixture_server.cpp)
+target_link_libraries(dashboard_fixture_server PRIVATE relayrig_web nlohmann_json::nlohmann_json)
+
+find_program(RELAYRIG_NODE node)
+if(RELAYRIG_NODE)
+  add_test(NAME web_dashboard_renders_fixture_data_in_headless_chromium
+    COMMAND ${RELAYRIG_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/dashboard_test.mjs
+            --server $<TARGET_FILE:dashboard_fixture_server>
+            --node-modules ${CMAKE_SOURCE_DIR}/web/node_modules
+            --out ${CMAKE_BINARY_DIR}/tests/web)
+  set_tests_properties(web_dashboard_renders_fixture_data_in_headless_chromium PROPERTIES
+    SKIP_RETURN_CODE 77 TIMEOUT 120)
+endif()

@@ -1,0 +1,333 @@
+// A stand-in for `rig serve` that serves the dashboard with fixture data of the
+// documented JSON schema (docs/web.md), for the headless-browser test and for
+// looking at the dashboard without a rig:
+//
+//   dashboard_fixture_server [--port N] [--static DIR] [--seconds S]
+//
+// Prints "listening http://127.0.0.1:PORT/" once bound, then runs until SIGINT,
+// SIGTERM or S seconds (default 600). The data are computed from a first-order
+// current-loop plant P(s) = K e^{-s T_d} / (T s + 1) sampled at T_s = 80 us (the
+// numbers are plausible, not the tuner's: this executable tests the web layer).
+#include <atomic>
+#include <cmath>
+#include <complex>
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
+#include <iostream>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <numbers>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "web/server.hpp"
+#include "web/static_files.hpp"
+
+namespace {
+
+using json = nlohmann::json;
+using cplx = std::complex<double>;
+constexpr double pi = std::numbers::pi;
+
+std::atomic<bool> stop_requested{false};
+extern "C" void on_signal(int) { stop_requested.store(true); }
+
+// The fixture plant: R = 0.5 ohm, L = 2 mH, converter and sampling delay 1.5 T_s.
+struct fixture_plant {
+  double gain_a_per_v = 2.0;     // K = 1/R [A/V]
+  double time_constant_s = 4e-3; // T = L/R [s]
+  double sample_time_s = 80e-6;  // T_s [s]
+  double dead_time_s = 1.5 * 80e-6;
+  cplx response(double omega_rad_s) const {
+    return gain_a_per_v * std::exp(cplx(0, -omega_rad_s * dead_time_s)) / cplx(1.0, omega_rad_s * time_constant_s);
+  }
+};
+
+json polar_json(cplx value) { return {{"magnitude", std::abs(value)}, {"phase", std::arg(value)}}; }
+
+// PI through an identified point (design.md "Paper errata", seed 1 eqs. 16-17 generalised).
+bool design_pi(cplx point, double omega, double margin_rad, double& kp, double& ti) {
+  double phase = std::arg(point);
+  if (phase > 0) phase -= 2 * pi;
+  if (!(phase > -pi + margin_rad && phase < -pi / 2 + margin_rad)) return false;
+  ti = std::tan(margin_rad - phase - pi / 2) / omega;
+  kp = ti * omega / (std::abs(point) * std::sqrt(1 + ti * omega * ti * omega));
+  return true;
+}
+
+// Closed-loop step of the PI on the sampled plant, ZOH, with the dead time in samples.
+json step_response(const fixture_plant& p, double kp, double ti) {
+  const double a = std::exp(-p.sample_time_s / p.time_constant_s);
+  const int delay = static_cast<int>(std::lround(p.dead_time_s / p.sample_time_s));
+  std::vector<double> u_history(static_cast<std::size_t>(delay) + 1, 0.0);
+  double y = 0, integral = 0;
+  json t = json::array(), out = json::array();
+  for (int k = 0; k < 150; ++k) {
+    t.push_back(k * p.sample_time_s);
+    out.push_back(y);
+    const double e = 1.0 - y;
+    integral += e * p.sample_time_s;
+    const double u = kp * (e + integral / ti);
+    u_history.insert(u_history.begin(), u);
+    u_history.pop_back();
+    y = a * y + p.gain_a_per_v * (1 - a) * u_history.back();
+  }
+  return {{"t_s", t}, {"y", out}};
+}
+
+json bode_of_loop(const fixture_plant& p, double kp, double ti) {
+  json f = json::array(), mag = json::array(), phase = json::array();
+  double unwrap = 0, last = 0;
+  for (int i = 0; i <= 120; ++i) {
+    const double hz = 10.0 * std::pow(10.0, i * (std::log10(6000.0 / 10.0) / 120));
+    const double w = 2 * pi * hz;
+    const cplx loop = kp * (1.0 + 1.0 / (cplx(0, w) * ti)) * p.response(w);
+    double ph = std::arg(loop);
+    if (i > 0) {
+      while (ph + unwrap - last > pi) unwrap -= 2 * pi;
+      while (ph + unwrap - last < -pi) unwrap += 2 * pi;
+    }
+    last = ph + unwrap;
+    f.push_back(hz);
+    mag.push_back(20 * std::log10(std::abs(loop)));
+    phase.push_back(last * 180 / pi);
+  }
+  return {{"freq_hz", f}, {"mag_db", mag}, {"phase_deg", phase}};
+}
+
+struct fixture_data {
+  json rigs;
+  json runs = json::array();
+  std::map<std::string, json> details;
+  int next_campaign = 3;
+};
+
+fixture_data make_fixture() {
+  const fixture_plant plant;
+  fixture_data d;
+  d.rigs = json::array({
+      {{"rig_id", "bench-1"}, {"role", "plantsim"}, {"contract_version", 3}, {"compatible", true},
+       {"host", "hil-01"}, {"pid", 4211}, {"state", "lockstep"}, {"age_s", 0.4}},
+      {{"rig_id", "bench-1"}, {"role", "ctrl"}, {"contract_version", 3}, {"compatible", true},
+       {"host", "hil-01"}, {"pid", 4215}, {"state", "relay_test"}, {"age_s", 0.3}},
+      {{"rig_id", "bench-2"}, {"role", "ctrl"}, {"contract_version", 2}, {"compatible", false},
+       {"host", "hil-02"}, {"pid", 977}, {"state", "disabled"}, {"age_s", 7.9}},
+  });
+  json truth = json::array();
+  for (int i = 0; i <= 200; ++i) {
+    const double w = 2 * pi * 20.0 * std::pow(10.0, i * std::log10(6250.0 / 20.0) / 200);
+    const cplx g = plant.response(w);
+    truth.push_back({g.real(), g.imag()});
+  }
+  const std::vector<int> periods = {16, 24, 32, 40};
+  const std::vector<double> margins = {45, 60};
+  for (int run = 1; run <= 3; ++run) {
+    const std::string id = std::to_string(run);
+    json points = json::array();
+    int index = 0;
+    json best_bode, best_step;
+    for (std::size_t k = 0; k < periods.size(); ++k) {
+      const double omega = 2 * pi / (periods[k] * plant.sample_time_s);
+      const cplx g = plant.response(omega);
+      const cplx df = std::polar(std::abs(g) * 1.32, std::arg(g) + 0.04);      // DF overestimates |P|
+      const cplx fourier = std::polar(std::abs(g) * 1.004, std::arg(g) - 0.002);  // first harmonic: near exact
+      for (double pm : margins) {
+        double kp = 0, ti = 0;
+        json point = {{"index", index++}, {"delay_samples", 2 * static_cast<int>(k)}, {"phase_margin_deg", pm},
+                      {"omega_rad_s", omega}, {"period_samples", periods[k]}, {"df", polar_json(df)},
+                      {"fourier", polar_json(fourier)}, {"truth", polar_json(g)}};
+        if (design_pi(fourier, omega, pm * pi / 180, kp, ti)) {
+          point.update({{"kp", kp}, {"ki", kp / ti}, {"ti", ti}, {"achieved_phase_margin_deg", pm - 0.3},
+                        {"bandwidth_hz", omega / (2 * pi) * 0.8}, {"overshoot_pct", 100 * std::exp(-pm / 19.0)},
+                        {"status", "validated"}});
+          if (best_bode.is_null() && pm == 60) {
+            best_bode = bode_of_loop(plant, kp, ti);
+            best_step = step_response(plant, kp, ti);
+          }
+        } else {
+          point.update({{"kp", nullptr}, {"ki", nullptr}, {"ti", nullptr}, {"achieved_phase_margin_deg", nullptr},
+                        {"bandwidth_hz", nullptr}, {"overshoot_pct", nullptr}, {"status", "no_design"}});
+        }
+        points.push_back(point);
+      }
+    }
+    const json summary = {{"id", run}, {"campaign_id", "c-" + std::to_string(run)},
+                          {"started_utc", "2026-12-14T1" + std::to_string(run) + ":05:00Z"},
+                          {"rig_id", "bench-1"}, {"loop", run == 3 ? "speed" : "current"},
+                          {"plant", "first_order"}, {"status", run == 3 ? "running" : "finished"},
+                          {"points", points.size()}};
+    d.runs.push_back(summary);
+    d.details[id] = {{"run", summary}, {"points", points}, {"truth_nyquist", truth},
+                     {"bode", best_bode}, {"step", best_step}};
+  }
+  return d;
+}
+
+// The relay experiment of seed 1 Fig. 5 on the sampled plant, for the live scope.
+class relay_scope {
+ public:
+  json next_frame(std::size_t samples) {
+    const double a = std::exp(-plant_.sample_time_s / plant_.time_constant_s);
+    json out = json::array(), in = json::array(), loop_in = json::array(), loop_out = json::array();
+    const std::uint64_t first = step_;
+    for (std::size_t i = 0; i < samples; ++i, ++step_) {
+      // e = r - y, delayed by 4 samples, filtered (Tustin, T_f = T_s/0.3).
+      delayed_.insert(delayed_.begin(), -y_);
+      delayed_.pop_back();
+      const double c = plant_.sample_time_s / (2 * (plant_.sample_time_s / 0.3));
+      const double e = delayed_.back();
+      filtered_ = ((1 - c) * filtered_ + c * (e + last_e_)) / (1 + c);
+      last_e_ = e;
+      const double u = filtered_ >= 0 ? relay_amplitude_v_ : -relay_amplitude_v_;
+      y_ = a * y_ + plant_.gain_a_per_v * (1 - a) * last_u_;
+      last_u_ = u;
+      out.push_back(u);
+      in.push_back(filtered_);
+      loop_in.push_back(u);
+      loop_out.push_back(y_);
+    }
+    return {{"type", "scope"}, {"rig_id", "bench-1"}, {"first_step", first},
+            {"sample_time_s", plant_.sample_time_s},
+            {"channels", {{"relay_output", out}, {"relay_input", in}, {"loop_input", loop_in}, {"loop_output", loop_out}}}};
+  }
+  std::uint64_t step() const { return step_; }
+
+ private:
+  fixture_plant plant_;
+  double relay_amplitude_v_ = 10.0;
+  std::vector<double> delayed_ = std::vector<double>(5, 0.0);
+  double filtered_ = 0, last_e_ = 0, y_ = 0, last_u_ = 0;
+  std::uint64_t step_ = 0;
+};
+
+std::string campaign_error(const json& body, const json& rigs) {
+  auto field_error = [](const std::string& field, const std::string& expected, const json& got) {
+    return field + ": expected " + expected + ", got " + (got.is_null() ? std::string("nothing") : got.dump());
+  };
+  if (!body.is_object()) return field_error("body", "a JSON object", body);
+  const json rig = body.value("rig_id", json());
+  bool known = false;
+  for (const auto& r : rigs) known = known || (rig.is_string() && r["rig_id"] == rig && r["compatible"] == true);
+  if (!known) return field_error("rig_id", "a compatible rig on the bus (bench-1)", rig);
+  const json delays = body.value("delays_samples", json());
+  if (!delays.is_array() || delays.empty()) return field_error("delays_samples", "a non-empty list of samples", delays);
+  for (std::size_t i = 0; i < delays.size(); ++i) {
+    if (!delays[i].is_number_integer() || delays[i] < 0 || delays[i] > 200) {
+      return field_error("delays_samples[" + std::to_string(i) + "]", "an integer in [0, 200] samples", delays[i]);
+    }
+  }
+  const json margins = body.value("phase_margins_deg", json());
+  if (!margins.is_array() || margins.empty()) return field_error("phase_margins_deg", "a non-empty list of deg", margins);
+  for (std::size_t i = 0; i < margins.size(); ++i) {
+    if (!margins[i].is_number() || margins[i] <= 0 || margins[i] >= 90) {
+      return field_error("phase_margins_deg[" + std::to_string(i) + "]", "a number in (0, 90) deg", margins[i]);
+    }
+  }
+  const json amplitude = body.value("relay_amplitude", json());
+  if (!amplitude.is_number() || amplitude <= 0 || amplitude > 50) {
+    return field_error("relay_amplitude", "a number in (0, 50] (V for the current loop)", amplitude);
+  }
+  return "";
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using relayrig::web::http_reply;
+  using relayrig::web::http_request;
+  relayrig::web::server_options options;
+  options.port = 0;
+  options.static_dir = relayrig::web::default_static_dir();
+  int seconds = 600;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    const std::string flag = argv[i];
+    if (flag == "--port") options.port = static_cast<unsigned short>(std::atoi(argv[i + 1]));
+    else if (flag == "--static") options.static_dir = argv[i + 1];
+    else if (flag == "--seconds") seconds = std::atoi(argv[i + 1]);
+    else {
+      std::cerr << "usage: dashboard_fixture_server [--port N] [--static DIR] [--seconds S]\n";
+      return 2;
+    }
+  }
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+
+  std::mutex mutex;
+  fixture_data data = make_fixture();
+  relayrig::web::server server(options);
+  std::vector<std::string> pending_events;
+
+  server.route("GET", "/api/health", [](const http_request&) {
+    return http_reply{200, R"({"ok":true,"version":"0.1.0-fixture"})"};
+  });
+  server.route("GET", "/api/rigs", [&](const http_request&) {
+    std::lock_guard lock(mutex);
+    return http_reply{200, json{{"rigs", data.rigs}}.dump()};
+  });
+  server.route("GET", "/api/runs", [&](const http_request&) {
+    std::lock_guard lock(mutex);
+    return http_reply{200, json{{"runs", data.runs}}.dump()};
+  });
+  server.route("GET", "/api/runs/", [&](const http_request& r) {
+    std::lock_guard lock(mutex);
+    const std::string id = r.path.substr(std::string("/api/runs/").size());
+    const auto it = data.details.find(id);
+    if (it == data.details.end()) {
+      return http_reply{404, relayrig::web::json_error("run id: expected one of the listed runs, got '" + id + "'")};
+    }
+    return http_reply{200, it->second.dump()};
+  });
+  server.route("POST", "/api/campaigns", [&](const http_request& r) {
+    const json body = json::parse(r.body, nullptr, false);
+    if (body.is_discarded()) return http_reply{400, relayrig::web::json_error("body: expected JSON, got invalid text")};
+    std::lock_guard lock(mutex);
+    const std::string error = campaign_error(body, data.rigs);
+    if (!error.empty()) return http_reply{400, relayrig::web::json_error(error)};
+    const std::string id = "c-" + std::to_string(data.next_campaign++);
+    pending_events.push_back(json{{"type", "event"}, {"campaign_id", id}, {"point_index", nullptr},
+                                  {"kind", "campaign_started"},
+                                  {"payload", {{"points", body["delays_samples"].size() * body["phase_margins_deg"].size()}}}}
+                                 .dump());
+    return http_reply{200, json{{"campaign_id", id}}.dump()};
+  });
+  server.on_ws_connect([] { return json{{"type", "hello"}, {"version", "0.1.0-fixture"}}.dump(); });
+
+  try {
+    server.start();
+  } catch (const std::exception& e) {
+    std::cerr << e.what() << "\n";
+    return 1;
+  }
+  std::cout << "listening http://127.0.0.1:" << server.port() << "/" << std::endl;
+
+  relay_scope scope;
+  const char* kinds[] = {"experiment_started", "point_identified", "gains_designed", "validation_result"};
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(seconds);
+  for (int tick = 0; !stop_requested.load() && std::chrono::steady_clock::now() < deadline; ++tick) {
+    server.broadcast(scope.next_frame(250).dump());  // 20 ms of the relay test per 100 ms tick
+    server.broadcast(json{{"type", "status"}, {"rig_id", "bench-1"}, {"step", scope.step()},
+                          {"time_s", scope.step() * 80e-6}, {"fault_flags", 0}, {"trip_cause", ""},
+                          {"lockstep_timeouts", tick / 50}, {"retransmits", tick / 20}}
+                         .dump());
+    if (tick % 10 == 0) {
+      std::lock_guard lock(mutex);
+      server.broadcast(json{{"type", "rigs"}, {"rigs", data.rigs}}.dump());
+    }
+    if (tick % 15 == 5) {
+      server.broadcast(json{{"type", "event"}, {"campaign_id", "c-3"}, {"point_index", (tick / 15) % 8},
+                            {"kind", kinds[(tick / 15) % 4]},
+                            {"payload", {{"omega_rad_s", 4909.0}, {"phase_margin_deg", 60}}}}
+                           .dump());
+    }
+    {
+      std::lock_guard lock(mutex);
+      for (auto& e : pending_events) server.broadcast(std::move(e));
+      pending_events.clear();
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  server.stop();
+  return 0;
+}

@@ -1,0 +1,537 @@
+// RelayRig dashboard: renders the JSON of docs/web.md from the REST routes and the
+// /ws stream. Plain browser JavaScript, no build step; uPlot (npm, vendored under
+// vendor/) draws the time series and Bode plots, a 2-D canvas the Nyquist plane.
+'use strict';
+
+(function () {
+  const $ = (id) => document.getElementById(id);
+  const SCOPE_WINDOW_SAMPLES = 600;    // shown history of the live scope (48 ms at 80 us)
+  const EVENTS_KEPT = 60;
+
+  // Units by loop: the plant's input u and output y (seed 1: current loop u = voltage,
+  // y = current; speed loop u = q-axis current reference, y = mechanical speed).
+  const LOOP_UNITS = {
+    current: { u: 'V', y: 'A', plant: 'A/V', kp: 'V/A', ki: 'V/(A·s)' },
+    speed: { u: 'A', y: 'rad/s', plant: '(rad/s)/A', kp: 'A·s/rad', ki: 'A/rad' },
+  };
+  const unitsOf = (loop) => LOOP_UNITS[loop] || LOOP_UNITS.current;
+
+  const state = {
+    rigs: [],
+    runs: [],
+    selectedRun: null,
+    scope: null,          // { rig_id, t: [], ch: {...}, nextStep }
+    scopePlot: null,
+    scopeDirty: false,
+    plots: {},            // uPlot instances of the details view
+    detail: null,
+  };
+
+  // ---------------------------------------------------------------- helpers
+  function el(tag, attrs, ...children) {
+    const node = document.createElement(tag);
+    for (const [k, v] of Object.entries(attrs || {})) {
+      if (k === 'class') node.className = v;
+      else if (k.startsWith('on')) node.addEventListener(k.slice(2), v);
+      else node.setAttribute(k, v);
+    }
+    for (const c of children) node.append(c instanceof Node ? c : document.createTextNode(c ?? ''));
+    return node;
+  }
+  function fmt(x, digits = 3) {
+    if (x === null || x === undefined || Number.isNaN(x)) return '—';
+    if (typeof x !== 'number') return String(x);
+    if (x !== 0 && (Math.abs(x) >= 1e5 || Math.abs(x) < 1e-3)) return x.toExponential(digits - 1);
+    return Number(x.toPrecision(digits)).toString();
+  }
+  const deg = (rad) => (rad === null || rad === undefined ? null : (rad * 180) / Math.PI);
+
+  async function getJson(path) {
+    const response = await fetch(path, { headers: { Accept: 'application/json' } });
+    const body = await response.json().catch(() => ({ error: `${path}: expected JSON, got HTTP ${response.status}` }));
+    if (!response.ok) throw new Error(body.error || `${path}: HTTP ${response.status}`);
+    return body;
+  }
+  function showFatal(message) {
+    const box = $('fatal');
+    box.textContent = message;
+    box.hidden = false;
+  }
+  function widthOf(container) {
+    return Math.max(240, Math.floor(container.getBoundingClientRect().width));
+  }
+
+  // ---------------------------------------------------------------- rigs
+  function renderRigs(rigs) {
+    state.rigs = rigs;
+    const body = $('rigs-table').tBodies[0];
+    body.replaceChildren();
+    if (!rigs.length) body.append(el('tr', {}, el('td', { colspan: 7, class: 'muted' }, 'no rig heard on the bus')));
+    for (const r of rigs) {
+      const contract = el('span', { class: r.compatible ? 'badge badge-ok' : 'badge badge-bad',
+        title: r.compatible ? 'contract compatible' : 'contract version not supported' },
+      `v${r.contract_version}${r.compatible ? '' : ' incompatible'}`);
+      const stale = r.age_s > 3;
+      body.append(el('tr', { class: stale ? 'stale' : '' },
+        el('td', { class: 'mono' }, r.rig_id), el('td', {}, r.role), el('td', {}, contract),
+        el('td', {}, r.host), el('td', { class: 'num' }, String(r.pid)), el('td', {}, r.state),
+        el('td', { class: 'num' }, fmt(r.age_s, 2))));
+    }
+    // The campaign form offers each rig once, compatible ones first.
+    const select = $('campaign-rig');
+    const current = select.value;
+    const ids = [...new Set(rigs.filter((r) => r.compatible).map((r) => r.rig_id)),
+      ...new Set(rigs.filter((r) => !r.compatible).map((r) => r.rig_id))];
+    select.replaceChildren(...[...new Set(ids)].map((id) => el('option', { value: id }, id)));
+    if (ids.includes(current)) select.value = current;
+  }
+
+  function renderStatus(s) {
+    const faults = s.fault_flags ? `0x${Number(s.fault_flags).toString(16)}` : 'none';
+    const strip = $('rig-status');
+    strip.className = 'status-strip' + (s.fault_flags || s.trip_cause ? ' fault' : '');
+    strip.replaceChildren(
+      el('b', {}, s.rig_id), ` step ${s.step} · t = ${fmt(s.time_s, 4)} s · faults ${faults}` +
+      `${s.trip_cause ? ` · trip: ${s.trip_cause}` : ''} · lockstep timeouts ${s.lockstep_timeouts}` +
+      ` · retransmits ${s.retransmits}`);
+  }
+
+  // ---------------------------------------------------------------- live scope
+  // Units of the scope frame: its optional "units" {"u": "V", "y": "A"}, else the current loop's.
+  function makeScopePlot(units) {
+    const container = $('scope-plot');
+    if (state.scopePlot) state.scopePlot.destroy();
+    container.replaceChildren();
+    state.scopeUnits = `${units.u}|${units.y}`;
+    const opts = {
+      width: widthOf(container), height: 260,
+      scales: { x: { time: false }, u: {}, y: {} },
+      axes: [
+        { label: 'time [s]', values: (u, vals) => vals.map((v) => v.toFixed(4)) },
+        { scale: 'u', label: `relay output u [${units.u}]`, size: 56 },
+        { scale: 'y', side: 1, label: `relay input e, output y [${units.y}]`, size: 56, grid: { show: false } },
+      ],
+      series: [
+        { label: 't [s]', value: (u, v) => (v == null ? '—' : v.toFixed(5)) },
+        { label: 'relay output', scale: 'u', stroke: '#1f5fbf', width: 1.5 },
+        { label: 'loop input', scale: 'u', stroke: '#7aa6e8', width: 1, dash: [4, 3] },
+        { label: 'relay input', scale: 'y', stroke: '#d9730d', width: 1.5 },
+        { label: 'loop output', scale: 'y', stroke: '#2e8b57', width: 1.5 },
+      ],
+      legend: { live: true },
+    };
+    state.scopePlot = new uPlot(opts, [[], [], [], [], []], container);
+  }
+
+  function onScope(frame) {
+    const n = frame.channels.relay_output.length;
+    let s = state.scope;
+    if (!s || s.rig_id !== frame.rig_id || frame.first_step !== s.nextStep) {
+      // A new rig or a gap (new experiment, or frames dropped): start a fresh trace.
+      s = state.scope = { rig_id: frame.rig_id, t: [], ch: { relay_output: [], loop_input: [], relay_input: [], loop_output: [] }, nextStep: 0 };
+    }
+    for (let i = 0; i < n; i++) s.t.push((frame.first_step + i) * frame.sample_time_s);
+    for (const name of Object.keys(s.ch)) s.ch[name].push(...(frame.channels[name] || new Array(n).fill(null)));
+    const extra = s.t.length - SCOPE_WINDOW_SAMPLES;
+    if (extra > 0) {
+      s.t.splice(0, extra);
+      for (const name of Object.keys(s.ch)) s.ch[name].splice(0, extra);
+    }
+    s.nextStep = frame.first_step + n;
+    s.sampleTime = frame.sample_time_s;
+    if (frame.units) s.units = frame.units;
+    if (!state.scopeDirty) {
+      state.scopeDirty = true;
+      requestAnimationFrame(drawScope);
+    }
+  }
+
+  function drawScope() {
+    state.scopeDirty = false;
+    const s = state.scope;
+    if (!s) return;
+    const units = { ...unitsOf('current'), ...(s.units || {}) };
+    if (!state.scopePlot || state.scopeUnits !== `${units.u}|${units.y}`) makeScopePlot(units);
+    state.scopePlot.setData([s.t, s.ch.relay_output, s.ch.loop_input, s.ch.relay_input, s.ch.loop_output]);
+    $('scope-rig').textContent = `— ${s.rig_id}`;
+    $('scope-caption').textContent = `Sampled at T_s = ${fmt(s.sampleTime * 1e6, 3)} µs; last ${fmt(s.t.length * s.sampleTime * 1e3, 3)} ms ` +
+      '(seed 1 Fig. 5: the relay switches on the sign of the delayed, filtered error e).';
+  }
+
+  // ---------------------------------------------------------------- runs
+  function renderRuns(runs) {
+    state.runs = runs;
+    const body = $('runs-table').tBodies[0];
+    body.replaceChildren();
+    if (!runs.length) body.append(el('tr', {}, el('td', { colspan: 8, class: 'muted' }, 'no runs stored yet')));
+    for (const r of runs) {
+      const row = el('tr', { tabindex: 0, 'data-run': r.id },
+        el('td', { class: 'num' }, String(r.id)), el('td', { class: 'mono' }, r.campaign_id),
+        el('td', { class: 'mono' }, r.started_utc), el('td', { class: 'mono' }, r.rig_id), el('td', {}, r.loop),
+        el('td', {}, r.plant), el('td', {}, el('span', { class: `badge status-${r.status}` }, r.status)),
+        el('td', { class: 'num' }, String(r.points)));
+      row.addEventListener('click', () => selectRun(r.id));
+      row.addEventListener('keydown', (e) => { if (e.key === 'Enter') selectRun(r.id); });
+      if (String(r.id) === String(state.selectedRun)) row.classList.add('selected');
+      body.append(row);
+    }
+  }
+
+  async function loadRuns() {
+    const { runs } = await getJson('/api/runs');
+    renderRuns(runs);
+    if (state.selectedRun === null && runs.length) selectRun(runs[0].id);
+  }
+
+  async function selectRun(id) {
+    state.selectedRun = id;
+    for (const row of $('runs-table').tBodies[0].rows) row.classList.toggle('selected', row.dataset.run === String(id));
+    try {
+      const detail = await getJson(`/api/runs/${encodeURIComponent(id)}`);
+      state.detail = detail;
+      renderDetail(detail);
+    } catch (e) {
+      $('details-title').textContent = `— ${e.message}`;
+    }
+  }
+
+  // The design drawn in the Bode and step plots: the validated point whose achieved
+  // margin is closest to its target (the lead's store may send one design only).
+  function designedPoints(points) {
+    return points.filter((p) => p.kp !== null && p.kp !== undefined && p.ti);
+  }
+
+  function toggleNyquistZoom() {
+    state.nyquistZoom = !state.nyquistZoom;
+    $('nyquist-zoom').textContent = state.nyquistZoom ? 'show unit circle' : 'zoom to points';
+    if (state.detail) drawNyquist(state.detail, unitsOf(state.detail.run.loop));
+  }
+
+  function renderDetail(d) {
+    const run = d.run;
+    const units = unitsOf(run.loop);
+    $('details-title').textContent = `— run ${run.id}, campaign ${run.campaign_id}, ${run.loop} loop on ${run.rig_id}, ${run.plant} plant`;
+    drawNyquist(d, units);
+    drawBode(d.bode);
+    drawStep(d.step, units);
+    renderPoints(d.points, units);
+  }
+
+  // ---------------------------------------------------------------- Nyquist (own canvas)
+  function drawNyquist(d, units) {
+    const canvas = $('nyquist-plot');
+    const cssWidth = widthOf(canvas.parentElement);
+    const cssHeight = Math.round(Math.min(420, cssWidth * 0.85));
+    const dpr = window.devicePixelRatio || 1;
+    canvas.width = cssWidth * dpr;
+    canvas.height = cssHeight * dpr;
+    canvas.style.width = `${cssWidth}px`;
+    canvas.style.height = `${cssHeight}px`;
+    const g = canvas.getContext('2d');
+    g.setTransform(dpr, 0, 0, dpr, 0, 0);
+    g.fillStyle = '#ffffff';
+    g.fillRect(0, 0, cssWidth, cssHeight);
+
+    const pts = d.points || [];
+    const polar = (p) => (p ? [p.magnitude * Math.cos(p.phase), p.magnitude * Math.sin(p.phase)] : null);
+    // C(jw) P(jw) of each design at its identified point: the design puts it on the unit circle.
+    const designed = designedPoints(pts).map((p) => {
+      const w = p.omega_rad_s;
+      const est = p.fourier || p.df;
+      const c = [p.kp, -p.kp / (p.ti * w)];               // K_p (1 + 1/(j w T_i))
+      const q = polar(est);
+      return [c[0] * q[0] - c[1] * q[1], c[0] * q[1] + c[1] * q[0]];
+    });
+    // The view: the unit circle with every point, or (zoomed) the identified points alone.
+    // The true curve only widens it as far as the points and the circle reach.
+    const identified = [];
+    for (const p of pts) for (const k of ['df', 'fourier', 'truth']) if (p[k]) identified.push(polar(p[k]));
+    const all = state.nyquistZoom && identified.length ? [...identified] : [[-1, 0], [1, 0], [0, -1], [0, 1], ...identified, ...designed];
+    const reach = Math.max(...all.map(([x, y]) => Math.hypot(x, y))) * 1.15;
+    for (const [x, y] of d.truth_nyquist || []) if (Math.hypot(x, y) <= reach) all.push([x, y]);
+    let [xmin, xmax, ymin, ymax] = [Infinity, -Infinity, Infinity, -Infinity];
+    for (const [x, y] of all) {
+      xmin = Math.min(xmin, x); xmax = Math.max(xmax, x); ymin = Math.min(ymin, y); ymax = Math.max(ymax, y);
+    }
+    const pad = 0.08 * Math.max(xmax - xmin, ymax - ymin);
+    xmin -= pad; xmax += pad; ymin -= pad; ymax += pad;
+    const m = { l: 58, r: 12, t: 12, b: 44 };
+    const pw = cssWidth - m.l - m.r, ph = cssHeight - m.t - m.b;
+    // Equal aspect: one unit of Re is one unit of Im.
+    const scale = Math.min(pw / (xmax - xmin), ph / (ymax - ymin));
+    const cx = m.l + (pw - scale * (xmax - xmin)) / 2 - scale * xmin;
+    const cy = m.t + (ph - scale * (ymax - ymin)) / 2 + scale * ymax;
+    const X = (x) => cx + scale * x, Y = (y) => cy - scale * y;
+    const vx0 = (m.l - cx) / scale, vx1 = (m.l + pw - cx) / scale;
+    const vy0 = (cy - m.t - ph) / scale, vy1 = (cy - m.t) / scale;
+
+    // Grid and ticks.
+    const step = niceStep(Math.max(vx1 - vx0, vy1 - vy0) / 8);
+    g.font = '11px system-ui, sans-serif';
+    g.strokeStyle = '#e6e8eb'; g.fillStyle = '#555'; g.lineWidth = 1;
+    g.textAlign = 'center'; g.textBaseline = 'top';
+    const ticks = (lo, hi) => {
+      const out = [];
+      for (let i = Math.ceil(lo / step); i * step <= hi && out.length < 60; i++) out.push(Math.abs(i) < 1e-9 ? 0 : i * step);
+      return out;
+    };
+    for (const x of ticks(vx0, vx1)) {
+      g.beginPath(); g.moveTo(X(x), m.t); g.lineTo(X(x), m.t + ph); g.stroke();
+      g.fillText(fmt(Number(x.toPrecision(6)), 2), X(x), m.t + ph + 4);
+    }
+    g.textAlign = 'right'; g.textBaseline = 'middle';
+    for (const y of ticks(vy0, vy1)) {
+      g.beginPath(); g.moveTo(m.l, Y(y)); g.lineTo(m.l + pw, Y(y)); g.stroke();
+      g.fillText(fmt(Number(y.toPrecision(6)), 2), m.l - 4, Y(y));
+    }
+    g.save();
+    g.beginPath(); g.rect(m.l, m.t, pw, ph); g.clip();
+    g.strokeStyle = '#9aa0a6';
+    g.beginPath(); g.moveTo(X(vx0), Y(0)); g.lineTo(X(vx1), Y(0)); g.moveTo(X(0), Y(vy0)); g.lineTo(X(0), Y(vy1)); g.stroke();
+    // Unit circle and the critical point -1.
+    g.strokeStyle = '#8c8c8c'; g.setLineDash([5, 4]);
+    g.beginPath(); g.arc(X(0), Y(0), scale, 0, 2 * Math.PI); g.stroke(); g.setLineDash([]);
+    g.strokeStyle = '#c0392b'; g.lineWidth = 2;
+    g.beginPath(); g.moveTo(X(-1) - 6, Y(0) - 6); g.lineTo(X(-1) + 6, Y(0) + 6);
+    g.moveTo(X(-1) - 6, Y(0) + 6); g.lineTo(X(-1) + 6, Y(0) - 6); g.stroke();
+    g.fillStyle = '#c0392b'; g.textAlign = 'left'; g.textBaseline = 'bottom'; g.fillText('−1', X(-1) + 7, Y(0) - 3);
+    // The true curve.
+    if (d.truth_nyquist && d.truth_nyquist.length) {
+      g.strokeStyle = '#333'; g.lineWidth = 1.5;
+      g.beginPath();
+      d.truth_nyquist.forEach(([x, y], i) => (i ? g.lineTo(X(x), Y(y)) : g.moveTo(X(x), Y(y))));
+      g.stroke();
+    }
+    // Each point: truth (hollow), DF and Fourier estimates joined to it to show the error.
+    for (const p of pts) {
+      const t = polar(p.truth), df = polar(p.df), fo = polar(p.fourier);
+      if (t) {
+        g.strokeStyle = '#bbb'; g.lineWidth = 1;
+        for (const e of [df, fo]) if (e) { g.beginPath(); g.moveTo(X(t[0]), Y(t[1])); g.lineTo(X(e[0]), Y(e[1])); g.stroke(); }
+      }
+      if (df) dot(g, X(df[0]), Y(df[1]), '#d9730d', 'square');
+      if (fo) dot(g, X(fo[0]), Y(fo[1]), '#1f5fbf', 'circle');
+    }
+    for (const [x, y] of designed) dot(g, X(x), Y(y), '#2e8b57', 'diamond');
+    g.restore();
+    g.strokeStyle = '#9aa0a6'; g.lineWidth = 1; g.strokeRect(m.l, m.t, pw, ph);
+    g.fillStyle = '#222'; g.font = '12px system-ui, sans-serif';
+    g.textAlign = 'center'; g.textBaseline = 'bottom';
+    g.fillText(`Re P(jω) [${units.plant}]`, m.l + pw / 2, cssHeight - 4);
+    g.save(); g.translate(14, m.t + ph / 2); g.rotate(-Math.PI / 2); g.textBaseline = 'middle';
+    g.fillText(`Im P(jω) [${units.plant}]`, 0, 0); g.restore();
+  }
+
+  function dot(g, x, y, color, shape) {
+    g.fillStyle = color; g.strokeStyle = '#fff'; g.lineWidth = 1;
+    g.beginPath();
+    if (shape === 'square') g.rect(x - 4, y - 4, 8, 8);
+    else if (shape === 'diamond') { g.moveTo(x, y - 5.5); g.lineTo(x + 5.5, y); g.lineTo(x, y + 5.5); g.lineTo(x - 5.5, y); g.closePath(); }
+    else g.arc(x, y, 4.5, 0, 2 * Math.PI);
+    g.fill(); g.stroke();
+  }
+
+  function niceStep(raw) {
+    const p = Math.pow(10, Math.floor(Math.log10(raw)));
+    const f = raw / p;
+    return (f < 1.5 ? 1 : f < 3.5 ? 2 : f < 7.5 ? 5 : 10) * p;
+  }
+
+  // ---------------------------------------------------------------- Bode and step (uPlot)
+  function replacePlot(key, container, opts, data) {
+    if (state.plots[key]) state.plots[key].destroy();
+    container.replaceChildren();
+    state.plots[key] = data ? new uPlot({ width: widthOf(container), ...opts }, data, container) : null;
+    if (!data) container.append(el('p', { class: 'muted empty' }, 'not available for this run'));
+  }
+
+  function drawBode(bode) {
+    const ok = bode && bode.freq_hz && bode.freq_hz.length;
+    const x = { time: false, distr: 3 };
+    const freqAxis = { label: 'frequency [Hz]' };
+    replacePlot('bodeMag', $('bode-mag'), {
+      height: 190, scales: { x }, legend: { show: false },
+      axes: [freqAxis, { label: 'magnitude [dB]' }],
+      series: [{}, { label: '|L(jω)| [dB]', stroke: '#1f5fbf', width: 1.5 }, { label: '0 dB', stroke: '#999', dash: [4, 4], width: 1 }],
+    }, ok ? [bode.freq_hz, bode.mag_db, bode.freq_hz.map(() => 0)] : null);
+    replacePlot('bodePhase', $('bode-phase'), {
+      height: 190, scales: { x }, legend: { show: false },
+      axes: [freqAxis, { label: 'phase [deg]' }],
+      series: [{}, { label: '∠L(jω) [deg]', stroke: '#d9730d', width: 1.5 }, { label: '−180°', stroke: '#c0392b', dash: [4, 4], width: 1 }],
+    }, ok ? [bode.freq_hz, bode.phase_deg, bode.freq_hz.map(() => -180)] : null);
+  }
+
+  function drawStep(step, units) {
+    const ok = step && step.t_s && step.t_s.length;
+    replacePlot('step', $('step-plot'), {
+      height: 240, scales: { x: { time: false } },
+      axes: [{ label: 'time [s]' }, { label: `y / r [${units.y}/${units.y}]` }],
+      series: [{ label: 't [s]' }, { label: 'y / r', stroke: '#2e8b57', width: 1.5 }, { label: 'reference', stroke: '#999', dash: [4, 4], width: 1 }],
+    }, ok ? [step.t_s, step.y, step.t_s.map(() => 1)] : null);
+  }
+
+  function renderPoints(points, units) {
+    const table = $('points-table');
+    const head = ['#', 'τ [samples]', 'φm target [deg]', 'ω [rad/s]', 'period [samples]',
+      '|P| DF', '∠P DF [deg]', '|P| Fourier', '∠P Fourier [deg]', '|P| true', '∠P true [deg]',
+      `Kp [${units.kp}]`, 'Ti [ms]', `Ki = Kp/Ti [${units.ki}]`, 'φm achieved [deg]', 'bandwidth [Hz]', 'overshoot [%]', 'status'];
+    table.tHead.replaceChildren(el('tr', {}, ...head.map((h, i) => el('th', { class: i < 17 ? 'num' : '' }, h))));
+    const body = table.tBodies[0];
+    body.replaceChildren();
+    for (const p of points) {
+      const cells = [p.index, p.delay_samples, p.phase_margin_deg, p.omega_rad_s, p.period_samples,
+        p.df?.magnitude, deg(p.df?.phase), p.fourier?.magnitude, deg(p.fourier?.phase),
+        p.truth?.magnitude, deg(p.truth?.phase), p.kp, p.ti ? p.ti * 1e3 : null, p.ki,
+        p.achieved_phase_margin_deg, p.bandwidth_hz, p.overshoot_pct];
+      const missed = p.achieved_phase_margin_deg != null && Math.abs(p.achieved_phase_margin_deg - p.phase_margin_deg) > 2;
+      body.append(el('tr', {},
+        ...cells.map((c, i) => el('td', { class: 'num' + (i === 14 && missed ? ' warn' : '') }, fmt(c, 4))),
+        el('td', {}, el('span', { class: `badge status-${p.status}` }, p.status))));
+    }
+  }
+
+  // ---------------------------------------------------------------- campaign form
+  function parseList(text, field, integer) {
+    const tokens = text.split(/[\s,;]+/).filter(Boolean);
+    if (!tokens.length) throw new Error(`${field}: expected a list of numbers, got nothing`);
+    return tokens.map((t) => {
+      const v = Number(t);
+      if (!Number.isFinite(v) || (integer && !Number.isInteger(v))) {
+        throw new Error(`${field}: expected ${integer ? 'whole numbers of samples' : 'numbers'}, got '${t}'`);
+      }
+      return v;
+    });
+  }
+
+  function updateGridHint() {
+    try {
+      const d = parseList($('campaign-delays').value, 'delays_samples', true);
+      const m = parseList($('campaign-margins').value, 'phase_margins_deg', false);
+      $('campaign-grid').textContent = `${d.length} delays × ${m.length} margins = ${d.length * m.length} designs`;
+    } catch (e) {
+      $('campaign-grid').textContent = '';
+    }
+  }
+
+  async function submitCampaign(event) {
+    event.preventDefault();
+    const message = $('campaign-message');
+    message.className = 'form-message';
+    message.textContent = '';
+    let body;
+    try {
+      body = {
+        rig_id: $('campaign-rig').value,
+        delays_samples: parseList($('campaign-delays').value, 'delays_samples', true),
+        phase_margins_deg: parseList($('campaign-margins').value, 'phase_margins_deg', false),
+        relay_amplitude: Number($('campaign-amplitude').value),
+      };
+    } catch (e) {
+      message.className = 'form-message error';
+      message.textContent = e.message;
+      return;
+    }
+    const button = $('campaign-submit');
+    button.disabled = true;
+    try {
+      const response = await fetch('/api/campaigns', {
+        method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify(body),
+      });
+      const reply = await response.json().catch(() => ({}));
+      if (!response.ok) {
+        message.className = 'form-message error';
+        message.textContent = `Refused (HTTP ${response.status}): ${reply.error || 'no reason given'}`;
+      } else {
+        message.className = 'form-message ok';
+        message.textContent = `Campaign ${reply.campaign_id} started on ${body.rig_id}.`;
+        loadRuns().catch(() => {});
+      }
+    } catch (e) {
+      message.className = 'form-message error';
+      message.textContent = `Could not reach the server: ${e.message}`;
+    } finally {
+      button.disabled = false;
+    }
+  }
+
+  // ---------------------------------------------------------------- events
+  function onEvent(e) {
+    const list = $('events');
+    if (list.firstElementChild && list.firstElementChild.classList.contains('muted')) list.replaceChildren();
+    const payload = e.payload && Object.keys(e.payload).length ? JSON.stringify(e.payload) : '';
+    const time = new Date().toISOString().slice(11, 23);
+    list.prepend(el('li', { class: `event kind-${e.kind}` },
+      el('span', { class: 'mono muted' }, time), ' ', el('b', {}, e.kind), ' ',
+      el('span', { class: 'mono' }, `${e.campaign_id}${e.point_index != null ? ` #${e.point_index}` : ''}`), ' ',
+      el('span', { class: 'mono muted payload' }, payload)));
+    while (list.children.length > EVENTS_KEPT) list.lastElementChild.remove();
+    if (e.kind === 'campaign_finished' || e.kind === 'campaign_started') loadRuns().catch(() => {});
+    if (e.kind === 'validation_result' && String(state.selectedRun) === String(e.run_id)) selectRun(e.run_id);
+  }
+
+  // ---------------------------------------------------------------- WebSocket
+  let socket = null;
+  let retryMs = 500;
+  function connect() {
+    const badge = $('ws-state');
+    socket = new WebSocket(`${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}/ws`);
+    socket.onopen = () => { badge.textContent = 'live: connected'; badge.className = 'badge badge-ok'; retryMs = 500; };
+    socket.onclose = () => {
+      badge.textContent = 'live: reconnecting'; badge.className = 'badge badge-bad';
+      setTimeout(connect, retryMs);
+      retryMs = Math.min(retryMs * 2, 8000);
+    };
+    socket.onmessage = (m) => {
+      let frame;
+      try { frame = JSON.parse(m.data); } catch (e) { return; }
+      switch (frame.type) {
+        case 'hello': $('server-version').textContent = `server ${frame.version}`; break;
+        case 'rigs': renderRigs(frame.rigs); break;
+        case 'scope': onScope(frame); break;
+        case 'status': renderStatus(frame); break;
+        case 'event': onEvent(frame); break;
+        case 'pong': break;
+        case 'error': console.warn('server:', frame.error); break;
+        default: break;
+      }
+    };
+  }
+  // Keeps proxies and the server's idle timeout from closing a quiet connection.
+  setInterval(() => { if (socket && socket.readyState === WebSocket.OPEN) socket.send('{"type":"ping"}'); }, 20000);
+
+  // ---------------------------------------------------------------- start
+  function redrawAll() {
+    if (state.scopePlot) state.scopePlot.setSize({ width: widthOf($('scope-plot')), height: 260 });
+    if (state.detail) renderDetail(state.detail);
+  }
+
+  async function main() {
+    if (typeof uPlot === 'undefined') {
+      showFatal('vendor/uPlot.iife.min.js is missing: run `npm ci` in web/ (./rig.sh setup does) and rebuild.');
+      return;
+    }
+    $('campaign-form').addEventListener('submit', submitCampaign);
+    $('nyquist-zoom').addEventListener('click', toggleNyquistZoom);
+    $('campaign-delays').addEventListener('input', updateGridHint);
+    $('campaign-margins').addEventListener('input', updateGridHint);
+    updateGridHint();
+    let resizeTimer = null;
+    window.addEventListener('resize', () => { clearTimeout(resizeTimer); resizeTimer = setTimeout(redrawAll, 150); });
+    connect();
+    try {
+      const health = await getJson('/api/health');
+      $('server-version').textContent = `server ${health.version}`;
+      const { rigs } = await getJson('/api/rigs');
+      renderRigs(rigs);
+      await loadRuns();
+    } catch (e) {
+      showFatal(`The server did not answer as expected: ${e.message}`);
+    }
+  }
+  // For tests and the browser console: the axis labels of every uPlot chart.
+  window.relayrigDashboard = {
+    axisLabels: () => Object.fromEntries(Object.entries({ scope: state.scopePlot, ...state.plots })
+      .filter(([, u]) => u).map(([k, u]) => [k, u.axes.map((a) => a.label)])),
+  };
+  main();
+})();
