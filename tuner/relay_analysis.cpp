@@ -53,7 +53,10 @@ nyquist_point describing_function_point(double omega, double a, double u, double
   const double tf_omega = tf_s * omega;
   nyquist_point point;
   point.omega_rad_s = omega;
-  point.phase_rad = -pi + tau_s * omega + std::atan(tf_omega);              // seed 1 eq. 13
+  // seed 1 eq. 13, placed in (-2 pi, 0] like every other point (it exceeds 0 only
+  // when tau omega + arctan(T_f omega) > pi, an experiment far outside the method).
+  point.phase_rad = -pi + tau_s * omega + std::atan(tf_omega);
+  if (point.phase_rad > 0.0) point.phase_rad -= 2.0 * pi;
   point.magnitude = pi * a / (4.0 * u) * std::sqrt(1.0 + tf_omega * tf_omega);  // seed 1 eq. 13
   return point;
 }
