@@ -149,7 +149,11 @@ relay_analysis analyze_relay_record(const relay_record& rec, const relay_analysi
     const cycle& b = cycles[first_clean];
     const double dp = relative_change(static_cast<double>(a.length()), static_cast<double>(b.length()));
     const double da = relative_change(a.amplitude, b.amplitude);
-    if (dp >= opt.settle_rel_tol || da >= opt.settle_rel_tol) {
+    // A bench's oscillation is not locked to the sampling: a period of 31.5
+    // samples shows as 31, 32, 31, ... A change of one sample is quantisation,
+    // not drift, and counts as settled.
+    const bool period_settled = dp < opt.settle_rel_tol || a.length() == b.length() + 1 || b.length() == a.length() + 1;
+    if (!period_settled || da >= opt.settle_rel_tol) {
       worst_period_change = dp;
       worst_amplitude_change = da;
       break;

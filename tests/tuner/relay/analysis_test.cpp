@@ -122,6 +122,26 @@ TEST(RelayAnalysis, ChatterIsRemovedAndCounted) {
   EXPECT_DOUBLE_EQ(a.period_samples, clean.period_samples);
 }
 
+// A bench oscillation not locked to the sampling: 31.5 samples per period shows
+// as cycles of 31 and 32 samples (3 % apart, above the 2 % tolerance). One sample
+// of change is quantisation: the record is settled, the period is the mean.
+TEST(RelayAnalysis, PeriodsAlternatingByOneSampleCountAsSettled) {
+  relay_record rec;
+  const double period = 31.5;
+  for (int n = 0; n < 1000; ++n) {
+    const double phase = 2 * std::numbers::pi * n / period;
+    rec.relay_output.push_back(std::sin(phase + 0.05) >= 0 ? 1.0 : -1.0);
+    rec.relay_input.push_back(0.3 * std::sin(phase - 0.2));
+    rec.plant_output.push_back(0.3 * std::sin(phase - 0.4));
+  }
+  relay_analysis_options o;
+  o.sample_time_s = ts;
+  const auto a = analyze_relay_record(rec, o);
+  ASSERT_TRUE(a.ok()) << a.failure_reason;
+  EXPECT_NEAR(a.period_samples, period, 0.05);  // whole cycles of 31 and 32 samples in the span
+  EXPECT_GT(a.quality.period_spread_rel, 0.0);
+}
+
 TEST(RelayAnalysisDegenerate, ConstantRelayOutputIsNoOscillation) {
   relay_record rec;
   rec.relay_output.assign(1000, 5.0);
