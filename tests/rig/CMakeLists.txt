@@ -11,3 +11,11 @@ target_compile_definitions(test_rig_over_bus PRIVATE RELAYRIG_PLANTSIM="$<TARGET
                                                      RELAYRIG_RIG="$<TARGET_FILE:rig>")
 add_dependencies(test_rig_over_bus plantsim rig)
 gtest_discover_tests(test_rig_over_bus PROPERTIES TIMEOUT 120)
+
+add_executable(test_plant_lockstep test_plant_lockstep.cpp)
+target_link_libraries(test_plant_lockstep PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json)
+target_include_directories(test_plant_lockstep PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+target_compile_definitions(test_plant_lockstep PRIVATE RELAYRIG_PLANTSIM="$<TARGET_FILE:plantsim>"
+                                                       RELAYRIG_RIG="$<TARGET_FILE:rig>")
+add_dependencies(test_plant_lockstep plantsim rig)
+gtest_discover_tests(test_plant_lockstep PROPERTIES TIMEOUT 180)
