@@ -90,7 +90,7 @@ nlohmann::json table1() {
     ratio_min = std::min(ratio_min, r.a_omega / id.truth.magnitude);
     ratio_max = std::max(ratio_max, r.a_omega / id.truth.magnitude);
     rows.push_back({
-        {"tau_us", cell(r.tau_us, m * ts_s * 1e6)},
+        {"tau_us", cell(r.tau_us, m * std::round(ts_s * 1e9) / 1e3)},
         {"period_samples", cell(1.0 / (r.omega_hz * ts_s), id.experiment.period_samples)},
         {"omega_hz", cell(r.omega_hz, w / (2.0 * pi))},
         {"A_omega", cell(r.a_omega, paper_point.magnitude)},
