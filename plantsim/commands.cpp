@@ -1,11 +1,14 @@
 #include "plantsim/commands.hpp"
 
+#include <time.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <fstream>
 #include <numbers>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "bus/codec.hpp"
@@ -71,18 +74,43 @@ std::string cpu_model() {
   return "unknown";
 }
 
+double load_average() {
+  std::ifstream in("/proc/loadavg");
+  double l = -1;
+  in >> l;
+  return l;
+}
+
+double thread_cpu_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e9 + static_cast<double>(ts.tv_nsec);
+}
+
+/// Per-period cost over `repeats` runs of `periods` periods: thread CPU time
+/// (what the step costs; unaffected by preemption) and wall time (what a
+/// loaded machine delivers), medians over the repeats.
 template <class Body>
 nlohmann::json time_periods(const std::string& name, const std::string& what, int periods, int repeats, Body body) {
-  std::vector<double> ns;
+  std::vector<double> cpu, wall;
   for (int r = 0; r < repeats; ++r) {
     const auto t0 = std::chrono::steady_clock::now();
+    const double c0 = thread_cpu_ns();
     for (int k = 0; k < periods; ++k) body(k);
+    const double c1 = thread_cpu_ns();
     const auto t1 = std::chrono::steady_clock::now();
-    ns.push_back(std::chrono::duration<double, std::nano>(t1 - t0).count() / periods);
+    cpu.push_back((c1 - c0) / periods);
+    wall.push_back(std::chrono::duration<double, std::nano>(t1 - t0).count() / periods);
   }
-  std::sort(ns.begin(), ns.end());
-  return {{"name", name}, {"what", what}, {"ns_per_period_median", ns[ns.size() / 2]},
-          {"ns_per_period_min", ns.front()}, {"ns_per_period_max", ns.back()}, {"periods", periods},
+  std::sort(cpu.begin(), cpu.end());
+  std::sort(wall.begin(), wall.end());
+  return {{"name", name},
+          {"what", what},
+          {"cpu_ns_per_period_median", cpu[cpu.size() / 2]},
+          {"cpu_ns_per_period_min", cpu.front()},
+          {"wall_ns_per_period_median", wall[wall.size() / 2]},
+          {"wall_ns_per_period_max", wall.back()},
+          {"periods", periods},
           {"repeats", repeats}};
 }
 
@@ -120,19 +148,18 @@ nlohmann::json run_bench(int periods, int repeats) {
   };
 
   plant_config pmsm_only = ema;
-  bench_drive("pmsm+inverter+sensors", "ema-pmsm-10pp, pole voltages, stiff link, 4 RK4 substeps", pmsm_only);
+  bench_drive("pmsm+inverter+sensors", "ema-pmsm-10pp, pole voltages, stiff link, preset substeps", pmsm_only);
 
   plant_config full = ema;
   full.load = dcl.load;
   full.load.connected_at_start = true;
   full.protection.over_speed_rad_s = ema.protection.over_speed_rad_s;
-  bench_drive("pmsm+dc-load+inverter+sensors", "ema-pmsm-10pp with dc-load's DC machine clutched (rigid), 4 RK4 substeps",
-              full);
+  bench_drive("pmsm+dc-load+inverter+sensors",
+              "ema-pmsm-10pp with dc-load's DC machine clutched (rigid), preset substeps (2: h = 40 us)", full);
 
-  plant_config coarse = full;
-  coarse.substeps = 2;
-  bench_drive("pmsm+dc-load+inverter+sensors/2-substeps",
-              "as above with 2 RK4 substeps (h = 40 us, w_e h <= 0.16 rad at base speed)", coarse);
+  plant_config fine = full;
+  fine.substeps = 4;
+  bench_drive("pmsm+dc-load+inverter+sensors/4-substeps", "as above with 4 RK4 substeps (h = 20 us)", fine);
 
   plant_config heavy = dcl;
   heavy.load.coupling = coupling_kind::compliant;
@@ -146,7 +173,7 @@ nlohmann::json run_bench(int periods, int repeats) {
   heavy.inverter.brake_off_v = 340;
   heavy.inverter.brake_resistance_ohm = 20;
   bench_drive("pmfsm+compliant-dc-load+dead-time+capacitor-link+sensors",
-              "dc-load with harmonics, cogging, two-mass shaft, dead time, capacitor link, 4 RK4 substeps", heavy);
+              "dc-load with harmonics, cogging, two-mass shaft, dead time, capacitor link, preset substeps", heavy);
 
   {
     first_order_plant fo(load_preset("seed1-first-order"));
@@ -172,7 +199,12 @@ nlohmann::json run_bench(int periods, int repeats) {
                                      sink = sink + n + back.answers_step;
                                    }));
   }
-  return {{"machine", cpu_model()}, {"goal_ns_per_period", 1000}, {"sample_time_s", ema.sample_time_s},
+  return {{"machine", cpu_model()},
+          {"cores", std::thread::hardware_concurrency()},
+          {"load_average_1min", load_average()},
+          {"goal_ns_per_period", 1000},
+          {"sample_time_s", ema.sample_time_s},
+          {"note", "wall-clock medians: other processes on the machine inflate them; see load_average_1min"},
           {"results", results}};
 }
 

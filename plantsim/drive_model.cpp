@@ -25,16 +25,18 @@ drive_model::drive_model(plant_config c) : c_(std::move(c)) {
   inv_jrl_ = 1.0 / (m.inertia_kgm2 + (l.present ? l.inertia_kgm2 : 0.0));
   inv_la_ = l.present ? 1.0 / l.la_h : 0.0;
   inv_band_ = 1.0 / c_.inverter.dead_time_band_a;
+  inv_coulomb_band_ = 1.0 / m.coulomb_band_rad_s;
+  dead_time_ratio_ = c_.inverter.dead_time_s / c_.sample_time_s;
 }
 
 void drive_model::sincos_near(const angle_ref& ref, double a, double& c, double& s) {
   const double d = a - ref.angle;
-  if (std::abs(d) > 0.1) {
+  if (std::abs(d) > 0.2) {
     c = std::cos(a);
     s = std::sin(a);
     return;
   }
-  // |d| <= 0.1: the first omitted terms are d^10/10! < 3e-17 and d^11/11! < 3e-19.
+  // |d| <= 0.2: the first omitted terms are d^12/12! < 1e-17 and d^13/13! < 2e-19.
   // Horner form with the reciprocals as constants (a division costs ~15 cycles).
   const double d2 = d * d;
   const double cd =
@@ -145,7 +147,7 @@ drive_state drive_model::derivative(const drive_state& x, const drive_input& u, 
         // During the dead time the diodes choose the rail by the current's sign:
         // an average error -(t_d / T_pwm) V_dc sign(i) per leg, a relay at the
         // current's zero crossing (smoothed over dead_time_band_a).
-        const double dv = inv.dead_time_s / c_.sample_time_s * vdc;
+        const double dv = dead_time_ratio_ * vdc;
         const double ia = id * c0 - iq * s0;
         const double ib = id * cm - iq * sm;
         const double ic = id * cp - iq * sp;
@@ -200,7 +202,7 @@ drive_state drive_model::derivative(const drive_state& x, const drive_input& u, 
   const double t_e = 1.5 * p * (psi_d * iq - psi_q * id + f.dpsi_d * id + f.dpsi_q * iq) + t_cog;
 
   // ---- mechanics ----
-  const double fr_m = m.friction_nms * w_m + m.coulomb_friction_nm * sat(w_m / m.coulomb_band_rad_s);
+  const double fr_m = m.friction_nms * w_m + m.coulomb_friction_nm * sat(w_m * inv_coulomb_band_);
   const double w_l = x[sx::omega_l_rad_s];
   double fr_l = 0.0, t_dc = 0.0, t_shaft = 0.0;
   if (ld.present) {

@@ -122,7 +122,7 @@ class drive_model {
   const plant_config& config() const { return c_; }
 
   /// cos and sin of `a`, from `ref` by the angle-sum formulas with a Taylor
-  /// series of the small difference (|a - ref| <= 0.1 rad: truncation < 1e-16),
+  /// series of the small difference (|a - ref| <= 0.2 rad: truncation < 1e-17),
   /// else by std::cos/std::sin. Same result as the library to rounding.
   static void sincos_near(const angle_ref& ref, double a, double& c, double& s);
 
@@ -135,7 +135,7 @@ class drive_model {
 
   plant_config c_;
   // reciprocals of the parameters the derivative divides by (divisions are slow)
-  double inv_ld_, inv_lq_, inv_jr_, inv_jl_, inv_jrl_, inv_la_, inv_band_;
+  double inv_ld_, inv_lq_, inv_jr_, inv_jl_, inv_jrl_, inv_la_, inv_band_, inv_coulomb_band_, dead_time_ratio_;
 };
 
 }  // namespace relayrig::plantsim

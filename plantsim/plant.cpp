@@ -43,6 +43,7 @@ void drive_plant::reset() {
   last_command_ = inverter_command::disabled;
   last_input_ = make_input(drive_command{});
   restart_energy_account();
+  refresh_angle_refs();
 }
 
 void drive_plant::restart_energy_account() {
@@ -55,6 +56,7 @@ void drive_plant::restart_energy_account() {
 void drive_plant::set_state(const drive_state& x) {
   x_ = x;
   restart_energy_account();
+  refresh_angle_refs();
 }
 
 void drive_plant::engage_rigid() {
@@ -134,6 +136,7 @@ void drive_plant::step(const drive_command& cmd) {
   const double h = config_.sample_time_s / config_.substeps;
   const stepped_model sm{model_};
   const double t0 = time_s();
+  refresh_angle_refs();  // one sincos per period; the substeps rotate it
   for (int n = 0; n < config_.substeps; ++n) {
     // Re-made every substep: a trip or the diodes may change it mid-period.
     drive_input u = make_input(cmd);
@@ -141,17 +144,38 @@ void drive_plant::step(const drive_command& cmd) {
       diodes_blocked_ = false;
       u.diodes_blocked = false;
     }
-    u.theta_e_ref = model_.theta_e_ref(x_);
-    u.cogging_ref = model_.cogging_ref(x_);
+    u.theta_e_ref = ref_e_;
+    u.cogging_ref = ref_cog_;
     last_input_ = u;
     last_command_ = u.command;
     const drive_state before = x_;
     x_ = rk4_step(sm, x_, u, t0 + n * h, h);
+    advance_angle_refs();
     after_substep(before);
   }
-  x_[sx::theta_m_rad] = std::fmod(x_[sx::theta_m_rad], k2pi);
-  if (x_[sx::theta_m_rad] < 0) x_[sx::theta_m_rad] += k2pi;
+  const double wrapped = x_[sx::theta_m_rad] - k2pi * std::floor(x_[sx::theta_m_rad] / k2pi);
+  x_[sx::theta_m_rad] = wrapped;
   ++step_;
+  refresh_angle_refs();
+}
+
+void drive_plant::refresh_angle_refs() {
+  ref_e_ = model_.theta_e_ref(x_);
+  ref_cog_ = model_.cogging_ref(x_);
+}
+
+void drive_plant::advance_angle_refs() {
+  // The rotor turned by w_e h <= ~0.2 rad in the substep: rotate the references
+  // (sincos_near) instead of calling the trigonometric functions again.
+  const double a = config_.motor.pole_pairs * x_[sx::theta_m_rad];
+  double c, s;
+  drive_model::sincos_near(ref_e_, a, c, s);
+  ref_e_ = {a, c, s};
+  if (config_.motor.cogging_torque_nm != 0.0) {
+    const double b = config_.motor.cogging_order_per_rev * x_[sx::theta_m_rad] + config_.motor.cogging_phase_rad;
+    drive_model::sincos_near(ref_cog_, b, c, s);
+    ref_cog_ = {b, c, s};
+  }
 }
 
 void drive_plant::after_substep(const drive_state& before) {
@@ -257,9 +281,8 @@ double drive_plant::electrical_angle_rad() const {
 
 std::array<double, 3> drive_plant::phase_currents_a() const {
   // Inverse amplitude-invariant Park: i_x = i_d cos(th_x) - i_q sin(th_x).
-  const double th = config_.motor.pole_pairs * x_[sx::theta_m_rad];
   const double id = x_[sx::id_a], iq = x_[sx::iq_a];
-  const double c = std::cos(th), s = std::sin(th);
+  const double c = ref_e_.c, s = ref_e_.s;  // kept current with the state
   constexpr double c120 = -0.5, s120 = std::numbers::sqrt3 / 2;
   // th - 2 pi/3 and th + 2 pi/3 by the angle-sum formulas
   const double cb = c * c120 + s * s120, sb = s * c120 - c * s120;

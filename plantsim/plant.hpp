@@ -105,6 +105,8 @@ class drive_plant {
   void check_protection();
   void trip(std::int32_t bit, const char* what, double value, double limit, const char* unit);
   void engage_rigid();
+  void refresh_angle_refs();
+  void advance_angle_refs();
   void restart_energy_account();
 
   plant_config config_;
@@ -125,6 +127,8 @@ class drive_plant {
   double capacitor_initial_j_ = 0;
   inverter_command last_command_ = inverter_command::disabled;
   drive_input last_input_{};
+  angle_ref ref_e_{};    // sin/cos of the electrical angle of x_
+  angle_ref ref_cog_{};  // sin/cos of the cogging angle of x_
 };
 
 }  // namespace relayrig::plantsim
