@@ -488,13 +488,26 @@ loop_evaluation evaluate_pi_loop(const first_order_plant& pl, double kp, double 
   if (ev.bandwidth_rad_s) scale = std::min(scale, 1.0 / *ev.bandwidth_rad_s);
   // The dominant root sets the response's time scale (faster roots of a delay
   // loop are strongly damped and do not need resolving beyond the delay grid).
-  if (!ev.rightmost_roots.empty() && std::abs(ev.rightmost_roots.front()) > 0.0)
-    scale = std::min(scale, 1.0 / std::abs(ev.rightmost_roots.front()));
+  // A sampled loop is timed by its continuous equivalent, the ZOH adding T_s/2 of delay.
+  std::vector<complex_d> timing_roots = ev.rightmost_roots;
+  if (sampled) {
+    first_order_plant equivalent = pl;
+    equivalent.dead_time_s = opt.smith_predictor ? 0.5 * ts : h + 0.5 * ts;
+    timing_roots = rightmost_roots(pi_characteristic_equation::of(equivalent, kp, ki), 1, 16);
+  }
+  if (!timing_roots.empty() && std::abs(timing_roots.front()) > 0.0)
+    scale = std::min(scale, 1.0 / std::abs(timing_roots.front()));
   if (!(scale < 1e300)) scale = opt.horizon_s / 1000.0;
   // 200 points per time constant: the first-order hold of the delayed input
   // then errs by O((dt/scale)^2) ~ 1e-5 relative, below the metrics' printed digits.
   double dt_target = scale / 200.0;
-  dt_target = std::max(dt_target, opt.horizon_s / 4e6);  // bounded work for slow loops on long horizons
+  // Bounded work for slow loops on long horizons: at most ~4e6 steps over the
+  // time the response needs to come to rest (|1 - y| ~ 1e-13 after ~30/sigma), so
+  // that a long horizon does not coarsen the grid of a loop that settles early.
+  double simulated_s = opt.horizon_s;
+  if (!timing_roots.empty() && timing_roots.front().real() < 0.0)
+    simulated_s = std::min(simulated_s, h + 35.0 / -timing_roots.front().real());
+  dt_target = std::max(dt_target, simulated_s / 4e6);
 
   simulation_setup setup;
   setup.t_end = opt.horizon_s;
