@@ -13,19 +13,16 @@ target_link_libraries(relayrig_web
 # dist files (web/node_modules, installed by `npm ci` from web/package-lock.json)
 # under vendor/. default_static_dir() returns this folder.
 set(RELAYRIG_WEB_STATIC_STAGE ${CMAKE_BINARY_DIR}/web/static CACHE INTERNAL "staged dashboard files")
-file(GLOB RELAYRIG_WEB_STATIC_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/static/*)
 set(RELAYRIG_WEB_VENDOR_FILES
   ${CMAKE_CURRENT_SOURCE_DIR}/node_modules/uplot/dist/uPlot.iife.min.js
   ${CMAKE_CURRENT_SOURCE_DIR}/node_modules/uplot/dist/uPlot.min.css)
-add_custom_command(
-  OUTPUT ${RELAYRIG_WEB_STATIC_STAGE}/.staged
+# Runs on every build (a few small files; unchanged ones are skipped), so that
+# an `npm ci` after the first build is picked up without reconfiguring.
+add_custom_target(relayrig_web_static ALL
   COMMAND ${CMAKE_COMMAND} -DSOURCE=${CMAKE_CURRENT_SOURCE_DIR}/static -DDEST=${RELAYRIG_WEB_STATIC_STAGE}
           "-DVENDOR=${RELAYRIG_WEB_VENDOR_FILES}" -P ${CMAKE_CURRENT_SOURCE_DIR}/stage_static.cmake
-  DEPENDS ${RELAYRIG_WEB_STATIC_SOURCES} ${CMAKE_CURRENT_SOURCE_DIR}/stage_static.cmake
-          ${CMAKE_CURRENT_SOURCE_DIR}/package-lock.json
   COMMENT "Staging the dashboard into ${RELAYRIG_WEB_STATIC_STAGE}"
   VERBATIM)
-add_custom_target(relayrig_web_static ALL DEPENDS ${RELAYRIG_WEB_STATIC_STAGE}/.staged)
 add_dependencies(relayrig_web relayrig_web_static)
 set_source_files_properties(static_files.cpp PROPERTIES
   COMPILE_DEFINITIONS "RELAYRIG_WEB_STAGED_STATIC_DIR=\"${RELAYRIG_WEB_STATIC_STAGE}\"")

@@ -14,6 +14,7 @@
 #include <deque>
 #include <mutex>
 #include <optional>
+#include <shared_mutex>
 #include <stdexcept>
 #include <thread>
 #include <unordered_map>
@@ -509,6 +510,9 @@ struct server::impl {
   std::vector<std::thread> threads;
   unsigned short port = 0;
   std::mutex lifecycle;
+  // Held shared by broadcast(), exclusively by stop() while it marks the server
+  // stopping: no broadcast can then be posting into an io_context being destroyed.
+  std::shared_mutex senders;
   bool started = false;
   bool stopped = false;
 };
@@ -553,7 +557,10 @@ void server::stop() {
   std::lock_guard lock(impl_->lifecycle);
   if (!impl_->started || impl_->stopped) return;
   impl_->stopped = true;
-  impl_->state->stopping.store(true);
+  {
+    std::unique_lock exclusive(impl_->senders);
+    impl_->state->stopping.store(true);
+  }
   impl_->acceptor->stop();
   for (const auto& weak : impl_->state->subscribers()) {
     if (auto session = weak.lock()) session->close();
@@ -574,6 +581,7 @@ void server::stop() {
 unsigned short server::port() const { return impl_->port; }
 
 void server::broadcast(std::string text) {
+  std::shared_lock shared(impl_->senders);
   if (impl_->state->stopping.load()) return;
   const auto frame = std::make_shared<const std::string>(std::move(text));
   for (const auto& weak : impl_->state->subscribers()) {

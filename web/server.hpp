@@ -83,13 +83,15 @@ class server {
 
   // Stops accepting, closes WebSocket clients with 1001 (going away), waits up to
   // one second for them, then ends every connection and joins the threads.
-  // Idempotent; also called by the destructor.
+  // Idempotent; also called by the destructor. Not from a handler (it joins the
+  // threads that run them).
   void stop();
 
   unsigned short port() const;  // the bound port (valid after start())
 
-  // Thread-safe. One immutable shared buffer is queued to every /ws client; a
-  // client whose queue holds max_ws_queue frames loses its oldest unsent frame.
+  // Thread-safe, also against stop(); does nothing before start() or after stop().
+  // One immutable shared buffer is queued to every /ws client; a client whose
+  // queue holds max_ws_queue frames loses its oldest unsent frame (counted).
   void broadcast(std::string text);
 
   struct statistics {
