@@ -139,7 +139,7 @@ try {
     }
     assert.deepEqual(labels.bodeMag, ['frequency [Hz]', 'magnitude [dB]']);
     assert.deepEqual(labels.bodePhase, ['frequency [Hz]', 'phase [deg]']);
-    assert.deepEqual(labels.step, ['time [s]', 'y / r [A/A]']);
+    assert.deepEqual(labels.step, ['time [s]', 'output / reference y/r [1]']);
   });
   await check('clicking a run loads its details', async () => {
     await page.click('#runs-table tbody tr[data-run="3"]');

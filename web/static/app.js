@@ -213,14 +213,14 @@
     $('details-title').textContent = `— run ${run.id}, campaign ${run.campaign_id}, ${run.loop} loop on ${run.rig_id}, ${run.plant} plant`;
     drawNyquist(d, units);
     drawBode(d.bode);
-    drawStep(d.step, units);
+    drawStep(d.step);
     renderPoints(d.points, units);
   }
 
   // ---------------------------------------------------------------- Nyquist (own canvas)
   function drawNyquist(d, units) {
     const canvas = $('nyquist-plot');
-    const cssWidth = widthOf(canvas.parentElement);
+    const cssWidth = Math.min(widthOf(canvas.parentElement), 720);
     const cssHeight = Math.round(Math.min(420, cssWidth * 0.85));
     const dpr = window.devicePixelRatio || 1;
     canvas.width = cssWidth * dpr;
@@ -361,11 +361,11 @@
     }, ok ? [bode.freq_hz, bode.phase_deg, bode.freq_hz.map(() => -180)] : null);
   }
 
-  function drawStep(step, units) {
+  function drawStep(step) {
     const ok = step && step.t_s && step.t_s.length;
     replacePlot('step', $('step-plot'), {
       height: 240, scales: { x: { time: false } },
-      axes: [{ label: 'time [s]' }, { label: `y / r [${units.y}/${units.y}]` }],
+      axes: [{ label: 'time [s]' }, { label: 'output / reference y/r [1]' }],
       series: [{ label: 't [s]' }, { label: 'y / r', stroke: '#2e8b57', width: 1.5 }, { label: 'reference', stroke: '#999', dash: [4, 4], width: 1 }],
     }, ok ? [step.t_s, step.y, step.t_s.map(() => 1)] : null);
   }
