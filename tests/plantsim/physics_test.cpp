@@ -168,6 +168,7 @@ TEST(EnergyBalance, PmfsmWithHarmonicsCoggingAndCompliantLoadBalancesToTruncatio
   j["load_stiffness_nm_rad"] = 500;
   j["load_damping_nms_rad"] = 0.2;
   j["load_connected"] = false;
+  j["over_current_a"] = 95;  // no trip: this test is about the smooth model
   drive_plant p(config(j));
   run(p, dq(0, 25), 0.3);
   p.set_load_connected(true);  // compliant: connects with an untwisted shaft
@@ -177,6 +178,7 @@ TEST(EnergyBalance, PmfsmWithHarmonicsCoggingAndCompliantLoadBalancesToTruncatio
   run(p, dq(0, 5), 0.3);  // regenerating: the speed falls
   p.set_load_connected(false);  // the twisted shaft's energy becomes a booked loss
   run(p, dq(0, 0), 0.1);
+  ASSERT_FALSE(p.tripped()) << p.trip_cause();
   const energy_account e = p.energy();
   EXPECT_GT(e.terminal_in_j, 10.0);
   EXPECT_GT(e.shaft_damping_j, 0.0);
@@ -448,6 +450,63 @@ TEST(FirstOrderPlant, RunPathHasNoConverterDelay) {
   ASSERT_TRUE(ex.command_ready());
   ex.advance();
   EXPECT_NEAR(ex.first_order()->output(), 2.0 * (1 - std::exp(-250.0 * 80e-6)), 1e-15);
+}
+
+// Scenario commands act at a step boundary through the executive: a reset
+// returns to rest at step 0 with faults cleared and a new noise experiment
+// (the same run seed and experiment index reproduce the same noise).
+TEST(Scenario, ResetReturnsToRestAndStartsAReproducibleNoiseExperiment) {
+  auto j = pmsm_json();
+  j["current_noise_a"] = 0.1;
+  j["over_speed_rad_s"] = 20;
+  const plant_config c = config(j);
+  auto noise_after_reset = [&](std::uint64_t seed) {
+    plant_executive ex(c, seed);
+    phase_sensors_t s{};
+    for (int k = 0; k < 400; ++k) {
+      ex.fill(s);
+      phase_actuation_t a{};
+      a.answers_step = k;
+      a.command_kind = 1;
+      a.inverter_enable = 1;
+      a.phase_voltage_v[0] = 0;
+      a.phase_voltage_v[1] = 20;   // a q-axis push at theta = 0
+      a.phase_voltage_v[2] = -20;
+      (void)ex.accept(a);
+      ex.advance();
+    }
+    EXPECT_TRUE(ex.drive()->tripped());  // over-speed at 20 rad/s
+    scenario_t r{};
+    r.reset = 1;
+    r.load_resistance_ohm = 10;
+    ex.apply_scenario(r);
+    EXPECT_EQ(ex.step(), 0);
+    EXPECT_EQ(ex.faults(), 0);
+    EXPECT_EQ(ex.drive()->state()[sx::omega_m_rad_s], 0.0);
+    EXPECT_EQ(ex.counters().experiments, 1);
+    ex.fill(s);
+    return s.phase_current_a[0];
+  };
+  EXPECT_EQ(noise_after_reset(5), noise_after_reset(5));
+  EXPECT_NE(noise_after_reset(5), noise_after_reset(6));
+}
+
+TEST(Scenario, ClutchCommandChangesTheInertiaReportedAsGroundTruth) {
+  plant_executive ex(config([] {
+    auto j = with_dc_load(pmsm_json());
+    j["load_connected"] = false;
+    return j;
+  }()), 1);
+  EXPECT_DOUBLE_EQ(ex.drive()->total_inertia_kgm2(), 5e-4);
+  scenario_t s{};
+  s.load_connected = 1;
+  s.load_resistance_ohm = 20;
+  ex.apply_scenario(s);
+  EXPECT_DOUBLE_EQ(ex.drive()->total_inertia_kgm2(), 5e-4 + 0.04);
+  EXPECT_DOUBLE_EQ(ex.drive()->total_friction_nms(), 1e-4 + 0.002);
+  s.load_connected = 0;
+  ex.apply_scenario(s);
+  EXPECT_DOUBLE_EQ(ex.drive()->total_inertia_kgm2(), 5e-4);
 }
 
 }  // namespace
