@@ -21,3 +21,11 @@ if(RELAYRIG_NODE)
   set_tests_properties(web_dashboard_renders_fixture_data_in_headless_chromium PROPERTIES
     SKIP_RETURN_CODE 77 TIMEOUT 120)
 endif()
+
+# /ws against an independent client: Debian's python3-websockets (on /usr/bin/python3;
+# the python3 first on PATH may lack it).
+if(EXISTS /usr/bin/python3)
+  add_test(NAME web_ws_conforms_for_a_python_websockets_client
+    COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/ws_client_test.py $<TARGET_FILE:dashboard_fixture_server>)
+  set_tests_properties(web_ws_conforms_for_a_python_websockets_client PROPERTIES TIMEOUT 90)
+endif()
