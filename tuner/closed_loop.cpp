@@ -406,12 +406,16 @@ loop_evaluation evaluate_pi_loop(const first_order_plant& pl, double kp, double 
   // ---- frequency range and loop functions ----
   const double w_ref = std::max({pl.p, std::abs(pl.k * kp), std::sqrt(std::abs(pl.k * ki)), h > 0.0 ? 1.0 / h : 0.0,
                                  1e-12});
-  const double w_lo = 1e-4 * w_ref;
-  double w_hi = 1e4 * w_ref;
-  if (h > 0.0) w_hi = std::min(w_hi, 200.0 / h);  // the grid resolves the delay's phase up to here
+  // Crossovers and the -3 dB point of a PI loop lie within three decades of w_ref.
+  // The grid only brackets crossings (bisection refines them); 100 points per
+  // decade (2.3 % apart) keep the delay's phase step omega h 0.023 below pi up to 100/h.
+  const double w_lo = 1e-3 * w_ref;
+  double w_hi = 1e3 * w_ref;
+  if (h > 0.0) w_hi = std::min(w_hi, 100.0 / h);
   if (sampled) w_hi = std::min(w_hi, std::numbers::pi / ts * (1.0 - 1e-9));
   w_hi = std::max(w_hi, 10.0 * w_lo);
-  const int ppd = sampled ? std::max(200, static_cast<int>(std::ceil(40.0 * (h / ts + 2.0)))) : 200;
+  // Sampled: the phase of z^{-(d+1)} moves by (d + 1) pi across the last decade.
+  const int ppd = sampled ? std::max(100, static_cast<int>(std::ceil(40.0 * (h / ts + 2.0)))) : 100;
   const open_loop_response loop = [&](double w) { return pi_open_loop(pl, kp, ki, w, opt.sample_time_s); };
   // The reference-to-output map, written as T = L_eq / (1 + L_eq) so that
   // closed_loop_bandwidth applies to the Smith predictor too (|T| without the delay).
@@ -435,7 +439,9 @@ loop_evaluation evaluate_pi_loop(const first_order_plant& pl, double kp, double 
   if (!sampled) {
     first_order_plant inner = pl;
     if (opt.smith_predictor) inner.dead_time_s = 0.0;  // the delay leaves the loop
-    ev.rightmost_roots = rightmost_roots(pi_characteristic_equation::of(inner, kp, ki), 4);
+    // Order 16 resolves the rightmost roots of a PI loop (|s| h of a few units)
+    // to Newton's basin; tests compare with order 48 and the argument principle.
+    ev.rightmost_roots = rightmost_roots(pi_characteristic_equation::of(inner, kp, ki), 4, 16);
     const double re = ev.rightmost_roots.empty() ? 0.0 : ev.rightmost_roots.front().real();
     ev.stable = re < -1e-12 * (1.0 + std::abs(ev.rightmost_roots.front()));
     // A Smith predictor runs an open-loop model: internally stable only for a stable plant.
@@ -493,7 +499,7 @@ loop_evaluation evaluate_pi_loop(const first_order_plant& pl, double kp, double 
   if (sampled) {
     first_order_plant equivalent = pl;
     equivalent.dead_time_s = opt.smith_predictor ? 0.5 * ts : h + 0.5 * ts;
-    timing_roots = rightmost_roots(pi_characteristic_equation::of(equivalent, kp, ki), 1, 16);
+    timing_roots = rightmost_roots(pi_characteristic_equation::of(equivalent, kp, ki), 1, 8);  // a time scale only
   }
   if (!timing_roots.empty() && std::abs(timing_roots.front()) > 0.0)
     scale = std::min(scale, 1.0 / std::abs(timing_roots.front()));

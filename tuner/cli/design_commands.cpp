@@ -256,7 +256,9 @@ const char* kMetricErratum =
     "with the dead time exact. They come out 0.1-0.3 % below the printed values throughout (tolerance 0.5 %); Table "
     "III's IAE for the same (0.7, 0.4) design is 3.4673, 0.25 % below Table I's 3.476, so the paper's own "
     "simulations differ by that much";
-const char* kLambdaNote = "lambda is printed rounded to two digits (e.g. -0.42 +- 0.43i for -0.42 +- 0.4285i)";
+const char* kLambdaNote =
+    "lambda is printed to two digits (-0.42 +- 0.43i for -0.42 +- 0.4285i); Table I's first row prints 0.49i for "
+    "0.4999i (rounding would give 0.50i)";
 
 nlohmann::json seed2_table1() {
   auto t = table_from_rows({{0.7, 0.7, -0.49, 0.49, 1.8808, 0.7775, 2.804, 1.797},

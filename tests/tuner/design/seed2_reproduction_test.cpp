@@ -32,6 +32,13 @@ pi_gain_pair lambert_w(double zeta, double wn) {
   return out.design->gains;
 }
 
+// The Lambert W design, or eq. 14's for the Smith predictor.
+pi_gain_pair design(double zeta, double wn, bool smith) {
+  if (!smith) return lambert_w(zeta, wn);
+  const auto s = design_smith_pi(kSeed2, zeta, wn);
+  return {s.kp, s.ki};
+}
+
 loop_evaluation evaluate(pi_gain_pair g, bool smith = false) {
   evaluation_options opt;
   opt.smith_predictor = smith;
@@ -105,13 +112,7 @@ TEST(Seed2Reproduction, TableIIILambertWVersusSmith) {
                         comparison_row{0.7, 0.4, false, 1.117, 0.450, 3.4673, 2.2059},
                         comparison_row{0.7, 0.4, true, 1.240, 0.640, 3.4568, 2.2417}}) {
     SCOPED_TRACE(std::to_string(r.zeta) + (r.smith ? " Smith" : " Lambert W"));
-    pi_gain_pair g;
-    if (r.smith) {
-      const auto s = design_smith_pi(kSeed2, r.zeta, r.wn);
-      g = {s.kp, s.ki};
-    } else {
-      g = lambert_w(r.zeta, r.wn);
-    }
+    const auto g = design(r.zeta, r.wn, r.smith);
     EXPECT_NEAR(g.kp, r.kp, printed_tolerance(3));
     EXPECT_NEAR(g.ki, r.ki, printed_tolerance(3));
     const auto ev = evaluate(g, r.smith);
@@ -130,13 +131,7 @@ TEST(Seed2Reproduction, TableIVTransientsToPrintedDigits) {
   for (const auto& r : {row{0.85, 0.3, false, 15.6, 5.59, 2.34, 1, 2, 2}, row{0.85, 0.3, true, 9.60, 5.97, 1.80, 2, 2, 2},
                         row{0.7, 0.4, false, 13.9, 3.21, 10.9, 1, 2, 1}, row{0.7, 0.4, true, 14.1, 3.71, 7.82, 1, 2, 2}}) {
     SCOPED_TRACE(std::to_string(r.zeta) + (r.smith ? " Smith" : " Lambert W"));
-    pi_gain_pair g;
-    if (r.smith) {
-      const auto s = design_smith_pi(kSeed2, r.zeta, r.wn);
-      g = {s.kp, s.ki};
-    } else {
-      g = lambert_w(r.zeta, r.wn);
-    }
+    const auto g = design(r.zeta, r.wn, r.smith);
     const auto ev = evaluate(g, r.smith);
     EXPECT_NEAR(*ev.settling_time_s, r.ts, printed_tolerance(r.ts_decimals));
     EXPECT_NEAR(*ev.rise_time_s, r.tr, printed_tolerance(r.tr_decimals));
