@@ -80,6 +80,10 @@ dispatched_reply route_table::dispatch(const std::string& method, std::string_vi
     try {
       dispatched_reply out;
       out.reply = handler->second(request);
+      if (out.reply.status < 200 || out.reply.status > 599) {
+        return error_reply(500, "handler for " + method + " " + request.path + ": expected an HTTP status in [200, 599], got " +
+                                    std::to_string(out.reply.status));
+      }
       return out;
     } catch (const std::exception& e) {
       return error_reply(500, "handler for " + method + " " + request.path + " failed: " + e.what());

@@ -71,6 +71,7 @@ class http_server_test : public ::testing::Test {
     server_->route("GET", "/api/throws", [](const http_request&) -> http_reply {
       throw std::runtime_error("store unavailable");
     });
+    server_->route("GET", "/api/bad_status", [](const http_request&) { return http_reply{42, "{}"}; });
     server_->route("GET", "/api/text", [](const http_request&) {
       return http_reply{200, "plain", "text/plain; charset=utf-8"};
     });
@@ -147,6 +148,12 @@ TEST_F(http_server_test, HandlerExceptionIs500WithJsonErrorAndTheServerKeepsServ
   EXPECT_EQ(r.status, 500);
   EXPECT_NE(json::parse(r.body)["error"].get<std::string>().find("store unavailable"), std::string::npos);
   EXPECT_EQ(http_exchange(port_, "GET", "/api/health").status, 200);
+}
+
+TEST_F(http_server_test, HandlerStatusOutsideHttpRangeIs500NamingIt) {
+  const auto r = http_exchange(port_, "GET", "/api/bad_status");
+  EXPECT_EQ(r.status, 500);
+  EXPECT_NE(json::parse(r.body)["error"].get<std::string>().find("got 42"), std::string::npos);
 }
 
 TEST_F(http_server_test, MalformedRequestIs400AndTheServerKeepsServing) {
