@@ -108,9 +108,9 @@ void add_relay_sim(CLI::App& app) {
   add_plant_flags(*cmd, st->plant);
   add_relay_loop_flags(*cmd, st->flags, true);
   st->flags.add(*cmd, "--phase-margin", "requested phase margin [deg], in (0, 90)");
-  st->flags.add(*cmd, "--estimator", "df (seed 1 eq. 13) or fourier (first harmonic, default)");
+  st->flags.add(*cmd, "--estimator", "df (seed 1 eq. 13) or fourier (first harmonic, default)", "df|fourier");
   st->flags.add(*cmd, "--record", "also write the experiment as a CSV for `analyze` (step,relay_output,relay_input,"
-                                  "loop_input,loop_output) to this path");
+                                  "loop_input,loop_output) to this path", "PATH");
   cmd->callback([st] {
     const auto& f = st->flags;
     const first_order_plant plant = st->plant.plant();
@@ -137,9 +137,9 @@ void add_grid(CLI::App& app) {
   auto* cmd = app.add_subcommand("grid", "Relay campaign: delays x phase margins (like seed 1 Tables 1-2)");
   add_plant_flags(*cmd, st->plant);
   add_relay_loop_flags(*cmd, st->flags, false);
-  st->flags.add(*cmd, "--delays", "inserted delays M, comma-separated [samples]");
-  st->flags.add(*cmd, "--phase-margins", "phase margins, comma-separated [deg]");
-  st->flags.add(*cmd, "--estimator", "df or fourier (default)");
+  st->flags.add(*cmd, "--delays", "inserted delays M, comma-separated [samples]", "LIST");
+  st->flags.add(*cmd, "--phase-margins", "phase margins, comma-separated [deg]", "LIST");
+  st->flags.add(*cmd, "--estimator", "df or fourier (default)", "df|fourier");
   cmd->callback([st] {
     const auto& f = st->flags;
     const first_order_plant plant = st->plant.plant();
@@ -186,7 +186,7 @@ void add_target(CLI::App& app) {
   add_plant_flags(*cmd, st->plant);
   add_relay_loop_flags(*cmd, st->flags, false);
   st->flags.add(*cmd, "--phase-margin", "requested phase margin [deg], in (0, 90)");
-  st->flags.add(*cmd, "--estimator", "df or fourier (default)");
+  st->flags.add(*cmd, "--estimator", "df or fourier (default)", "df|fourier");
   st->flags.add(*cmd, "--bandwidth", "required closed-loop -3 dB bandwidth [rad/s]");
   st->flags.add(*cmd, "--min-delay-samples", "shortest delay searched (default 1)");
   st->flags.add(*cmd, "--max-delay-samples", "longest delay searched (default 64)");
@@ -221,9 +221,9 @@ void add_fit(CLI::App& app) {
       "fit", "Fit k e^{-Ls}/(s+p) to identified points (--points) or to relay experiments on a plant (--delays)");
   add_plant_flags(*cmd, st->plant);
   add_relay_loop_flags(*cmd, st->flags, false);
-  st->flags.add(*cmd, "--delays", "inserted delays M for simulated experiments, comma-separated [samples]");
-  st->flags.add(*cmd, "--points", "identified points omega,magnitude,phase,omega,magnitude,phase,... [rad/s, -, rad]");
-  st->flags.add(*cmd, "--estimator", "df or fourier (default), with --delays");
+  st->flags.add(*cmd, "--delays", "inserted delays M for simulated experiments, comma-separated [samples]", "LIST");
+  st->flags.add(*cmd, "--points", "identified points omega,magnitude,phase,omega,magnitude,phase,... [rad/s, -, rad]", "LIST");
+  st->flags.add(*cmd, "--estimator", "df or fourier (default), with --delays", "df|fourier");
   st->flags.add(*cmd, "--tau-c", "SIMC closed-loop time constant [s] (default: the fitted dead time)");
   cmd->callback([st] {
     const auto& f = st->flags;
@@ -351,12 +351,12 @@ void add_analyze(CLI::App& app) {
   auto st = std::make_shared<relay_command_state>();
   auto* cmd = app.add_subcommand("analyze", "Analyze a recorded relay test (CSV) and design the PI");
   auto& f = st->flags;
-  f.add(*cmd, "--csv", "recording: header with relay_output, relay_input, loop_output [, loop_input]");
+  f.add(*cmd, "--csv", "recording: header with relay_output, relay_input, loop_output [, loop_input]", "PATH");
   f.add(*cmd, "--ts", "sample time T_s > 0 [s]");
   f.add(*cmd, "--delay-samples", "inserted loop delay M [samples] (for eq. 13)");
   f.add(*cmd, "--filter-tc", "loop filter T_f [s] (for eq. 13; 0 or absent: none)");
   f.add(*cmd, "--phase-margin", "requested phase margin [deg] (optional: design a PI)");
-  f.add(*cmd, "--estimator", "df or fourier (default)");
+  f.add(*cmd, "--estimator", "df or fourier (default)", "df|fourier");
   f.add(*cmd, "--settle-tol", "cycle-to-cycle relative change counted as settled (default 0.02)");
   f.add(*cmd, "--min-cycles", "settled cycles required (default 3)");
   f.add(*cmd, "--max-samples", "only the first samples are searched (default 1000000)");

@@ -31,9 +31,10 @@ int parse_whole(const std::string& flag, double x) {
   return static_cast<int>(x);
 }
 
-void relay_flag_values::add(CLI::App& command, const std::string& flag, const std::string& help) {
+void relay_flag_values::add(CLI::App& command, const std::string& flag, const std::string& help,
+                            const std::string& type_name) {
   auto& slot = values_[flag];
-  command.add_option(flag, slot, help);
+  command.add_option(flag, slot, help)->type_name(type_name);
 }
 bool relay_flag_values::given(const std::string& flag) const {
   const auto it = values_.find(flag);
@@ -77,7 +78,7 @@ void add_relay_loop_flags(CLI::App& cmd, relay_flag_values& f, bool with_delay) 
   f.add(cmd, "--relay", "relay amplitude U > 0 [plant input unit]");
   if (with_delay) f.add(cmd, "--delay-samples", "inserted loop delay M >= 0 [samples]");
   f.add(cmd, "--filter-tc", "loop filter time constant T_f >= 0 [s] (ignored with --filter none)");
-  f.add(cmd, "--filter", "loop filter: tustin (default) or none");
+  f.add(cmd, "--filter", "loop filter: tustin (default) or none", "tustin|none");
   f.add(cmd, "--max-samples", "give up when not settled after this many samples (default 1000000)");
 }
 

@@ -19,7 +19,9 @@ namespace relayrig::tuner::cli {
 // Text values of named flags, filled by CLI11 and converted on demand.
 class relay_flag_values {
  public:
-  void add(CLI::App& command, const std::string& flag, const std::string& help);
+  // type_name is what --help shows for the value (NUMBER unless said otherwise).
+  void add(CLI::App& command, const std::string& flag, const std::string& help,
+           const std::string& type_name = "NUMBER");
   bool given(const std::string& flag) const;
   // A finite number; throws bad_input("--flag", ...) when missing or not a number.
   double number(const std::string& flag) const;
