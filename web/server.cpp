@@ -219,7 +219,7 @@ class websocket_session : public std::enable_shared_from_this<websocket_session>
   }
 
   void enqueue(std::shared_ptr<const std::string> frame) {
-    if (closing_) return;
+    if (close_requested_ || closing_) return;  // closing: what is queued is sent, nothing new
     const std::size_t limit = std::max<std::size_t>(state_->options.max_ws_queue, 1);
     if (queue_.size() >= limit) {
       // Drop the oldest frame that is not being written; with only the in-flight
