@@ -69,12 +69,32 @@ run_tests() {
   in_private_net ctest --test-dir "$BUILD" --output-on-failure -j "$JOBS" --timeout 300 --no-tests=error
 }
 
+# The real-time path and everything that parses outside input, again under
+# AddressSanitizer and UBSan (the fuzz tests of the codec run here too).
+SANITIZED_TESTS=(test_bus test_codec_fuzz test_firmware test_rig)
+sanitize() {
+  local dir=$ROOT/build-sanitize
+  if [ ! -f "$dir/build.ninja" ]; then
+    cmake -S "$ROOT" -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS="-O1" -DRELAYRIG_SANITIZE=ON \
+      -DRELAYRIG_BUILD_BENCHMARKS=OFF -DRELAYRIG_TEST_FOLDERS="bus;firmware;rig;plantsim" >/dev/null \
+      || die "cmake configure of the sanitizer build failed"
+  fi
+  cmake --build "$dir" -j "$JOBS" --target "${SANITIZED_TESTS[@]}" || die "sanitizer build failed"
+  local t
+  for t in "${SANITIZED_TESTS[@]}"; do
+    say "sanitizers: $t"
+    in_private_net env ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
+      "$dir/tests/$t" --gtest_brief=1 || die "$t failed under the sanitizers"
+  done
+}
+
 case "${1:-help}" in
   setup) setup ;;
   build) setup; build ;;
-  test) setup; build; run_tests ;;
+  test) setup; build; run_tests; sanitize ;;
   demo) setup; build; shift; exec "$BUILD/bin/rig" demo "$@" ;;
   bench) setup; build; shift; exec scripts/bench.sh "$@" ;;
+  sanitize) setup; sanitize ;;
   _in-private-net) shift; in_private_net "$@" ;;
   help|-h|--help)
     sed -n '2,5p' "$0" | sed 's/^# \{0,1\}//' ;;

@@ -16,6 +16,7 @@
 #include "relayrig/test_record_t.hpp"
 #include "relayrig/tuning_event_t.hpp"
 #include "rig/step_metrics.hpp"
+#include "tuner/closed_loop.hpp"
 #include "tuner/discrete_plant.hpp"
 #include "tuner/nyquist_design.hpp"
 #include "tuner/relay_analysis.hpp"
@@ -345,14 +346,17 @@ json campaign_request::to_json() const {
   return j;
 }
 
+std::string new_campaign_id() {
+  std::ostringstream id;
+  id << "c-" << std::hex << (wall_utime() & 0xffffffffffLL);
+  return id.str();
+}
+
 campaign_outcome run_campaign(const campaign_request& req, const std::string& lcm_url, run_store* store,
-                              const campaign_observer& observer, const std::atomic<bool>& stop) {
+                              const campaign_observer& observer, const std::atomic<bool>& stop,
+                              const std::string& campaign_id) {
   campaign_outcome out;
-  {
-    std::ostringstream id;
-    id << "c-" << std::hex << (wall_utime() & 0xffffffffffLL);
-    out.campaign_id = id.str();
-  }
+  out.campaign_id = campaign_id.empty() ? new_campaign_id() : campaign_id;
   rig_link link(lcm_url, req.rig_id, observer, stop);
   const std::int8_t loop = loop_code(req.loop);
   const bool current_loop = req.loop == "current_d" || req.loop == "current_q";
@@ -480,10 +484,38 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
         row["ki"] = d.gains.ki;
         row["ti"] = d.gains.ti_s;
         if (truth_plant) {
-          row["achieved_phase_margin_deg"] =
-              number_or_null(tuner::achieved_phase_margin_deg(d.gains, *truth_plant, record_ts, chosen.omega_rad_s));
-          const auto bw = tuner::achieved_bandwidth_rad_s(d.gains, *truth_plant, record_ts, chosen.omega_rad_s);
-          row["bandwidth_hz"] = bw ? json(*bw / (2.0 * std::numbers::pi)) : json(nullptr);
+          // Scored on the ground truth (never used to tune): the sampled loop
+          // exactly (ZOH plant, Tustin PI), over 60 periods of the identified point.
+          tuner::evaluation_options eo;
+          eo.sample_time_s = record_ts;
+          eo.horizon_s = 60.0 * 2.0 * std::numbers::pi / chosen.omega_rad_s;
+          eo.curves = designs.empty();
+          const tuner::loop_evaluation ev = tuner::evaluate_pi_loop(*truth_plant, d.gains.kp, d.gains.ki, eo);
+          row["achieved_phase_margin_deg"] = number_or_null(ev.margins.phase_margin_deg);
+          row["bandwidth_hz"] =
+              ev.bandwidth_rad_s ? json(*ev.bandwidth_rad_s / (2.0 * std::numbers::pi)) : json(nullptr);
+          row["predicted"] = {{"stable", ev.stable},
+                              {"overshoot_pct", number_or_null(ev.overshoot_pct)},
+                              {"rise_time_s", number_or_null(ev.rise_time_s)},
+                              {"settling_time_s", number_or_null(ev.settling_time_s)}};
+          if (eo.curves) {
+            json f = json::array(), mag = json::array(), ph = json::array();
+            double unwrap = 0.0, last = 0.0;
+            for (std::size_t i = 0; i < ev.frequency.size(); ++i) {
+              const auto& fp = ev.frequency[i];
+              double a = std::arg(fp.open_loop) * 180.0 / std::numbers::pi;
+              if (i > 0) {
+                while (a + unwrap - last > 180.0) unwrap -= 360.0;
+                while (a + unwrap - last < -180.0) unwrap += 360.0;
+              }
+              last = a + unwrap;
+              f.push_back(fp.omega_rad_s / (2.0 * std::numbers::pi));
+              mag.push_back(20.0 * std::log10(std::abs(fp.open_loop)));
+              ph.push_back(last);
+            }
+            point["bode"] = {{"freq_hz", f}, {"mag_db", mag}, {"phase_deg", ph}, {"of", "open loop C P, ground truth"}};
+            point["step"] = {{"t_s", ev.step.t_s}, {"y", ev.step.y}, {"of", "unit reference step, ground truth"}};
+          }
         }
         link.event(out.campaign_id, "gains_designed", index, row);
         if (req.validate) {

@@ -60,9 +60,13 @@ struct campaign_outcome {
   nlohmann::json truth_nyquist;     // [[re, im], ...] or null
 };
 
+// A new campaign id ("c-" and 10 hex digits of the wall clock in microseconds).
+std::string new_campaign_id();
+
 // Runs one campaign; bounded in time by experiment_timeout_s per experiment.
-// `store` may be null (nothing kept).
+// `store` may be null (nothing kept); an empty campaign_id gets a new one.
 campaign_outcome run_campaign(const campaign_request& request, const std::string& lcm_url, run_store* store,
-                              const campaign_observer& observer, const std::atomic<bool>& stop);
+                              const campaign_observer& observer, const std::atomic<bool>& stop,
+                              const std::string& campaign_id = {});
 
 }  // namespace relayrig::rig

@@ -19,3 +19,8 @@ target_link_libraries(bench_lockstep PRIVATE relayrig_bus)
 target_include_directories(bench_lockstep PRIVATE ${CMAKE_SOURCE_DIR}/tests)
 target_compile_definitions(bench_lockstep PRIVATE RELAYRIG_BUS_TEST_PEER="$<TARGET_FILE:bus_test_peer>")
 add_dependencies(bench_lockstep bus_test_peer)
+
+add_executable(test_codec_fuzz test_codec_fuzz.cpp)
+target_link_libraries(test_codec_fuzz PRIVATE relayrig_bus relayrig_firmware GTest::gtest_main)
+target_include_directories(test_codec_fuzz PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+gtest_discover_tests(test_codec_fuzz)
