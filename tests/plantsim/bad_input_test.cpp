@@ -91,12 +91,7 @@ TEST(PresetValidation, InconsistentLimitsAreRejected) {
   j["over_voltage_v"] = 200;  // below the 270 V link
   expect_rejected(j, "over_voltage_v", "200");
   j = test::pmsm_json();
-  j["dc_link_capacitor"] = true;
-  j["capacitance_f"] = 1e-3;
-  j["source_resistance_ohm"] = 0.1;
-  j["brake_on_v"] = 300;
-  j["brake_off_v"] = 320;
-  j["brake_resistance_ohm"] = 10;
+  j = test::with_capacitor_link(j, 1e-3, 300, 320, 10);
   expect_rejected(j, "brake_off_v", "320");
 }
 

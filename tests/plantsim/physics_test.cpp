@@ -211,12 +211,7 @@ TEST(EnergyBalance, RigidClutchImpactLossIsHalfReducedInertiaTimesSlipSquared) {
 TEST(EnergyBalance, DisabledInverterAboveBaseSpeedRectifiesIntoCapacitorLinkAndBalances) {
   auto j = pmsm_json();
   j["inertia_kgm2"] = 0.01;
-  j["dc_link_capacitor"] = true;
-  j["capacitance_f"] = 1e-3;
-  j["source_resistance_ohm"] = 0.2;
-  j["brake_on_v"] = 330;
-  j["brake_off_v"] = 310;
-  j["brake_resistance_ohm"] = 30;
+  j = test::with_capacitor_link(j, 1e-3, 330, 310, 30);
   drive_plant p(config(j));
   drive_state x = p.state();
   x[sx::omega_m_rad_s] = 500;  // e = p w psi = 200 V > V_dc/sqrt 3 = 156 V
@@ -228,6 +223,37 @@ TEST(EnergyBalance, DisabledInverterAboveBaseSpeedRectifiesIntoCapacitorLinkAndB
   EXPECT_GT(e.brake_j, 0.0);
   EXPECT_LT(std::abs(e.machine_residual_j), 1e-6 * std::abs(e.terminal_in_j));
   EXPECT_LT(std::abs(e.link_residual_j), 1e-6 * std::abs(e.terminal_in_j));
+}
+
+// The switching path: V/f phase voltages through the leg clamps with dead
+// time, on a capacitor link. The dead-time error is a sign function smoothed
+// over 0.05 A: RK4 meets a steep piece at every current zero crossing, so the
+// residual is larger than in the smooth tests (measured 2e-7 of the input with
+// 4 substeps); 1e-5 bounds it with margin and still catches any missing term
+// (the dead-time voltage alone moves ~1 % of the energy).
+TEST(EnergyBalance, SwitchingInverterWithDeadTimeOnCapacitorLinkBalances) {
+  auto j = pmsm_json();
+  j["inertia_kgm2"] = 0.005;
+  j["coulomb_friction_nm"] = 0.02;
+  j["dead_time_s"] = 1e-6;
+  j = test::with_capacitor_link(j, 1e-3, 300, 290, 30);
+  drive_plant p(config(j));
+  drive_command c;
+  c.command = inverter_command::pole_voltages;
+  double th = 0;
+  for (int k = 0; k < 15000; ++k) {
+    const double t = k * 80e-6;
+    const double we = t < 1.0 ? 1000 * t : std::max(0.0, 1000 - 10000 * (t - 1.0));  // up, then down
+    th += we * 80e-6;
+    const double v = 2 + 0.04 * we;
+    for (int i = 0; i < 3; ++i) c.pole_v[i] = v * std::cos(th + 0.3 - i * 2 * std::numbers::pi / 3);
+    p.step(c);
+  }
+  ASSERT_FALSE(p.tripped()) << p.trip_cause();
+  const energy_account e = p.energy();
+  EXPECT_GT(e.terminal_in_j, 100.0);
+  EXPECT_LT(std::abs(e.machine_residual_j), 1e-5 * e.terminal_in_j) << e.machine_residual_j;
+  EXPECT_LT(std::abs(e.link_residual_j), 1e-5 * e.terminal_in_j) << e.link_residual_j;
 }
 
 TEST(DiodeRectifier, DisabledInverterBelowBaseSpeedDrawsNoCurrent) {
@@ -375,12 +401,7 @@ TEST(Protection, OverSpeedTripsAtThreshold) {
 TEST(Protection, OverVoltageTripsAtThresholdWhenRegenerationChargesTheLink) {
   auto j = pmsm_json();
   j["inertia_kgm2"] = 0.02;
-  j["dc_link_capacitor"] = true;
-  j["capacitance_f"] = 5e-4;
-  j["source_resistance_ohm"] = 0.2;
-  j["brake_on_v"] = 390;
-  j["brake_off_v"] = 380;
-  j["brake_resistance_ohm"] = 1e4;  // too weak to hold the link
+  j = test::with_capacitor_link(j, 5e-4, 390, 380, 1e4);  // too weak to hold the link
   j["over_current_a"] = 95;
   drive_plant p(config(j));
   drive_state x = p.state();

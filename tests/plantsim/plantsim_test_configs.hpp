@@ -31,6 +31,18 @@ inline nlohmann::json with_dc_load(nlohmann::json j) {
   return j;
 }
 
+/// A 1 mF-class capacitor DC link fed by a one-way rectifier (0.2 ohm) with a brake chopper.
+inline nlohmann::json with_capacitor_link(nlohmann::json j, double capacitance_f, double brake_on_v, double brake_off_v,
+                                          double brake_resistance_ohm) {
+  j["dc_link_capacitor"] = true;
+  j["capacitance_f"] = capacitance_f;
+  j["source_resistance_ohm"] = 0.2;
+  j["brake_on_v"] = brake_on_v;
+  j["brake_off_v"] = brake_off_v;
+  j["brake_resistance_ohm"] = brake_resistance_ohm;
+  return j;
+}
+
 inline plant_config config(const nlohmann::json& j) { return parse_preset(j, "test"); }
 
 }  // namespace relayrig::plantsim::test

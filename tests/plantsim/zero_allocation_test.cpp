@@ -32,12 +32,7 @@ plant_config everything_on() {
   j["load_stiffness_nm_rad"] = 800;
   j["load_damping_nms_rad"] = 0.1;
   j["dead_time_s"] = 1e-6;
-  j["dc_link_capacitor"] = true;
-  j["capacitance_f"] = 1e-3;
-  j["source_resistance_ohm"] = 0.2;
-  j["brake_on_v"] = 330;
-  j["brake_off_v"] = 310;
-  j["brake_resistance_ohm"] = 30;
+  j = test::with_capacitor_link(j, 1e-3, 330, 310, 30);
   j["current_noise_a"] = 0.02;
   j["current_gain_error"] = {0.01, -0.01, 0.005};
   j["current_offset_a"] = {0.01, 0.02, -0.01};
