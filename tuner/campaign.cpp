@@ -80,6 +80,13 @@ target_search_result search_delay_for_bandwidth(const first_order_plant& plant, 
     return runs.at(m).second.achieved_bandwidth_rad_s;
   };
   auto finish = [&](int m) {
+    // runs is ordered by delay: the verified bandwidths must not increase.
+    std::optional<double> previous;
+    for (const auto& [delay, run] : runs) {
+      const auto& bw = run.second.achieved_bandwidth_rad_s;
+      if (bw && previous && *bw > *previous) out.monotone = false;
+      if (bw) previous = bw;
+    }
     out.found = true;
     out.loop_delay_samples = m;
     out.identification = runs.at(m).first;

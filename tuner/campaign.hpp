@@ -62,7 +62,7 @@ campaign_table run_campaign(const first_order_plant& plant, const relay_experime
 // seed 1 step 5: the largest inserted delay M in [m_min, m_max] (whole samples)
 // whose design still has a -3 dB bandwidth >= the target; longer delays give
 // slower designs, so this is the design that meets the target most closely. By
-// bisection, assuming the bandwidth decreases with M (checked at the probes).
+// bisection, assuming the bandwidth decreases with M (checked on the probes: `monotone`).
 struct target_search_result {
   bool found = false;
   std::string failure_reason;
@@ -74,6 +74,9 @@ struct target_search_result {
     std::optional<double> bandwidth_rad_s;  // empty: not settled or unreachable
   };
   std::vector<probe> probes;  // every experiment run, in order
+  // The probes' bandwidths do not increase with the delay (the bisection's
+  // assumption); false means the answer may not be the longest such delay.
+  bool monotone = true;
 };
 target_search_result search_delay_for_bandwidth(const first_order_plant& plant, const relay_experiment_config& base,
                                                 double phase_margin_deg, nyquist_estimator estimator,

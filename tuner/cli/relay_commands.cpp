@@ -211,6 +211,7 @@ void add_target(CLI::App& app) {
     out.update(gains_json(r.design.design.gains));
     out["achieved"] = achieved_json(r.design);
     out["probes"] = probes;
+    out["monotone"] = r.monotone;
     print_json(out);
   });
 }

@@ -108,6 +108,7 @@ TEST(TargetSearch, FindsTheLongestDelayMeetingTheBandwidth) {
     EXPECT_EQ(r.loop_delay_samples, expected) << "target " << target;
     EXPECT_GE(*r.design.achieved_bandwidth_rad_s, target);
     EXPECT_LE(r.probes.size(), 7u);
+    EXPECT_TRUE(r.monotone);
   }
   const auto too_fast = search_delay_for_bandwidth(seed, cfg, 45.0, nyquist_estimator::fourier, 1e6, 1, 20);
   EXPECT_FALSE(too_fast.found);
