@@ -191,7 +191,8 @@ class plant_process {
     status_.watchdog_trips = watchdog_trips_;
     status_.deadline_misses = deadline_misses_;
     status_.late_commands = ex_.counters().late_commands;
-    status_.rejected_messages = bus_.total_rejections().total() + ex_.counters().rejected + ex_.counters().stale;
+    status_.rejected_messages =
+        bus_.total_rejections().total() + ex_.counters().rejected + ex_.counters().stale + link_rejected_;
     bus_.publish(status_channel_, status_);
   }
 
@@ -252,6 +253,7 @@ class plant_process {
       link.publish(s);
       timeouts_ = link.stats().timeouts;
       retransmits_ = link.stats().retransmits;
+      link_rejected_ = link.stats().stale + link.stats().unexpected;
     }
     const auto& st = link.stats();
     link_answers_ = st.answers;
@@ -373,6 +375,7 @@ class plant_process {
   std::int64_t timeouts_ = 0, retransmits_ = 0, watchdog_trips_ = 0, deadline_misses_ = 0;
   std::int64_t link_answers_ = 0, link_duplicates_ = 0, link_stale_ = 0, link_unexpected_ = 0;
   std::int64_t mode_mismatches_ = 0;
+  std::int64_t link_rejected_ = 0;  // lockstep: stale or never-published answers the link dropped
   lateness_histogram lateness_{};
   bool rt_granted_ = false;
 };

@@ -284,3 +284,34 @@ TEST(CommandLine, OpenLoopPrintsTheFinalStateAsJson) {
 
 }  // namespace
 }  // namespace relayrig::plantsim
+
+namespace relayrig::plantsim {
+namespace {
+
+// `plantsim run` without a controller (in-process memq:// bus): the lockstep
+// plant re-publishes, then trips the watchdog on every step that needs an
+// answer, disables the inverter, and still ends after --steps with a summary.
+TEST(RunCommand, LockstepWithoutControllerTripsTheWatchdogAndEndsAfterSteps) {
+  const auto r = cli({"run", "--preset", "ema-pmsm-10pp", "--rig-id", "t1", "--mode", "lockstep", "--lcm-url",
+                      "memq://", "--steps", "3", "--timeout-us", "200", "--watchdog-timeouts", "2"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["steps"], 3);
+  EXPECT_EQ(j["watchdog_trips"], 2);  // step 0 needs no answer (converter delay), steps 1 and 2 do
+  EXPECT_EQ(j["timeouts"], 4);
+  EXPECT_GE(j["retransmits"].get<int>(), 2);
+  EXPECT_EQ(j["faults"].get<int>() & bus::kFaultWatchdog, bus::kFaultWatchdog);
+}
+
+TEST(RunCommand, RealtimeWithoutControllerHoldsTheLastCommandAndCountsLateCommands) {
+  const auto r = cli({"run", "--preset", "seed1-first-order", "--rig-id", "t2", "--mode", "realtime", "--lcm-url",
+                      "memq://", "--steps", "200"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["steps"], 200);
+  EXPECT_EQ(j["late_commands"], 200);  // no delay: every period needed an answer to its own sensors
+  EXPECT_GT(j["elapsed_s"].get<double>(), 199 * 80e-6);  // paced by the wall clock
+}
+
+}  // namespace
+}  // namespace relayrig::plantsim
