@@ -41,19 +41,28 @@ Eigen::MatrixXd chebyshev_differentiation(int n) {
   return d;
 }
 
-// Newton's method on f from s0; empty if it does not converge to a root.
+// Newton's method on f from s0; empty if it does not converge to a root. A root
+// is accepted by its residual, or - for a multiple root, where Newton converges
+// only linearly and the relative residual stays O(1) - by its vanishing steps.
 std::optional<complex_d> newton_polish(const pi_characteristic_equation& eq, complex_d s) {
-  for (int i = 0; i < 40; ++i) {
+  double last_step = 1e300;
+  for (int i = 0; i < 60; ++i) {
     const complex_d f = eq.value(s);
     const complex_d df = eq.derivative(s);
+    if (f == 0.0) {
+      last_step = 0.0;
+      break;
+    }
     if (std::abs(df) == 0.0) break;
     const complex_d step = f / df;
     s -= step;
-    if (std::abs(step) <= 1e-14 * (1.0 + std::abs(s))) break;
+    last_step = std::abs(step);
+    if (last_step <= 1e-14 * (1.0 + std::abs(s))) break;
   }
   if (!std::isfinite(s.real()) || !std::isfinite(s.imag())) return std::nullopt;
-  if (std::abs(eq.value(s)) > 1e-9 * eq.term_scale(s)) return std::nullopt;
-  return s;
+  if (std::abs(eq.value(s)) <= 1e-9 * eq.term_scale(s)) return s;
+  if (last_step <= 1e-10 * (1.0 + std::abs(s))) return s;
+  return std::nullopt;
 }
 
 void sort_and_deduplicate(std::vector<complex_d>& roots) {
@@ -113,10 +122,8 @@ std::vector<complex_d> rightmost_roots(const pi_characteristic_equation& eq, int
   // Polish the rightmost candidates; spurious far-left collocation modes fail Newton or move.
   const std::size_t tries = std::min<std::size_t>(candidates.size(), static_cast<std::size_t>(2 * count + 4));
   for (std::size_t i = 0; i < tries; ++i) {
-    // A multiple root (e.g. s = 0 twice when K_p = K_i = p = 0) defeats the
-    // residual test of Newton's method; the collocation value is then kept as is.
     auto r = newton_polish(eq, candidates[i]);
-    if (!r) r = candidates[i];
+    if (!r) continue;
     if (std::abs(r->imag()) <= 1e-12 * (1.0 + std::abs(*r))) *r = complex_d(r->real(), 0.0);
     if (r->imag() < 0.0) *r = std::conj(*r);
     roots.push_back(*r);

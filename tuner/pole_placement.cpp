@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 #include <Eigen/LU>
 
@@ -91,7 +92,11 @@ lambert_w_solve solve_lambert_w_equations(const first_order_plant& plant, double
   const matrix2c w = h * (s - a);
   // Eq. 12 is then linear in A_d: A_d h = W e^{W + A h}; its second row is
   // [-h k K_i, -h k K_p]. The first row and the imaginary parts must vanish.
-  const matrix2c adh = w * matrix_exp_2x2(w + a * h);
+  const matrix2c e_wah = matrix_exp_2x2(w + a * h);
+  const matrix2c adh = w * e_wah;
+  // A_d h comes out of a cancellation when the poles are fast (gains ~ e^{-zeta omega_n h}
+  // while |W| ~ h omega_n^2): its relative accuracy is ~ 1e-16 times this condition number.
+  out.condition = w.norm() * e_wah.norm() / std::max(adh.norm(), 1e-300);
   out.gains.ki = -adh(1, 0).real() / (h * plant.k);
   out.gains.kp = -adh(1, 1).real() / (h * plant.k);
   const double consistency = std::abs(adh(0, 0)) + std::abs(adh(0, 1)) + std::abs(adh(1, 0).imag()) +
@@ -100,21 +105,28 @@ lambert_w_solve solve_lambert_w_equations(const first_order_plant& plant, double
   // S - A = A_d e^{-S h}, Q = e^{-S h} e^{(S - A) h} (Yi, Nelson and Ulsoy).
   const matrix2c adh_gains = matrix_ad(plant, out.gains.kp, out.gains.ki) * h;
   out.q = matrix_exp_2x2(-s * h) * matrix_exp_2x2((s - a) * h);
+  // Checking W_k(A_d h Q) = W loses digits in proportion to the conditioning of
+  // forming A_d h (above) and of Q (e^{-Sh} grows like e^{zeta omega_n h}).
+  const double q_condition = out.q.norm() * out.q.inverse().norm();
+  out.condition *= q_condition;
+  const double tolerance = std::clamp(1e-14 * std::max(1.0, out.condition), 1e-10, 1e-6);
   // Which branch on A_d h Q's non-zero eigenvalue gives back W (the zero
   // eigenvalue only has W_0(0) = 0).
   for (int branch : {0, -1, 1}) {
     const auto wk = matrix_lambert_w(adh_gains * out.q, {branch, 0});
-    if (!wk || (*wk - w).norm() > 1e-9 * (1.0 + w.norm())) continue;
+    if (!wk || !((*wk - w).norm() <= tolerance * (1.0 + w.norm()))) continue;
     out.branch = branch;
-    out.eq12_residual = ((*wk) * matrix_exp_2x2(*wk + a * h) - adh_gains).norm() / (1.0 + adh_gains.norm()) +
-                        consistency / (1.0 + adh.norm());
+    // Backward error of eq. 12: residual over the size of the terms it balances.
+    const matrix2c ek = matrix_exp_2x2(*wk + a * h);
+    out.eq12_residual = ((*wk) * ek - adh_gains).norm() / (wk->norm() * ek.norm() + adh_gains.norm()) +
+                        consistency / (w.norm() * e_wah.norm() + adh.norm());
     // Eigenvalues of S_k (eq. 13) against the desired poles, via the characteristic
     // polynomial (well conditioned also for the double pole of zeta = 1).
     const matrix2c sk = *wk / h + a;
     const double mag = 1.0 + std::abs(poles.first) + std::abs(poles.second);
     out.eigen_residual = (std::abs(sk.trace() - (poles.first + poles.second)) / mag +
                           std::abs(sk.determinant() - poles.first * poles.second) / (mag * mag));
-    out.converged = out.eq12_residual < 1e-10 && out.eigen_residual < 1e-8;
+    out.converged = out.eq12_residual <= tolerance && out.eigen_residual <= std::max(1e-8, tolerance);
     return out;
   }
   return out;
@@ -129,7 +141,8 @@ pole_placement_outcome design_lambert_w_pi(const first_order_plant& plant, doubl
                     pole_assignment_residual(plant, g.kp, g.ki, poles.second));
   };
   const auto direct = direct_pole_placement(plant, zeta, omega_n);
-  if (!direct || residual_at_poles(*direct) > kAssignmentTolerance) {
+  // Written as !(x <= tol) so that a NaN residual (overflowing e^{h lambda}) fails too.
+  if (!direct || !(residual_at_poles(*direct) <= kAssignmentTolerance)) {
     outcome.failure = "the characteristic equation cannot be solved for K_p, K_i at the requested poles";
     return outcome;
   }
@@ -138,9 +151,16 @@ pole_placement_outcome design_lambert_w_pi(const first_order_plant& plant, doubl
                                     std::abs(lw.gains.ki - direct->ki) / (1.0 + std::abs(direct->ki)));
   // Accept only a solve whose gains make the full complex residual vanish at the
   // poles and that agrees with the direct solution (a spurious solve fails both).
-  if (!lw.converged || residual_at_poles(lw.gains) > kAssignmentTolerance || agreement > 1e-8) {
-    outcome.failure = "no valid Lambert W solution of eqs. 12-13 on branches 0, -1, 1 (the direct solution gives K_p = " +
-                      std::to_string(direct->kp) + ", K_i = " + std::to_string(direct->ki) + ")";
+  if (!lw.converged || !(residual_at_poles(lw.gains) <= kAssignmentTolerance) || !(agreement <= 1e-8)) {
+    char buf[400];
+    std::snprintf(buf, sizeof buf,
+                  "no verified Lambert W solution of eqs. 12-13 on branches 0, -1, 1 (the direct solution gives "
+                  "K_p = %.6g, K_i = %.6g; condition of eq. 12 %.1e%s)",
+                  direct->kp, direct->ki, lw.condition,
+                  lw.condition > 1e6 ? ": the poles are too fast for the dead time, the gains are O(e^{-zeta "
+                                       "omega_n h}) and the matrix formulation loses its digits"
+                                     : "");
+    outcome.failure = buf;
     return outcome;
   }
   const std::optional<lambert_w_solve> accepted = lw;

@@ -46,8 +46,11 @@ struct lambert_w_solve {
   pi_gain_pair gains;
   matrix2c q = matrix2c::Identity();  // one solution Q (eq. 12 fixes only A_d Q's second row)
   int branch = 0;           // branch k used on the non-zero eigenvalue of A_d h Q
-  double eq12_residual = 0.0;  // ||W e^{W + A h} - A_d h|| / (1 + ||A_d h||)
+  double eq12_residual = 0.0;  // backward error ||W e^{W + A h} - A_d h|| / (||W|| ||e^{W + A h}|| + ||A_d h||)
   double eigen_residual = 0.0; // trace and determinant of S_k against the desired poles, relative
+  // (|W| |e^{W + A h}| / |A_d h|) cond(Q): digits lost in forming A_d h from eq. 12 and
+  // in checking W_k(A_d h Q) = W; tolerances scale with it (1e-14 times, within [1e-10, 1e-6]).
+  double condition = 1.0;
 };
 // Because the first row of A_d is zero, W_k(A_d h Q) has a zero first row and eq. 13
 // makes S a companion matrix fixed by the desired poles; W = h (S - A) follows,

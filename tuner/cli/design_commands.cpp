@@ -130,6 +130,7 @@ void add_lambertw_pi(CLI::App& app) {
                 {"lambert_w", {{"branch", d.lambert_w.branch},
                                {"eq12_residual", d.lambert_w.eq12_residual},
                                {"eigen_residual", d.lambert_w.eigen_residual},
+                               {"condition", d.lambert_w.condition},
                                {"q", q}}},
                 {"direct", {{"kp", direct->kp}, {"ki", direct->ki}, {"agreement", d.gains_agreement}}},
                 {"stabilising_set", stabilising_set_json(plant, d.gains.kp, d.gains.ki)}});

@@ -62,6 +62,13 @@ TEST(DesignCli, BadInputExitsTwoNamingTheFlag) {
   expect_exit("reproduce seed2-table9", 2, "table");
 }
 
+TEST(DesignCli, PolesTooFastForTheDeadTimeExitThree) {
+  // zeta omega_n h = 14: the gains are O(e^{-14}) and eqs. 12-13 cannot be
+  // verified in double precision; at omega_n = 1e4 e^{h lambda} overflows.
+  expect_exit("lambertw-pi" + kSeed2 + " --zeta 0.7 --wn 20", 3, "lambertw-pi");
+  expect_exit("lambertw-pi" + kSeed2 + " --zeta 0.7 --wn 1e4", 3, "lambertw-pi");
+}
+
 TEST(DesignCli, SmithPiWarnsAboutNegativeProportionalGain) {
   const auto j = run_ok("smith-pi" + kSeed2 + " --zeta 0.3 --wn 0.3");
   EXPECT_LT(j["kp"].get<double>(), 0.0);

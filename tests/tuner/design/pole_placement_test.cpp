@@ -108,6 +108,13 @@ TEST(PolePlacement, DoubleAndDistinctRealPoles) {
   EXPECT_TRUE(d2.dominant);
 }
 
+TEST(PolePlacement, OverflowingRequestIsRefusedNotReportedAsSuccess) {
+  // omega_n = 1e4: e^{h lambda} underflows/overflows and the residual is NaN; a NaN must fail the check.
+  const auto out = design_lambert_w_pi(kSeed2, 0.7, 1e4);
+  EXPECT_FALSE(out.design);
+  EXPECT_FALSE(out.failure.empty());
+}
+
 TEST(SmithPredictor, Equation14) {
   const auto a = design_smith_pi(kSeed2, 0.85, 0.3);  // seed 2 Table III: 1.040, 0.360
   EXPECT_NEAR(a.kp, 1.04, 1e-12);
