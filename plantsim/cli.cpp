@@ -119,9 +119,8 @@ int run_cli(int argc, const char* const* argv, std::ostream& out, std::ostream& 
         for (const auto& n : preset_names()) names += " " + n;
         throw usage_error("NAME", "a preset name, one of" + names);
       }
-      const auto j = preset_json(preset_name);
-      (void)parse_preset(j, preset_name);  // a shipped preset must itself be valid
-      out << j.dump(2) << "\n";
+      (void)load_preset(preset_name);  // a shipped preset must itself be valid
+      out << preset_json_in_file_order(preset_name).dump(2) << "\n";
       return 0;
     }
     if (*ol) {

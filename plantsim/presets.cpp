@@ -49,6 +49,12 @@ std::vector<std::string> preset_names() {
   return names;
 }
 
+nlohmann::ordered_json preset_json_in_file_order(const std::string& name) {
+  (void)preset_json(name);  // the same checks and errors
+  std::ifstream in(fs::path(preset_directory()) / (name + ".json"));
+  return nlohmann::ordered_json::parse(in);
+}
+
 nlohmann::json preset_json(const std::string& name) {
   const auto names = preset_names();
   if (std::find(names.begin(), names.end(), name) == names.end()) {

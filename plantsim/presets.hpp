@@ -24,6 +24,9 @@ std::vector<std::string> preset_names();
 /// listing the known ones.
 nlohmann::json preset_json(const std::string& name);
 
+/// The same, keeping the file's key order (for printing).
+nlohmann::ordered_json preset_json_in_file_order(const std::string& name);
+
 /// Loads and validates a shipped preset or a user's preset file. Errors name
 /// the file, the field, the value and what was expected.
 plant_config load_preset(const std::string& name);
