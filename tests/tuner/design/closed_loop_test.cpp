@@ -6,6 +6,8 @@
 #include <Eigen/Dense>
 #include <cmath>
 
+#include "tuner/delay_roots.hpp"
+
 namespace relayrig::tuner {
 namespace {
 
@@ -153,6 +155,18 @@ TEST(Evaluate, SchurCohnOnKnownPolynomials) {
   EXPECT_FALSE(schur_stable({-1.0, 0.0, 1.0}));   // z = +-1 on the circle
   EXPECT_TRUE(schur_stable({0.06, -0.5, 1.0}));   // (z - 0.2)(z - 0.3)
   EXPECT_FALSE(schur_stable({-1.2, -0.1, 1.0}));  // (z - 1.2)(z + 1)... roots 1.15, -1.05
+}
+
+TEST(Evaluate, StabilityVerdictAgreesWithArgumentPrincipleOnAGainGrid) {
+  // Across and around seed 2's stabilising set (K_p in (-1, 6.93), K_i up to ~3.2):
+  // stable iff no root lies right of Re s = 0 by an independent count.
+  for (double kp = -1.5; kp <= 8.0; kp += 0.7)
+    for (double ki = -0.3; ki <= 4.0; ki += 0.45) {
+      const auto ev = evaluate_pi_loop(kSeed2, kp, ki);
+      const int unstable_roots = count_roots_right_of(pi_characteristic_equation::of(kSeed2, kp, ki), 0.0);
+      ASSERT_GE(unstable_roots, 0);
+      EXPECT_EQ(ev.stable, unstable_roots == 0) << "kp = " << kp << " ki = " << ki;
+    }
 }
 
 TEST(Evaluate, UnstableLoopHasMarginsAndNullStepMetrics) {

@@ -46,6 +46,14 @@ TEST(LambertW, KnownRealValues) {
   EXPECT_NEAR(lambert_w(-0.1, 0)->real(), -0.11183255915896297, 1e-15);
 }
 
+TEST(LambertW, KnownComplexBranchValues) {
+  // W_1(1) and W_{-1}(1) = conj (Corless et al. 1996; also mpmath.lambertw(1, 1)).
+  const auto w1 = *lambert_w(1.0, 1);
+  EXPECT_NEAR(w1.real(), -1.5339133197935745, 1e-13);
+  EXPECT_NEAR(w1.imag(), 4.3751851530618984, 1e-13);
+  EXPECT_LT(std::abs(*lambert_w(1.0, -1) - std::conj(w1)), 1e-13);
+}
+
 TEST(LambertW, AccurateNextToTheBranchPoint) {
   // z = -1/e + eps: W_0 = -1 + q - q^2/3, W_{-1} = -1 - q - q^2/3 with q = sqrt(2 e eps).
   const double eps = 1e-10;
