@@ -8,20 +8,29 @@
 #include "bus/contract.hpp"
 #include "rig/campaign.hpp"
 #include "rig/child_process.hpp"
+#include "rig/dashboard.hpp"
 #include "rig/store.hpp"
 
 namespace relayrig::rig {
 namespace {
 
-struct demo_flags {
-  std::string rig_id = "demo";
+struct server_flags {
   std::string lcm_url = bus::kDefaultLcmUrl;
-  std::string preset = "seed1-first-order";
-  std::string store_path = "build/demo-runs.sqlite";
-  int campaigns = 0;  // 0 = until stopped
+  std::string store_path = "build/runs.sqlite";
+  std::string address = "127.0.0.1";
+  unsigned short port = 8080;
+  std::string static_dir;
 };
 
-void sleep_unless_stopped(std::chrono::milliseconds d, const std::atomic<bool>& stop) {
+void add_server_flags(CLI::App* cmd, server_flags& f) {
+  cmd->add_option("--lcm-url", f.lcm_url, "LCM provider URL")->capture_default_str();
+  cmd->add_option("--store", f.store_path, "SQLite file of the runs")->capture_default_str();
+  cmd->add_option("--address", f.address, "address the dashboard listens on")->capture_default_str();
+  cmd->add_option("--port", f.port, "dashboard port (0 = any free port)")->capture_default_str();
+  cmd->add_option("--static-dir", f.static_dir, "dashboard files (default: the ones staged in the build tree)");
+}
+
+void wait_until_stopped(const std::atomic<bool>& stop, std::chrono::milliseconds d) {
   const auto end = std::chrono::steady_clock::now() + d;
   while (!stop.load() && std::chrono::steady_clock::now() < end) std::this_thread::sleep_for(std::chrono::milliseconds(50));
 }
@@ -29,38 +38,62 @@ void sleep_unless_stopped(std::chrono::milliseconds d, const std::atomic<bool>& 
 }  // namespace
 
 void add_demo_command(CLI::App& app, const std::atomic<bool>& stop) {
-  auto f = std::make_shared<demo_flags>();
-  auto* demo = app.add_subcommand("demo", "Bring up a simulated rig and run tuning campaigns on it (Ctrl-C stops)");
-  demo->add_option("--rig-id", f->rig_id, "rig id")->capture_default_str();
-  demo->add_option("--lcm-url", f->lcm_url, "LCM provider URL")->capture_default_str();
-  demo->add_option("--preset", f->preset, "plantsim preset")->capture_default_str();
-  demo->add_option("--store", f->store_path, "SQLite file for the runs")->capture_default_str();
-  demo->add_option("--campaigns", f->campaigns, "campaigns to run (0 = until stopped)")->check(CLI::NonNegativeNumber);
-  demo->callback([f, &stop] {
-    if (!bus::valid_rig_id(f->rig_id)) throw CLI::ValidationError("--rig-id", "expected 1-32 characters of [A-Za-z0-9_-]");
+  // rig serve: the dashboard and its back end alone, for rigs that run elsewhere.
+  auto serve_flags = std::make_shared<server_flags>();
+  auto* serve = app.add_subcommand("serve", "Serve the dashboard for the rigs on the bus (Ctrl-C stops)");
+  add_server_flags(serve, *serve_flags);
+  serve->callback([serve_flags, &stop] {
+    run_store store(serve_flags->store_path);
+    dashboard board({serve_flags->lcm_url, serve_flags->address, serve_flags->port, serve_flags->static_dir}, store);
+    board.start();
+    std::fprintf(stderr, "rig serve: dashboard on http://%s:%u, bus %s, runs in %s\n", serve_flags->address.c_str(),
+                 board.port(), serve_flags->lcm_url.c_str(), serve_flags->store_path.c_str());
+    while (!stop.load()) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    board.stop();
+  });
+
+  // rig demo: a whole simulated rig plus the dashboard, campaigns one after the other.
+  auto f = std::make_shared<server_flags>();
+  auto rig_id = std::make_shared<std::string>("demo");
+  auto preset = std::make_shared<std::string>("seed1-first-order");
+  auto campaigns = std::make_shared<int>(0);
+  auto* demo = app.add_subcommand("demo", "Bring up a simulated rig, the dashboard and tuning campaigns (Ctrl-C stops)");
+  add_server_flags(demo, *f);
+  demo->add_option("--rig-id", *rig_id, "rig id")->capture_default_str();
+  demo->add_option("--preset", *preset, "plantsim preset")->capture_default_str();
+  demo->add_option("--campaigns", *campaigns, "campaigns to run, then exit (0 = until stopped)")
+      ->check(CLI::NonNegativeNumber);
+  demo->callback([f, rig_id, preset, campaigns, &stop] {
+    if (!bus::valid_rig_id(*rig_id)) throw CLI::ValidationError("--rig-id", "expected 1-32 characters of [A-Za-z0-9_-]");
     const std::string bin = executable_dir();
     run_store store(f->store_path);
-    std::fprintf(stderr, "rig demo: rig '%s' on %s; runs kept in %s\n", f->rig_id.c_str(), f->lcm_url.c_str(),
+    dashboard board({f->lcm_url, f->address, f->port, f->static_dir}, store);
+    board.start();
+    std::fprintf(stderr,
+                 "rig demo: dashboard on http://%s:%u — rig '%s' (%s) on %s; runs kept in %s; Ctrl-C stops\n",
+                 f->address.c_str(), board.port(), rig_id->c_str(), preset->c_str(), f->lcm_url.c_str(),
                  f->store_path.c_str());
-    child_process plant({bin + "/plantsim", "run", "--preset", f->preset, "--rig-id", f->rig_id, "--mode", "lockstep",
+    child_process plant({bin + "/plantsim", "run", "--preset", *preset, "--rig-id", *rig_id, "--mode", "lockstep",
                          "--lcm-url", f->lcm_url});
-    child_process ctrl({bin + "/rig", "ctrl", "--rig-id", f->rig_id, "--lcm-url", f->lcm_url});
+    child_process ctrl({bin + "/rig", "ctrl", "--rig-id", *rig_id, "--lcm-url", f->lcm_url});
     campaign_request req;
-    req.rig_id = f->rig_id;
+    req.rig_id = *rig_id;
     req.delays_samples = {1, 3, 5, 7, 9};
     req.phase_margins_deg = {60.0, 45.0, 30.0};
-    campaign_observer obs;
-    obs.on_event = [](const std::string& kind, int point, const nlohmann::json& payload) {
-      if (kind == "gains_designed" || kind == "campaign_finished" || kind == "error")
-        std::fprintf(stderr, "rig demo: %s #%d %s\n", kind.c_str(), point, payload.dump().substr(0, 200).c_str());
-    };
-    for (int n = 0; !stop.load() && (f->campaigns == 0 || n < f->campaigns); ++n) {
+    for (int n = 0; !stop.load() && (*campaigns == 0 || n < *campaigns); ++n) {
       if (!plant.running() || !ctrl.running()) throw std::runtime_error("rig demo: a rig process exited; see its messages above");
-      const auto out = run_campaign(req, f->lcm_url, &store, obs, stop);
-      std::fprintf(stderr, "rig demo: campaign %s %s (run %lld)%s%s\n", out.campaign_id.c_str(), out.status.c_str(),
-                   static_cast<long long>(out.run_id), out.error.empty() ? "" : ": ", out.error.c_str());
-      sleep_unless_stopped(std::chrono::seconds(2), stop);
+      // A browser may have started one through the dashboard: wait for it.
+      while (!stop.load() && board.campaign_running(*rig_id)) wait_until_stopped(stop, std::chrono::milliseconds(200));
+      try {
+        const std::string id = board.start_campaign(req);
+        std::fprintf(stderr, "rig demo: campaign %s started\n", id.c_str());
+      } catch (const std::runtime_error&) {
+        continue;  // lost the race with a browser's campaign
+      }
+      while (!stop.load() && board.campaign_running(*rig_id)) wait_until_stopped(stop, std::chrono::milliseconds(200));
+      wait_until_stopped(stop, std::chrono::seconds(3));
     }
+    board.stop();
   });
 }
 

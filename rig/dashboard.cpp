@@ -1,0 +1,217 @@
+#include "rig/dashboard.hpp"
+
+#include <chrono>
+#include <cstdio>
+
+#include "bus/contract.hpp"
+#include "bus/heartbeat.hpp"
+#include "bus/lcm_bus.hpp"
+#include "relayrig/plant_status_t.hpp"
+#include "relayrig/test_record_t.hpp"
+#include "relayrig/tuning_event_t.hpp"
+#include "web/server.hpp"
+#include "web/static_files.hpp"
+
+namespace relayrig::rig {
+namespace {
+
+using json = nlohmann::json;
+using namespace std::chrono;
+
+web::http_reply reply(int status, const json& body) { return {status, body.dump(), "application/json"}; }
+web::http_reply error_reply(int status, const std::string& what) { return {status, web::json_error(what), "application/json"}; }
+
+std::int64_t wall_utime() { return duration_cast<microseconds>(system_clock::now().time_since_epoch()).count(); }
+
+// The first identified point's curves are the run's Bode and step plots.
+json with_plots(json details) {
+  details["bode"] = nullptr;
+  details["step"] = nullptr;
+  details["truth_nyquist"] = details.contains("summary") && details["summary"].is_object()
+                                 ? details["summary"].value("truth_nyquist", json(nullptr))
+                                 : json(nullptr);
+  for (const auto& p : details["points"]) {
+    if (p.is_object() && p.contains("bode")) {
+      details["bode"] = p["bode"];
+      details["step"] = p.value("step", json(nullptr));
+      break;
+    }
+  }
+  for (auto& p : details["points"])
+    if (p.is_object()) p.erase("bode"), p.erase("step");
+  return details;
+}
+
+}  // namespace
+
+dashboard::dashboard(dashboard_options options, run_store& store) : options_(std::move(options)), store_(store) {
+  web::server_options so;
+  so.address = options_.address;
+  so.port = options_.port;
+  so.static_dir = options_.static_dir.empty() ? web::default_static_dir() : options_.static_dir;
+  server_ = std::make_unique<web::server>(so);
+
+  server_->route("GET", "/api/health", [](const web::http_request&) {
+    return reply(200, {{"ok", true}, {"version", "relayrig 0.1.0"}, {"contract_version", bus::kContractVersion}});
+  });
+  server_->route("GET", "/api/rigs", [this](const web::http_request&) {
+    std::lock_guard lock(mutex_);
+    return reply(200, {{"rigs", rigs_}});
+  });
+  server_->route("GET", "/api/runs", [this](const web::http_request& r) {
+    int limit = 100;
+    if (auto it = r.query.find("limit"); it != r.query.end()) {
+      try {
+        std::size_t used = 0;
+        limit = std::stoi(it->second, &used);
+        if (used != it->second.size() || limit < 1 || limit > 1000) throw std::invalid_argument("range");
+      } catch (const std::exception&) {
+        return error_reply(400, "limit: expected an integer in [1, 1000], got '" + it->second + "'");
+      }
+    }
+    return reply(200, {{"runs", store_.list_runs(limit)}});
+  });
+  server_->route("GET", "/api/runs/", [this](const web::http_request& r) {
+    const std::string id_text = r.path.substr(std::string("/api/runs/").size());
+    std::int64_t id = 0;
+    try {
+      std::size_t used = 0;
+      id = std::stoll(id_text, &used);
+      if (used != id_text.size() || id < 1) throw std::invalid_argument("id");
+    } catch (const std::exception&) {
+      return error_reply(400, "run id: expected a positive integer, got '" + id_text + "'");
+    }
+    auto details = store_.run_details(id);
+    if (!details) return error_reply(404, "run " + id_text + ": no such run");
+    return reply(200, with_plots(std::move(*details)));
+  });
+  server_->route("POST", "/api/campaigns", [this](const web::http_request& r) {
+    const json body = json::parse(r.body, nullptr, false);
+    if (body.is_discarded()) return error_reply(400, "body: expected a JSON object");
+    try {
+      const campaign_request req = campaign_request::from_json(body);
+      return reply(202, {{"campaign_id", start_campaign(req)}, {"rig_id", req.rig_id}});
+    } catch (const std::invalid_argument& e) {
+      return error_reply(400, e.what());
+    } catch (const std::runtime_error& e) {
+      return error_reply(409, e.what());
+    }
+  });
+  server_->on_ws_connect([] { return json{{"type", "hello"}, {"version", "relayrig 0.1.0"}}.dump(); });
+  server_->on_ws_message([](const std::string& text) -> std::string {
+    const json j = json::parse(text, nullptr, false);
+    const std::string type = j.is_object() ? j.value("type", "") : "";
+    return json{{"type", "error"}, {"error", "type: expected \"ping\", got \"" + type + "\""}}.dump();
+  });
+}
+
+dashboard::~dashboard() { stop(); }
+
+void dashboard::start() {
+  server_->start();
+  bus_thread_ = std::thread([this] { listen_bus(); });
+}
+
+unsigned short dashboard::port() const { return server_->port(); }
+
+void dashboard::stop() {
+  if (stop_.exchange(true)) return;
+  join_campaigns();
+  if (bus_thread_.joinable()) bus_thread_.join();
+  server_->stop();
+}
+
+void dashboard::broadcast(const json& frame) { server_->broadcast(frame.dump()); }
+
+std::string dashboard::start_campaign(const campaign_request& request) {
+  std::lock_guard lock(mutex_);
+  if (stop_.load()) throw std::runtime_error("server: stopping");
+  if (running_[request.rig_id])
+    throw std::runtime_error("rig_id: a campaign is already running on rig '" + request.rig_id + "'");
+  if (auto it = campaigns_.find(request.rig_id); it != campaigns_.end() && it->second.joinable()) it->second.join();
+  const std::string id = new_campaign_id();
+  running_[request.rig_id] = true;
+  campaigns_[request.rig_id] = std::thread([this, request, id] {
+    campaign_observer obs;  // events and scope reach the browsers through the bus listener
+    const auto out = run_campaign(request, options_.lcm_url, &store_, obs, stop_, id);
+    std::fprintf(stderr, "rig: campaign %s on %s %s%s%s\n", id.c_str(), request.rig_id.c_str(), out.status.c_str(),
+                 out.error.empty() ? "" : ": ", out.error.c_str());
+    std::lock_guard l(mutex_);
+    running_[request.rig_id] = false;
+  });
+  return id;
+}
+
+bool dashboard::campaign_running(const std::string& rig_id) const {
+  std::lock_guard lock(mutex_);
+  auto it = running_.find(rig_id);
+  return it != running_.end() && it->second;
+}
+
+void dashboard::join_campaigns() {
+  std::map<std::string, std::thread> threads;
+  {
+    std::lock_guard lock(mutex_);
+    threads.swap(campaigns_);
+  }
+  for (auto& [rig, t] : threads)
+    if (t.joinable()) t.join();
+}
+
+void dashboard::listen_bus() {
+  bus::lcm_bus lcm(options_.lcm_url);
+  bus::heartbeat_monitor monitor(lcm);
+  lcm.subscribe_matching<tuning_event_t>("RIG\\.[A-Za-z0-9_-]+\\.EVENTS", [this](const tuning_event_t& e, const bus::message_info&) {
+    json payload = json::parse(e.payload_json, nullptr, false);
+    if (payload.is_discarded()) payload = json{{"unparsed", e.payload_json}};
+    broadcast({{"type", "event"}, {"campaign_id", e.campaign_id}, {"point_index", e.point_index}, {"kind", e.kind},
+               {"payload", payload}});
+  });
+  lcm.subscribe_matching<plant_status_t>(
+      "RIG\\.[A-Za-z0-9_-]+\\.PLANT_STATUS", [this](const plant_status_t& s, const bus::message_info& info) {
+        broadcast({{"type", "status"}, {"rig_id", std::string(bus::rig_id_of_channel(info.channel))}, {"preset", s.preset},
+                   {"step", s.step}, {"time_s", s.time_s}, {"fault_flags", s.fault_flags}, {"trip_cause", s.trip_cause},
+                   {"lockstep_timeouts", s.lockstep_timeouts}, {"retransmits", s.retransmits},
+                   {"speed_rad_s", s.speed_rad_s}});
+      });
+  lcm.subscribe_matching<test_record_t>(
+      "RIG\\.[A-Za-z0-9_-]+\\.RECORD", [this](const test_record_t& r, const bus::message_info& info) {
+        if (r.count < 1 || r.count > 64) return;
+        const auto n = static_cast<std::size_t>(r.count);
+        broadcast({{"type", "scope"},
+                   {"rig_id", std::string(bus::rig_id_of_channel(info.channel))},
+                   {"first_step", r.first_step},
+                   {"sample_time_s", r.sample_time_s},
+                   {"channels",
+                    {{"relay_output", std::vector<double>(r.relay_output, r.relay_output + n)},
+                     {"relay_input", std::vector<double>(r.relay_input, r.relay_input + n)},
+                     {"loop_input", std::vector<double>(r.loop_input, r.loop_input + n)},
+                     {"loop_output", std::vector<double>(r.loop_output, r.loop_output + n)}}}});
+      });
+  auto last_rigs = steady_clock::now() - seconds(2);
+  std::size_t problems_reported = 0;
+  while (!stop_.load()) {
+    lcm.wait(milliseconds(50));
+    const auto now = steady_clock::now();
+    if (now - last_rigs < seconds(1)) continue;
+    last_rigs = now;
+    json rigs = json::array();
+    const std::int64_t t = wall_utime();
+    for (const auto& [key, p] : monitor.peers()) {
+      const double age = (t - p.last_seen_utime) * 1e-6;
+      if (age > 30.0) continue;  // gone
+      rigs.push_back({{"rig_id", p.rig_id}, {"role", p.role}, {"contract_version", p.contract_version},
+                      {"compatible", p.compatible}, {"host", p.host}, {"pid", p.pid}, {"state", p.state},
+                      {"age_s", age}});
+    }
+    for (; problems_reported < monitor.problems().size(); ++problems_reported)
+      std::fprintf(stderr, "rig: %s\n", monitor.problems()[problems_reported].c_str());
+    {
+      std::lock_guard lock(mutex_);
+      rigs_ = rigs;
+    }
+    broadcast({{"type", "rigs"}, {"rigs", rigs}});
+  }
+}
+
+}  // namespace relayrig::rig

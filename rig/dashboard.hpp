@@ -1,0 +1,63 @@
+#pragma once
+// The dashboard's back end (`rig serve`, and the server of `rig demo`): the web
+// server on one side; on the other, a listener on the bus (heartbeats, plant
+// status, tuning events and test records of every rig, relayed to the browsers
+// over /ws) and the run store (history, details). Campaigns asked for through
+// POST /api/campaigns run in a worker thread, one at a time per rig.
+#include <atomic>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+
+#include "rig/campaign.hpp"
+#include "rig/store.hpp"
+
+namespace relayrig::web {
+class server;
+}
+
+namespace relayrig::rig {
+
+struct dashboard_options {
+  std::string lcm_url;
+  std::string address = "127.0.0.1";
+  unsigned short port = 8080;  // 0 = any free port
+  std::string static_dir;      // "" = the dashboard staged in the build tree
+};
+
+class dashboard {
+ public:
+  dashboard(dashboard_options options, run_store& store);
+  ~dashboard();
+  dashboard(const dashboard&) = delete;
+  dashboard& operator=(const dashboard&) = delete;
+
+  void start();  // binds the port (throws naming it) and starts the bus listener
+  void stop();   // stops campaigns, the listener and the server
+  unsigned short port() const;
+
+  // Starts a campaign in the background; returns its id. Throws
+  // std::invalid_argument for a bad request, std::runtime_error if the rig is busy.
+  std::string start_campaign(const campaign_request& request);
+  bool campaign_running(const std::string& rig_id) const;
+  // Waits (bounded) for every running campaign to end.
+  void join_campaigns();
+
+ private:
+  void listen_bus();
+  void broadcast(const nlohmann::json& frame);
+
+  dashboard_options options_;
+  run_store& store_;
+  std::unique_ptr<web::server> server_;
+  std::atomic<bool> stop_{false};
+  std::thread bus_thread_;
+  mutable std::mutex mutex_;
+  nlohmann::json rigs_ = nlohmann::json::array();  // last snapshot of the heartbeat monitor
+  std::map<std::string, std::thread> campaigns_;  // by rig id
+  std::map<std::string, bool> running_;           // by rig id
+};
+
+}  // namespace relayrig::rig
