@@ -188,6 +188,9 @@ void read_machine(field_reader& r, plant_config& c) {
   pr.over_voltage_v = r.positive("over_voltage_v");
   if (!(pr.over_voltage_v > inv.dc_link_v))
     r.fail("over_voltage_v", "above dc_link_v", std::to_string(pr.over_voltage_v));
+  pr.under_voltage_v = r.non_negative_or("under_voltage_v", 0.0);
+  if (!(pr.under_voltage_v < inv.dc_link_v))
+    r.fail("under_voltage_v", "below dc_link_v", std::to_string(pr.under_voltage_v));
   if (inv.dc_link_capacitor && !(inv.brake_on_v < pr.over_voltage_v))
     r.fail("brake_on_v", "below over_voltage_v (the chopper acts before the trip)", std::to_string(inv.brake_on_v));
   if (pr.over_current_a >= s.current_full_scale_a * 2)

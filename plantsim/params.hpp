@@ -96,6 +96,7 @@ struct protection_params {
   double over_current_a = 0;    // [A] phase current magnitude
   double over_speed_rad_s = 0;  // [rad/s] mechanical
   double over_voltage_v = 0;    // [V] DC link
+  double under_voltage_v = 0;   // [V] DC link, capacitor link only (0 = no under-voltage trip)
 };
 
 /// Generic single-channel plant k/(s + p) e^{-h s}.

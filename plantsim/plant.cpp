@@ -241,6 +241,8 @@ void drive_plant::check_protection() {
   const double v = dc_link_v();
   if (v > pr.over_voltage_v && !(faults_ & bus::kFaultOverVoltage))
     trip(bus::kFaultOverVoltage, "over-voltage: DC link", v, pr.over_voltage_v, "V");
+  if (v < pr.under_voltage_v && !(faults_ & bus::kFaultUnderVoltage))
+    trip(bus::kFaultUnderVoltage, "under-voltage: DC link", v, pr.under_voltage_v, "V");
 }
 
 void drive_plant::trip(std::int32_t bit, const char* what, double value, double limit, const char* unit) {

@@ -422,6 +422,34 @@ TEST(Protection, OverVoltageTripsAtThresholdWhenRegenerationChargesTheLink) {
   EXPECT_LE(v, 403.3);
 }
 
+// A weak source (20 ohm) behind the capacitor cannot feed a locked-rotor d-axis
+// current of 30 A: the link sags and the under-voltage trip fires at its level.
+TEST(Protection, UnderVoltageTripsAtThresholdWhenTheLinkSags) {
+  auto j = test::with_capacitor_link(pmsm_json(), 2e-4, 330, 310, 30);
+  j["source_resistance_ohm"] = 20;
+  j["under_voltage_v"] = 230;  // at 230 V the source gives 2 A (460 W) < the 675 W drawn
+  drive_plant p(config(j));
+  p.set_rotor_locked(true);
+  double last = 0;
+  drive_command c;
+  c.command = inverter_command::pole_voltages;
+  c.pole_v[0] = 15;  // d axis at theta = 0: v_d = 15 V
+  c.pole_v[1] = -7.5;
+  c.pole_v[2] = -7.5;
+  for (int k = 0; k < 20000 && !p.tripped(); ++k) {
+    last = p.dc_link_v();
+    p.step(c);
+  }
+  ASSERT_TRUE(p.tripped());
+  EXPECT_EQ(p.faults(), bus::kFaultUnderVoltage) << p.trip_cause();
+  EXPECT_GE(last, 230.0);
+  double v = 0;
+  ASSERT_EQ(std::sscanf(p.trip_cause(), "under-voltage: DC link %lf", &v), 1);
+  EXPECT_LE(v, 230.0);
+  // |dv/dt| <= P/(C v) = 1.5 * 15 V * 30 A / (2e-4 F * 230 V) ~ 15 kV/s: <= 0.3 V per 20 us substep
+  EXPECT_GE(v, 229.7);
+}
+
 TEST(Protection, ResetClearsTheLatchedFault) {
   auto j = pmsm_json();
   j["over_speed_rad_s"] = 50;
