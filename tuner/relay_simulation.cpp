@@ -1,6 +1,7 @@
 #include "tuner/relay_simulation.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <numbers>
 #include <stdexcept>
 
@@ -80,7 +81,6 @@ relay_simulation_result simulate_relay_experiment(const first_order_plant& plant
         if (same_count >= rule.identical_periods && amplitude_settled) {
           out.period_samples = period;
           out.half_period_samples = static_cast<int>(fall - last_rise);
-          last_rise = n;
           // Phase 2: whole settled periods from this rising switch for the Fourier
           // estimate; the relay-input peak is taken over the last of them.
           const double omega = 2.0 * std::numbers::pi / (period * ts);
@@ -110,12 +110,14 @@ relay_simulation_result simulate_relay_experiment(const first_order_plant& plant
     peak = std::max(peak, std::abs(s.relay_input));
   }
   out.samples_run = loop.samples();
-  out.failure_reason =
-      seen_switch ? "relay oscillation: expected " + std::to_string(rule.identical_periods) +
-                        " identical periods and a peak change below " + std::to_string(rule.amplitude_rel_tol) +
-                        " relative within " + std::to_string(rule.max_samples) + " samples"
-                  : "relay oscillation: the relay input never changed sign within " + std::to_string(rule.max_samples) +
-                        " samples (is the plant gain negative?)";
+  char tol[32];
+  std::snprintf(tol, sizeof tol, "%g", rule.amplitude_rel_tol);
+  const std::string limit = std::to_string(rule.max_samples) + " samples";
+  out.failure_reason = seen_switch ? "expected " + std::to_string(rule.identical_periods) +
+                                         " identical periods and a relay-input peak change below " + tol +
+                                         " relative within " + limit
+                                   : "the relay input never changed sign within " + limit +
+                                         " (is the plant gain negative?)";
   return out;
 }
 

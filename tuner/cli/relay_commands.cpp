@@ -376,7 +376,11 @@ void add_analyze(CLI::App& app) {
     const double pm = design ? f.phase_margin_deg("--phase-margin") : 0.0;
     const relay_analysis a = analyze_relay_record(read_relay_csv(f.text("--csv")), opt);
     if (a.failure == relay_failure::bad_record) throw bad_input("--csv", a.failure_reason);
-    if (!a.ok()) throw no_answer("relay oscillation", a.failure_reason);
+    if (!a.ok()) {
+      // The analysis names its own subject ("cycles: ...", "oscillation: ...").
+      const auto colon = a.failure_reason.find(": ");
+      throw no_answer(a.failure_reason.substr(0, colon), a.failure_reason.substr(colon + 2));
+    }
     const nyquist_point& chosen = est == nyquist_estimator::fourier ? *a.fourier : *a.describing_function;
     nlohmann::json out = {
         {"period_samples", a.period_samples},

@@ -65,7 +65,7 @@ TEST(AnalyzeCli, TooFewCyclesExitThree) {
   }
   const auto r = test::run_tuner("analyze --csv " + csv + " --ts 1e-4");
   EXPECT_EQ(r.exit_code, 3);
-  EXPECT_EQ(r.err.rfind("error: relay oscillation: cycles:", 0), 0u) << r.err;
+  EXPECT_EQ(r.err.rfind("error: cycles: expected at least 3", 0), 0u) << r.err;
   std::remove(csv.c_str());
 }
 
