@@ -34,11 +34,13 @@ nlohmann::json cell(const nlohmann::json& paper, const std::optional<double>& co
   return cell(paper, computed ? *computed : std::nan(""));
 }
 
-std::string fmt(const char* f, double a, double b) {
+template <class... Numbers>
+std::string fmt(const char* f, Numbers... values) {
   char buf[400];
-  std::snprintf(buf, sizeof buf, f, a, b);
+  std::snprintf(buf, sizeof buf, f, values...);
   return buf;
 }
+
 
 relay_identification seed_experiment(int delay_samples) {
   const auto cfg = seed1::relay_config(delay_samples);
@@ -62,6 +64,21 @@ double paper_zeta(const pi_gains& g) {
 }
 
 double hz(const std::optional<double>& w) { return w ? *w / (2.0 * pi) : std::nan(""); }
+
+// The columns both tables share: the paper's design recomputed (omega_n, zeta,
+// 1/T_i, K_p as the paper evaluated them) and the achieved margins of it and of
+// the Fourier design from the same experiment.
+void add_design_columns(nlohmann::json& row, const pi_gains& design, const pi_gains& fourier, double omega,
+                        double omega_n_hz, double zeta, double ki_printed, double kp) {
+  row["omega_n_hz"] = cell(omega_n_hz, hz(achieved_bandwidth_rad_s(design, seed_plant, ts_s, omega)));
+  row["zeta"] = cell(zeta, paper_zeta(design));
+  row["Ki_printed"] = cell(ki_printed, 1.0 / design.ti_s);
+  row["Kp"] = cell(kp, design.kp);
+  row["achieved_pm_deg"] = cell(nullptr, achieved_phase_margin_deg(design, seed_plant, ts_s, omega));
+  row["Kp_fourier"] = cell(nullptr, fourier.kp);
+  row["Ki_fourier"] = cell(nullptr, fourier.ki);
+  row["achieved_pm_deg_fourier"] = cell(nullptr, achieved_phase_margin_deg(fourier, seed_plant, ts_s, omega));
+}
 
 std::vector<std::string> common_errata() {
   return {
@@ -89,21 +106,14 @@ nlohmann::json table1() {
     worst_df_phase = std::max(worst_df_phase, std::abs(id.describing_function.phase_rad - id.truth.phase_rad));
     ratio_min = std::min(ratio_min, r.a_omega / id.truth.magnitude);
     ratio_max = std::max(ratio_max, r.a_omega / id.truth.magnitude);
-    rows.push_back({
+    nlohmann::json row = {
         {"tau_us", cell(r.tau_us, m * std::round(ts_s * 1e9) / 1e3)},
         {"period_samples", cell(1.0 / (r.omega_hz * ts_s), id.experiment.period_samples)},
         {"omega_hz", cell(r.omega_hz, w / (2.0 * pi))},
         {"A_omega", cell(r.a_omega, paper_point.magnitude)},
-        {"phi_omega_rad", cell(r.phi_omega_rad, id.describing_function.phase_rad)},
-        {"omega_n_hz", cell(r.omega_n_hz, hz(achieved_bandwidth_rad_s(design, seed_plant, ts_s, w)))},
-        {"zeta", cell(r.zeta, paper_zeta(design))},
-        {"Ki_printed", cell(r.ki_printed, 1.0 / design.ti_s)},
-        {"Kp", cell(r.kp, design.kp)},
-        {"achieved_pm_deg", cell(nullptr, achieved_phase_margin_deg(design, seed_plant, ts_s, w))},
-        {"Kp_fourier", cell(nullptr, fourier.kp)},
-        {"Ki_fourier", cell(nullptr, fourier.ki)},
-        {"achieved_pm_deg_fourier", cell(nullptr, achieved_phase_margin_deg(fourier, seed_plant, ts_s, w))},
-    });
+        {"phi_omega_rad", cell(r.phi_omega_rad, id.describing_function.phase_rad)}};
+    add_design_columns(row, design, fourier, w, r.omega_n_hz, r.zeta, r.ki_printed, r.kp);
+    rows.push_back(row);
   }
   auto errata = common_errata();
   errata.insert(errata.begin(),
@@ -113,8 +123,8 @@ nlohmann::json table1() {
   errata.insert(errata.begin() + 1,
                 fmt("periods 16..46 samples come from a discrete loop: ZOH plant, no extra dead time, Tustin filter, "
                     "relay from rest; phi_omega is eq. 13's, up to %.3f rad from the sampled plant's true phase "
-                    "(eq. 13 ignores the ZOH's half sample)%.0s",
-                    worst_df_phase, 0.0));
+                    "(eq. 13 ignores the ZOH's half sample)",
+                    worst_df_phase));
   return {{"columns",
            {"tau_us", "period_samples", "omega_hz", "A_omega", "phi_omega_rad", "omega_n_hz", "zeta", "Ki_printed", "Kp",
             "achieved_pm_deg", "Kp_fourier", "Ki_fourier", "achieved_pm_deg_fourier"}},
@@ -131,17 +141,9 @@ nlohmann::json table2() {
     const double pm = r.phase_margin_deg * pi / 180.0;
     const auto design = design_pi_from_point(paper_point, pm).gains;
     const auto fourier = design_pi_from_point(id.fourier, pm).gains;
-    rows.push_back({
-        {"phi_m_deg", cell(r.phase_margin_deg, r.phase_margin_deg)},
-        {"omega_n_hz", cell(r.omega_n_hz, hz(achieved_bandwidth_rad_s(design, seed_plant, ts_s, w)))},
-        {"zeta", cell(r.zeta, paper_zeta(design))},
-        {"Ki_printed", cell(r.ki_printed, 1.0 / design.ti_s)},
-        {"Kp", cell(r.kp, design.kp)},
-        {"achieved_pm_deg", cell(nullptr, achieved_phase_margin_deg(design, seed_plant, ts_s, w))},
-        {"Kp_fourier", cell(nullptr, fourier.kp)},
-        {"Ki_fourier", cell(nullptr, fourier.ki)},
-        {"achieved_pm_deg_fourier", cell(nullptr, achieved_phase_margin_deg(fourier, seed_plant, ts_s, w))},
-    });
+    nlohmann::json row = {{"phi_m_deg", cell(r.phase_margin_deg, r.phase_margin_deg)}};
+    add_design_columns(row, design, fourier, w, r.omega_n_hz, r.zeta, r.ki_printed, r.kp);
+    rows.push_back(row);
   }
   auto errata = common_errata();
   errata.insert(errata.begin(),
