@@ -1,6 +1,7 @@
 // Seed 2 subcommands and closed-loop evaluation (README, "tuner"):
 // lambertw-pi, smith-pi, evaluate, stability-region, and reproduce seed2-*.
 #include <cmath>
+#include <cstdio>
 #include <memory>
 #include <numbers>
 #include <string>
@@ -120,6 +121,16 @@ void add_lambertw_pi(CLI::App& app) {
     nlohmann::json q = nlohmann::json::array();
     for (int i = 0; i < 2; ++i)
       q.push_back({complex_json(d.lambert_w.q(i, 0)), complex_json(d.lambert_w.q(i, 1))});
+    const auto set = stabilising_set_json(plant, d.gains.kp, d.gains.ki);
+    nlohmann::json warnings = nlohmann::json::array();
+    if (!d.dominant && !d.rightmost.empty()) {
+      char buf[200];
+      std::snprintf(buf, sizeof buf,
+                    "the assigned poles are not dominant: a root at %.6g%+.6gj lies at or right of them",
+                    d.rightmost.front().real(), d.rightmost.front().imag());
+      warnings.push_back(buf);
+    }
+    if (set.is_object() && !set["inside"].get<bool>()) warnings.push_back("the gains lie outside the PI stabilising set");
     print_json({{"kp", d.gains.kp},
                 {"ki", d.gains.ki},
                 {"assigned", complex_json(d.assigned.first)},
@@ -133,7 +144,8 @@ void add_lambertw_pi(CLI::App& app) {
                                {"condition", d.lambert_w.condition},
                                {"q", q}}},
                 {"direct", {{"kp", direct->kp}, {"ki", direct->ki}, {"agreement", d.gains_agreement}}},
-                {"stabilising_set", stabilising_set_json(plant, d.gains.kp, d.gains.ki)}});
+                {"stabilising_set", set},
+                {"warnings", warnings}});
   });
 }
 

@@ -39,12 +39,15 @@ TEST(DesignCli, LambertWPiPrintsGainsAssignedPoleAndSortedRightmostRoots) {
     }
   }
   EXPECT_TRUE(j["stabilising_set"]["inside"].get<bool>());
+  EXPECT_TRUE(j["warnings"].empty());
 }
 
 TEST(DesignCli, LambertWPiReportsANonDominantDesign) {
   const auto j = run_ok("lambertw-pi" + kSeed2 + " --zeta 0.3 --wn 2");
   EXPECT_FALSE(j["dominant"].get<bool>());
   EXPECT_GT(j["rightmost"][0][0].get<double>(), 0.0);  // a real root in the right half plane
+  EXPECT_EQ(j["warnings"].size(), 2u);                  // not dominant, and outside the stabilising set
+  EXPECT_FALSE(j["stabilising_set"]["inside"].get<bool>());
 }
 
 TEST(DesignCli, BadInputExitsTwoNamingTheFlag) {
