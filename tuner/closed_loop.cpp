@@ -442,8 +442,8 @@ loop_evaluation evaluate_pi_loop(const first_order_plant& pl, double kp, double 
     // Order 16 resolves the rightmost roots of a PI loop (|s| h of a few units)
     // to Newton's basin; tests compare with order 48 and the argument principle.
     ev.rightmost_roots = rightmost_roots(pi_characteristic_equation::of(inner, kp, ki), 4, 16);
-    const double re = ev.rightmost_roots.empty() ? 0.0 : ev.rightmost_roots.front().real();
-    ev.stable = re < -1e-12 * (1.0 + std::abs(ev.rightmost_roots.front()));
+    ev.stable = !ev.rightmost_roots.empty() &&
+                ev.rightmost_roots.front().real() < -1e-12 * (1.0 + std::abs(ev.rightmost_roots.front()));
     // A Smith predictor runs an open-loop model: internally stable only for a stable plant.
     if (opt.smith_predictor && !(pl.p > 0.0)) ev.stable = false;
   } else {
