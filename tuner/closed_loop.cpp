@@ -555,7 +555,7 @@ loop_evaluation evaluate_pi_loop(const first_order_plant& pl, double kp, double 
       simulation_setup dist = setup;
       const double t_d = opt.disturbance_time_s.value_or(opt.horizon_s);
       dist.t_disturbance = sampled ? std::round(t_d / ts) * ts : std::round(t_d / setup.dt) * setup.dt;
-      dist.t_end = 2.0 * t_d;
+      dist.t_end = t_d + opt.horizon_s;  // a horizon's worth after the disturbance
       dist.disturbance = opt.disturbance_amplitude;
       dist.stop_at_rest = false;
       bool unused = false;

@@ -55,7 +55,7 @@ struct loop_evaluation {
   double integration_step_s = 0.0;          // [s] step of the time grid used for the metrics
   bool stopped_at_rest = false;             // the response reached rest (|1 - y| < 1e-13) before T
   time_response step;                       // with curves: unit reference step
-  time_response disturbance;                // with curves: step reference, then the disturbance
+  time_response disturbance;                // with curves: step reference, the disturbance at t_d, to t_d + T
   std::vector<frequency_point> frequency;   // with curves: Nyquist / Bode data
 };
 
