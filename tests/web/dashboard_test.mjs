@@ -141,6 +141,21 @@ try {
     assert.deepEqual(labels.bodePhase, ['frequency [Hz]', 'phase [deg]']);
     assert.deepEqual(labels.step, ['time [s]', 'output / reference y/r [1]']);
   });
+  await check('the Nyquist zoom toggles and hovering a point reads it out', async () => {
+    await page.click('#nyquist-zoom', { timeout: 5_000 });
+    const [c] = await nonBlankPixels(page, '#nyquist-plot');
+    assert.ok(c.other > 300, `zoomed Nyquist nearly blank: ${JSON.stringify(c)}`);
+    const box = await page.$eval('#nyquist-plot', (el) => { const r = el.getBoundingClientRect(); return { x: r.left, y: r.top }; });
+    const marks = await page.evaluate(() => window.relayrigDashboard.nyquistMarks());
+    assert.equal(marks.length, 8 * 3, 'DF, Fourier and true marks of 8 points');
+    const fourier = marks.find((m) => m.label === 'Fourier');
+    await page.mouse.move(box.x + fourier.x, box.y + fourier.y);
+    await page.waitForSelector('#nyquist-tip:not([hidden])', { timeout: 2_000 });
+    const tip = await page.textContent('#nyquist-tip');
+    assert.match(tip, /\|P\| = .* A\/V, ∠P = .*°, ω = .* rad\/s/);
+    await page.mouse.move(0, 0);
+    await page.click('#nyquist-zoom', { timeout: 5_000 });
+  });
   await check('clicking a run loads its details', async () => {
     await page.click('#runs-table tbody tr[data-run="3"]');
     await page.waitForFunction(() => document.getElementById('details-title').textContent.includes('run 3'), null, { timeout: 5_000 });

@@ -314,12 +314,40 @@
     }
     for (const [x, y] of designed) dot(g, X(x), Y(y), '#2e8b57', 'diamond');
     g.restore();
+    // Screen positions for the hover read-out.
+    state.nyquistMarks = [];
+    for (const p of pts) {
+      for (const [k, label] of [['df', 'describing function'], ['fourier', 'Fourier'], ['truth', 'true']]) {
+        const xy = polar(p[k]);
+        if (xy) state.nyquistMarks.push({ x: X(xy[0]), y: Y(xy[1]), p, label, value: p[k] });
+      }
+    }
     g.strokeStyle = '#9aa0a6'; g.lineWidth = 1; g.strokeRect(m.l, m.t, pw, ph);
     g.fillStyle = '#222'; g.font = '12px system-ui, sans-serif';
     g.textAlign = 'center'; g.textBaseline = 'bottom';
     g.fillText(`Re P(jω) [${units.plant}]`, m.l + pw / 2, cssHeight - 4);
     g.save(); g.translate(14, m.t + ph / 2); g.rotate(-Math.PI / 2); g.textBaseline = 'middle';
     g.fillText(`Im P(jω) [${units.plant}]`, 0, 0); g.restore();
+  }
+
+  function onNyquistHover(event) {
+    const tip = $('nyquist-tip');
+    const rect = event.target.getBoundingClientRect();
+    const mx = event.clientX - rect.left, my = event.clientY - rect.top;
+    let best = null, bestD = 9;
+    for (const m of state.nyquistMarks || []) {
+      const d = Math.hypot(m.x - mx, m.y - my);
+      if (d < bestD) { best = m; bestD = d; }
+    }
+    if (!best) { tip.hidden = true; return; }
+    const units = unitsOf(state.detail?.run?.loop);
+    const p = best.p;
+    tip.textContent = `#${p.index} ${best.label}: |P| = ${fmt(best.value.magnitude, 4)} ${units.plant}, ` +
+      `∠P = ${fmt(deg(best.value.phase), 4)}°, ω = ${fmt(p.omega_rad_s, 4)} rad/s ` +
+      `(${fmt(p.omega_rad_s / (2 * Math.PI), 4)} Hz), τ = ${p.delay_samples} samples`;
+    tip.style.left = `${Math.min(best.x + 12, rect.width - 260)}px`;
+    tip.style.top = `${best.y + 10}px`;
+    tip.hidden = false;
   }
 
   function dot(g, x, y, color, shape) {
@@ -370,22 +398,34 @@
     }, ok ? [step.t_s, step.y, step.t_s.map(() => 1)] : null);
   }
 
+  // |estimate - truth| / |truth| in the complex plane [%]: the identification error
+  // that a real bench cannot see (the truth comes from the simulator).
+  function estimateErrorPct(estimate, truth) {
+    if (!estimate || !truth || !truth.magnitude) return null;
+    const dx = estimate.magnitude * Math.cos(estimate.phase) - truth.magnitude * Math.cos(truth.phase);
+    const dy = estimate.magnitude * Math.sin(estimate.phase) - truth.magnitude * Math.sin(truth.phase);
+    return (100 * Math.hypot(dx, dy)) / truth.magnitude;
+  }
+
   function renderPoints(points, units) {
     const table = $('points-table');
     const head = ['#', 'τ [samples]', 'φm target [deg]', 'ω [rad/s]', 'period [samples]',
-      '|P| DF', '∠P DF [deg]', '|P| Fourier', '∠P Fourier [deg]', '|P| true', '∠P true [deg]',
+      `|P| DF [${units.plant}]`, '∠P DF [deg]', `|P| Fourier [${units.plant}]`, '∠P Fourier [deg]',
+      `|P| true [${units.plant}]`, '∠P true [deg]', 'DF error [%]', 'Fourier error [%]',
       `Kp [${units.kp}]`, 'Ti [ms]', `Ki = Kp/Ti [${units.ki}]`, 'φm achieved [deg]', 'bandwidth [Hz]', 'overshoot [%]', 'status'];
-    table.tHead.replaceChildren(el('tr', {}, ...head.map((h, i) => el('th', { class: i < 17 ? 'num' : '' }, h))));
+    const ACHIEVED = head.indexOf('φm achieved [deg]');
+    table.tHead.replaceChildren(el('tr', {}, ...head.map((h, i) => el('th', { class: i < head.length - 1 ? 'num' : '' }, h))));
     const body = table.tBodies[0];
     body.replaceChildren();
     for (const p of points) {
       const cells = [p.index, p.delay_samples, p.phase_margin_deg, p.omega_rad_s, p.period_samples,
         p.df?.magnitude, deg(p.df?.phase), p.fourier?.magnitude, deg(p.fourier?.phase),
-        p.truth?.magnitude, deg(p.truth?.phase), p.kp, p.ti ? p.ti * 1e3 : null, p.ki,
+        p.truth?.magnitude, deg(p.truth?.phase), estimateErrorPct(p.df, p.truth), estimateErrorPct(p.fourier, p.truth),
+        p.kp, p.ti ? p.ti * 1e3 : null, p.ki,
         p.achieved_phase_margin_deg, p.bandwidth_hz, p.overshoot_pct];
       const missed = p.achieved_phase_margin_deg != null && Math.abs(p.achieved_phase_margin_deg - p.phase_margin_deg) > 2;
       body.append(el('tr', {},
-        ...cells.map((c, i) => el('td', { class: 'num' + (i === 14 && missed ? ' warn' : '') }, fmt(c, 4))),
+        ...cells.map((c, i) => el('td', { class: 'num' + (i === ACHIEVED && missed ? ' warn' : '') }, fmt(c, 4))),
         el('td', {}, el('span', { class: `badge status-${p.status}` }, p.status))));
     }
   }
@@ -512,6 +552,8 @@
     }
     $('campaign-form').addEventListener('submit', submitCampaign);
     $('nyquist-zoom').addEventListener('click', toggleNyquistZoom);
+    $('nyquist-plot').addEventListener('mousemove', onNyquistHover);
+    $('nyquist-plot').addEventListener('mouseleave', () => { $('nyquist-tip').hidden = true; });
     $('campaign-delays').addEventListener('input', updateGridHint);
     $('campaign-margins').addEventListener('input', updateGridHint);
     updateGridHint();
@@ -528,8 +570,10 @@
       showFatal(`The server did not answer as expected: ${e.message}`);
     }
   }
-  // For tests and the browser console: the axis labels of every uPlot chart.
+  // For tests and the browser console: the axis labels of every uPlot chart and
+  // where the Nyquist points are drawn (CSS pixels within the canvas).
   window.relayrigDashboard = {
+    nyquistMarks: () => (state.nyquistMarks || []).map((m) => ({ x: m.x, y: m.y, label: m.label })),
     axisLabels: () => Object.fromEntries(Object.entries({ scope: state.scopePlot, ...state.plots })
       .filter(([, u]) => u).map(([k, u]) => [k, u.axes.map((a) => a.label)])),
   };
