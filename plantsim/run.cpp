@@ -138,11 +138,12 @@ class plant_process {
 
   /// Everything between two steps that is not the exchange: scenario commands
   /// (at the step boundary), status ~10 Hz and after changes, heartbeat 1 Hz,
-  /// ground truth on change.
+  /// ground truth on change and after each scenario.
   void between_steps() {
     scenario_t s;
-    bool changed = false;
+    bool changed = false, scenario_applied = false;
     while (inbox_.pop(s)) {
+      scenario_applied = true;
       ex_.apply_scenario(s);
       status_.last_request_id = s.request_id;
       if (s.mode != (o_.realtime ? scenario_t::MODE_REALTIME : scenario_t::MODE_LOCKSTEP)) ++mode_mismatches_;
@@ -165,7 +166,9 @@ class plant_process {
         hb_state_.assign(buf);
         heartbeat_.publish(hb_state_);
       }
-      if (truth_changed()) publish_ground_truth();
+      // Also after every scenario: an orchestrator that joined after the start
+      // sends one before each experiment and so always learns the truth.
+      if (scenario_applied || truth_changed()) publish_ground_truth();
     }
   }
 
