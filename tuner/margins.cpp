@@ -46,11 +46,17 @@ loop_margins compute_margins(const open_loop_response& loop, double omega_min, d
   // Distance of the phase from -pi, wrapped to (-pi, pi]: zero at a phase crossover.
   auto phase_from_minus_pi = [&](double om) { return wrap_to_pi(std::arg(loop(om)) + std::numbers::pi); };
 
-  double prev_mag = log_mag(w[0]);
-  double prev_ph = phase_from_minus_pi(w[0]);
+  // One evaluation of L per grid point; the bisections evaluate again as needed.
+  auto at = [&](double om, double& mag, double& ph) {
+    const auto l = loop(om);
+    mag = std::log(std::abs(l));
+    ph = wrap_to_pi(std::arg(l) + std::numbers::pi);
+  };
+  double prev_mag = 0.0, prev_ph = 0.0;
+  at(w[0], prev_mag, prev_ph);
   for (int i = 1; i < n; ++i) {
-    const double mag = log_mag(w[i]);
-    const double ph = phase_from_minus_pi(w[i]);
+    double mag = 0.0, ph = 0.0;
+    at(w[i], mag, ph);
     if ((prev_mag > 0.0) != (mag > 0.0)) {
       const double wc = bisect_log(log_mag, w[i - 1], w[i]);
       // Phase margin = 180 deg + arg L, wrapped to (-180, 180].

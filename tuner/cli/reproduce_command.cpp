@@ -1,5 +1,6 @@
 // tuner reproduce TABLE [--text]: a seed paper's table, printed value beside the
 // value this library computes, and the errata that explain the differences.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -22,38 +23,43 @@ std::string cell_text(const nlohmann::json& v) {
   return v.dump();
 }
 
-// Readable table: one line per row, "paper | computed | diff" per column.
+// Readable table: one line per row; each cell "paper / computed (diff)",
+// columns as wide as their widest cell.
 void print_text(const std::string& name, const nlohmann::json& table) {
-  std::printf("%s\n", name.c_str());
   std::vector<std::string> columns;
   for (const auto& c : table.at("columns")) columns.push_back(c.get<std::string>());
-  std::string header = "";
-  for (const auto& c : columns) {
-    char buf[96];
-    std::snprintf(buf, sizeof buf, "| %-34s", c.c_str());
-    header += buf;
-  }
-  std::printf("%s|\n", header.c_str());
-  std::string rule;
-  for (std::size_t i = 0; i < columns.size(); ++i) rule += "|" + std::string(35, '-');
-  std::printf("%s|\n", rule.c_str());
+  std::vector<std::vector<std::string>> cells;
   for (const auto& row : table.at("rows")) {
-    std::string line;
+    std::vector<std::string> line;
     for (const auto& c : columns) {
-      const auto& cell = row.at(c);
-      std::string s;
+      const auto& cell = row.contains(c) ? row.at(c) : nlohmann::json();
+      std::string t;
       if (cell.is_object()) {
-        s = cell_text(cell.value("paper", nlohmann::json())) + " / " + cell_text(cell.value("computed", nlohmann::json()));
-        if (cell.contains("diff") && !cell.at("diff").is_null()) s += " (" + cell_text(cell.at("diff")) + ")";
+        t = cell_text(cell.value("paper", nlohmann::json())) + " / " + cell_text(cell.value("computed", nlohmann::json()));
+        if (cell.contains("diff") && !cell.at("diff").is_null()) t += " (" + cell_text(cell.at("diff")) + ")";
       } else {
-        s = cell_text(cell);
+        t = cell_text(cell);
       }
-      char buf[96];
-      std::snprintf(buf, sizeof buf, "| %-34s", s.c_str());
-      line += buf;
+      line.push_back(t);
     }
-    std::printf("%s|\n", line.c_str());
+    cells.push_back(std::move(line));
   }
+  std::vector<std::size_t> width(columns.size());
+  for (std::size_t i = 0; i < columns.size(); ++i) {
+    width[i] = columns[i].size();
+    for (const auto& line : cells) width[i] = std::max(width[i], line[i].size());
+  }
+  auto print_line = [&](const std::vector<std::string>& line) {
+    std::string out;
+    for (std::size_t i = 0; i < line.size(); ++i) out += "| " + line[i] + std::string(width[i] - line[i].size() + 1, ' ');
+    std::printf("%s|\n", out.c_str());
+  };
+  std::printf("%s\n", name.c_str());
+  print_line(columns);
+  std::string rule;
+  for (std::size_t i = 0; i < columns.size(); ++i) rule += "|" + std::string(width[i] + 2, '-');
+  std::printf("%s|\n", rule.c_str());
+  for (const auto& line : cells) print_line(line);
   std::printf("\ncells: paper / computed (computed - paper)\n");
   if (table.contains("errata")) {
     std::printf("errata:\n");
