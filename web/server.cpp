@@ -317,6 +317,29 @@ class http_session : public std::enable_shared_from_this<http_session> {
     parser_->body_limit(state_->options.max_body_bytes);
     parser_->header_limit(16 * 1024);
     stream_.expires_after(state_->options.request_timeout);
+    http::async_read_header(stream_, buffer_, *parser_,
+                            beast::bind_front_handler(&http_session::on_header, shared_from_this()));
+  }
+
+  // The header alone first, so that a body over the limit is refused before it is
+  // sent, and a client that sends "Expect: 100-continue" (curl does, for bodies
+  // over 1 KiB) is told to go on instead of waiting a second.
+  void on_header(error_code ec, std::size_t bytes) {
+    if (ec || parser_->is_done()) return on_read(ec, bytes);
+    const auto& req = parser_->get();
+    const auto expect = req.find(http::field::expect);
+    if (expect != req.end() && beast::iequals(expect->value(), "100-continue")) {
+      auto go_on = std::make_shared<http::response<http::empty_body>>(http::status::continue_, req.version());
+      http::async_write(stream_, *go_on, [self = shared_from_this(), go_on](error_code write_ec, std::size_t) {
+        if (write_ec) return;
+        self->read_body();
+      });
+      return;
+    }
+    read_body();
+  }
+
+  void read_body() {
     http::async_read(stream_, buffer_, *parser_, beast::bind_front_handler(&http_session::on_read, shared_from_this()));
   }
 

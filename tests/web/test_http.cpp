@@ -143,6 +143,26 @@ TEST_F(http_server_test, BodyOverTheLimitIs413WithJsonError) {
   EXPECT_NE(json::parse(r.body)["error"].get<std::string>().find("1024 bytes"), std::string::npos);
 }
 
+TEST_F(http_server_test, ExpectContinueIsAnsweredBeforeTheBodyIsSent) {
+  test::tcp_client client(port_);
+  client.send_all("POST /api/echo HTTP/1.1\r\nHost: x\r\nExpect: 100-continue\r\nContent-Length: 4\r\n\r\n");
+  ASSERT_TRUE(client.fill_until("\r\n\r\n", std::chrono::milliseconds(2000)));
+  EXPECT_EQ(client.buffer().rfind("HTTP/1.1 100 Continue", 0), 0u) << client.buffer();
+  client.take(client.buffer().find("\r\n\r\n") + 4);
+  client.send_all("{\"a\"");
+  const auto r = test::read_response(client);
+  EXPECT_EQ(r.status, 201);
+  EXPECT_EQ(json::parse(r.body)["body"], "{\"a\"");
+}
+
+TEST_F(http_server_test, DeclaredBodyOverTheLimitIs413BeforeTheBodyIsSent) {
+  test::tcp_client client(port_);
+  client.send_all("POST /api/echo HTTP/1.1\r\nHost: x\r\nExpect: 100-continue\r\nContent-Length: 999999\r\n\r\n");
+  const auto r = test::read_response(client);
+  EXPECT_EQ(r.status, 413);
+  EXPECT_NE(json::parse(r.body)["error"].get<std::string>().find("1024 bytes"), std::string::npos);
+}
+
 TEST_F(http_server_test, HandlerExceptionIs500WithJsonErrorAndTheServerKeepsServing) {
   const auto r = http_exchange(port_, "GET", "/api/throws");
   EXPECT_EQ(r.status, 500);
