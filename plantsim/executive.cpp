@@ -61,6 +61,7 @@ void plant_executive::bad_command(const char* cause) {
   if (drive_) drive_->latch_fault(bus::kFaultBadCommand, cause);
   else fo_faults_ |= bus::kFaultBadCommand;
   last_ = held_command{};  // inverter disabled, scalar input 0
+  newest_ = held_command{};
 }
 
 actuation_verdict plant_executive::check_order(std::int64_t j) {
@@ -110,6 +111,7 @@ actuation_verdict plant_executive::accept(const phase_actuation_t& a) {
   }
   newest_accepted_ = j;
   slot_for(h.acts_on_step) = h;
+  newest_ = h;
   ++counters_.accepted;
   return actuation_verdict::accepted;
 }
@@ -130,19 +132,30 @@ actuation_verdict plant_executive::accept(const scalar_actuation_t& a) {
   h.u = a.enable ? a.u : 0.0;
   newest_accepted_ = j;
   slot_for(h.acts_on_step) = h;
+  newest_ = h;
   ++counters_.accepted;
   return actuation_verdict::accepted;
 }
 
-void plant_executive::advance() {
+void plant_executive::latch() {
   const std::int64_t k = step();
+  if (latched_step_ == k) return;
+  latched_step_ = k;
   held_command& h = slot_for(k);
   if (h.acts_on_step == k) {
     last_ = h;
   } else if (k >= delay_) {
-    ++counters_.late_commands;  // hold the last command, as a real inverter does
+    // Late: like a DSP whose interrupt overran, the newest command that has
+    // arrived (meant for an earlier period) is loaded now; if none is newer
+    // than the one in force, the inverter keeps the last command.
+    ++counters_.late_commands;
+    if (newest_.acts_on_step < k && newest_.acts_on_step > last_.acts_on_step) last_ = newest_;
   }
   h.acts_on_step = -1;
+}
+
+void plant_executive::advance() {
+  latch();  // no-op when the period's command was latched at its start
   if (drive_) {
     drive_->step(last_.drive);
   } else {
@@ -154,6 +167,7 @@ void plant_executive::watchdog() {
   if (drive_) drive_->latch_fault(bus::kFaultWatchdog, "watchdog: controller silent");
   else fo_faults_ |= bus::kFaultWatchdog;
   last_ = held_command{};
+  newest_ = held_command{};
 }
 
 void plant_executive::apply_scenario(const scenario_t& s) {
@@ -169,6 +183,8 @@ void plant_executive::apply_scenario(const scenario_t& s) {
     }
     for (auto& p : pending_) p = held_command{};
     last_ = held_command{};
+    newest_ = held_command{};
+    latched_step_ = -1;
     newest_published_ = -1;
     newest_accepted_ = -1;
   }

@@ -67,12 +67,18 @@ class plant_executive {
   actuation_verdict accept(const scalar_actuation_t& a);
 
   /// True when the command that acts during the current step is held.
-  bool command_ready() const { return slot_for(step()).acts_on_step == step(); }
+  bool command_ready() const { return latched_step_ == step() || slot_for(step()).acts_on_step == step(); }
   /// The step whose answer the current step needs (step - delay), or -1 at the start.
   std::int64_t awaited_answer() const { return step() - delay_; }
 
-  /// Integrates the current step with its command (or the last one, counted
-  /// late) and moves to the next step.
+  /// Takes the command of the current step now, at the start of its period:
+  /// a command that arrives later is too late for this period (a real
+  /// inverter loads its compare registers at the period start). Without an
+  /// answer the last command is held and counted late. Called by the realtime
+  /// loop at each deadline; advance() calls it if it was not.
+  void latch();
+
+  /// Integrates the current step with its latched command and moves on.
   void advance();
 
   /// Latches the watchdog fault (controller silent): inverter disabled.
@@ -108,8 +114,10 @@ class plant_executive {
   int delay_ = 1;
   std::uint64_t run_seed_ = 0;
   std::array<held_command, 4> pending_{};
-  held_command last_{};
+  held_command last_{};    // the command in force
+  held_command newest_{};  // the newest accepted command (for a late period)
   std::int64_t newest_published_ = -1;
+  std::int64_t latched_step_ = -1;
   std::int64_t newest_accepted_ = -1;
   std::int32_t fo_faults_ = 0;
   executive_counters counters_{};

@@ -297,6 +297,7 @@ class plant_process {
       if (n > 0) bus_.publish_raw(sensors_channel.c_str(), buf.data(), n);
     };
     publish();
+    ex_.latch();  // period 0 starts now
     std::int64_t deadline = mono_ns() + period_ns;
     while (!done()) {
       // Wait on the bus (commands arrive meanwhile) until shortly before the
@@ -307,9 +308,13 @@ class plant_process {
       const std::int64_t late = mono_ns() - deadline;
       lateness_.add(late);
       if (late >= period_ns) ++deadline_misses_;
+      // Period k ends now: integrate it with the command latched at its start,
+      // then period k + 1 starts: latch its command (the answer to sensors k - 1
+      // had one period to arrive), publish its sensors.
       ex_.advance();
       ++steps_done_;
       between_steps();
+      if (!done()) ex_.latch();
       publish();
       deadline += period_ns;
       // After a long stall (hypervisor, page fault) do not try to catch up by

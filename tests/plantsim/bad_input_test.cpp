@@ -216,6 +216,28 @@ TEST(ActuationGate, DuplicateAndReorderedAnswersAreDroppedNotIntegrated) {
   EXPECT_EQ(ex.faults(), 0);
 }
 
+// Realtime semantics: the command of a period is taken at the period's start.
+// An answer that arrives after that is too late for it; like a DSP whose
+// interrupt overran, the inverter loads it at the next period start.
+TEST(ActuationGate, AnswerArrivingAfterItsPeriodStartedActsOnePeriodLate) {
+  plant_executive ex(test::config(test::pmsm_json()), 1);
+  phase_sensors_t s{};
+  ex.fill(s);
+  ex.latch();  // period 0 starts (no command yet: the converter delay)
+  ex.advance();
+  ex.fill(s);
+  ex.latch();  // period 1 starts before the answer to sensors 0 has arrived
+  ASSERT_EQ(ex.accept(voltage_answer(0, 10.0)), actuation_verdict::accepted);
+  ex.advance();  // period 1: inverter still disabled
+  EXPECT_EQ(ex.drive()->state()[sx::id_a], 0.0);
+  EXPECT_EQ(ex.counters().late_commands, 1);
+  ex.fill(s);
+  ex.latch();  // period 2: no answer to sensors 1 yet, the late answer to 0 is loaded
+  ex.advance();
+  EXPECT_NEAR(ex.drive()->state()[sx::id_a], 20.0 * (1 - std::exp(-80e-6 * 250)), 1e-9);
+  EXPECT_EQ(ex.counters().late_commands, 2);
+}
+
 TEST(ActuationGate, UnknownCommandKindAndDutyOutOfRangeAreFaults) {
   plant_executive ex(test::config(test::pmsm_json()), 1);
   phase_sensors_t s{};
@@ -309,7 +331,10 @@ TEST(RunCommand, RealtimeWithoutControllerHoldsTheLastCommandAndCountsLateComman
   ASSERT_EQ(r.code, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["steps"], 200);
-  EXPECT_EQ(j["late_commands"], 200);  // no delay: every period needed an answer to its own sensors
+  // No converter delay: each period needs the answer to its own sensors, which
+  // cannot arrive before the period starts; in realtime every command is late
+  // (the first-order plant is meant for lockstep).
+  EXPECT_EQ(j["late_commands"], 200);
   EXPECT_GT(j["elapsed_s"].get<double>(), 199 * 80e-6);  // paced by the wall clock
 }
 
