@@ -71,7 +71,7 @@ run_tests() {
 
 # The real-time path and everything that parses outside input, again under
 # AddressSanitizer and UBSan (the fuzz tests of the codec run here too).
-SANITIZED_TESTS=(test_bus test_codec_fuzz test_firmware test_rig)
+SANITIZED_TESTS=(test_bus test_codec_fuzz test_firmware test_rig plantsim_input_test)
 sanitize() {
   local dir=$ROOT/build-sanitize
   if [ ! -f "$dir/build.ninja" ]; then

@@ -87,6 +87,10 @@ class lockstep_plant_link {
   }
 
   const lockstep_plant_stats& stats() const { return stats_; }
+  // Takes effect at the next wait (a scenario's lockstep_timeout_us and
+  // watchdog_timeouts, applied at a step boundary).
+  void set_config(lockstep_config config) { config_ = config; }
+  const lockstep_config& config() const { return config_; }
 
  private:
   struct slot {
@@ -144,10 +148,16 @@ class lockstep_plant_link {
   lockstep_plant_stats stats_{};
 };
 
+// What the controller does with sensors beyond the next expected step (a gap):
+// a lockstep plant will retransmit the missing step, so wait for it; a plant
+// paced by the wall clock never does, so answer the newest and skip the gap.
+enum class gap_policy { wait_for_retransmit, skip_to_newest };
+
 struct lockstep_controller_stats {
   std::int64_t steps = 0;            // steps computed (each exactly once)
   std::int64_t resent = 0;           // cached answers re-sent for retransmitted sensors
-  std::int64_t ahead = 0;            // sensors beyond the next expected step (a gap): ignored
+  std::int64_t ahead = 0;            // sensors beyond the next expected step (a gap): ignored or skipped to
+  std::int64_t skipped = 0;          // steps never seen (skip_to_newest only)
   std::int64_t stale = 0;            // sensors older than the cache: ignored
   std::int64_t sessions = 0;         // plant (re)starts detected
 };
@@ -166,6 +176,7 @@ class lockstep_controller_link {
 
   const lockstep_controller_stats& stats() const { return stats_; }
   std::int64_t next_expected_step() const { return next_; }
+  void set_gap_policy(gap_policy p) { gap_ = p; }
 
  private:
   struct slot {
@@ -179,6 +190,11 @@ class lockstep_controller_link {
     if (next_ < 0 || k < next_ - kLockstepWindow) {
       // First contact, or a plant that restarted from a lower step: a new session.
       ++stats_.sessions;
+      next_ = k;
+    }
+    if (k > next_ && gap_ == gap_policy::skip_to_newest) {
+      ++stats_.ahead;
+      stats_.skipped += k - next_;
       next_ = k;
     }
     if (k == next_) {
@@ -211,6 +227,7 @@ class lockstep_controller_link {
   StepFunction step_;
   std::array<slot, kLockstepWindow> cache_{};
   std::int64_t next_ = -1;
+  gap_policy gap_ = gap_policy::wait_for_retransmit;
   lockstep_controller_stats stats_{};
 };
 

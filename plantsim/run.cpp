@@ -145,6 +145,13 @@ class plant_process {
     while (inbox_.pop(s)) {
       scenario_applied = true;
       ex_.apply_scenario(s);
+      // The scenario's lockstep settings, for the link at this step boundary
+      // (zero or negative fields keep the current ones).
+      if (s.lockstep_timeout_us > 0 || s.watchdog_timeouts > 0) {
+        if (s.lockstep_timeout_us > 0) o_.timeout_us = s.lockstep_timeout_us;
+        if (s.watchdog_timeouts > 0) o_.watchdog_timeouts = s.watchdog_timeouts;
+        lockstep_config_changed_ = true;
+      }
       status_.last_request_id = s.request_id;
       if (s.mode != (o_.realtime ? scenario_t::MODE_REALTIME : scenario_t::MODE_LOCKSTEP)) ++mode_mismatches_;
       changed = true;
@@ -252,6 +259,10 @@ class plant_process {
       ex_.advance();
       ++steps_done_;
       between_steps();
+      if (lockstep_config_changed_) {
+        lockstep_config_changed_ = false;
+        link.set_config({std::chrono::microseconds(o_.timeout_us), o_.watchdog_timeouts});
+      }
       ex_.fill(s);
       link.publish(s);
       timeouts_ = link.stats().timeouts;
@@ -367,6 +378,7 @@ class plant_process {
   }
 
   run_options o_;
+  bool lockstep_config_changed_ = false;  // a scenario changed timeout_us / watchdog_timeouts
   std::ostream& err_;
   bus::lcm_bus bus_;
   plant_executive ex_;

@@ -97,8 +97,14 @@ class rig_link {
   void scenario(scenario_t s, double timeout_s) {
     s.utime = wall_utime();
     s.request_id = ++next_request_;
-    lcm_.publish(scenario_channel_, s);
-    const bool ok = wait_until([&] { return have_status_ && status_.last_request_id == s.request_id; }, timeout_s);
+    // Re-sent once a second until the plant reports it (a plant still starting
+    // misses the first copy; applying a reset twice is harmless).
+    bool ok = false;
+    for (double waited = 0.0; !ok && waited < timeout_s; waited += 1.0) {
+      lcm_.publish(scenario_channel_, s);
+      ok = wait_until([&] { return have_status_ && status_.last_request_id == s.request_id; },
+                      std::min(1.0, timeout_s - waited));
+    }
     if (!ok)
       throw campaign_failure("plant: no plant_status_t answering scenario " + std::to_string(s.request_id) + " on " +
                              bus::channel(rig_, bus::channel_name::kPlantStatus) + " within " + text(timeout_s) +
@@ -382,7 +388,7 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
     s.lockstep_timeout_us = 20000;
     s.watchdog_timeouts = 25;
     s.seed = 1;
-    link.scenario(s, 5.0);
+    link.scenario(s, 10.0);
   };
 
   // Runs one test from rest and returns its record. A lost block (a datagram

@@ -49,6 +49,10 @@ ctrl_service_summary run_ctrl_service(const ctrl_service_options& opt, const std
   bus::lockstep_controller_link<phase_sensors_t, phase_actuation_t, decltype(phase_step)> phase_link(
       lcm, bus::channel(opt.rig_id, ch::kSensors), bus::channel(opt.rig_id, ch::kActuation), phase_step);
 
+  if (opt.realtime_plant) {
+    scalar_link.set_gap_policy(bus::gap_policy::skip_to_newest);
+    phase_link.set_gap_policy(bus::gap_policy::skip_to_newest);
+  }
   lcm.subscribe<ctrl_command_t>(bus::channel(opt.rig_id, ch::kCtrlCommand),
                                 [&](const ctrl_command_t& cmd, const bus::message_info&) {
                                   ctrl_ack_t ack{};

@@ -19,6 +19,9 @@ struct ctrl_service_options {
   std::int64_t max_steps = 0;
   // Stop after this long without any sensor message once stepping began (0 = never) [s].
   double idle_exit_s = 0.0;
+  // The plant is paced by the wall clock (plantsim --mode realtime): answer the
+  // newest sensors and skip lost steps instead of waiting for a retransmit.
+  bool realtime_plant = false;
 };
 
 struct ctrl_service_summary {

@@ -41,6 +41,8 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   ctrl_cmd->add_option("--idle-exit", ctrl.idle_exit_s, "stop after this long without sensors once stepping [s]")
       ->check(CLI::NonNegativeNumber);
+  ctrl_cmd->add_flag("--realtime", ctrl.realtime_plant,
+                     "the plant is paced by the wall clock: answer the newest sensors, skip lost steps");
   ctrl_cmd->callback([&] {
     if (!bus::valid_rig_id(ctrl.rig_id))
       throw CLI::ValidationError("--rig-id", "expected 1-32 characters of [A-Za-z0-9_-], got '" + ctrl.rig_id + "'");

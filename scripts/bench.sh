@@ -20,9 +20,12 @@ run() {  # name, command...
 run lockstep ./rig.sh _in-private-net "$BUILD/tests/bench_lockstep" 100000
 run plantsim "$BUILD/bin/plantsim" bench
 for b in bench_tuner_relay bench_tuner_design bench_plantsim; do
-  if [ -x "$BUILD/tests/$b" ]; then
-    run "$b" "$BUILD/tests/$b" --benchmark_format=json --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
-  fi
+  for dir in "$BUILD/tests" "$BUILD/bin"; do
+    if [ -x "$dir/$b" ]; then
+      run "$b" "$dir/$b" --benchmark_format=json --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+      break
+    fi
+  done
 done
 if [ -x "$BUILD/bin/plantsim" ] && "$BUILD/bin/plantsim" run --help >/dev/null 2>&1; then
   run plant_lockstep ./rig.sh _in-private-net scripts/bench-plant-lockstep.sh "$BUILD"

@@ -62,7 +62,9 @@ void fuzz(std::uint64_t seed, int iterations, Step step) {
     Sensors s{};
     const auto st = bus::decode(buf.data(), buf.size(), s);
     const bool fingerprint_kept = buf.size() >= 8 && std::equal(buf.begin(), buf.begin() + 8, good.begin());
-    if (!fingerprint_kept && buf.size() >= 8) EXPECT_NE(st, bus::decode_status::ok);
+    if (!fingerprint_kept && buf.size() >= 8) {
+      EXPECT_NE(st, bus::decode_status::ok);
+    }
     if (st == bus::decode_status::foreign_fingerprint) ++foreign;
     if (st != bus::decode_status::ok) continue;
     ++accepted;
@@ -78,7 +80,9 @@ TEST(CodecFuzz, MutatedScalarSensorsNeverCrashDecodeOrController) {
   fuzz<scalar_sensors_t, scalar_actuation_t>(0x9E3779B97F4A7C15ULL, 200000,
                                              [](firmware::controller& c, const scalar_sensors_t& s, scalar_actuation_t& a) {
                                                c.step_scalar(s, a);
-                                               if (!std::isfinite(s.y)) EXPECT_EQ(a.enable, 0);
+                                               if (!std::isfinite(s.y)) {
+                                                 EXPECT_EQ(a.enable, 0);
+                                               }
                                                EXPECT_TRUE(std::isfinite(a.u));
                                              });
 }

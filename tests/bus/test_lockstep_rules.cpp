@@ -70,6 +70,30 @@ TEST(LockstepController, StepAheadOfTheNextExpectedIsIgnoredUntilTheGapIsFilled)
   EXPECT_EQ(ctrl.stats().ahead, 1);
 }
 
+TEST(LockstepController, RealtimePlantGapIsSkippedToTheNewestStep) {
+  bus::lcm_bus lcm("memq://");
+  std::vector<std::int64_t> stepped;
+  bus::lockstep_controller_link<scalar_sensors_t, scalar_actuation_t, counting_controller> ctrl(
+      lcm, kSensors, kActuation, counting_controller{&stepped});
+  ctrl.set_gap_policy(bus::gap_policy::skip_to_newest);
+  for (std::int64_t k : {0, 1, 4, 5, 3}) lcm.publish(kSensors, sensors_at(k));
+  for (int i = 0; i < 20; ++i) lcm.wait(1ms);
+  EXPECT_EQ(stepped, (std::vector<std::int64_t>{0, 1, 4, 5}));  // 2 and 3 lost: never computed late
+  EXPECT_EQ(ctrl.stats().skipped, 2);
+  EXPECT_EQ(ctrl.stats().stale, 1);  // 3 arrived after 4 and 5
+}
+
+TEST(LockstepPlant, ConfigChangeTakesEffectAtTheNextWait) {
+  bus::lcm_bus lcm("memq://");
+  bus::lockstep_plant_link<scalar_sensors_t, scalar_actuation_t> plant(lcm, kSensors, kActuation,
+                                                                       bus::lockstep_config{50ms, 100});
+  plant.set_config(bus::lockstep_config{1ms, 3});
+  plant.publish(sensors_at(0));
+  scalar_actuation_t a{};
+  EXPECT_EQ(plant.wait_for_answer(0, a), bus::wait_status::watchdog);
+  EXPECT_EQ(plant.stats().timeouts, 3);
+}
+
 TEST(LockstepController, PlantRestartFromALowerStepStartsANewSession) {
   bus::lcm_bus lcm("memq://");
   std::vector<std::int64_t> stepped;

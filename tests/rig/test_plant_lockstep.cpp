@@ -13,43 +13,62 @@ namespace {
 
 using namespace std::chrono_literals;
 
-nlohmann::json run_lockstep(const std::string& preset, int steps) {
+struct lockstep_run {
+  nlohmann::json plant;       // plantsim's summary
+  nlohmann::json controller;  // rig ctrl's summary
+};
+
+lockstep_run run_lockstep(const std::string& preset, int steps) {
   const std::string rig = testing::unique_rig_id("ls-" + preset.substr(0, 8));
   const std::string url = testing::test_lcm_url();
   testing::child_process ctrl({RELAYRIG_RIG, "ctrl", "--rig-id", rig, "--lcm-url", url, "--idle-exit", "2"});
   testing::child_process plant({RELAYRIG_PLANTSIM, "run", "--preset", preset, "--rig-id", rig, "--mode", "lockstep",
                                 "--lcm-url", url, "--steps", std::to_string(steps)});
-  const int rc = plant.wait(120s);
-  EXPECT_EQ(rc, 0) << plant.output();
+  EXPECT_EQ(plant.wait(120s), 0) << plant.output();
   EXPECT_EQ(ctrl.wait(10s), 0);
-  auto summary = nlohmann::json::parse(plant.output(), nullptr, false);
-  EXPECT_FALSE(summary.is_discarded()) << plant.output();
-  return summary;
+  lockstep_run r{nlohmann::json::parse(plant.output(), nullptr, false),
+                 nlohmann::json::parse(ctrl.output(), nullptr, false)};
+  EXPECT_FALSE(r.plant.is_discarded()) << plant.output();
+  EXPECT_FALSE(r.controller.is_discarded()) << ctrl.output();
+  return r;
 }
 
-void expect_clean(const nlohmann::json& s, int steps) {
+// No step lost, integrated twice or out of order. A scheduler stall may make the
+// plant time out and retransmit; the late original answer then arrives as a
+// duplicate, which the plant drops: so duplicate answers are allowed exactly as
+// far as retransmits explain them, and none of them may be integrated.
+void expect_clean(const lockstep_run& r, int steps) {
+  const auto& s = r.plant;
   EXPECT_EQ(s.value("steps", -1), steps);
   EXPECT_EQ(s.value("lost_answers", -1), 0);
-  EXPECT_EQ(s.value("duplicate_answers", -1), 0);
   EXPECT_EQ(s.value("reordered_answers", -1), 0);
   EXPECT_EQ(s.value("watchdog_trips", -1), 0);
   EXPECT_EQ(s.value("faults", -1), 0);
   EXPECT_EQ(s.value("rejected_commands", -1), 0);
-  // Every step integrated with the controller's answer, none with a held one.
+  EXPECT_LE(s.value("duplicate_answers", 0), s.value("retransmits", 0));
+  // Every step integrated with the controller's own answer, never a held one.
   EXPECT_GE(s.value("answers_accepted", 0), steps - 1);
+  EXPECT_LE(s.value("answers_accepted", 0), steps);
   EXPECT_EQ(s.value("late_commands", -1), 0);
+  // The controller computed every published step exactly once (the plant
+  // publishes the sensors of the step after its last, too).
+  const auto ctrl_steps = r.controller.value("steps", -1);
+  EXPECT_GE(ctrl_steps, steps);
+  EXPECT_LE(ctrl_steps, steps + 1);
+  // A gap the controller saw (a datagram dropped by a starved receiver) was filled by a retransmit.
+  EXPECT_LE(r.controller.value("ahead", 0), s.value("retransmits", 0));
 }
 
 TEST(PlantLockstep, DrivePresetRunsHundredThousandStepsWithTwoInFlightAndNothingLost) {
-  const auto s = run_lockstep("ema-pmsm-10pp", 100000);
-  EXPECT_EQ(s.value("converter_delay_steps", -1), 1);
-  expect_clean(s, 100000);
+  const auto r = run_lockstep("ema-pmsm-10pp", 100000);
+  EXPECT_EQ(r.plant.value("converter_delay_steps", -1), 1);
+  expect_clean(r, 100000);
 }
 
 TEST(PlantLockstep, FirstOrderPlantRunsHundredThousandStepsWithOneInFlightAndNothingLost) {
-  const auto s = run_lockstep("seed1-first-order", 100000);
-  EXPECT_EQ(s.value("converter_delay_steps", -1), 0);
-  expect_clean(s, 100000);
+  const auto r = run_lockstep("seed1-first-order", 100000);
+  EXPECT_EQ(r.plant.value("converter_delay_steps", -1), 0);
+  expect_clean(r, 100000);
 }
 
 }  // namespace
