@@ -47,7 +47,7 @@ struct fixture_plant {
 
 json polar_json(cplx value) { return {{"magnitude", std::abs(value)}, {"phase", std::arg(value)}}; }
 
-// PI through an identified point (design.md "Paper errata", seed 1 eqs. 16-17 generalised).
+// PI through an identified point (docs/method.md "Errata", seed 1 eqs. 16-17 generalised).
 bool design_pi(cplx point, double omega, double margin_rad, double& kp, double& ti) {
   double phase = std::arg(point);
   if (phase > 0) phase -= 2 * pi;
