@@ -21,6 +21,13 @@ DEBIAN_PACKAGES=(
 )
 
 say() { printf 'rig.sh: %s\n' "$*" >&2; }
+# Runs a phase and says how long it took (the README's cold-start figures).
+timed() {
+  local name=$1; shift
+  local t0=$SECONDS
+  "$@"
+  say "$name took $((SECONDS - t0)) s"
+}
 die() { say "error: $*"; exit 1; }
 
 as_root() {
@@ -91,8 +98,9 @@ sanitize() {
 case "${1:-help}" in
   setup) setup ;;
   build) setup; build ;;
-  test) setup; build; run_tests; sanitize ;;
-  demo) setup; build; shift; exec "$BUILD/bin/rig" demo "$@" ;;
+  # The sanitizer stage first, so that CTest's summary closes the output.
+  test) timed setup setup; timed build build; timed sanitizers sanitize; timed tests run_tests ;;
+  demo) timed setup setup; timed build build; shift; exec "$BUILD/bin/rig" demo "$@" ;;
   bench) setup; build; shift; exec scripts/bench.sh "$@" ;;
   sanitize) setup; sanitize ;;
   _in-private-net) shift; in_private_net "$@" ;;

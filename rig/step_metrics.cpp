@@ -1,7 +1,8 @@
 #include "rig/step_metrics.hpp"
 
-#include <algorithm>
 #include <cmath>
+
+#include "tuner/closed_loop.hpp"
 
 namespace relayrig::rig {
 
@@ -15,28 +16,21 @@ nlohmann::json step_metrics::to_json() const {
 step_metrics measure_step(const std::vector<double>& y, double amplitude, double ts) {
   step_metrics m;
   if (y.empty() || amplitude == 0.0 || !(ts > 0.0)) return m;
-  // Work on the normalised response x = y / r so that negative steps read the same.
-  std::vector<double> x(y.size());
-  for (std::size_t i = 0; i < y.size(); ++i) x[i] = y[i] / amplitude;
-  const double peak = *std::max_element(x.begin(), x.end());
-  m.overshoot_pct = std::max(0.0, (peak - 1.0) * 100.0);
-  auto crossing = [&](double level) -> std::optional<double> {
-    for (std::size_t i = 1; i < x.size(); ++i)
-      if (x[i - 1] < level && x[i] >= level) return (static_cast<double>(i - 1) + (level - x[i - 1]) / (x[i] - x[i - 1])) * ts;
-    return std::nullopt;
-  };
-  const auto t10 = crossing(0.1), t90 = crossing(0.9);
-  if (t10 && t90) m.rise_time_s = *t90 - *t10;
-  std::optional<std::size_t> last_outside;
-  for (std::size_t i = 0; i < x.size(); ++i)
-    if (std::abs(x[i] - 1.0) > 0.02) last_outside = i;
-  if (!last_outside) m.settling_time_s = 0.0;
-  else if (*last_outside + 1 < x.size()) m.settling_time_s = static_cast<double>(*last_outside + 1) * ts;
-  for (double v : y) {
-    const double e = amplitude - v;
-    m.iae += std::abs(e) * ts;
-    m.ise += e * e * ts;
+  // The tuner's definitions on the normalised response y / r, so that a
+  // measured step and a predicted one are read the same way.
+  tuner::time_response r;
+  r.t_s.reserve(y.size());
+  r.y.reserve(y.size());
+  for (std::size_t i = 0; i < y.size(); ++i) {
+    r.t_s.push_back(static_cast<double>(i) * ts);
+    r.y.push_back(y[i] / amplitude);
   }
+  const tuner::step_figures f = tuner::measure_unit_step(r, r.t_s.back());
+  m.overshoot_pct = f.overshoot_pct;
+  m.rise_time_s = f.rise_time_s;
+  m.settling_time_s = f.settling_time_s;
+  m.iae = f.iae * std::abs(amplitude);  // back to the loop's unit
+  m.ise = f.ise * amplitude * amplitude;
   m.final_error = amplitude - y.back();
   return m;
 }

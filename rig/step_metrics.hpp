@@ -1,9 +1,9 @@
 #pragma once
-// Figures of a measured step response (the rig's validation of a design), with
-// the definitions the project uses everywhere (docs/method.md): overshoot
-// (max y / r - 1) 100 %, 10-90 % rise time interpolated between samples, 2 %
-// settling time as the last exit from the band measured from the step, IAE and
-// ISE of r - y over the record.
+// Figures of a measured step response (the rig's validation of a design), by
+// the same definitions as the tuner's predictions (tuner::measure_unit_step):
+// overshoot (max y / r - 1) 100 %, 10-90 % rise time and 2 % settling time (last
+// exit from the band, from the step) interpolated between samples, IAE and ISE
+// of r - y over the record in the loop's unit.
 #include <nlohmann/json.hpp>
 
 #include <optional>

@@ -291,19 +291,16 @@ time_response simulate_sampled(const first_order_plant& pl, double kp, double ki
 
 // ---- metrics ----------------------------------------------------------------
 
-struct step_metrics {
-  std::optional<double> overshoot_pct, rise_time_s, settling_time_s;
-  double iae = 0.0, ise = 0.0;
-};
-
 double crossing_time(const time_response& r, std::size_t i, double level) {
   const double y0 = r.y[i - 1], y1 = r.y[i];
   const double frac = (y1 == y0) ? 1.0 : (level - y0) / (y1 - y0);
   return r.t_s[i - 1] + frac * (r.t_s[i] - r.t_s[i - 1]);
 }
 
-step_metrics measure_step(const time_response& r, double horizon_s, bool at_rest) {
-  step_metrics m;
+}  // namespace
+
+step_figures measure_unit_step(const time_response& r, double horizon_s, bool at_rest) {
+  step_figures m;
   const std::size_t n = r.y.size();
   // Overshoot: the largest sample, refined by the parabola through its neighbours.
   std::size_t i_max = 0;
@@ -356,6 +353,8 @@ step_metrics measure_step(const time_response& r, double horizon_s, bool at_rest
   }
   return m;
 }
+
+namespace {
 
 time_response decimate(const time_response& r, int max_points) {
   if (max_points <= 0 || static_cast<int>(r.t_s.size()) <= max_points) return r;
@@ -543,7 +542,7 @@ loop_evaluation evaluate_pi_loop(const first_order_plant& pl, double kp, double 
     const time_response step = simulate(setup, at_rest);
     ev.stopped_at_rest = at_rest;
     if (ev.stable) {
-      const auto m = measure_step(step, opt.horizon_s, at_rest);
+      const auto m = measure_unit_step(step, opt.horizon_s, at_rest);
       ev.overshoot_pct = m.overshoot_pct;
       ev.rise_time_s = m.rise_time_s;
       ev.settling_time_s = m.settling_time_s;

@@ -59,6 +59,17 @@ struct loop_evaluation {
   std::vector<frequency_point> frequency;   // with curves: Nyquist / Bode data
 };
 
+// Figures of a unit step response (the definitions above): overshoot from the
+// largest sample refined by a parabola, rise time 10-90 % and settling time (last
+// exit from the 2 % band, from t = 0) interpolated between samples, IAE and ISE
+// of 1 - y over [0, horizon_s] with the error linear between samples. With
+// at_rest, a response that ends inside the band is taken as settled there.
+struct step_figures {
+  std::optional<double> overshoot_pct, rise_time_s, settling_time_s;
+  double iae = 0.0, ise = 0.0;
+};
+step_figures measure_unit_step(const time_response& response, double horizon_s, bool at_rest = false);
+
 // Requires finite gains, horizon_s > 0, sample_time_s > 0 when set (caller validates).
 loop_evaluation evaluate_pi_loop(const first_order_plant& plant, double kp, double ki,
                                  const evaluation_options& options = {});
