@@ -180,7 +180,9 @@
   async function loadRuns() {
     const { runs } = await getJson('/api/runs');
     renderRuns(runs);
-    if (state.selectedRun === null && runs.length) selectRun(runs[0].id);
+    // Open the newest run that has finished (a running one has no plots yet).
+    const first = runs.find((r) => r.status === 'finished') || runs[0];
+    if (state.selectedRun === null && first) selectRun(first.id);
   }
 
   async function selectRun(id) {
