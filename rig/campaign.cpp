@@ -176,7 +176,6 @@ class rig_link {
       record_done_ = true;
       return;
     }
-    json scope{{"type", "scope"}, {"rig_id", rig_}, {"first_step", r.first_step}, {"sample_time_s", r.sample_time_s}};
     for (int i = 0; i < r.count; ++i) {
       record_.relay_output.push_back(r.relay_output[i]);
       record_.relay_input.push_back(r.relay_input[i]);
@@ -184,6 +183,7 @@ class rig_link {
       record_.plant_output.push_back(r.loop_output[i]);
     }
     if (observer_.on_scope) {
+      json scope{{"type", "scope"}, {"rig_id", rig_}, {"first_step", r.first_step}, {"sample_time_s", r.sample_time_s}};
       scope["channels"] = {{"relay_output", std::vector<double>(r.relay_output, r.relay_output + r.count)},
                            {"relay_input", std::vector<double>(r.relay_input, r.relay_input + r.count)},
                            {"loop_input", std::vector<double>(r.loop_input, r.loop_input + r.count)},
@@ -193,14 +193,12 @@ class rig_link {
     if (r.last_block) record_done_ = true;
   }
 
- public:
   void reset_record() {
     record_ = {};
     record_done_ = false;
     record_error_.clear();
   }
 
- private:
   bus::lcm_bus lcm_;
   std::string rig_;
   const campaign_observer& observer_;
@@ -376,10 +374,12 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
     c.voltage_limit_v = req.voltage_limit_v;
     return c;
   };
+  // Disables the controller and resets the plant; returns the controller's
+  // acknowledgement (it carries the loops' sample times).
   auto plant_at_rest = [&] {
     ctrl_command_t off = base_command();
     off.mode = ctrl_command_t::MODE_DISABLED;
-    link.command(off, 5.0);
+    const ctrl_ack_t ack = link.command(off, 5.0);
     scenario_t s{};
     s.reset = 1;
     s.rotor_locked = current_loop ? 1 : 0;
@@ -389,6 +389,7 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
     s.watchdog_timeouts = 25;
     s.seed = 1;
     link.scenario(s, 10.0);
+    return ack;
   };
 
   // Runs one test from rest and returns its record. A lost block (a datagram
@@ -408,7 +409,11 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
   };
 
   try {
-    plant_at_rest();
+    const ctrl_ack_t first = plant_at_rest();
+    // The filter's default needs the tested loop's sample time, which the
+    // controller reports in its acknowledgement.
+    const double ts = req.loop == "speed" ? first.speed_sample_time_s : first.current_sample_time_s;
+    const double tf = req.filter_tc_s.value_or(ts / 0.3);
     const std::string plant_name = link.status() ? link.status()->preset : "unknown";
     if (store) out.run_id = store->begin_run({out.campaign_id, req.rig_id, req.loop, plant_name, req.to_json()});
     link.event(out.campaign_id, "campaign_started", -1, {{"request", req.to_json()}, {"run_id", out.run_id}, {"plant", plant_name}});
@@ -422,11 +427,6 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
       relay.relay_bias = req.relay_bias;
       relay.relay_delay_samples = delay;
       relay.record_samples = req.record_samples;
-      // The filter's default needs the loop's sample time, which the controller
-      // reports in its acknowledgement: ask, then set.
-      const ctrl_ack_t probe = link.command(base_command(), 5.0);
-      const double ts = req.loop == "speed" ? probe.speed_sample_time_s : probe.current_sample_time_s;
-      const double tf = req.filter_tc_s.value_or(ts / 0.3);
       relay.relay_filter_tc_s = tf;
       link.event(out.campaign_id, "experiment_started", index,
                  {{"delay_samples", delay}, {"filter_tc_s", tf}, {"relay_amplitude", req.relay_amplitude}, {"sample_time_s", ts}});

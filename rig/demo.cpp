@@ -65,6 +65,7 @@ void add_demo_command(CLI::App& app, const std::atomic<bool>& stop) {
       ->check(CLI::NonNegativeNumber);
   demo->callback([f, rig_id, preset, campaigns, &stop] {
     if (!bus::valid_rig_id(*rig_id)) throw CLI::ValidationError("--rig-id", "expected 1-32 characters of [A-Za-z0-9_-]");
+    const auto started = std::chrono::steady_clock::now();
     const std::string bin = executable_dir();
     run_store store(f->store_path);
     dashboard board({f->lcm_url, f->address, f->port, f->static_dir}, store);
@@ -91,6 +92,9 @@ void add_demo_command(CLI::App& app, const std::atomic<bool>& stop) {
         continue;  // lost the race with a browser's campaign
       }
       while (!stop.load() && board.campaign_running(*rig_id)) wait_until_stopped(stop, std::chrono::milliseconds(200));
+      // The README's cold-start figure: how long after start the dashboard has a finished run.
+      std::fprintf(stderr, "rig demo: campaign %d ended %.1f s after the demo started\n", n + 1,
+                   std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count());
       wait_until_stopped(stop, std::chrono::seconds(3));
     }
     board.stop();
