@@ -61,13 +61,12 @@ void lcm_bus::on_raw(const lcm_recv_buf_t* rbuf, const char* channel, void* user
   const decode_status st = sub->deliver(rbuf->data, rbuf->data_size, message_info{channel, rbuf->recv_utime});
   if (st == decode_status::ok) return;
   lcm_bus& self = *sub->owner;
-  auto& r = sub->rejected;
   auto& p = self.pending_rejections_;
   auto& t = self.total_rejections_;
   if (st == decode_status::foreign_fingerprint) {
-    ++r.foreign_fingerprint, ++p.foreign_fingerprint, ++t.foreign_fingerprint;
+    ++p.foreign_fingerprint, ++t.foreign_fingerprint;
   } else {
-    ++r.malformed, ++p.malformed, ++t.malformed;
+    ++p.malformed, ++t.malformed;
   }
   std::strncpy(self.last_rejected_channel_.data(), channel, self.last_rejected_channel_.size() - 1);
   self.last_rejected_kind_ = st;

@@ -99,7 +99,6 @@ class lcm_bus {
     std::string channel;  // as given: a name, or a regex for subscribe_matching
     _lcm_subscription_t* handle = nullptr;
     lcm_bus* owner = nullptr;
-    rejection_counts rejected;
   };
   template <class Msg, class Handler>
   struct typed_subscription final : subscription_base {
