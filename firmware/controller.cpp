@@ -50,34 +50,24 @@ std::string validate(const ctrl_command_t& c) {
   return {};
 }
 
-controller::controller(controller_config config) : cfg_(config) {
-  active_.mode = ctrl_command_t::MODE_DISABLED;
-  active_.current_limit_a = 1.0;
-  active_.voltage_limit_v = 1.0;
+ctrl_command_t initial_command() {
+  ctrl_command_t c{};
+  c.mode = ctrl_command_t::MODE_DISABLED;
+  c.current_limit_a = 1.0;
+  c.voltage_limit_v = 1.0;
+  return c;
+}
+
+controller::controller(controller_config config) : cfg_(config), gate_(config) { active_ = initial_command(); }
+
+std::int64_t controller::accept(const ctrl_command_t& cmd) {
+  pending_ = cmd;
+  has_pending_ = true;
+  return steps_;
 }
 
 void controller::command(const ctrl_command_t& cmd, ctrl_ack_t& ack) {
-  if (cmd.request_id == last_ack_.request_id && last_ack_.utime != 0) {
-    // A repeated command (the sender missed our acknowledgement): answer again,
-    // apply nothing a second time.
-    ack = last_ack_;
-    return;
-  }
-  ack.request_id = cmd.request_id;
-  ack.current_sample_time_s = cfg_.current_sample_time_s;
-  ack.speed_sample_time_s = cfg_.current_sample_time_s * cfg_.speed_loop_divider;
-  ack.reason = validate(cmd);
-  ack.accepted = ack.reason.empty() ? 1 : 0;
-  ack.effective_step = steps_;
-  if (ack.accepted) {
-    pending_ = cmd;
-    has_pending_ = true;
-    ack.applied = cmd;
-  } else {
-    ack.applied = has_pending_ ? pending_ : active_;
-  }
-  last_ack_ = ack;
-  last_ack_.utime = 1;  // marks last_ack_ as set
+  if (gate_.take(cmd, ack) == command_gate::verdict::hand_on) gate_.accepted(cmd, accept(cmd), ack);
 }
 
 void controller::apply_pending(std::int64_t step) {

@@ -8,6 +8,8 @@
 #include <cstdint>
 #include <string>
 
+#include "firmware/command_gate.hpp"
+#include "firmware/config.hpp"
 #include "firmware/pi_controller.hpp"
 #include "firmware/relay_test.hpp"
 #include "relayrig/ctrl_ack_t.hpp"
@@ -20,25 +22,17 @@
 
 namespace relayrig::firmware {
 
-struct controller_config {
-  double current_sample_time_s = 80e-6;  // T_s of the current loop (seed 1 section 4.2)
-  int speed_loop_divider = 50;           // speed loop every 50 current periods = 4 ms
-  int pole_pairs = 10;                   // nameplate value the firmware is built with
-  // Angle advance applied in the inverse Park transform, in periods of the
-  // current loop: 1.5 compensates the one-period converter delay plus half a
-  // period of the PWM average.
-  double angle_advance_periods = 1.5;
-};
-
-// Why a command was refused: "<field>: <what was expected>", empty if valid.
-std::string validate(const ctrl_command_t& command);
-
 class controller {
  public:
   explicit controller(controller_config config);
 
-  // Called from the message handler (not real-time): validates and latches the
-  // command for the next step; fills `ack` (accepted or refused with a reason).
+  // Latches a command that passed validate() for the next step; returns the
+  // step from which it acts. Real-time safe (the service calls it at a step
+  // boundary with what its command_gate handed on).
+  std::int64_t accept(const ctrl_command_t& valid_command);
+
+  // In-process use (tests, harnesses; not real-time): the command_gate and
+  // accept() in one call; fills `ack` (accepted or refused with a reason).
   void command(const ctrl_command_t& cmd, ctrl_ack_t& ack);
 
   // One current-loop period of the single-channel plant / of the drive.
@@ -64,10 +58,10 @@ class controller {
   double tested_reference(std::int64_t step) const;
 
   controller_config cfg_;
+  command_gate gate_;  // command() only
   ctrl_command_t active_{};
   ctrl_command_t pending_{};
   bool has_pending_ = false;
-  ctrl_ack_t last_ack_{};  // answer to the last command, re-sent for a repeated request_id
   std::int64_t mode_start_step_ = 0;
   std::int64_t steps_ = 0;
 

@@ -61,7 +61,7 @@ std::string require(const std::string& flag, const std::string& value, const std
 
 }  // namespace
 
-int run_cli(int argc, const char* const* argv, std::ostream& out, std::ostream& err) {
+int run_cli(int argc, const char* const* argv, std::ostream& out, std::ostream& err, const std::atomic<bool>* stop) {
   CLI::App app{"plantsim: drive hardware simulator of the RelayRig HIL rig"};
   app.require_subcommand(1);
 
@@ -159,6 +159,7 @@ int run_cli(int argc, const char* const* argv, std::ostream& out, std::ostream& 
       o.rt_priority = static_cast<int>(parse_integer("--rt-priority", prio_text, 0, 99));
       o.lock_memory = mlock;
       o.spin_us = static_cast<int>(parse_integer("--spin-us", spin_text, 0, 10000));
+      o.stop = stop;
       return run_plant(o, out, err);
     }
   } catch (const usage_error& e) {

@@ -3,6 +3,7 @@
 // with "error: <flag>: <what was expected>". Not real-time.
 #pragma once
 
+#include <atomic>
 #include <iosfwd>
 #include <stdexcept>
 #include <string>
@@ -15,7 +16,10 @@ class usage_error : public std::runtime_error {
   usage_error(const std::string& flag, const std::string& expected) : std::runtime_error(flag + ": " + expected) {}
 };
 
-int run_cli(int argc, const char* const* argv, std::ostream& out, std::ostream& err);
+// `stop` (may be null) ends `plantsim run` when it becomes true: the executable
+// raises it from its SIGINT/SIGTERM handler.
+int run_cli(int argc, const char* const* argv, std::ostream& out, std::ostream& err,
+            const std::atomic<bool>* stop = nullptr);
 
 /// Parses a finite number for `flag`; throws usage_error otherwise.
 double parse_finite(const std::string& flag, const std::string& text);

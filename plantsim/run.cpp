@@ -3,18 +3,16 @@
 #include <sched.h>
 #include <sys/mman.h>
 #include <sys/prctl.h>
-#include <time.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <array>
 #include <atomic>
 #include <chrono>
 #include <cmath>
-#include <csignal>
 #include <cstdio>
 #include <cstring>
 #include <ostream>
+#include <thread>
 
 #include <nlohmann/json.hpp>
 
@@ -24,6 +22,8 @@
 #include "bus/lcm_bus.hpp"
 #include "bus/lockstep.hpp"
 #include "plantsim/executive.hpp"
+#include "realtime/clock.hpp"
+#include "realtime/spsc_queue.hpp"
 #include "relayrig/ground_truth_t.hpp"
 #include "relayrig/plant_status_t.hpp"
 #include "relayrig/scenario_t.hpp"
@@ -31,19 +31,8 @@
 namespace relayrig::plantsim {
 namespace {
 
-std::atomic<bool> g_stop{false};
-extern "C" void on_signal(int) { g_stop.store(true); }
-
-std::int64_t wall_utime() {
-  return std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::system_clock::now().time_since_epoch())
-      .count();
-}
-
-std::int64_t mono_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
-}
+using realtime::monotonic_ns;
+using realtime::wall_utime;
 
 /// Lateness of period starts, 1 us bins up to 20 ms (fixed storage: no allocation in the loop).
 struct lateness_histogram {
@@ -69,52 +58,54 @@ struct lateness_histogram {
   }
 };
 
-/// Scenario commands arrive in a bus callback and are applied at the next step
-/// boundary, in order (a small ring; the oldest is dropped, and counted, when full).
-struct scenario_inbox {
-  std::array<scenario_t, 8> ring{};
-  int head = 0, size = 0;
-  std::int64_t dropped = 0;
-  void push(const scenario_t& s) {
-    if (size == static_cast<int>(ring.size())) {
-      head = (head + 1) % static_cast<int>(ring.size());
-      --size;
-      ++dropped;
-    }
-    ring[static_cast<std::size_t>((head + size) % static_cast<int>(ring.size()))] = s;
-    ++size;
-  }
-  bool pop(scenario_t& out) {
-    if (size == 0) return false;
-    out = ring[static_cast<std::size_t>(head)];
-    head = (head + 1) % static_cast<int>(ring.size());
-    --size;
-    return true;
-  }
+/// What the real-time loop tells the housekeeping thread: a snapshot of the
+/// plant at a step boundary (plain data, copied through a wait-free queue).
+struct plant_report {
+  std::int64_t step = 0;
+  double time_s = 0.0;                // [s] plant time
+  std::int32_t faults = 0;
+  std::array<char, 160> trip_cause{};
+  bool drive = false;                 // a drive plant (else first-order)
+  bool load_connected = false;
+  bool inverter_enabled = false;
+  double speed_rad_s = 0.0;           // [rad/s] mechanical speed
+  double inertia_kgm2 = 0.0;          // [kg m^2] total on the shaft now
+  double friction_nms = 0.0;          // [N m s/rad] total viscous friction now
+  std::int64_t last_request_id = 0;   // of the last scenario applied
+  std::int64_t lockstep_timeouts = 0, retransmits = 0, watchdog_trips = 0, deadline_misses = 0;
+  std::int64_t late_commands = 0, rejected_messages = 0;
+  bool urgent = false;                // faults changed or a scenario was applied: publish status now
+  bool truth_changed = false;         // a scenario was applied or the shaft changed: publish the truth
 };
 
+/// The plant process: a real-time thread that only steps (the lockstep or
+/// wall-clock loop, on its own LCM instance carrying nothing but sensors and
+/// actuation), and a housekeeping thread on a second LCM instance that takes
+/// scenario commands in and publishes status, heartbeat and ground truth. They
+/// meet in two wait-free queues: scenarios in (applied at a step boundary),
+/// reports out (~100 Hz and at every change). Nothing on the real-time thread
+/// allocates, locks or logs.
 class plant_process {
  public:
   plant_process(const run_options& o, std::ostream& err)
       : o_(o),
         err_(err),
         bus_(o.lcm_url),
+        hk_bus_(o.lcm_url),
         ex_(o.config, o.seed),
-        heartbeat_(bus_, o.rig_id, "plantsim"),
+        heartbeat_(hk_bus_, o.rig_id, "plantsim"),
         status_channel_(bus::channel(o.rig_id, bus::channel_name::kPlantStatus)),
         truth_channel_(bus::channel(o.rig_id, bus::channel_name::kGroundTruth)) {
-    bus_.subscribe<scenario_t>(bus::channel(o.rig_id, bus::channel_name::kScenario),
-                               [this](const scenario_t& s, const bus::message_info&) { inbox_.push(s); });
+    hk_bus_.subscribe<scenario_t>(bus::channel(o.rig_id, bus::channel_name::kScenario),
+                                  [this](const scenario_t& s, const bus::message_info&) { scenarios_.push(s); });
     status_.preset = o.config.name;
     status_.trip_cause.reserve(200);
     status_.sample_time_s = o.config.sample_time_s;
-    hb_state_.reserve(96);
   }
 
   int run(std::ostream& out) {
-    std::signal(SIGINT, on_signal);
-    std::signal(SIGTERM, on_signal);
-    publish_ground_truth();
+    const plant_report initial = report(true, true);
+    std::thread housekeeping([this, initial] { housekeeping_loop(initial); });
     const auto t0 = std::chrono::steady_clock::now();
     if (ex_.scalar()) {
       o_.realtime ? realtime_loop<scalar_sensors_t, scalar_actuation_t>(bus::channel_name::kScalarSensors,
@@ -128,21 +119,58 @@ class plant_process {
                                                                      bus::channel_name::kActuation);
     }
     const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    publish_status();
+    rt_done_.store(true, std::memory_order_release);
+    housekeeping.join();
+    // The last word after the loop, from this thread now that it is alone.
+    publish_status(report(true, false));
     out << summary(elapsed).dump(2) << "\n";
     return 0;
   }
 
  private:
-  bool done() const { return g_stop.load(std::memory_order_relaxed) || (o_.steps >= 0 && steps_done_ >= o_.steps); }
+  bool done() const {
+    return (o_.stop && o_.stop->load(std::memory_order_relaxed)) || (o_.steps >= 0 && steps_done_ >= o_.steps);
+  }
 
-  /// Everything between two steps that is not the exchange: scenario commands
-  /// (at the step boundary), status ~10 Hz and after changes, heartbeat 1 Hz,
-  /// ground truth on change and after each scenario.
+  // ---- real-time thread ----------------------------------------------------
+
+  /// A snapshot of the plant now. Real-time safe.
+  plant_report report(bool urgent, bool truth_changed) {
+    plant_report r;
+    r.step = ex_.step();
+    r.time_s = ex_.time_s();
+    r.faults = ex_.faults();
+    const auto* d = ex_.drive();
+    const char* cause = d ? d->trip_cause() : (ex_.faults() ? "fault latched" : "");
+    for (std::size_t i = 0; i + 1 < r.trip_cause.size() && cause[i] != 0; ++i) r.trip_cause[i] = cause[i];
+    r.drive = d != nullptr;
+    r.load_connected = d && d->load_connected();
+    r.inverter_enabled = d ? d->inverter_enabled() : ex_.faults() == 0;
+    r.speed_rad_s = d ? d->state()[sx::omega_m_rad_s] : 0.0;
+    r.inertia_kgm2 = d ? d->total_inertia_kgm2() : 0.0;
+    r.friction_nms = d ? d->total_friction_nms() : 0.0;
+    r.last_request_id = last_request_id_;
+    r.lockstep_timeouts = timeouts_;
+    r.retransmits = retransmits_;
+    r.watchdog_trips = watchdog_trips_;
+    r.deadline_misses = deadline_misses_;
+    r.late_commands = ex_.counters().late_commands;
+    r.rejected_messages = bus_.total_rejections().total() + ex_.counters().rejected + ex_.counters().stale +
+                          link_rejected_;
+    r.urgent = urgent;
+    r.truth_changed = truth_changed || r.inertia_kgm2 != reported_inertia_ || r.friction_nms != reported_friction_;
+    reported_inertia_ = r.inertia_kgm2;
+    reported_friction_ = r.friction_nms;
+    return r;
+  }
+
+  /// Everything at a step boundary that is not the exchange: scenario commands
+  /// (latched here, in order) and a report to the housekeeping thread every
+  /// 10 ms and at every change. Real-time safe.
   void between_steps() {
     scenario_t s;
     bool changed = false, scenario_applied = false;
-    while (inbox_.pop(s)) {
+    while (scenarios_.pop(s)) {
       scenario_applied = true;
       ex_.apply_scenario(s);
       // The scenario's lockstep settings, for the link at this step boundary
@@ -152,7 +180,7 @@ class plant_process {
         if (s.watchdog_timeouts > 0) o_.watchdog_timeouts = s.watchdog_timeouts;
         lockstep_config_changed_ = true;
       }
-      status_.last_request_id = s.request_id;
+      last_request_id_ = s.request_id;
       if (s.mode != (o_.realtime ? scenario_t::MODE_REALTIME : scenario_t::MODE_LOCKSTEP)) ++mode_mismatches_;
       changed = true;
     }
@@ -160,76 +188,11 @@ class plant_process {
       last_faults_ = ex_.faults();
       changed = true;
     }
-    const auto now = std::chrono::steady_clock::now();
-    if (changed || now - last_status_ >= std::chrono::milliseconds(100)) {
-      last_status_ = now;
-      publish_status();
-      if ((now - last_heartbeat_) >= std::chrono::seconds(1) || !heartbeat_sent_) {
-        last_heartbeat_ = now;
-        heartbeat_sent_ = true;
-        char buf[96];
-        std::snprintf(buf, sizeof buf, "%s step %lld", o_.realtime ? "realtime" : "lockstep",
-                      static_cast<long long>(ex_.step()));
-        hb_state_.assign(buf);
-        heartbeat_.publish(hb_state_);
-      }
-      // Also after every scenario: an orchestrator that joined after the start
-      // sends one before each experiment and so always learns the truth.
-      if (scenario_applied || truth_changed()) publish_ground_truth();
+    const std::int64_t now = monotonic_ns();
+    if (changed || now - last_report_ns_ >= 10'000'000) {
+      last_report_ns_ = now;
+      reports_.push(report(changed, scenario_applied));
     }
-  }
-
-  bool truth_changed() const {
-    const auto* d = ex_.drive();
-    if (!d) return false;
-    return d->total_inertia_kgm2() != truth_inertia_ || d->total_friction_nms() != truth_friction_;
-  }
-
-  void publish_status() {
-    status_.utime = wall_utime();
-    status_.mode = o_.realtime ? scenario_t::MODE_REALTIME : scenario_t::MODE_LOCKSTEP;
-    status_.step = ex_.step();
-    status_.time_s = ex_.time_s();
-    status_.fault_flags = ex_.faults();
-    const auto* d = ex_.drive();
-    status_.trip_cause.assign(d ? d->trip_cause() : (ex_.faults() ? "fault latched" : ""));
-    status_.load_connected = d && d->load_connected() ? 1 : 0;
-    status_.inverter_enabled = d ? (d->inverter_enabled() ? 1 : 0) : (ex_.faults() ? 0 : 1);
-    status_.speed_rad_s = d ? d->state()[sx::omega_m_rad_s] : 0.0;
-    status_.lockstep_timeouts = timeouts_;
-    status_.retransmits = retransmits_;
-    status_.watchdog_trips = watchdog_trips_;
-    status_.deadline_misses = deadline_misses_;
-    status_.late_commands = ex_.counters().late_commands;
-    status_.rejected_messages =
-        bus_.total_rejections().total() + ex_.counters().rejected + ex_.counters().stale + link_rejected_;
-    bus_.publish(status_channel_, status_);
-  }
-
-  void publish_ground_truth() {
-    ground_truth_t g{};
-    const auto& c = o_.config;
-    g.utime = wall_utime();
-    g.preset = c.name;
-    g.machine = to_string(c.machine);
-    g.sample_time_s = c.sample_time_s;
-    g.converter_delay_steps = ex_.converter_delay_steps();
-    g.parameters_json = c.parameters_json;
-    if (const auto* d = ex_.drive()) {
-      g.rs_ohm = c.motor.rs_ohm;
-      g.ld_h = c.motor.ld_h;
-      g.lq_h = c.motor.lq_h;
-      g.flux_wb = c.motor.flux_wb;
-      g.pole_pairs = c.motor.pole_pairs;
-      g.inertia_kgm2 = truth_inertia_ = d->total_inertia_kgm2();
-      g.friction_nms = truth_friction_ = d->total_friction_nms();
-      g.dc_link_v = c.inverter.dc_link_v;
-    } else {
-      g.k = c.first_order.k;
-      g.p = c.first_order.p;
-      g.dead_time_s = c.first_order.dead_time_s;
-    }
-    bus_.publish(truth_channel_, g);
   }
 
   template <class Sensors, class Actuation>
@@ -254,10 +217,13 @@ class plant_process {
           ex_.accept(a);
         }
       } else {
-        bus_.wait(std::chrono::microseconds(0));  // nothing to wait for: only dispatch (scenario)
+        bus_.wait(std::chrono::microseconds(0));  // nothing to wait for: only dispatch
       }
       ex_.advance();
       ++steps_done_;
+      timeouts_ = link.stats().timeouts;
+      retransmits_ = link.stats().retransmits;
+      link_rejected_ = link.stats().stale + link.stats().unexpected;
       between_steps();
       if (lockstep_config_changed_) {
         lockstep_config_changed_ = false;
@@ -265,9 +231,6 @@ class plant_process {
       }
       ex_.fill(s);
       link.publish(s);
-      timeouts_ = link.stats().timeouts;
-      retransmits_ = link.stats().retransmits;
-      link_rejected_ = link.stats().stale + link.stats().unexpected;
     }
     const auto& st = link.stats();
     link_answers_ = st.answers;
@@ -309,14 +272,14 @@ class plant_process {
     };
     publish();
     ex_.latch();  // period 0 starts now
-    std::int64_t deadline = mono_ns() + period_ns;
+    std::int64_t deadline = monotonic_ns() + period_ns;
     while (!done()) {
       // Wait on the bus (commands arrive meanwhile) until shortly before the
       // deadline, then spin: absolute deadlines, no drift.
-      for (std::int64_t now = mono_ns(); now < deadline - spin_ns; now = mono_ns())
+      for (std::int64_t now = monotonic_ns(); now < deadline - spin_ns; now = monotonic_ns())
         bus_.wait(std::chrono::microseconds((deadline - spin_ns - now) / 1000));
-      while (mono_ns() < deadline) bus_.wait(std::chrono::microseconds(0));
-      const std::int64_t late = mono_ns() - deadline;
+      while (monotonic_ns() < deadline) bus_.wait(std::chrono::microseconds(0));
+      const std::int64_t late = monotonic_ns() - deadline;
       lateness_.add(late);
       if (late >= period_ns) ++deadline_misses_;
       // Period k ends now: integrate it with the command latched at its start,
@@ -330,13 +293,99 @@ class plant_process {
       deadline += period_ns;
       // After a long stall (hypervisor, page fault) do not try to catch up by
       // running periods back to back: skip them, counted as misses.
-      const std::int64_t behind = mono_ns() - deadline;
+      const std::int64_t behind = monotonic_ns() - deadline;
       if (behind > 10 * period_ns) {
         const std::int64_t skipped = behind / period_ns;
         deadline_misses_ += skipped;
         deadline += skipped * period_ns;
       }
     }
+  }
+
+  // ---- housekeeping thread (normal priority; allocates, publishes, logs) ----
+
+  void housekeeping_loop(plant_report latest) {
+    using clock = std::chrono::steady_clock;
+    publish_status(latest);
+    publish_ground_truth(latest);
+    heartbeat_.publish(heartbeat_state(latest));
+    auto last_status = clock::now(), last_heartbeat = clock::now();
+    plant_report r;
+    while (!rt_done_.load(std::memory_order_acquire)) {
+      // Scenario commands are taken in here (2 ms keeps a scenario's latency
+      // far below one status period without a busy thread).
+      hk_bus_.wait(std::chrono::microseconds(2000));
+      bool urgent = false, truth = false;
+      while (reports_.pop(r)) {
+        latest = r;
+        urgent |= r.urgent;
+        truth |= r.truth_changed;
+      }
+      const auto now = clock::now();
+      if (urgent || now - last_status >= std::chrono::milliseconds(100)) {
+        last_status = now;
+        publish_status(latest);
+        // Also after every scenario: an orchestrator that joined after the start
+        // sends one before each experiment and so always learns the truth.
+        if (truth) publish_ground_truth(latest);
+      } else if (truth) {
+        publish_ground_truth(latest);
+      }
+      if (now - last_heartbeat >= std::chrono::seconds(1)) {
+        last_heartbeat = now;
+        heartbeat_.publish(heartbeat_state(latest));
+      }
+    }
+  }
+
+  std::string heartbeat_state(const plant_report& r) const {
+    return std::string(o_.realtime ? "realtime" : "lockstep") + " step " + std::to_string(r.step);
+  }
+
+  void publish_status(const plant_report& r) {
+    status_.utime = wall_utime();
+    status_.mode = o_.realtime ? scenario_t::MODE_REALTIME : scenario_t::MODE_LOCKSTEP;
+    status_.step = r.step;
+    status_.time_s = r.time_s;
+    status_.fault_flags = r.faults;
+    status_.trip_cause.assign(r.trip_cause.data());
+    status_.load_connected = r.load_connected ? 1 : 0;
+    status_.inverter_enabled = r.inverter_enabled ? 1 : 0;
+    status_.speed_rad_s = r.speed_rad_s;
+    status_.last_request_id = r.last_request_id;
+    status_.lockstep_timeouts = r.lockstep_timeouts;
+    status_.retransmits = r.retransmits;
+    status_.watchdog_trips = r.watchdog_trips;
+    status_.deadline_misses = r.deadline_misses;
+    status_.late_commands = r.late_commands;
+    status_.rejected_messages = r.rejected_messages + hk_bus_.total_rejections().total();
+    hk_bus_.publish(status_channel_, status_);
+  }
+
+  void publish_ground_truth(const plant_report& r) {
+    ground_truth_t g{};
+    const auto& c = o_.config;
+    g.utime = wall_utime();
+    g.preset = c.name;
+    g.machine = to_string(c.machine);
+    g.sample_time_s = c.sample_time_s;
+    g.converter_delay_steps = ex_.converter_delay_steps();  // fixed at construction
+    g.parameters_json = c.parameters_json;
+    if (r.drive) {
+      g.rs_ohm = c.motor.rs_ohm;
+      g.ld_h = c.motor.ld_h;
+      g.lq_h = c.motor.lq_h;
+      g.flux_wb = c.motor.flux_wb;
+      g.pole_pairs = c.motor.pole_pairs;
+      g.inertia_kgm2 = r.inertia_kgm2;
+      g.friction_nms = r.friction_nms;
+      g.dc_link_v = c.inverter.dc_link_v;
+    } else {
+      g.k = c.first_order.k;
+      g.p = c.first_order.p;
+      g.dead_time_s = c.first_order.dead_time_s;
+    }
+    hk_bus_.publish(truth_channel_, g);
   }
 
   nlohmann::json summary(double elapsed_s) const {
@@ -352,11 +401,12 @@ class plant_process {
         {"answers_accepted", c.accepted},
         {"late_commands", c.late_commands},
         {"rejected_commands", c.rejected},
-        {"bus_rejected_messages", bus_.total_rejections().total()},
+        {"bus_rejected_messages", bus_.total_rejections().total() + hk_bus_.total_rejections().total()},
         {"faults", ex_.faults()},
         {"trip_cause", ex_.drive() ? ex_.drive()->trip_cause() : ""},
         {"scenario_mode_mismatches", mode_mismatches_},
-        {"scenarios_dropped", inbox_.dropped},
+        {"scenarios_dropped", scenarios_.dropped()},
+        {"reports_dropped", reports_.dropped()},
     };
     if (o_.realtime) {
       j["deadline_misses"] = deadline_misses_;
@@ -378,19 +428,23 @@ class plant_process {
   }
 
   run_options o_;
-  bool lockstep_config_changed_ = false;  // a scenario changed timeout_us / watchdog_timeouts
   std::ostream& err_;
-  bus::lcm_bus bus_;
+  bus::lcm_bus bus_;     // real-time thread: sensors and actuation only
+  bus::lcm_bus hk_bus_;  // housekeeping thread: scenario, status, truth, heartbeat
   plant_executive ex_;
   bus::heartbeat_publisher heartbeat_;
   std::string status_channel_, truth_channel_;
-  scenario_inbox inbox_;
-  plant_status_t status_{};
-  std::string hb_state_;
-  std::chrono::steady_clock::time_point last_status_{}, last_heartbeat_{};
-  bool heartbeat_sent_ = false;
+  realtime::spsc_queue<scenario_t, 16> scenarios_;      // housekeeping -> real-time
+  realtime::spsc_queue<plant_report, 256> reports_;     // real-time -> housekeeping
+  std::atomic<bool> rt_done_{false};
+  plant_status_t status_{};  // housekeeping thread only (strings)
+
+  // Real-time thread only.
+  bool lockstep_config_changed_ = false;  // a scenario changed timeout_us / watchdog_timeouts
+  std::int64_t last_report_ns_ = 0;
+  std::int64_t last_request_id_ = 0;
   std::int32_t last_faults_ = 0;
-  double truth_inertia_ = 0, truth_friction_ = 0;
+  double reported_inertia_ = 0, reported_friction_ = 0;
   std::int64_t steps_done_ = 0;
   std::int64_t timeouts_ = 0, retransmits_ = 0, watchdog_trips_ = 0, deadline_misses_ = 0;
   std::int64_t link_answers_ = 0, link_duplicates_ = 0, link_stale_ = 0, link_unexpected_ = 0;

@@ -3,6 +3,7 @@
 // whole: the loop inside is (it waits in exactly one place per step, bounded).
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <iosfwd>
 #include <string>
@@ -16,7 +17,8 @@ struct run_options {
   std::string rig_id;
   bool realtime = false;
   std::string lcm_url;
-  std::int64_t steps = -1;        // end after this many steps (-1: run until SIGINT/SIGTERM)
+  std::int64_t steps = -1;        // end after this many steps (-1: run until *stop)
+  const std::atomic<bool>* stop = nullptr;  // raised by the executable's signal handler (never owned here)
   std::uint64_t seed = 1;         // run seed of the sensor noise
   int timeout_us = 20000;         // lockstep: wait before re-publishing
   int watchdog_timeouts = 25;     // lockstep: consecutive timeouts before the watchdog trips
@@ -25,7 +27,7 @@ struct run_options {
   int spin_us = 50;               // realtime: spin this long before each deadline
 };
 
-/// Runs until `steps` are done or a signal; prints the JSON summary on `out`.
+/// Runs until `steps` are done or *stop; prints the JSON summary on `out`.
 /// Returns the process exit code.
 int run_plant(const run_options& o, std::ostream& out, std::ostream& err);
 

@@ -356,7 +356,7 @@ std::string new_campaign_id() {
   return id.str();
 }
 
-campaign_outcome run_campaign(const campaign_request& req, const std::string& lcm_url, run_store* store,
+campaign_outcome run_campaign(const campaign_request& req, const std::string& lcm_url, store::run_store* store,
                               const campaign_observer& observer, const std::atomic<bool>& stop,
                               const std::string& campaign_id) {
   campaign_outcome out;

@@ -13,7 +13,7 @@
 #include <string>
 #include <vector>
 
-#include "rig/store.hpp"
+#include "store/run_store.hpp"
 
 namespace relayrig::rig {
 
@@ -65,7 +65,7 @@ std::string new_campaign_id();
 
 // Runs one campaign; bounded in time by experiment_timeout_s per experiment.
 // `store` may be null (nothing kept); an empty campaign_id gets a new one.
-campaign_outcome run_campaign(const campaign_request& request, const std::string& lcm_url, run_store* store,
+campaign_outcome run_campaign(const campaign_request& request, const std::string& lcm_url, store::run_store* store,
                               const campaign_observer& observer, const std::atomic<bool>& stop,
                               const std::string& campaign_id = {});
 

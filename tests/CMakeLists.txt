@@ -4,7 +4,10 @@
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
 add_subdirectory(support)
 # Folders to build tests for (all by default; a subset speeds up work on one part).
-set(RELAYRIG_TEST_FOLDERS "bus;firmware;tuner;plantsim;rig;web" CACHE STRING "test folders to build")
+# -DRELAYRIG_TEST_FOLDERS="bus;rig" builds only those.
+if(NOT DEFINED RELAYRIG_TEST_FOLDERS)
+  set(RELAYRIG_TEST_FOLDERS "bus;firmware;tuner;plantsim;store;rig;web")
+endif()
 foreach(dir IN LISTS RELAYRIG_TEST_FOLDERS)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})

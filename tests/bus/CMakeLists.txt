@@ -8,7 +8,7 @@ target_compile_definitions(test_bus PRIVATE RELAYRIG_BUS_TEST_PEER="$<TARGET_FIL
 add_dependencies(test_bus bus_test_peer)
 gtest_discover_tests(test_bus DISCOVERY_TIMEOUT 30)
 
-add_executable(test_bus_allocations test_codec_allocations.cpp)
+add_executable(test_bus_allocations test_codec_allocations.cpp test_lockstep_allocations.cpp)
 target_link_libraries(test_bus_allocations PRIVATE relayrig_bus relayrig_alloc_counter GTest::gtest_main)
 target_include_directories(test_bus_allocations PRIVATE ${CMAKE_SOURCE_DIR}/tests)
 gtest_discover_tests(test_bus_allocations)

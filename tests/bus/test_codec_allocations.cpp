@@ -33,7 +33,7 @@ TEST(RealTimeCodec, ScalarSensorsAllocateNothing) { encode_decode_many<scalar_se
 TEST(RealTimeCodec, ScalarActuationAllocatesNothing) { encode_decode_many<scalar_actuation_t>(10000); }
 TEST(RealTimeCodec, TestRecordAllocatesNothing) { encode_decode_many<test_record_t>(1000); }
 
-TEST(AllocationCounter, CountsAHeapAllocation) {
+TEST(AllocationGuard, CountsAnOperatorNew) {
   // The guard itself must be able to fail.
   testing::allocation_scope scope;
   int* volatile p = new int(3);  // volatile: the compiler may not elide the allocation

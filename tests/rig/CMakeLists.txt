@@ -1,4 +1,4 @@
-add_executable(test_rig test_store_and_metrics.cpp)
+add_executable(test_rig test_step_metrics_and_request.cpp)
 target_link_libraries(test_rig PRIVATE relayrig_rig GTest::gtest_main)
 gtest_discover_tests(test_rig)
 

@@ -12,27 +12,27 @@
 #include <thread>
 
 #include "rig/campaign.hpp"
-#include "rig/store.hpp"
+#include "store/run_store.hpp"
 
 namespace relayrig::web {
 class server;
 }
 
-namespace relayrig::rig {
+namespace relayrig::dashboard {
 
-struct dashboard_options {
+struct backend_options {
   std::string lcm_url;
   std::string address = "127.0.0.1";
   unsigned short port = 8080;  // 0 = any free port
   std::string static_dir;      // "" = the dashboard staged in the build tree
 };
 
-class dashboard {
+class backend {
  public:
-  dashboard(dashboard_options options, run_store& store);
-  ~dashboard();
-  dashboard(const dashboard&) = delete;
-  dashboard& operator=(const dashboard&) = delete;
+  backend(backend_options options, store::run_store& store);
+  ~backend();
+  backend(const backend&) = delete;
+  backend& operator=(const backend&) = delete;
 
   void start();  // binds the port (throws naming it) and starts the bus listener
   void stop();   // stops campaigns, the listener and the server
@@ -40,7 +40,7 @@ class dashboard {
 
   // Starts a campaign in the background; returns its id. Throws
   // std::invalid_argument for a bad request, std::runtime_error if the rig is busy.
-  std::string start_campaign(const campaign_request& request);
+  std::string start_campaign(const rig::campaign_request& request);
   bool campaign_running(const std::string& rig_id) const;
   // Waits (bounded) for every running campaign to end.
   void join_campaigns();
@@ -49,8 +49,8 @@ class dashboard {
   void listen_bus();
   void broadcast(const nlohmann::json& frame);
 
-  dashboard_options options_;
-  run_store& store_;
+  backend_options options_;
+  store::run_store& store_;
   std::unique_ptr<web::server> server_;
   std::atomic<bool> stop_{false};
   std::thread bus_thread_;
@@ -60,4 +60,4 @@ class dashboard {
   std::map<std::string, bool> running_;           // by rig id
 };
 
-}  // namespace relayrig::rig
+}  // namespace relayrig::dashboard

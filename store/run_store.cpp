@@ -1,11 +1,11 @@
-#include "rig/store.hpp"
+#include "store/run_store.hpp"
 
 #include <sqlite3.h>
 
 #include <chrono>
 #include <ctime>
 
-namespace relayrig::rig {
+namespace relayrig::store {
 namespace {
 
 // RAII statement with positional binding; errors name the statement's SQL.
@@ -167,4 +167,4 @@ std::optional<nlohmann::json> run_store::record(std::int64_t run_id, int index, 
   return parse_or_null(st.text(0));
 }
 
-}  // namespace relayrig::rig
+}  // namespace relayrig::store

@@ -3,18 +3,24 @@
 // plant's sensors in lockstep (phase or single-channel messages, whichever the
 // plant sends), takes mode commands on CTRL_CMD and acknowledges them on
 // CTRL_ACK, streams the full-rate test record on RECORD and a heartbeat.
+//
+// Threads: the calling thread is the real-time one. It owns an LCM instance that
+// carries only sensors, actuation and the test record, and does nothing but the
+// step, the record and the latching of commands at a step boundary. A
+// housekeeping thread owns a second LCM instance for commands, acknowledgements
+// and the heartbeat; the two meet in wait-free queues (realtime/spsc_queue.hpp).
 #include <atomic>
 #include <cstdint>
 #include <string>
 
 #include "firmware/controller.hpp"
 
-namespace relayrig::rig {
+namespace relayrig::firmware {
 
-struct ctrl_service_options {
+struct service_options {
   std::string rig_id;
   std::string lcm_url;
-  firmware::controller_config firmware{};
+  controller_config firmware{};
   // Stop after this many control steps (0 = run until stopped); for tests/benchmarks.
   std::int64_t max_steps = 0;
   // Stop after this long without any sensor message once stepping began (0 = never) [s].
@@ -24,7 +30,7 @@ struct ctrl_service_options {
   bool realtime_plant = false;
 };
 
-struct ctrl_service_summary {
+struct service_summary {
   std::int64_t steps = 0;
   std::int64_t resent = 0;       // cached answers re-sent (plant retransmits)
   std::int64_t ahead = 0;        // sensors that arrived before the expected step
@@ -35,6 +41,6 @@ struct ctrl_service_summary {
 };
 
 // Runs until `stop` becomes true, max_steps are done or the idle timeout expires.
-ctrl_service_summary run_ctrl_service(const ctrl_service_options& options, const std::atomic<bool>& stop);
+service_summary run_service(const service_options& options, const std::atomic<bool>& stop);
 
-}  // namespace relayrig::rig
+}  // namespace relayrig::firmware

@@ -1,7 +1,7 @@
 #pragma once
 // Every tuning run, stored in a SQLite file: what was asked, every identified
 // point with its design and validation, and the raw test records, so that a
-// run can be shown, compared and replayed later (docs/store.md). Thread-safe:
+// run can be shown, compared and replayed later (docs/architecture.md, "Run store"). Thread-safe:
 // the campaign writes while the web server reads.
 #include <nlohmann/json.hpp>
 
@@ -13,7 +13,7 @@
 
 struct sqlite3;
 
-namespace relayrig::rig {
+namespace relayrig::store {
 
 struct store_error : std::runtime_error {
   using std::runtime_error::runtime_error;
@@ -54,4 +54,4 @@ class run_store {
   mutable std::mutex mutex_;
 };
 
-}  // namespace relayrig::rig
+}  // namespace relayrig::store

@@ -1,4 +1,3 @@
-#include "rig/demo.hpp"
 
 #include <chrono>
 #include <cstdio>
@@ -6,12 +5,13 @@
 #include <thread>
 
 #include "bus/contract.hpp"
+#include "dashboard/backend.hpp"
 #include "rig/campaign.hpp"
 #include "rig/child_process.hpp"
-#include "rig/dashboard.hpp"
-#include "rig/store.hpp"
+#include "rig/cli/commands.hpp"
+#include "store/run_store.hpp"
 
-namespace relayrig::rig {
+namespace relayrig::rig::cli {
 namespace {
 
 struct server_flags {
@@ -37,14 +37,14 @@ void wait_until_stopped(const std::atomic<bool>& stop, std::chrono::milliseconds
 
 }  // namespace
 
-void add_demo_command(CLI::App& app, const std::atomic<bool>& stop) {
+void add_dashboard_commands(CLI::App& app, const std::atomic<bool>& stop) {
   // rig serve: the dashboard and its back end alone, for rigs that run elsewhere.
   auto serve_flags = std::make_shared<server_flags>();
   auto* serve = app.add_subcommand("serve", "Serve the dashboard for the rigs on the bus (Ctrl-C stops)");
   add_server_flags(serve, *serve_flags);
   serve->callback([serve_flags, &stop] {
-    run_store store(serve_flags->store_path);
-    dashboard board({serve_flags->lcm_url, serve_flags->address, serve_flags->port, serve_flags->static_dir}, store);
+    store::run_store store(serve_flags->store_path);
+    dashboard::backend board({serve_flags->lcm_url, serve_flags->address, serve_flags->port, serve_flags->static_dir}, store);
     board.start();
     std::fprintf(stderr, "rig serve: dashboard on http://%s:%u, bus %s, runs in %s\n", serve_flags->address.c_str(),
                  board.port(), serve_flags->lcm_url.c_str(), serve_flags->store_path.c_str());
@@ -67,8 +67,8 @@ void add_demo_command(CLI::App& app, const std::atomic<bool>& stop) {
     if (!bus::valid_rig_id(*rig_id)) throw CLI::ValidationError("--rig-id", "expected 1-32 characters of [A-Za-z0-9_-]");
     const auto started = std::chrono::steady_clock::now();
     const std::string bin = executable_dir();
-    run_store store(f->store_path);
-    dashboard board({f->lcm_url, f->address, f->port, f->static_dir}, store);
+    store::run_store store(f->store_path);
+    dashboard::backend board({f->lcm_url, f->address, f->port, f->static_dir}, store);
     board.start();
     std::fprintf(stderr,
                  "rig demo: dashboard on http://%s:%u — rig '%s' (%s) on %s; runs kept in %s; Ctrl-C stops\n",
@@ -101,4 +101,4 @@ void add_demo_command(CLI::App& app, const std::atomic<bool>& stop) {
   });
 }
 
-}  // namespace relayrig::rig
+}  // namespace relayrig::rig::cli

@@ -1,4 +1,4 @@
-#include "rig/commands.hpp"
+#include "rig/cli/commands.hpp"
 
 #include <cstdio>
 #include <fstream>
@@ -7,10 +7,9 @@
 
 #include "bus/contract.hpp"
 #include "rig/campaign.hpp"
-#include "rig/demo.hpp"
-#include "rig/store.hpp"
+#include "store/run_store.hpp"
 
-namespace relayrig::rig {
+namespace relayrig::rig::cli {
 namespace {
 
 using json = nlohmann::json;
@@ -58,7 +57,7 @@ json request_from_flags(const tune_flags& f) {
 
 }  // namespace
 
-void add_commands(CLI::App& app, const std::atomic<bool>& stop) {
+void add_tune_command(CLI::App& app, const std::atomic<bool>& stop) {
   auto flags = std::make_shared<tune_flags>();
   auto* tune = app.add_subcommand("tune", "Run a relay tuning campaign on a rig over the bus and print the result as JSON");
   tune->add_option("--rig-id", flags->rig_id, "rig to tune (channels RIG.<id>.*)");
@@ -81,8 +80,8 @@ void add_commands(CLI::App& app, const std::atomic<bool>& stop) {
     } catch (const std::invalid_argument& e) {
       throw CLI::ValidationError(e.what());
     }
-    std::unique_ptr<run_store> store;
-    if (!flags->store_path.empty()) store = std::make_unique<run_store>(flags->store_path);
+    std::unique_ptr<store::run_store> store;
+    if (!flags->store_path.empty()) store = std::make_unique<store::run_store>(flags->store_path);
     campaign_observer obs;
     obs.on_event = [](const std::string& kind, int point, const json& payload) {
       std::fprintf(stderr, "rig tune: %s%s %s\n", kind.c_str(),
@@ -94,7 +93,6 @@ void add_commands(CLI::App& app, const std::atomic<bool>& stop) {
     std::printf("%s\n", j.dump(2).c_str());
     if (out.status == "failed") throw std::runtime_error("campaign failed: " + out.error);
   });
-  add_demo_command(app, stop);
 }
 
-}  // namespace relayrig::rig
+}  // namespace relayrig::rig::cli

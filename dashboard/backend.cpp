@@ -1,4 +1,4 @@
-#include "rig/dashboard.hpp"
+#include "dashboard/backend.hpp"
 
 #include <chrono>
 #include <cstdio>
@@ -12,7 +12,7 @@
 #include "web/server.hpp"
 #include "web/static_files.hpp"
 
-namespace relayrig::rig {
+namespace relayrig::dashboard {
 namespace {
 
 using json = nlohmann::json;
@@ -44,7 +44,7 @@ json with_plots(json details) {
 
 }  // namespace
 
-dashboard::dashboard(dashboard_options options, run_store& store) : options_(std::move(options)), store_(store) {
+backend::backend(backend_options options, store::run_store& store) : options_(std::move(options)), store_(store) {
   web::server_options so;
   so.address = options_.address;
   so.port = options_.port;
@@ -89,7 +89,7 @@ dashboard::dashboard(dashboard_options options, run_store& store) : options_(std
     const json body = json::parse(r.body, nullptr, false);
     if (body.is_discarded()) return error_reply(400, "body: expected a JSON object");
     try {
-      const campaign_request req = campaign_request::from_json(body);
+      const rig::campaign_request req = rig::campaign_request::from_json(body);
       return reply(202, {{"campaign_id", start_campaign(req)}, {"rig_id", req.rig_id}});
     } catch (const std::invalid_argument& e) {
       return error_reply(400, e.what());
@@ -105,35 +105,35 @@ dashboard::dashboard(dashboard_options options, run_store& store) : options_(std
   });
 }
 
-dashboard::~dashboard() { stop(); }
+backend::~backend() { stop(); }
 
-void dashboard::start() {
+void backend::start() {
   server_->start();
   bus_thread_ = std::thread([this] { listen_bus(); });
 }
 
-unsigned short dashboard::port() const { return server_->port(); }
+unsigned short backend::port() const { return server_->port(); }
 
-void dashboard::stop() {
+void backend::stop() {
   if (stop_.exchange(true)) return;
   join_campaigns();
   if (bus_thread_.joinable()) bus_thread_.join();
   server_->stop();
 }
 
-void dashboard::broadcast(const json& frame) { server_->broadcast(frame.dump()); }
+void backend::broadcast(const json& frame) { server_->broadcast(frame.dump()); }
 
-std::string dashboard::start_campaign(const campaign_request& request) {
+std::string backend::start_campaign(const rig::campaign_request& request) {
   std::lock_guard lock(mutex_);
   if (stop_.load()) throw std::runtime_error("server: stopping");
   if (running_[request.rig_id])
     throw std::runtime_error("rig_id: a campaign is already running on rig '" + request.rig_id + "'");
   if (auto it = campaigns_.find(request.rig_id); it != campaigns_.end() && it->second.joinable()) it->second.join();
-  const std::string id = new_campaign_id();
+  const std::string id = rig::new_campaign_id();
   running_[request.rig_id] = true;
   campaigns_[request.rig_id] = std::thread([this, request, id] {
-    campaign_observer obs;  // events and scope reach the browsers through the bus listener
-    const auto out = run_campaign(request, options_.lcm_url, &store_, obs, stop_, id);
+    rig::campaign_observer obs;  // events and scope reach the browsers through the bus listener
+    const auto out = rig::run_campaign(request, options_.lcm_url, &store_, obs, stop_, id);
     std::fprintf(stderr, "rig: campaign %s on %s %s%s%s\n", id.c_str(), request.rig_id.c_str(), out.status.c_str(),
                  out.error.empty() ? "" : ": ", out.error.c_str());
     std::lock_guard l(mutex_);
@@ -142,13 +142,13 @@ std::string dashboard::start_campaign(const campaign_request& request) {
   return id;
 }
 
-bool dashboard::campaign_running(const std::string& rig_id) const {
+bool backend::campaign_running(const std::string& rig_id) const {
   std::lock_guard lock(mutex_);
   auto it = running_.find(rig_id);
   return it != running_.end() && it->second;
 }
 
-void dashboard::join_campaigns() {
+void backend::join_campaigns() {
   std::map<std::string, std::thread> threads;
   {
     std::lock_guard lock(mutex_);
@@ -158,7 +158,7 @@ void dashboard::join_campaigns() {
     if (t.joinable()) t.join();
 }
 
-void dashboard::listen_bus() {
+void backend::listen_bus() {
   bus::lcm_bus lcm(options_.lcm_url);
   bus::heartbeat_monitor monitor(lcm);
   lcm.subscribe_matching<tuning_event_t>("RIG\\.[A-Za-z0-9_-]+\\.EVENTS", [this](const tuning_event_t& e, const bus::message_info&) {
@@ -214,4 +214,4 @@ void dashboard::listen_bus() {
   }
 }
 
-}  // namespace relayrig::rig
+}  // namespace relayrig::dashboard

@@ -1,0 +1,50 @@
+#include "firmware/command_gate.hpp"
+
+namespace relayrig::firmware {
+
+command_gate::command_gate(const controller_config& config)
+    : cfg_(config), in_force_(initial_command()) {}
+
+void command_gate::fill_common(const ctrl_command_t& cmd, ctrl_ack_t& ack) const {
+  ack.request_id = cmd.request_id;
+  ack.current_sample_time_s = cfg_.current_sample_time_s;
+  ack.speed_sample_time_s = cfg_.current_sample_time_s * cfg_.speed_loop_divider;
+}
+
+command_gate::verdict command_gate::take(const ctrl_command_t& cmd, ctrl_ack_t& ack) {
+  if (have_last_ack_ && cmd.request_id == last_ack_.request_id) {
+    // A repeated command (the sender missed our acknowledgement): answer again,
+    // apply nothing a second time.
+    ack = last_ack_;
+    return verdict::answer;
+  }
+  if (have_in_flight_ && cmd.request_id == in_flight_) return verdict::in_flight;
+  const std::string reason = validate(cmd);
+  if (reason.empty()) {
+    in_flight_ = cmd.request_id;
+    have_in_flight_ = true;
+    return verdict::hand_on;
+  }
+  fill_common(cmd, ack);
+  ack.accepted = 0;
+  ack.reason = reason;
+  ack.effective_step = 0;
+  ack.applied = in_force_;
+  last_ack_ = ack;
+  have_last_ack_ = true;
+  return verdict::answer;
+}
+
+void command_gate::accepted(const ctrl_command_t& cmd, std::int64_t effective_step, ctrl_ack_t& ack) {
+  fill_common(cmd, ack);
+  ack.accepted = 1;
+  ack.reason.clear();
+  ack.effective_step = effective_step;
+  ack.applied = cmd;
+  in_force_ = cmd;
+  last_ack_ = ack;
+  have_last_ack_ = true;
+  if (have_in_flight_ && in_flight_ == cmd.request_id) have_in_flight_ = false;
+}
+
+}  // namespace relayrig::firmware

@@ -1,0 +1,42 @@
+#pragma once
+// The controller's answer to ctrl_command_t, outside the real-time step
+// (docs/lcm-contract.md, "Commands"): a repeated request_id gets the cached
+// acknowledgement again and is applied only once; an invalid command is refused
+// with "<field>: <what was expected>"; a valid one is handed to
+// controller::accept() (real-time safe, at a step boundary), and its
+// acknowledgement is composed once the controller has taken it. Not real-time
+// safe (validation builds strings): the controller service runs it on its
+// housekeeping thread.
+#include <cstdint>
+
+#include "firmware/config.hpp"
+#include "relayrig/ctrl_ack_t.hpp"
+
+namespace relayrig::firmware {
+
+class command_gate {
+ public:
+  explicit command_gate(const controller_config& config);
+
+  enum class verdict {
+    hand_on,    // new and valid: give it to controller::accept(), then call accepted()
+    answer,     // `ack` holds the answer to publish (the cached one again, or a refusal)
+    in_flight,  // a repeat of a command handed on but not yet accepted: its answer is coming
+  };
+  verdict take(const ctrl_command_t& cmd, ctrl_ack_t& ack);
+
+  // The acknowledgement of `cmd`, accepted by the controller from `effective_step`.
+  void accepted(const ctrl_command_t& cmd, std::int64_t effective_step, ctrl_ack_t& ack);
+
+ private:
+  void fill_common(const ctrl_command_t& cmd, ctrl_ack_t& ack) const;
+
+  controller_config cfg_;
+  ctrl_command_t in_force_;     // the settings after the last accepted command
+  ctrl_ack_t last_ack_{};       // answer to the last command, re-sent for a repeated request_id
+  bool have_last_ack_ = false;
+  std::int64_t in_flight_ = 0;  // request_id handed on and not yet accepted (0 = none)
+  bool have_in_flight_ = false;
+};
+
+}  // namespace relayrig::firmware

@@ -1,0 +1,25 @@
+#pragma once
+// What the emulated firmware is built for, and what it accepts as a command.
+#include <string>
+
+#include "relayrig/ctrl_command_t.hpp"
+
+namespace relayrig::firmware {
+
+struct controller_config {
+  double current_sample_time_s = 80e-6;  // T_s of the current loop (seed 1 section 4.2)
+  int speed_loop_divider = 50;           // speed loop every 50 current periods = 4 ms
+  int pole_pairs = 10;                   // nameplate value the firmware is built with
+  // Angle advance applied in the inverse Park transform, in periods of the
+  // current loop: 1.5 compensates the one-period converter delay plus half a
+  // period of the PWM average.
+  double angle_advance_periods = 1.5;
+};
+
+// Why a command was refused: "<field>: <what was expected>", empty if valid.
+std::string validate(const ctrl_command_t& command);
+
+// The settings before any command: disabled, unit limits.
+ctrl_command_t initial_command();
+
+}  // namespace relayrig::firmware

@@ -1,0 +1,25 @@
+#pragma once
+// The two clocks of the rig. Both are real-time safe (vDSO reads, no system
+// call on Linux x86-64).
+#include <time.h>
+
+#include <cstdint>
+
+namespace relayrig::realtime {
+
+// [us] wall-clock time (CLOCK_REALTIME), the `utime` stamp of every message the
+// contract sends that is not plant time (docs/lcm-contract.md).
+inline std::int64_t wall_utime() {
+  timespec ts{};
+  clock_gettime(CLOCK_REALTIME, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1000000 + ts.tv_nsec / 1000;
+}
+
+// [ns] monotonic time (CLOCK_MONOTONIC), for deadlines and latencies.
+inline std::int64_t monotonic_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1000000000 + ts.tv_nsec;
+}
+
+}  // namespace relayrig::realtime

@@ -1,0 +1,17 @@
+#pragma once
+// The subcommands of the `rig` executable; each registers its flags and its
+// callback on `app`. `stop` becomes true on SIGINT/SIGTERM (rig/cli/main.cpp).
+#include <CLI/CLI.hpp>
+
+#include <atomic>
+
+namespace relayrig::rig::cli {
+// rig ctrl: the emulated controller under test (firmware/service.hpp).
+void add_ctrl_command(CLI::App& app, const std::atomic<bool>& stop);
+// rig tune: a relay tuning campaign on a rig over the bus.
+void add_tune_command(CLI::App& app, const std::atomic<bool>& stop);
+// rig serve: the dashboard's back end for the rigs on the bus.
+// rig demo: plantsim + rig ctrl as separate processes on the bus, the dashboard,
+// and tuning campaigns one after the other, every run kept in a SQLite store.
+void add_dashboard_commands(CLI::App& app, const std::atomic<bool>& stop);
+}  // namespace relayrig::rig::cli

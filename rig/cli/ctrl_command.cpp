@@ -1,0 +1,46 @@
+// rig ctrl: the emulated DSP firmware on the bus, as a user starts it. The
+// service itself lives beside the firmware (firmware/service.hpp); this is only
+// its command line.
+#include <cstdio>
+
+#include "bus/contract.hpp"
+#include "firmware/service.hpp"
+#include "rig/cli/commands.hpp"
+
+namespace relayrig::rig::cli {
+
+void add_ctrl_command(CLI::App& app, const std::atomic<bool>& stop) {
+  auto ctrl = std::make_shared<firmware::service_options>();
+  ctrl->lcm_url = bus::kDefaultLcmUrl;
+  auto* cmd = app.add_subcommand("ctrl", "Run the emulated DSP firmware (controller under test) on the bus");
+  cmd->add_option("--rig-id", ctrl->rig_id, "rig id (channels RIG.<id>.*)")->required();
+  cmd->add_option("--lcm-url", ctrl->lcm_url, "LCM provider URL")->capture_default_str();
+  cmd->add_option("--pole-pairs", ctrl->firmware.pole_pairs, "pole pairs the firmware is built for")
+      ->check(CLI::Range(1, 100))
+      ->capture_default_str();
+  cmd->add_option("--ts", ctrl->firmware.current_sample_time_s, "current-loop sample time [s]")
+      ->check(CLI::Range(1e-6, 1.0))
+      ->capture_default_str();
+  cmd->add_option("--speed-divider", ctrl->firmware.speed_loop_divider, "current periods per speed period")
+      ->check(CLI::Range(1, 10000))
+      ->capture_default_str();
+  cmd->add_option("--max-steps", ctrl->max_steps, "stop after this many steps (0 = run until stopped)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--idle-exit", ctrl->idle_exit_s, "stop after this long without sensors once stepping [s]")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_flag("--realtime", ctrl->realtime_plant,
+                "the plant is paced by the wall clock: answer the newest sensors, skip lost steps");
+  cmd->callback([ctrl, &stop] {
+    if (!bus::valid_rig_id(ctrl->rig_id))
+      throw CLI::ValidationError("--rig-id", "expected 1-32 characters of [A-Za-z0-9_-], got '" + ctrl->rig_id + "'");
+    const auto s = firmware::run_service(*ctrl, stop);
+    std::printf(
+        "{\"steps\":%lld,\"resent\":%lld,\"ahead\":%lld,\"commands\":%lld,\"refused\":%lld,\"record_blocks\":%lld,"
+        "\"rejected_messages\":%lld}\n",
+        static_cast<long long>(s.steps), static_cast<long long>(s.resent), static_cast<long long>(s.ahead),
+        static_cast<long long>(s.commands), static_cast<long long>(s.refused), static_cast<long long>(s.record_blocks),
+        static_cast<long long>(s.rejected_messages));
+  });
+}
+
+}  // namespace relayrig::rig::cli
