@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <optional>
 #include <ostream>
 #include <thread>
 
@@ -85,9 +86,10 @@ struct plant_report {
 /// meet in two wait-free queues: scenarios in (applied at a step boundary),
 /// reports out (~100 Hz and at every change). Nothing on the real-time thread
 /// allocates, locks or logs.
-class plant_process {
- public:
-  plant_process(const run_options& o, std::ostream& err)
+}  // namespace
+
+struct plant_process::impl {
+  impl(const run_options& o, std::ostream& err)
       : o_(o),
         err_(err),
         bus_(o.lcm_url),
@@ -103,29 +105,50 @@ class plant_process {
     status_.sample_time_s = o.config.sample_time_s;
   }
 
-  int run(std::ostream& out) {
+  void start_housekeeping() {
     const plant_report initial = report(true, true);
-    std::thread housekeeping([this, initial] { housekeeping_loop(initial); });
-    const auto t0 = std::chrono::steady_clock::now();
-    if (ex_.scalar()) {
-      o_.realtime ? realtime_loop<scalar_sensors_t, scalar_actuation_t>(bus::channel_name::kScalarSensors,
-                                                                       bus::channel_name::kScalarActuation)
-                  : lockstep_loop<scalar_sensors_t, scalar_actuation_t>(bus::channel_name::kScalarSensors,
-                                                                       bus::channel_name::kScalarActuation);
-    } else {
-      o_.realtime ? realtime_loop<phase_sensors_t, phase_actuation_t>(bus::channel_name::kSensors,
-                                                                     bus::channel_name::kActuation)
-                  : lockstep_loop<phase_sensors_t, phase_actuation_t>(bus::channel_name::kSensors,
-                                                                     bus::channel_name::kActuation);
-    }
-    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    rt_done_.store(false, std::memory_order_release);
+    housekeeping_ = std::thread([this, initial] { housekeeping_loop(initial); });
+  }
+
+  void stop_housekeeping() {
+    if (!housekeeping_.joinable()) return;
     rt_done_.store(true, std::memory_order_release);
-    housekeeping.join();
+    housekeeping_.join();
     // The last word after the loop, from this thread now that it is alone.
     publish_status(report(true, false));
+  }
+
+  int run(std::ostream& out) {
+    start_housekeeping();
+    const auto t0 = std::chrono::steady_clock::now();
+    if (o_.realtime) {
+      ex_.scalar() ? realtime_loop<scalar_sensors_t, scalar_actuation_t>(bus::channel_name::kScalarSensors,
+                                                                        bus::channel_name::kScalarActuation)
+                   : realtime_loop<phase_sensors_t, phase_actuation_t>(bus::channel_name::kSensors,
+                                                                      bus::channel_name::kActuation);
+    } else {
+      begin_lockstep();
+      while (!done()) lockstep_step();
+      end_lockstep();
+    }
+    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    stop_housekeeping();
     out << summary(elapsed).dump(2) << "\n";
     return 0;
   }
+
+  void begin_lockstep() {
+    if (ex_.scalar())
+      begin(scalar_session_.emplace(bus_, bus::channel(o_.rig_id, bus::channel_name::kScalarSensors),
+                                    bus::channel(o_.rig_id, bus::channel_name::kScalarActuation), lockstep_config()));
+    else
+      begin(phase_session_.emplace(bus_, bus::channel(o_.rig_id, bus::channel_name::kSensors),
+                                   bus::channel(o_.rig_id, bus::channel_name::kActuation), lockstep_config()));
+  }
+  void lockstep_step() { ex_.scalar() ? step(*scalar_session_) : step(*phase_session_); }
+  void end_lockstep() { ex_.scalar() ? end(*scalar_session_) : end(*phase_session_); }
+  std::int64_t steps_done() const { return steps_done_; }
 
  private:
   bool done() const {
@@ -195,44 +218,59 @@ class plant_process {
     }
   }
 
+  bus::lockstep_config lockstep_config() const {
+    return {std::chrono::microseconds(o_.timeout_us), o_.watchdog_timeouts};
+  }
+
   template <class Sensors, class Actuation>
-  void lockstep_loop(std::string_view sensors_name, std::string_view actuation_name) {
-    bus::lockstep_config lc;
-    lc.timeout = std::chrono::microseconds(o_.timeout_us);
-    lc.watchdog_timeouts = o_.watchdog_timeouts;
-    bus::lockstep_plant_link<Sensors, Actuation> link(bus_, bus::channel(o_.rig_id, sensors_name),
-                                                      bus::channel(o_.rig_id, actuation_name), lc);
-    Sensors s{};
-    Actuation a{};
-    ex_.fill(s);
-    link.publish(s);
-    while (!done()) {
-      const std::int64_t j = ex_.awaited_answer();
-      if (j >= 0 && !ex_.command_ready()) {
-        // The single bounded wait of the step (retransmits inside on timeout).
-        if (link.wait_for_answer(j, a) == bus::wait_status::watchdog) {
-          ++watchdog_trips_;
-          ex_.watchdog();
-        } else {
-          ex_.accept(a);
-        }
+  struct lockstep_session {
+    lockstep_session(bus::lcm_bus& bus, std::string sensors_channel, std::string actuation_channel,
+                     bus::lockstep_config config)
+        : link(bus, std::move(sensors_channel), std::move(actuation_channel), config) {}
+    bus::lockstep_plant_link<Sensors, Actuation> link;
+    Sensors sensors{};
+    Actuation answer{};
+  };
+
+  template <class Session>
+  void begin(Session& ls) {
+    ex_.fill(ls.sensors);
+    ls.link.publish(ls.sensors);
+  }
+
+  /// One step of the lockstep loop: the bounded wait for the command the step
+  /// needs, the step, the step boundary, the next sensors. Real-time safe.
+  template <class Session>
+  void step(Session& ls) {
+    const std::int64_t j = ex_.awaited_answer();
+    if (j >= 0 && !ex_.command_ready()) {
+      // The single bounded wait of the step (retransmits inside on timeout).
+      if (ls.link.wait_for_answer(j, ls.answer) == bus::wait_status::watchdog) {
+        ++watchdog_trips_;
+        ex_.watchdog();
       } else {
-        bus_.wait(std::chrono::microseconds(0));  // nothing to wait for: only dispatch
+        ex_.accept(ls.answer);
       }
-      ex_.advance();
-      ++steps_done_;
-      timeouts_ = link.stats().timeouts;
-      retransmits_ = link.stats().retransmits;
-      link_rejected_ = link.stats().stale + link.stats().unexpected;
-      between_steps();
-      if (lockstep_config_changed_) {
-        lockstep_config_changed_ = false;
-        link.set_config({std::chrono::microseconds(o_.timeout_us), o_.watchdog_timeouts});
-      }
-      ex_.fill(s);
-      link.publish(s);
+    } else {
+      bus_.wait(std::chrono::microseconds(0));  // nothing to wait for: only dispatch
     }
-    const auto& st = link.stats();
+    ex_.advance();
+    ++steps_done_;
+    timeouts_ = ls.link.stats().timeouts;
+    retransmits_ = ls.link.stats().retransmits;
+    link_rejected_ = ls.link.stats().stale + ls.link.stats().unexpected;
+    between_steps();
+    if (lockstep_config_changed_) {
+      lockstep_config_changed_ = false;
+      ls.link.set_config(lockstep_config());
+    }
+    ex_.fill(ls.sensors);
+    ls.link.publish(ls.sensors);
+  }
+
+  template <class Session>
+  void end(const Session& ls) {
+    const auto& st = ls.link.stats();
     link_answers_ = st.answers;
     link_duplicates_ = st.duplicates;
     link_stale_ = st.stale;
@@ -437,6 +475,7 @@ class plant_process {
   realtime::spsc_queue<scenario_t, 16> scenarios_;      // housekeeping -> real-time
   realtime::spsc_queue<plant_report, 256> reports_;     // real-time -> housekeeping
   std::atomic<bool> rt_done_{false};
+  std::thread housekeeping_;
   plant_status_t status_{};  // housekeeping thread only (strings)
 
   // Real-time thread only.
@@ -452,15 +491,24 @@ class plant_process {
   std::int64_t link_rejected_ = 0;  // lockstep: stale or never-published answers the link dropped
   lateness_histogram lateness_{};
   bool rt_granted_ = false;
+  std::optional<lockstep_session<scalar_sensors_t, scalar_actuation_t>> scalar_session_;
+  std::optional<lockstep_session<phase_sensors_t, phase_actuation_t>> phase_session_;
 };
 
-}  // namespace
+plant_process::plant_process(const run_options& o, std::ostream& err) : impl_(std::make_unique<impl>(o, err)) {}
+plant_process::~plant_process() { impl_->stop_housekeeping(); }
+int plant_process::run(std::ostream& out) { return impl_->run(out); }
+void plant_process::start_housekeeping() { impl_->start_housekeeping(); }
+void plant_process::stop_housekeeping() { impl_->stop_housekeeping(); }
+void plant_process::begin_lockstep() { impl_->begin_lockstep(); }
+void plant_process::lockstep_step() { impl_->lockstep_step(); }
+void plant_process::end_lockstep() { impl_->end_lockstep(); }
+std::int64_t plant_process::steps_done() const { return impl_->steps_done(); }
 
 int run_plant(const run_options& o, std::ostream& out, std::ostream& err) {
   try {
-    // The process object is large (histogram); keep it off the stack.
-    auto p = std::make_unique<plant_process>(o, err);
-    return p->run(out);
+    plant_process p(o, err);
+    return p.run(out);
   } catch (const bus::bus_error& e) {
     err << "error: " << e.what() << "\n";
     return 2;

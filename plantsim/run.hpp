@@ -6,6 +6,7 @@
 #include <atomic>
 #include <cstdint>
 #include <iosfwd>
+#include <memory>
 #include <string>
 
 #include "plantsim/params.hpp"
@@ -25,6 +26,36 @@ struct run_options {
   int rt_priority = 0;            // realtime: SCHED_FIFO priority (0 = do not ask)
   bool lock_memory = false;       // realtime: mlockall
   int spin_us = 50;               // realtime: spin this long before each deadline
+};
+
+/// The plant process (docs/architecture.md, "Threads"): a real-time thread, the
+/// caller's, that only steps the plant and exchanges sensors and actuation, and
+/// a housekeeping thread that takes scenario commands in and publishes status,
+/// heartbeat and ground truth. They meet in wait-free queues.
+class plant_process {
+ public:
+  plant_process(const run_options& o, std::ostream& err);  // opens two LCM instances on o.lcm_url
+  ~plant_process();                                         // stops the housekeeping thread
+  plant_process(const plant_process&) = delete;
+  plant_process& operator=(const plant_process&) = delete;
+
+  /// The whole run: housekeeping, the loop of o.realtime's mode until `steps`
+  /// or *stop, the JSON summary on `out`. Returns the process exit code.
+  int run(std::ostream& out);
+
+  /// The lockstep loop a step at a time, for tests and benchmarks of its body:
+  /// begin_lockstep() once, then lockstep_step() per step (real-time safe: no
+  /// allocation, no lock, one bounded wait), end_lockstep() for the statistics.
+  void start_housekeeping();
+  void stop_housekeeping();
+  void begin_lockstep();
+  void lockstep_step();
+  void end_lockstep();
+  std::int64_t steps_done() const;
+
+ private:
+  struct impl;
+  std::unique_ptr<impl> impl_;
 };
 
 /// Runs until `steps` are done or *stop; prints the JSON summary on `out`.

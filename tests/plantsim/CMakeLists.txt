@@ -17,3 +17,11 @@ add_executable(plantsim_zero_allocation_test zero_allocation_test.cpp)
 target_link_libraries(plantsim_zero_allocation_test PRIVATE relayrig_plantsim relayrig_plantsim_test_support
                       relayrig_alloc_counter GTest::gtest_main)
 gtest_discover_tests(plantsim_zero_allocation_test DISCOVERY_TIMEOUT 60)
+
+# The plant process's loop body against the emulated controller over udpm (in
+# the private network namespace of ./rig.sh test).
+add_executable(plantsim_loop_allocation_test loop_allocation_test.cpp)
+target_link_libraries(plantsim_loop_allocation_test PRIVATE relayrig_plantsim relayrig_firmware_service
+                      relayrig_alloc_counter GTest::gtest_main)
+target_include_directories(plantsim_loop_allocation_test PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+gtest_discover_tests(plantsim_loop_allocation_test DISCOVERY_TIMEOUT 60)

@@ -1,0 +1,91 @@
+// The body of the plant process's lockstep loop allocates nothing on its
+// thread, as seen by the malloc-level guard (support/alloc_counter.hpp): the
+// bounded wait, the executive's step, the step boundary (scenario commands
+// latched from the housekeeping thread, reports handed back) and the next
+// sensors. The emulated controller answers from another thread of this
+// process over the real udpm provider (the test runs in the private network
+// namespace); the housekeeping thread meanwhile publishes status, heartbeat
+// and ground truth, and may allocate.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <sstream>
+#include <thread>
+
+#include "bus/contract.hpp"
+#include "bus/lcm_bus.hpp"
+#include "firmware/service.hpp"
+#include "plantsim/presets.hpp"
+#include "plantsim/run.hpp"
+#include "relayrig/plant_status_t.hpp"
+#include "relayrig/scenario_t.hpp"
+#include "support/alloc_counter.hpp"
+
+namespace relayrig::plantsim {
+namespace {
+
+constexpr const char* kUrl = "udpm://239.255.76.67:7667?ttl=0";
+
+void expect_loop_body_allocates_nothing(const std::string& preset, const std::string& rig_id) {
+  std::atomic<bool> stop{false};
+  firmware::service_options ctrl;
+  ctrl.rig_id = rig_id;
+  ctrl.lcm_url = kUrl;
+  std::thread controller([&] { firmware::run_service(ctrl, stop); });
+
+  run_options o;
+  o.config = load_preset(preset);
+  o.rig_id = rig_id;
+  o.lcm_url = kUrl;
+  o.timeout_us = 200000;  // a generous bound: this test is about allocations, not speed
+  std::ostringstream err;
+  plant_process plant(o, err);
+  plant.start_housekeeping();
+  plant.begin_lockstep();
+  for (int k = 0; k < 2000; ++k) plant.lockstep_step();  // warm: every lazy first use done
+
+  bus::lcm_bus orchestrator(kUrl);
+  const std::string scenario_channel = bus::channel(rig_id, bus::channel_name::kScenario);
+  scenario_t s{};
+  s.mode = scenario_t::MODE_LOCKSTEP;
+  s.load_resistance_ohm = 10.0;
+  testing::allocation_scope scope;
+  for (int k = 0; k < 20000; ++k) {
+    if (k % 5000 == 0) {  // scenario commands cross into the loop at step boundaries
+      s.request_id = k + 1;
+      s.reset = k == 10000 ? 1 : 0;
+      orchestrator.publish(scenario_channel, s);  // fixed-size: no allocation either
+    }
+    plant.lockstep_step();
+  }
+  const std::int64_t allocations = scope.count();
+  // The scenarios did cross: the housekeeping thread reports the last one applied.
+  std::int64_t last_applied = 0;
+  orchestrator.subscribe<plant_status_t>(bus::channel(rig_id, bus::channel_name::kPlantStatus),
+                                         [&](const plant_status_t& st, const bus::message_info&) {
+                                           last_applied = st.last_request_id;
+                                         });
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(3);
+  while (last_applied != 15001 && std::chrono::steady_clock::now() < give_up)
+    orchestrator.wait(std::chrono::milliseconds(50));
+  EXPECT_EQ(last_applied, 15001);
+  plant.end_lockstep();
+  plant.stop_housekeeping();
+  stop = true;
+  controller.join();
+  EXPECT_EQ(plant.steps_done(), 22000);
+  EXPECT_EQ(allocations, 0);
+  EXPECT_EQ(err.str(), "");
+}
+
+TEST(PlantLoopAllocations, DrivePresetLockstepBodyAllocatesNothing) {
+  expect_loop_body_allocates_nothing("ema-pmsm-10pp", "alloc-pmsm");
+}
+
+TEST(PlantLoopAllocations, FirstOrderPresetLockstepBodyAllocatesNothing) {
+  expect_loop_body_allocates_nothing("seed1-first-order", "alloc-fo");
+}
+
+}  // namespace
+}  // namespace relayrig::plantsim
