@@ -8,7 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "bus/contract.hpp"
-#include "plantsim/commands.hpp"
+#include "plantsim/offline_runs.hpp"
 #include "plantsim/presets.hpp"
 #include "plantsim/run.hpp"
 

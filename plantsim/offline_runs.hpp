@@ -1,5 +1,5 @@
-// What the `open-loop` and `bench` commands compute, as library functions
-// (the CLI only parses and prints). Not real-time.
+// Offline runs of the plant, no bus: what the `open-loop` and `bench` commands
+// compute, as library functions (the CLI only parses and prints). Not real-time.
 #pragma once
 
 #include <nlohmann/json.hpp>

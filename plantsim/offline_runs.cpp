@@ -1,4 +1,4 @@
-#include "plantsim/commands.hpp"
+#include "plantsim/offline_runs.hpp"
 
 #include <time.h>
 
