@@ -98,6 +98,14 @@ int run_cli(int argc, const char* const* argv, std::ostream& out, std::ostream& 
   run->add_option("--rt-priority", prio_text, "realtime: ask for SCHED_FIFO at this priority (1-99)");
   run->add_flag("--mlockall", mlock, "realtime: lock the process's memory");
   run->add_option("--spin-us", spin_text, "realtime: spin this long before each deadline [us]");
+  std::string allowance_text = "0.2", lateness_text = "20", missed_text = "0.1", late_text = "1", overruns_text = "10";
+  bool halt_on_overruns = false;
+  run->add_option("--rt-allowance-s", allowance_text, "realtime contract: start-up time not judged [s]");
+  run->add_option("--rt-lateness-p99-us", lateness_text, "realtime contract: largest p99 lateness of a period start [us]");
+  run->add_option("--rt-missed-pct", missed_text, "realtime contract: largest share of missed deadlines [%]");
+  run->add_option("--rt-late-commands-pct", late_text, "realtime contract: largest share of late commands [%]");
+  run->add_option("--rt-overruns", overruns_text, "realtime contract: longest run of consecutive overruns");
+  run->add_flag("--rt-halt", halt_on_overruns, "realtime: end the run at once when --rt-overruns is exceeded");
 
   try {
     app.parse(argc, argv);
@@ -159,6 +167,13 @@ int run_cli(int argc, const char* const* argv, std::ostream& out, std::ostream& 
       o.rt_priority = static_cast<int>(parse_integer("--rt-priority", prio_text, 0, 99));
       o.lock_memory = mlock;
       o.spin_us = static_cast<int>(parse_integer("--spin-us", spin_text, 0, 10000));
+      o.contract.allowance_s = parse_finite("--rt-allowance-s", allowance_text);
+      o.contract.lateness_p99_us_max = parse_finite("--rt-lateness-p99-us", lateness_text);
+      o.contract.missed_deadlines_pct_max = parse_finite("--rt-missed-pct", missed_text);
+      o.contract.late_commands_pct_max = parse_finite("--rt-late-commands-pct", late_text);
+      if (o.contract.allowance_s < 0) throw usage_error("--rt-allowance-s", "a time >= 0, got \"" + allowance_text + "\"");
+      o.contract.consecutive_overruns_max = static_cast<int>(parse_integer("--rt-overruns", overruns_text, 0, 1000000));
+      o.contract.halt_on_overruns = halt_on_overruns;
       o.stop = stop;
       return run_plant(o, out, err);
     }

@@ -3,6 +3,7 @@
 #include <sched.h>
 #include <sys/mman.h>
 #include <sys/prctl.h>
+#include <time.h>
 
 #include <algorithm>
 #include <array>
@@ -13,7 +14,9 @@
 #include <cstring>
 #include <optional>
 #include <ostream>
+#include <string>
 #include <thread>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -35,14 +38,17 @@ namespace {
 using realtime::monotonic_ns;
 using realtime::wall_utime;
 
-/// Lateness of period starts, 1 us bins up to 20 ms (fixed storage: no allocation in the loop).
-struct lateness_histogram {
+/// Durations (lateness of period starts, execution times), 1 us bins up to
+/// 20 ms (fixed storage: no allocation in the loop).
+struct duration_histogram {
   static constexpr int kBins = 20000;
   std::array<std::int64_t, kBins + 1> bins{};
   std::int64_t count = 0;
   std::int64_t max_ns = 0;
+  std::int64_t min_ns = 0;
   void add(std::int64_t ns) {
     if (ns < 0) ns = 0;
+    min_ns = count == 0 ? ns : std::min(min_ns, ns);
     max_ns = std::max(max_ns, ns);
     ++count;
     ++bins[static_cast<std::size_t>(std::min<std::int64_t>(ns / 1000, kBins))];
@@ -301,6 +307,7 @@ struct plant_process::impl {
                               [this](const Actuation& a, const bus::message_info&) { ex_.accept(a); });
     const std::int64_t period_ns = std::llround(o_.config.sample_time_s * 1e9);
     const std::int64_t spin_ns = static_cast<std::int64_t>(o_.spin_us) * 1000;
+    const std::int64_t allowance_periods = std::llround(o_.contract.allowance_s / o_.config.sample_time_s);
     Sensors s{};
     std::array<std::uint8_t, 512> buf{};
     auto publish = [&] {
@@ -312,14 +319,25 @@ struct plant_process::impl {
     ex_.latch();  // period 0 starts now
     std::int64_t deadline = monotonic_ns() + period_ns;
     while (!done()) {
-      // Wait on the bus (commands arrive meanwhile) until shortly before the
-      // deadline, then spin: absolute deadlines, no drift.
-      for (std::int64_t now = monotonic_ns(); now < deadline - spin_ns; now = monotonic_ns())
-        bus_.wait(std::chrono::microseconds((deadline - spin_ns - now) / 1000));
+      // Sleep to an absolute time shortly before the deadline (commands are
+      // received meanwhile by LCM's own thread), then spin dispatching them:
+      // absolute deadlines, no drift.
+      const std::int64_t wake = deadline - spin_ns;
+      if (monotonic_ns() < wake) {
+        const timespec ts{static_cast<time_t>(wake / 1000000000), static_cast<long>(wake % 1000000000)};
+        clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr);
+      }
+      bus_.wait(std::chrono::microseconds(0));
       while (monotonic_ns() < deadline) bus_.wait(std::chrono::microseconds(0));
-      const std::int64_t late = monotonic_ns() - deadline;
-      lateness_.add(late);
-      if (late >= period_ns) ++deadline_misses_;
+      const std::int64_t started = monotonic_ns();
+      const std::int64_t late = started - deadline;
+      const bool judged = steps_done_ >= allowance_periods;
+      if (steps_done_ == allowance_periods) late_commands_at_allowance_ = ex_.counters().late_commands;
+      if (judged) lateness_.add(late);
+      if (late >= period_ns) {
+        ++deadline_misses_;
+        if (judged) ++judged_misses_;
+      }
       // Period k ends now: integrate it with the command latched at its start,
       // then period k + 1 starts: latch its command (the answer to sensors k - 1
       // had one period to arrive), publish its sensors.
@@ -329,15 +347,79 @@ struct plant_process::impl {
       if (!done()) ex_.latch();
       publish();
       deadline += period_ns;
+      const std::int64_t finished = monotonic_ns();
+      if (judged) {
+        execution_.add(finished - started);
+        // An overrun: this period's work ended after the next deadline.
+        consecutive_overruns_ = finished > deadline ? consecutive_overruns_ + 1 : 0;
+        max_consecutive_overruns_ = std::max(max_consecutive_overruns_, consecutive_overruns_);
+        if (o_.contract.halt_on_overruns && consecutive_overruns_ > o_.contract.consecutive_overruns_max) {
+          halted_ = true;
+          break;
+        }
+      }
       // After a long stall (hypervisor, page fault) do not try to catch up by
       // running periods back to back: skip them, counted as misses.
-      const std::int64_t behind = monotonic_ns() - deadline;
+      const std::int64_t behind = finished - deadline;
       if (behind > 10 * period_ns) {
         const std::int64_t skipped = behind / period_ns;
         deadline_misses_ += skipped;
+        if (judged) {
+          judged_misses_ += skipped;
+          judged_skipped_ += skipped;
+        }
         deadline += skipped * period_ns;
       }
     }
+  }
+
+  /// The realtime verdict: every figure of the judged periods against the contract.
+  nlohmann::json realtime_verdict() const {
+    const auto& k = o_.contract;
+    const std::int64_t allowance = std::llround(k.allowance_s / o_.config.sample_time_s);
+    // Skipped periods (after a stall) are judged too: each is a missed deadline.
+    const std::int64_t judged = std::max<std::int64_t>(0, steps_done_ - allowance) + judged_skipped_;
+    const std::int64_t late_commands = std::max<std::int64_t>(0, ex_.counters().late_commands - late_commands_at_allowance_);
+    const double missed_pct = judged > 0 ? 100.0 * static_cast<double>(judged_misses_) / static_cast<double>(judged) : 0.0;
+    const double late_pct = judged > 0 ? 100.0 * static_cast<double>(late_commands) / static_cast<double>(judged) : 0.0;
+    const double p99 = lateness_.quantile_us(0.99);
+    std::vector<std::string> violations;
+    auto check = [&](bool ok, const std::string& what) {
+      if (!ok) violations.push_back(what);
+    };
+    char text[160];
+    std::snprintf(text, sizeof text, "lateness p99 %.0f us > %.0f us", p99, k.lateness_p99_us_max);
+    check(p99 <= k.lateness_p99_us_max, text);
+    std::snprintf(text, sizeof text, "missed deadlines %.3f %% > %.3f %%", missed_pct, k.missed_deadlines_pct_max);
+    check(missed_pct <= k.missed_deadlines_pct_max, text);
+    std::snprintf(text, sizeof text, "late commands %.3f %% > %.3f %%", late_pct, k.late_commands_pct_max);
+    check(late_pct <= k.late_commands_pct_max, text);
+    std::snprintf(text, sizeof text, "%lld consecutive overruns > %d", static_cast<long long>(max_consecutive_overruns_),
+                  k.consecutive_overruns_max);
+    check(max_consecutive_overruns_ <= k.consecutive_overruns_max, text);
+    check(judged > 0, "no period judged: the run ended within the start-up allowance");
+    return {{"met", violations.empty()},
+            {"violations", violations},
+            {"halted", halted_},
+            {"judged_periods", judged},
+            {"allowance_periods", allowance},
+            {"lateness_us", {{"p50", lateness_.quantile_us(0.5)}, {"p99", p99},
+                             {"max", static_cast<double>(lateness_.max_ns) / 1000.0}}},
+            {"execution_us", {{"min", static_cast<double>(execution_.min_ns) / 1000.0},
+                              {"p50", execution_.quantile_us(0.5)},
+                              {"p99", execution_.quantile_us(0.99)},
+                              {"max", static_cast<double>(execution_.max_ns) / 1000.0}}},
+            {"missed_deadlines", judged_misses_},
+            {"missed_deadlines_pct", missed_pct},
+            {"late_commands", late_commands},
+            {"late_commands_pct", late_pct},
+            {"max_consecutive_overruns", max_consecutive_overruns_},
+            {"contract", {{"allowance_s", k.allowance_s},
+                          {"lateness_p99_us_max", k.lateness_p99_us_max},
+                          {"missed_deadlines_pct_max", k.missed_deadlines_pct_max},
+                          {"late_commands_pct_max", k.late_commands_pct_max},
+                          {"consecutive_overruns_max", k.consecutive_overruns_max},
+                          {"halt_on_overruns", k.halt_on_overruns}}}};
   }
 
   // ---- housekeeping thread (normal priority; allocates, publishes, logs) ----
@@ -447,10 +529,8 @@ struct plant_process::impl {
         {"reports_dropped", reports_.dropped()},
     };
     if (o_.realtime) {
-      j["deadline_misses"] = deadline_misses_;
-      j["lateness_us"] = {{"p50", lateness_.quantile_us(0.5)},
-                          {"p99", lateness_.quantile_us(0.99)},
-                          {"max", static_cast<double>(lateness_.max_ns) / 1000.0}};
+      j["deadline_misses"] = deadline_misses_;  // over the whole run, start-up included
+      j["realtime"] = realtime_verdict();
       j["sched_fifo"] = rt_granted_;
       j["stale_answers"] = c.stale;
       j["duplicate_answers"] = c.duplicates;
@@ -489,7 +569,11 @@ struct plant_process::impl {
   std::int64_t link_answers_ = 0, link_duplicates_ = 0, link_stale_ = 0, link_unexpected_ = 0;
   std::int64_t mode_mismatches_ = 0;
   std::int64_t link_rejected_ = 0;  // lockstep: stale or never-published answers the link dropped
-  lateness_histogram lateness_{};
+  duration_histogram lateness_{};   // judged periods' start lateness
+  duration_histogram execution_{};  // judged periods' execution time
+  std::int64_t judged_misses_ = 0, judged_skipped_ = 0, late_commands_at_allowance_ = 0;
+  std::int64_t consecutive_overruns_ = 0, max_consecutive_overruns_ = 0;
+  bool halted_ = false;
   bool rt_granted_ = false;
   std::optional<lockstep_session<scalar_sensors_t, scalar_actuation_t>> scalar_session_;
   std::optional<lockstep_session<phase_sensors_t, phase_actuation_t>> phase_session_;

@@ -13,6 +13,20 @@
 
 namespace relayrig::plantsim {
 
+/// What a realtime run must meet to count as valid. After a start-up allowance
+/// every period is judged (overrun accounting in the style of Simulink
+/// Real-Time): lateness of the period's start, its execution time, missed
+/// deadlines, commands that were not there when the period began, and runs of
+/// consecutive overruns (a period whose work ended after the next deadline).
+struct realtime_contract {
+  double allowance_s = 0.2;               // [s] periods of the first 0.2 s are not judged
+  double lateness_p99_us_max = 20.0;      // [us]
+  double missed_deadlines_pct_max = 0.1;  // [%] of judged periods
+  double late_commands_pct_max = 1.0;     // [%] of judged periods
+  int consecutive_overruns_max = 10;      // a longer run of overruns breaks the contract
+  bool halt_on_overruns = false;          // end the run at once when that happens
+};
+
 struct run_options {
   plant_config config;
   std::string rig_id;
@@ -26,6 +40,7 @@ struct run_options {
   int rt_priority = 0;            // realtime: SCHED_FIFO priority (0 = do not ask)
   bool lock_memory = false;       // realtime: mlockall
   int spin_us = 50;               // realtime: spin this long before each deadline
+  realtime_contract contract{};   // realtime: what the verdict judges
 };
 
 /// The plant process (docs/architecture.md, "Threads"): a real-time thread, the
