@@ -32,6 +32,7 @@ include(RelayRigLcm)
 
 add_subdirectory(lcmtypes)
 add_subdirectory(bus)
+add_subdirectory(control)
 add_subdirectory(firmware)
 add_subdirectory(tuner)
 add_subdirectory(plantsim)

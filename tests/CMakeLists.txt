@@ -4,7 +4,7 @@
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
 add_subdirectory(support)
 # Folders to build tests for (all by default; a subset speeds up work on one part).
-set(RELAYRIG_TEST_FOLDERS "bus;firmware;tuner;plantsim;rig;web" CACHE STRING "test folders to build")
+set(RELAYRIG_TEST_FOLDERS "bus;control;firmware;tuner;plantsim;rig;web" CACHE STRING "test folders to build")
 foreach(dir IN LISTS RELAYRIG_TEST_FOLDERS)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
