@@ -39,8 +39,8 @@ std::string validate(const ctrl_command_t& c) {
   if (c.mode == ctrl_command_t::MODE_RELAY) {
     if (!finite(c.relay_amplitude) || c.relay_amplitude <= 0)
       return "relay_amplitude: expected a value > 0, got " + number(c.relay_amplitude);
-    if (c.relay_delay_samples < 0 || c.relay_delay_samples > kMaxRelayDelaySamples)
-      return "relay_delay_samples: expected 0.." + std::to_string(kMaxRelayDelaySamples) + ", got " +
+    if (!control::delay_line::fits(c.relay_delay_samples))
+      return "relay_delay_samples: expected 0.." + std::to_string(control::kMaxDelaySamples) + ", got " +
              std::to_string(c.relay_delay_samples);
     if (!finite(c.relay_filter_tc_s) || c.relay_filter_tc_s < 0)
       return "relay_filter_tc_s: expected a value >= 0, got " + number(c.relay_filter_tc_s);
@@ -87,10 +87,12 @@ void controller::apply_pending(std::int64_t step) {
   mode_start_step_ = step;
   const double ts = cfg_.current_sample_time_s;
   const double ts_speed = ts * cfg_.speed_loop_divider;
-  current_d_.configure({active_.current_kp, active_.current_ki}, ts, active_.voltage_limit_v);
-  current_q_.configure({active_.current_kp, active_.current_ki}, ts, active_.voltage_limit_v);
-  scalar_.configure({active_.current_kp, active_.current_ki}, ts, active_.voltage_limit_v);
-  speed_.configure({active_.speed_kp, active_.speed_ki}, ts_speed, active_.current_limit_a);
+  const auto current = control::pi_gains::from_kp_ki(active_.current_kp, active_.current_ki);
+  const auto speed = control::pi_gains::from_kp_ki(active_.speed_kp, active_.speed_ki);
+  current_d_.configure(current, ts, active_.voltage_limit_v);
+  current_q_.configure(current, ts, active_.voltage_limit_v);
+  scalar_.configure(current, ts, active_.voltage_limit_v);
+  speed_.configure(speed, ts_speed, active_.current_limit_a);
   current_d_.reset();
   current_q_.reset();
   scalar_.reset();
@@ -157,7 +159,7 @@ void controller::step_scalar(const scalar_sensors_t& s, scalar_actuation_t& a) {
       u = scalar_.step(e);
       break;
     case ctrl_command_t::MODE_RELAY: {
-      const relay_sample r = relay_.step(e);
+      const control::relay_sample r = relay_.step(e);
       u = r.output;
       relay_in = r.input;
       break;
@@ -224,7 +226,7 @@ void controller::step_phase(const phase_sensors_t& s, phase_actuation_t& a) {
     if (speed_tick) {
       const double e = ref - speed_rad_s_;
       if (relay) {
-        const relay_sample r = relay_.step(e);
+        const control::relay_sample r = relay_.step(e);
         iq_reference_a_ = std::clamp(r.output, -active_.current_limit_a, active_.current_limit_a);
         rec_u = r.output;
         rec_in = r.input;
@@ -244,12 +246,12 @@ void controller::step_phase(const phase_sensors_t& s, phase_actuation_t& a) {
   }
 
   if (relay && loop == ctrl_command_t::LOOP_CURRENT_D) {
-    const relay_sample r = relay_.step(id_ref - id_a_);
+    const control::relay_sample r = relay_.step(id_ref - id_a_);
     vd = r.output;
     vq = current_q_.step(iq_reference_a_ - iq_a_);
     rec_u = vd, rec_in = r.input, rec_y = id_a_;
   } else if (relay && loop == ctrl_command_t::LOOP_CURRENT_Q) {
-    const relay_sample r = relay_.step(iq_reference_a_ - iq_a_);
+    const control::relay_sample r = relay_.step(iq_reference_a_ - iq_a_);
     vq = r.output;
     vd = current_d_.step(id_ref - id_a_);
     rec_u = vq, rec_in = r.input, rec_y = iq_a_;

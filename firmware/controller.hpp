@@ -8,8 +8,8 @@
 #include <cstdint>
 #include <string>
 
-#include "firmware/pi_controller.hpp"
-#include "firmware/relay_test.hpp"
+#include "control/pi_controller.hpp"
+#include "control/relay.hpp"
 #include "relayrig/ctrl_ack_t.hpp"
 #include "relayrig/ctrl_command_t.hpp"
 #include "relayrig/phase_actuation_t.hpp"
@@ -71,8 +71,8 @@ class controller {
   std::int64_t mode_start_step_ = 0;
   std::int64_t steps_ = 0;
 
-  pi_controller current_d_, current_q_, speed_, scalar_;
-  relay_test relay_;
+  control::pi_controller current_d_, current_q_, speed_, scalar_;  // seed 1 eq. 2, Tustin, anti-windup
+  control::relay_test relay_;                                       // seed 1 Fig. 5
 
   // Speed estimate from resolver angle differences over one speed period.
   double theta_prev_rad_ = 0.0;

@@ -7,11 +7,15 @@
 #include <vector>
 
 #include "firmware/controller.hpp"
-#include "firmware/pi_controller.hpp"
-#include "firmware/relay_test.hpp"
+#include "control/pi_controller.hpp"
+#include "control/relay.hpp"
 
 namespace relayrig::firmware {
 namespace {
+
+using control::pi_controller;
+using control::relay_sample;
+using control::relay_test;
 
 constexpr double kTs = 80e-6;  // [s] seed 1 section 4.2
 
@@ -27,7 +31,7 @@ struct zoh_first_order {
 
 TEST(PiController, IntegralOfAConstantErrorGrowsAtKi) {
   pi_controller pi;
-  pi.configure({2.0, 100.0}, 1e-3, 1e9);
+  pi.configure(control::pi_gains::from_kp_ki(2.0, 100.0), 1e-3, 1e9);
   double u = 0.0;
   for (int n = 0; n < 1000; ++n) u = pi.step(1.0);
   // Tustin integral of e = 1 over 1000 samples from e[-1] = 0: K_i T_s (1000 - 0.5).
@@ -36,7 +40,7 @@ TEST(PiController, IntegralOfAConstantErrorGrowsAtKi) {
 
 TEST(PiController, SaturatedOutputDoesNotWindUp) {
   pi_controller pi;
-  pi.configure({1.0, 1000.0}, 1e-3, 5.0);
+  pi.configure(control::pi_gains::from_kp_ki(1.0, 1000.0), 1e-3, 5.0);
   for (int n = 0; n < 10000; ++n) EXPECT_LE(pi.step(10.0), 5.0);
   EXPECT_LE(pi.integral(), 5.0);
   // After the error reverses, the output leaves the limit at once (no wound-up integral to unwind).
@@ -122,7 +126,7 @@ TEST(CommandValidation, RelayNeedsAPositiveAmplitudeAndABoundedDelay) {
   c.relay_amplitude = 0.0;
   EXPECT_EQ(validate(c).rfind("relay_amplitude:", 0), 0u);
   c.relay_amplitude = 5.0;
-  c.relay_delay_samples = kMaxRelayDelaySamples + 1;
+  c.relay_delay_samples = control::kMaxDelaySamples + 1;
   EXPECT_EQ(validate(c).rfind("relay_delay_samples:", 0), 0u);
   c.relay_delay_samples = 5;
   EXPECT_EQ(validate(c), "");
