@@ -2,7 +2,7 @@
 file(GLOB RELAYRIG_TUNER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_library(relayrig_tuner STATIC ${RELAYRIG_TUNER_SOURCES})
 target_include_directories(relayrig_tuner PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(relayrig_tuner PUBLIC Eigen3::Eigen)
+target_link_libraries(relayrig_tuner PUBLIC relayrig_control Eigen3::Eigen)
 
 file(GLOB RELAYRIG_TUNER_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
 add_executable(tuner ${RELAYRIG_TUNER_CLI_SOURCES})

@@ -6,51 +6,31 @@
 #include <numbers>
 #include <unsupported/Eigen/MatrixFunctions>
 
+#include "control/pi_controller.hpp"
 #include "tuner/delay_roots.hpp"
+#include "tuner/discrete_plant.hpp"
 
 namespace relayrig::tuner {
 namespace {
 
 using complex_d = std::complex<double>;
 
-// int_0^tau e^{-p s} ds: the step response of 1/(s + p) (tau for the integrator).
-double phi(double p, double tau) { return p == 0.0 ? tau : -std::expm1(-p * tau) / p; }
+using control::decay_integral;  // phi(tau) = int_0^tau e^{-p s} ds: the step response of 1/(s + p)
 
-// Exact ZOH discretisation of k/(s + p) e^{-hs} at T_s with h = (d + f) T_s:
-// over [nT, (n+1)T) the plant sees w[n-d-1] for f T, then w[n-d], so
-//   y[n+1] = a y[n] + g0 w[n-d] + g1 w[n-d-1]   (modified z-transform)
-struct zoh_plant {
-  double a = 1.0, g0 = 0.0, g1 = 0.0, f = 0.0;
-  int d = 0;
-  zoh_plant(const first_order_plant& pl, double ts) {
-    const double q = pl.dead_time_s / ts;
-    d = static_cast<int>(std::floor(q + 1e-9));
-    f = std::max(0.0, q - d);
-    if (f < 1e-9) f = 0.0;
-    a = std::exp(-pl.p * ts);
-    const double tail = phi(pl.p, (1.0 - f) * ts);                      // int over the last (1 - f) T
-    g0 = pl.k * tail;
-    g1 = pl.k * (phi(pl.p, ts) - tail);                                 // int over the first f T
-  }
-};
-
-// Tustin PI: C(z) = (c0 z + c1)/(z - 1), u[n] = u[n-1] + c0 e[n] + c1 e[n-1].
-struct tustin_pi {
-  double c0, c1;
-  tustin_pi(double kp, double ki, double ts) : c0(kp + 0.5 * ki * ts), c1(-kp + 0.5 * ki * ts) {}
-};
-
-complex_d zoh_response(const first_order_plant& pl, double ts, complex_d z) {
-  const zoh_plant zp(pl, ts);
-  return (zp.g0 * z + zp.g1) * std::pow(z, -(zp.d + 1)) / (z - zp.a);
+// The sampled loop's two elements come from control/: the plant's exact ZOH
+// discretisation with its dead time (modified z-transform) and the Tustin PI
+// C(z) = (c0 z + c1)/(z - 1) that the firmware runs.
+control::tustin_pi tustin(double kp, double ki, double ts) {
+  return control::tustin_pi::of(pi_gains::from_kp_ki(kp, ki), ts);
 }
 // Delay-free ZOH model k phi(T) / (z - a) (the Smith predictor's inner model).
-complex_d zoh_response_delay_free(const first_order_plant& pl, double ts, complex_d z) {
-  return pl.k * phi(pl.p, ts) / (z - std::exp(-pl.p * ts));
+complex_d zoh_response_delay_free(const first_order_plant& pl, double ts, double omega) {
+  first_order_plant free = pl;
+  free.dead_time_s = 0.0;
+  return zoh_response(discretize_zoh(free, ts), omega);
 }
-complex_d tustin_response(double kp, double ki, double ts, complex_d z) {
-  const tustin_pi c(kp, ki, ts);
-  return (c.c0 * z + c.c1) / (z - 1.0);
+complex_d tustin_response(double kp, double ki, double ts, double omega) {
+  return tustin(kp, ki, ts).response(std::polar(1.0, omega * ts));
 }
 
 // ---- time responses -------------------------------------------------------
@@ -187,7 +167,7 @@ time_response simulate_continuous_smith(const first_order_plant& pl, double kp, 
   const long n_steps = std::max(1L, std::lround(s.t_end / dt));
   const long n_delay = std::lround(pl.dead_time_s / dt);
   const double t_delta = s.t_disturbance + pl.dead_time_s;
-  auto delta = [&](double t) { return t <= t_delta ? 0.0 : s.disturbance * pl.k * phi(pl.p, t - t_delta); };
+  auto delta = [&](double t) { return t <= t_delta ? 0.0 : s.disturbance * pl.k * decay_integral(pl.p, t - t_delta); };
   // xi = [y_m0, z, delta, delta', r]
   Eigen::Matrix<double, 5, 5> m = Eigen::Matrix<double, 5, 5>::Zero();
   m(0, 0) = -pl.p - pl.k * kp;
@@ -231,19 +211,22 @@ time_response simulate_continuous_smith(const first_order_plant& pl, double kp, 
 time_response simulate_sampled(const first_order_plant& pl, double kp, double ki, double ts, int substeps, bool smith,
                                const simulation_setup& s, bool& at_rest) {
   time_response r;
-  const zoh_plant zp(pl, ts);
-  const tustin_pi c(kp, ki, ts);
+  const zoh_plant zp = discretize_zoh(pl, ts);
+  const double f = zp.delay_fraction;
+  const int d = zp.delay_samples;
+  control::pi_controller pi;  // the firmware's Tustin PI, without output limits
+  pi.configure(pi_gains::from_kp_ki(kp, ki), ts);
   const long n_samples = std::max(1L, std::lround(s.t_end / ts));
   const long n_dist = std::lround(s.t_disturbance / ts);
   const double dts = ts / substeps;
   // The switch from w[n-d-1] to w[n-d] happens f T into the period, inside substep m_switch.
-  const double t_switch = zp.f * ts;
-  const int m_switch = std::min(substeps - 1, static_cast<int>(std::floor(zp.f * substeps)));
+  const double t_switch = f * ts;
+  const int m_switch = std::min(substeps - 1, static_cast<int>(std::floor(f * substeps)));
   const double tau1 = t_switch - m_switch * dts, tau2 = dts - tau1;
-  const double a_sub = std::exp(-pl.p * dts), b_sub = pl.k * phi(pl.p, dts);
-  const double a1 = std::exp(-pl.p * tau1), b1 = pl.k * phi(pl.p, tau1);
-  const double a2 = std::exp(-pl.p * tau2), b2 = pl.k * phi(pl.p, tau2);
-  const double a_ts = std::exp(-pl.p * ts), b_ts = pl.k * phi(pl.p, ts);
+  const double a_sub = std::exp(-pl.p * dts), b_sub = pl.k * decay_integral(pl.p, dts);
+  const double a1 = std::exp(-pl.p * tau1), b1 = pl.k * decay_integral(pl.p, tau1);
+  const double a2 = std::exp(-pl.p * tau2), b2 = pl.k * decay_integral(pl.p, tau2);
+  const double a_ts = zp.a, b_ts = pl.k * decay_integral(pl.p, ts);
 
   std::vector<double> w, u_only;  // plant inputs u + d, and u, per sample
   w.reserve(std::min<long>(n_samples + 1, kReserveLimit));
@@ -253,34 +236,32 @@ time_response simulate_sampled(const first_order_plant& pl, double kp, double ki
   auto advance_period = [&](double y0, double va, double vb, std::vector<double>* out) {
     double y = y0;
     for (int m = 0; m < substeps; ++m) {
-      if (zp.f > 0.0 && m == m_switch) {
+      if (f > 0.0 && m == m_switch) {
         y = a1 * y + b1 * va;
         y = a2 * y + b2 * vb;
       } else {
-        y = a_sub * y + b_sub * ((zp.f > 0.0 && m < m_switch) ? va : vb);
+        y = a_sub * y + b_sub * ((f > 0.0 && m < m_switch) ? va : vb);
       }
       if (out) out->push_back(y);
     }
     return y;
   };
   rest_detector rest{pl.dead_time_s + 3.0 * ts};
-  double y = 0.0, ym = 0.0, ym0 = 0.0, e_prev = 0.0, u_prev = 0.0;
+  double y = 0.0, ym = 0.0, ym0 = 0.0;
   std::vector<double> ys;
   ys.reserve(substeps);
   reserve(r, n_samples * substeps + 1);
   at_rest = false;
   for (long n = 0; n < n_samples; ++n) {
     const double e = 1.0 - y + (smith ? ym - ym0 : 0.0);
-    const double u = u_prev + c.c0 * e + c.c1 * e_prev;  // Tustin
-    e_prev = e;
-    u_prev = u;
+    const double u = pi.step(e);
     u_only.push_back(u);
     w.push_back(u + (n >= n_dist ? s.disturbance : 0.0));
     if (n == 0) push(r, 0.0, 0.0, u);
     ys.clear();
-    y = advance_period(y, held(w, n - zp.d - 1), held(w, n - zp.d), &ys);
+    y = advance_period(y, held(w, n - d - 1), held(w, n - d), &ys);
     if (smith) {
-      ym = advance_period(ym, held(u_only, n - zp.d - 1), held(u_only, n - zp.d), nullptr);
+      ym = advance_period(ym, held(u_only, n - d - 1), held(u_only, n - d), nullptr);
       ym0 = a_ts * ym0 + b_ts * u;
     }
     for (int m = 0; m + 1 < substeps; ++m) push(r, n * ts + (m + 1) * dts, ys[m], u);
@@ -389,8 +370,7 @@ bool schur_stable(std::vector<double> a) {
 complex_d pi_open_loop(const first_order_plant& pl, double kp, double ki, double omega,
                        std::optional<double> ts) {
   if (ts) {
-    const complex_d z = std::exp(complex_d(0.0, omega * *ts));
-    return tustin_response(kp, ki, *ts, z) * zoh_response(pl, *ts, z);
+    return tustin_response(kp, ki, *ts, omega) * zoh_response(discretize_zoh(pl, *ts), omega);
   }
   const complex_d s(0.0, omega);
   return (kp + ki / s) * pl.response(omega);
@@ -422,9 +402,8 @@ loop_evaluation evaluate_pi_loop(const first_order_plant& pl, double kp, double 
     if (!opt.smith_predictor) return loop(w);
     complex_d t;
     if (sampled) {
-      const complex_d z = std::exp(complex_d(0.0, w * ts));
-      const complex_d c = tustin_response(kp, ki, ts, z);
-      t = c * zoh_response(pl, ts, z) / (1.0 + c * zoh_response_delay_free(pl, ts, z));
+      const complex_d c = tustin_response(kp, ki, ts, w);
+      t = c * zoh_response(discretize_zoh(pl, ts), w) / (1.0 + c * zoh_response_delay_free(pl, ts, w));
     } else {
       first_order_plant free = pl;
       free.dead_time_s = 0.0;
@@ -446,23 +425,24 @@ loop_evaluation evaluate_pi_loop(const first_order_plant& pl, double kp, double 
     // A Smith predictor runs an open-loop model: internally stable only for a stable plant.
     if (opt.smith_predictor && !(pl.p > 0.0)) ev.stable = false;
   } else {
-    const zoh_plant zp(pl, ts);
-    const tustin_pi c(kp, ki, ts);
+    const zoh_plant zp = discretize_zoh(pl, ts);
+    const control::tustin_pi c = tustin(kp, ki, ts);
     std::vector<double> poly;
     if (opt.smith_predictor) {
       // (z - 1)(z - a) + k phi(T) (c0 z + c1)
-      const double b = pl.k * phi(pl.p, ts);
+      const double b = pl.k * decay_integral(pl.p, ts);
       poly = {zp.a + b * c.c1, -(1.0 + zp.a) + b * c.c0, 1.0};
       ev.stable = schur_stable(poly) && std::abs(zp.a) < 1.0;
     } else {
-      // (z - 1)(z - a) z^{d+1} + (c0 z + c1)(g0 z + g1)
-      poly.assign(zp.d + 4, 0.0);
-      poly[zp.d + 1] += zp.a;
-      poly[zp.d + 2] += -(1.0 + zp.a);
-      poly[zp.d + 3] += 1.0;
-      poly[0] += c.c1 * zp.g1;
-      poly[1] += c.c0 * zp.g1 + c.c1 * zp.g0;
-      poly[2] += c.c0 * zp.g0;
+      // (z - 1)(z - a) z^{d+1} + (c0 z + c1)(b_current z + b_previous)
+      const int d = zp.delay_samples;
+      poly.assign(d + 4, 0.0);
+      poly[d + 1] += zp.a;
+      poly[d + 2] += -(1.0 + zp.a);
+      poly[d + 3] += 1.0;
+      poly[0] += c.c1 * zp.b_previous;
+      poly[1] += c.c0 * zp.b_previous + c.c1 * zp.b_current;
+      poly[2] += c.c0 * zp.b_current;
       ev.stable = schur_stable(poly);
     }
   }

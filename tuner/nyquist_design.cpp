@@ -27,9 +27,8 @@ pi_design design_pi_from_point(const nyquist_point& point, double pm) {
   const double w = point.omega_rad_s;
   const double ti_w = std::tan(pm - phase - pi / 2);  // seed 1 eq. 16 (general point), > 0 in the window
   out.reachable = true;
-  out.gains.ti_s = ti_w / w;
-  out.gains.kp = ti_w / (point.magnitude * std::sqrt(1.0 + ti_w * ti_w));  // seed 1 eq. 17 (general point)
-  out.gains.ki = out.gains.kp / out.gains.ti_s;
+  const double kp = ti_w / (point.magnitude * std::sqrt(1.0 + ti_w * ti_w));  // seed 1 eq. 17 (general point)
+  out.gains = pi_gains::from_kp_ti(kp, ti_w / w);
   return out;
 }
 

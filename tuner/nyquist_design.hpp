@@ -15,12 +15,6 @@
 
 namespace relayrig::tuner {
 
-struct pi_gains {
-  double kp = 0.0;    // K_p [input unit / output unit]
-  double ti_s = 0.0;  // [s] T_i
-  double ki = 0.0;    // K_i = K_p / T_i [input unit / (output unit s)]
-};
-
 struct pi_design {
   bool reachable = false;
   pi_gains gains;                 // valid when reachable

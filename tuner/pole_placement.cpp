@@ -52,12 +52,12 @@ double pole_assignment_residual(const first_order_plant& plant, double kp, doubl
   return std::abs(eq.value(s)) / eq.term_scale(s);
 }
 
-std::optional<pi_gain_pair> direct_pole_placement(const first_order_plant& plant, double zeta, double omega_n) {
+std::optional<pi_gains> direct_pole_placement(const first_order_plant& plant, double zeta, double omega_n) {
   const auto poles = poles_for(zeta, omega_n);
   const double h = plant.dead_time_s;
   // f(s) = s^2 + p s + k (K_p s + K_i) e^{-hs} = 0  <=>  K_p s + K_i = c(s) = -(s^2 + p s) e^{hs}/k.
   auto c = [&](complex_d s) { return -(s * s + plant.p * s) * std::exp(h * s) / plant.k; };
-  pi_gain_pair g;
+  pi_gains g;
   if (poles.complex_pair) {
     const complex_d l = poles.first, cl = c(l);
     if (l.imag() == 0.0) return std::nullopt;
@@ -76,7 +76,7 @@ std::optional<pi_gain_pair> direct_pole_placement(const first_order_plant& plant
     g.ki = c1 - g.kp * l1;
   }
   if (!std::isfinite(g.kp) || !std::isfinite(g.ki)) return std::nullopt;
-  return g;
+  return pi_gains::from_kp_ki(g.kp, g.ki);
 }
 
 lambert_w_solve solve_lambert_w_equations(const first_order_plant& plant, double zeta, double omega_n) {
@@ -97,8 +97,7 @@ lambert_w_solve solve_lambert_w_equations(const first_order_plant& plant, double
   // A_d h comes out of a cancellation when the poles are fast (gains ~ e^{-zeta omega_n h}
   // while |W| ~ h omega_n^2): its relative accuracy is ~ 1e-16 times this condition number.
   out.condition = w.norm() * e_wah.norm() / std::max(adh.norm(), 1e-300);
-  out.gains.ki = -adh(1, 0).real() / (h * plant.k);
-  out.gains.kp = -adh(1, 1).real() / (h * plant.k);
+  out.gains = pi_gains::from_kp_ki(-adh(1, 1).real() / (h * plant.k), -adh(1, 0).real() / (h * plant.k));
   const double consistency = std::abs(adh(0, 0)) + std::abs(adh(0, 1)) + std::abs(adh(1, 0).imag()) +
                              std::abs(adh(1, 1).imag());
   // One Q with W e^W = A_d h Q (A_d h is singular, so Q is not unique): from
@@ -136,7 +135,7 @@ pole_placement_outcome design_lambert_w_pi(const first_order_plant& plant, doubl
                                            int rightmost_count) {
   pole_placement_outcome outcome;
   const auto poles = poles_for(zeta, omega_n);
-  auto residual_at_poles = [&](const pi_gain_pair& g) {
+  auto residual_at_poles = [&](const pi_gains& g) {
     return std::max(pole_assignment_residual(plant, g.kp, g.ki, poles.first),
                     pole_assignment_residual(plant, g.kp, g.ki, poles.second));
   };

@@ -34,16 +34,12 @@ double pole_assignment_residual(const first_order_plant& plant, double kp, doubl
 // Direct solution: f(lambda) = 0 is linear in (K_p, K_i) (two real equations for
 // a complex lambda; f = f' = 0 for a double real pole; f(l1) = f(l2) = 0 for two
 // real poles). Empty if the system is singular.
-struct pi_gain_pair {
-  double kp = 0.0;
-  double ki = 0.0;  // [1/s]
-};
-std::optional<pi_gain_pair> direct_pole_placement(const first_order_plant& plant, double zeta, double omega_n_rad_s);
+std::optional<pi_gains> direct_pole_placement(const first_order_plant& plant, double zeta, double omega_n_rad_s);
 
 // The matrix Lambert W solve of eqs. 12-13 for Q and the gains.
 struct lambert_w_solve {
   bool converged = false;
-  pi_gain_pair gains;
+  pi_gains gains;
   matrix2c q = matrix2c::Identity();  // one solution Q (eq. 12 fixes only A_d Q's second row)
   int branch = 0;           // branch k used on the non-zero eigenvalue of A_d h Q
   double eq12_residual = 0.0;  // backward error ||W e^{W + A h} - A_d h|| / (||W|| ||e^{W + A h}|| + ||A_d h||)
@@ -60,7 +56,7 @@ struct lambert_w_solve {
 lambert_w_solve solve_lambert_w_equations(const first_order_plant& plant, double zeta, double omega_n_rad_s);
 
 struct pole_placement_design {
-  pi_gain_pair gains;
+  pi_gains gains;
   desired_poles assigned;
   double assignment_residual = 0.0;       // max relative residual at the assigned poles
   lambert_w_solve lambert_w;              // the eqs. 12-13 solve that agreed with the direct one

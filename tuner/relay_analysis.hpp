@@ -8,15 +8,9 @@
 #include <string>
 #include <vector>
 
-namespace relayrig::tuner {
+#include "tuner/plant.hpp"
 
-// A point of the plant's Nyquist curve at one frequency.
-struct nyquist_point {
-  double omega_rad_s = 0.0;  // [rad/s]
-  double magnitude = 0.0;    // |P(j omega)| [output unit / input unit]
-  double phase_rad = 0.0;    // arg P(j omega) [rad], in (-2 pi, 0]
-  std::complex<double> value() const { return std::polar(magnitude, phase_rad); }
-};
+namespace relayrig::tuner {
 
 // Phase of a complex response placed in (-2 pi, 0], the range of a lagging plant
 // with up to one revolution of delay (the CLI contract's range).

@@ -4,50 +4,45 @@
 #include <cstdio>
 #include <numbers>
 #include <stdexcept>
+#include <string>
 
 namespace relayrig::tuner {
 
-relay_loop::relay_loop(const first_order_plant& plant, const relay_experiment_config& config)
-    : plant_(discretize_zoh(plant, config.sample_time_s)),
-      relay_amplitude_(config.relay_amplitude),
-      filtered_(config.filter == loop_filter::tustin),
-      u_(config.relay_amplitude) {
+namespace {
+
+control::relay_test started_relay(const relay_experiment_config& config) {
   if (!(config.relay_amplitude > 0.0) || !std::isfinite(config.relay_amplitude))
     throw std::invalid_argument("relay_amplitude: expected > 0");
-  if (config.loop_delay_samples < 0) throw std::invalid_argument("loop_delay_samples: expected >= 0");
-  if (filtered_) {
-    if (!(config.filter_tc_s >= 0.0) || !std::isfinite(config.filter_tc_s))
-      throw std::invalid_argument("filter_tc_s: expected >= 0");
-    // Tustin, s = (2/T_s)(z - 1)/(z + 1) in 1/(T_f s + 1) with c = 2 T_f/T_s:
-    //   (1 + c) ef[n] = e[n] + e[n-1] + (c - 1) ef[n-1]
-    // (seed 1 eq. 20 with the numerator z + 1; T_f = T_s/0.3 gives 0.1304 and 0.7391).
-    const double c = 2.0 * config.filter_tc_s / config.sample_time_s;
-    filter_gain_ = 1.0 / (1.0 + c);
-    filter_pole_ = (c - 1.0) / (c + 1.0);
-  }
-  y_history_.assign(static_cast<std::size_t>(config.loop_delay_samples) + 1, 0.0);
-  u_history_.assign(static_cast<std::size_t>(plant_.delay_samples) + 2, 0.0);
+  if (!control::delay_line::fits(config.loop_delay_samples))
+    throw std::invalid_argument("loop_delay_samples: expected 0.." + std::to_string(control::kMaxDelaySamples) +
+                                ", got " + std::to_string(config.loop_delay_samples));
+  control::relay_test relay;
+  relay.start({config.relay_amplitude, 0.0, config.loop_delay_samples, config.effective_filter_tc_s()},
+              config.sample_time_s);
+  return relay;
 }
 
+control::zoh_first_order sampled_plant(const first_order_plant& plant, double sample_time_s) {
+  const zoh_plant zp = discretize_zoh(plant, sample_time_s);
+  if (!control::delay_line::fits(zp.delay_samples))
+    throw std::invalid_argument("dead_time_s: expected below " + std::to_string(control::kMaxDelaySamples + 1) +
+                                " sample periods, got " + std::to_string(plant.dead_time_s / sample_time_s));
+  return control::zoh_first_order(zp);
+}
+
+}  // namespace
+
+relay_loop::relay_loop(const first_order_plant& plant, const relay_experiment_config& config)
+    : plant_(sampled_plant(plant, config.sample_time_s)), relay_(started_relay(config)) {}
+
 relay_sample relay_loop::step() {
-  const std::size_t ny = y_history_.size(), nu = u_history_.size();
-  y_history_[n_ % ny] = y_;
-  // e[n] = -y[n - M]: the oldest entry of the ring (zero before the start: rest).
-  const double e = -y_history_[(n_ + 1) % ny];
-  ef_ = filtered_ ? filter_gain_ * (e + e_previous_) + filter_pole_ * ef_ : e;
-  e_previous_ = e;
-  if (ef_ > 0.0)
-    u_ = relay_amplitude_;
-  else if (ef_ < 0.0)
-    u_ = -relay_amplitude_;  // ef = 0: keep the last output
-  const relay_sample out{u_, ef_, y_};
-  u_history_[n_ % nu] = u_;
-  const double u_d = u_history_[(n_ + nu - static_cast<std::size_t>(plant_.delay_samples)) % nu];  // u[n-d]
-  const double u_d1 = u_history_[(n_ + 1) % nu];                                               // u[n-d-1]
-  // Slots not yet written hold 0: the plant input was 0 before the start (rest).
-  y_ = plant_.a * y_ + plant_.b_current * u_d + plant_.b_previous * u_d1;
+  // Reference 0: e[n] = -y[n]; the relay test delays and filters it, the plant
+  // holds u[n] over the sample.
+  const double y = plant_.output();
+  const control::relay_sample r = relay_.step(-y);
+  plant_.step(r.output);
   ++n_;
-  return out;
+  return {r.output, r.input, y};
 }
 
 relay_simulation_result simulate_relay_experiment(const first_order_plant& plant, const relay_experiment_config& config,

@@ -1,18 +1,20 @@
 #pragma once
 // The sampled relay experiment of seed 1 (Fig. 5) as the rig runs it, and as the
-// CLI contract's relay-sim specifies it:
+// CLI contract's relay-sim specifies it, built from the firmware's own elements
+// (control/, docs/control.md):
 //   plant   ZOH-discretised k/(s+p) e^{-Hs} (dead time exact, fractional part by
-//           the modified z-transform, see discrete_plant.hpp);
-//   e[n]  = -y[n - M]                        (reference 0, loop delay tau = M T_s)
+//           the modified z-transform; control/zoh_plant.hpp), H < (kMaxDelaySamples + 1) T_s;
+//   e[n]  = -y[n - M]                        (reference 0, loop delay tau = M T_s, M <= kMaxDelaySamples)
 //   ef[n] = Tustin discretisation of 1/(T_f s + 1) applied to e (or ef = e);
 //   u[n]  = U sign(ef[n]), held over one sample; starts from rest at +U and keeps
 //           its last value while ef = 0, so it switches only on a sign change; no
-//           hysteresis.
+//           hysteresis (control/relay.hpp, the firmware's relay_test).
 #include <complex>
 #include <cstddef>
 #include <string>
 #include <vector>
 
+#include "control/relay.hpp"
 #include "tuner/discrete_plant.hpp"
 #include "tuner/plant.hpp"
 #include "tuner/relay_analysis.hpp"
@@ -47,8 +49,9 @@ struct relay_sample {
   double plant_output = 0.0;  // y[n]
 };
 
-// The discrete loop. Construction allocates the delay lines; step() is real-time
-// safe (no allocation, no locks) and returns sample n, then advances the plant.
+// The discrete loop. Construction validates (std::invalid_argument naming the
+// field); step() is real-time safe (no allocation, no locks) and returns sample
+// n, then advances the plant.
 class relay_loop {
  public:
   relay_loop(const first_order_plant& plant, const relay_experiment_config& config);
@@ -56,13 +59,8 @@ class relay_loop {
   std::size_t samples() const { return n_; }
 
  private:
-  zoh_plant plant_;
-  double relay_amplitude_;
-  bool filtered_;
-  double filter_gain_ = 1.0, filter_pole_ = 0.0;  // ef[n] = gain (e[n] + e[n-1]) + pole ef[n-1]
-  std::vector<double> y_history_;  // ring of the last M + 1 plant outputs
-  std::vector<double> u_history_;  // ring of the last d + 2 relay outputs
-  double y_ = 0.0, e_previous_ = 0.0, ef_ = 0.0, u_;
+  control::zoh_first_order plant_;
+  control::relay_test relay_;
   std::size_t n_ = 0;
 };
 

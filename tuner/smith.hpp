@@ -10,8 +10,7 @@
 namespace relayrig::tuner {
 
 struct smith_pi_design {
-  double kp = 0.0;             // K_ps
-  double ki = 0.0;             // [1/s] K_is
+  pi_gains gains;              // K_ps, K_is [1/s]
   std::optional<std::string> warning;  // set when K_p < 0 (2 zeta omega_n T_m < 1)
 };
 

@@ -160,7 +160,7 @@ void add_smith_pi(CLI::App& app) {
     const auto d = design_smith_pi(plant, zeta, wn);
     nlohmann::json warnings = nlohmann::json::array();
     if (d.warning) warnings.push_back(*d.warning);
-    print_json({{"kp", d.kp}, {"ki", d.ki}, {"warnings", warnings}});
+    print_json({{"kp", d.gains.kp}, {"ki", d.gains.ki}, {"warnings", warnings}});
   });
 }
 
@@ -236,7 +236,7 @@ struct seed2_row {
   double kp, ki, iae, ise;
 };
 
-pi_gain_pair lambert_w_gains(double zeta, double wn) {
+pi_gains lambert_w_gains(double zeta, double wn) {
   const auto outcome = design_lambert_w_pi(seed2_plant(), zeta, wn);
   if (!outcome.design) throw no_answer("reproduce", outcome.failure);
   return outcome.design->gains;
@@ -283,7 +283,7 @@ nlohmann::json seed2_table1() {
   const auto s = design_smith_pi(seed2_plant(), 0.7, 0.6);
   evaluation_options smith;
   smith.smith_predictor = true;
-  const auto ev = evaluate_pi_loop(seed2_plant(), s.kp, s.ki, smith);
+  const auto ev = evaluate_pi_loop(seed2_plant(), s.gains.kp, s.gains.ki, smith);
   char buf[320];
   std::snprintf(buf, sizeof buf,
                 "Table I, omega_n = 0.6: the printed ISE 1.699 is not the Lambert W design's (computed %.4f); it "
@@ -311,10 +311,9 @@ struct comparison_row {
   double a, b, c, d;  // Table III: Kp, Ki, IAE, ISE; Table IV: Ts, Tr, Mp
 };
 
-loop_evaluation evaluate_method(double zeta, double wn, bool smith, pi_gain_pair& gains) {
+loop_evaluation evaluate_method(double zeta, double wn, bool smith, pi_gains& gains) {
   if (smith) {
-    const auto s = design_smith_pi(seed2_plant(), zeta, wn);
-    gains = {s.kp, s.ki};
+    gains = design_smith_pi(seed2_plant(), zeta, wn).gains;
   } else {
     gains = lambert_w_gains(zeta, wn);
   }
@@ -332,7 +331,7 @@ nlohmann::json seed2_table3() {
   out["columns"] = {"zeta", "omega_n", "method", "Kp", "Ki", "IAE", "ISE"};
   nlohmann::json json_rows = nlohmann::json::array();
   for (const auto& r : rows) {
-    pi_gain_pair g;
+    pi_gains g;
     const auto ev = evaluate_method(r.zeta, r.wn, r.smith, g);
     json_rows.push_back({{"zeta", r.zeta},
                          {"omega_n", r.wn},
@@ -358,7 +357,7 @@ nlohmann::json seed2_table4() {
   out["columns"] = {"zeta", "omega_n", "method", "Ts", "Tr", "Mp_pct"};
   nlohmann::json json_rows = nlohmann::json::array();
   for (const auto& r : rows) {
-    pi_gain_pair g;
+    pi_gains g;
     const auto ev = evaluate_method(r.zeta, r.wn, r.smith, g);
     json_rows.push_back({{"zeta", r.zeta},
                          {"omega_n", r.wn},

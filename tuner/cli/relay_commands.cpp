@@ -64,7 +64,7 @@ nlohmann::json achieved_json(const relay_design_row& row) {
 
 std::vector<int> delays_flag(const relay_flag_values& f) {
   std::vector<int> delays;
-  for (const double m : f.numbers("--delays")) delays.push_back(parse_whole("--delays", m));
+  for (const double m : f.numbers("--delays")) delays.push_back(parse_delay_samples("--delays", m));
   return delays;
 }
 
@@ -115,6 +115,7 @@ void add_relay_sim(CLI::App& app) {
     const auto& f = st->flags;
     const first_order_plant plant = st->plant.plant();
     const relay_experiment_config cfg = relay_loop_config(f, true);
+    require_relay_plant(plant, cfg);
     const double pm = f.phase_margin_deg("--phase-margin");
     const nyquist_estimator est = estimator_flag(f);
     const relay_identification id = identify_by_relay(plant, cfg, settle_rule_flag(f));
@@ -144,6 +145,7 @@ void add_grid(CLI::App& app) {
     const auto& f = st->flags;
     const first_order_plant plant = st->plant.plant();
     const relay_experiment_config cfg = relay_loop_config(f, false);
+    require_relay_plant(plant, cfg);
     const std::vector<int> delays = delays_flag(f);
     const std::vector<double> pms = f.numbers("--phase-margins");
     for (const double pm : pms)
@@ -194,9 +196,13 @@ void add_target(CLI::App& app) {
     const auto& f = st->flags;
     const first_order_plant plant = st->plant.plant();
     const relay_experiment_config cfg = relay_loop_config(f, false);
+    require_relay_plant(plant, cfg);
     const double pm = f.phase_margin_deg("--phase-margin");
     const double bw = f.positive("--bandwidth");
-    const int lo = f.whole_or("--min-delay-samples", 1), hi = f.whole_or("--max-delay-samples", 64);
+    auto delay_or = [&](const char* flag, int fallback) {
+      return f.given(flag) ? parse_delay_samples(flag, f.number(flag)) : fallback;
+    };
+    const int lo = delay_or("--min-delay-samples", 1), hi = delay_or("--max-delay-samples", 64);
     if (hi < lo) throw bad_input("--max-delay-samples", "expected >= --min-delay-samples");
     const auto est = estimator_flag(f);
     const auto r = search_delay_for_bandwidth(plant, cfg, pm, est, bw, lo, hi, settle_rule_flag(f));
@@ -247,8 +253,8 @@ void add_fit(CLI::App& app) {
       const relay_experiment_config cfg = relay_loop_config(f, false);
       ts = cfg.sample_time_s;
       const auto est = estimator_flag(f);
-      std::vector<int> delays;
-      for (const double m : f.numbers("--delays")) delays.push_back(parse_whole("--delays", m));
+      require_relay_plant(*plant, cfg);
+      const std::vector<int> delays = delays_flag(f);
       const auto table = run_campaign(*plant, cfg, delays, {}, est, settle_rule_flag(f));
       for (const auto& pt : table.points)
         if (pt.identification.experiment.settled) points.push_back(pt.identification.point(est));

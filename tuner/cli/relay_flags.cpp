@@ -6,6 +6,9 @@
 #include <cstdlib>
 #include <sstream>
 
+#include "control/delay_line.hpp"
+#include "tuner/discrete_plant.hpp"
+
 namespace relayrig::tuner::cli {
 namespace {
 std::string shown(double x) {
@@ -29,6 +32,22 @@ int parse_whole(const std::string& flag, double x) {
   if (x < 0.0 || x != std::floor(x) || x > 1e9)
     throw bad_input(flag, "expected a whole number >= 0, got " + shown(x));
   return static_cast<int>(x);
+}
+
+int parse_delay_samples(const std::string& flag, double x) {
+  const int m = parse_whole(flag, x);
+  if (!control::delay_line::fits(m))
+    throw bad_input(flag, "expected a delay of 0.." + std::to_string(control::kMaxDelaySamples) + " samples, got " +
+                              std::to_string(m));
+  return m;
+}
+
+void require_relay_plant(const first_order_plant& plant, const relay_experiment_config& config) {
+  const zoh_plant zp = discretize_zoh(plant, config.sample_time_s);
+  if (!control::delay_line::fits(zp.delay_samples))
+    throw bad_input("--dead-time", "expected below " + std::to_string(control::kMaxDelaySamples + 1) +
+                                       " sample periods for a simulated relay test, got " +
+                                       shown(plant.dead_time_s / config.sample_time_s));
 }
 
 void relay_flag_values::add(CLI::App& command, const std::string& flag, const std::string& help,
@@ -86,7 +105,7 @@ relay_experiment_config relay_loop_config(const relay_flag_values& f, bool with_
   relay_experiment_config cfg;
   cfg.sample_time_s = f.positive("--ts");
   cfg.relay_amplitude = f.positive("--relay");
-  if (with_delay) cfg.loop_delay_samples = f.whole("--delay-samples");
+  if (with_delay) cfg.loop_delay_samples = parse_delay_samples("--delay-samples", f.number("--delay-samples"));
   const std::string filter = f.given("--filter") ? f.text("--filter") : "tustin";
   if (filter == "tustin") {
     cfg.filter = loop_filter::tustin;

@@ -44,6 +44,11 @@ class relay_flag_values {
 // Parses a whole text as a double; throws bad_input(flag, ...) otherwise.
 double parse_number(const std::string& flag, const std::string& text);
 int parse_whole(const std::string& flag, double value);
+// A relay-loop delay M in whole samples, 0..control::kMaxDelaySamples (the firmware's limit).
+int parse_delay_samples(const std::string& flag, double value);
+// The plant's dead time must fit the simulated loop's delay line (--dead-time below
+// kMaxDelaySamples + 1 sample periods); throws bad_input("--dead-time", ...) otherwise.
+void require_relay_plant(const first_order_plant& plant, const relay_experiment_config& config);
 
 // --ts, --relay, --filter-tc, --filter tustin|none [, --delay-samples].
 void add_relay_loop_flags(CLI::App& command, relay_flag_values& flags, bool with_delay);

@@ -117,17 +117,17 @@ TEST(PolePlacement, OverflowingRequestIsRefusedNotReportedAsSuccess) {
 
 TEST(SmithPredictor, Equation14) {
   const auto a = design_smith_pi(kSeed2, 0.85, 0.3);  // seed 2 Table III: 1.040, 0.360
-  EXPECT_NEAR(a.kp, 1.04, 1e-12);
-  EXPECT_NEAR(a.ki, 0.36, 1e-12);
+  EXPECT_NEAR(a.gains.kp, 1.04, 1e-12);
+  EXPECT_NEAR(a.gains.ki, 0.36, 1e-12);
   EXPECT_FALSE(a.warning);
   const auto b = design_smith_pi(kSeed2, 0.7, 0.4);  // 1.240, 0.640
-  EXPECT_NEAR(b.kp, 1.24, 1e-12);
-  EXPECT_NEAR(b.ki, 0.64, 1e-12);
+  EXPECT_NEAR(b.gains.kp, 1.24, 1e-12);
+  EXPECT_NEAR(b.gains.ki, 0.64, 1e-12);
 }
 
 TEST(SmithPredictor, WarnsWhenProportionalGainIsNegative) {
   const auto d = design_smith_pi(kSeed2, 0.3, 0.3);  // 2 zeta omega_n T_m = 0.72 < 1
-  EXPECT_LT(d.kp, 0.0);
+  EXPECT_LT(d.gains.kp, 0.0);
   EXPECT_TRUE(d.warning);
 }
 

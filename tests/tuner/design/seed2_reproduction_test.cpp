@@ -25,7 +25,7 @@ double printed_tolerance(int decimals) { return 0.5 * std::pow(10.0, -decimals);
 // several per cent.
 constexpr double kIntegralTolerance = 0.005;
 
-pi_gain_pair lambert_w(double zeta, double wn) {
+pi_gains lambert_w(double zeta, double wn) {
   const auto out = design_lambert_w_pi(kSeed2, zeta, wn);
   EXPECT_TRUE(out.design) << out.failure;
   EXPECT_TRUE(out.design->dominant);
@@ -33,13 +33,13 @@ pi_gain_pair lambert_w(double zeta, double wn) {
 }
 
 // The Lambert W design, or eq. 14's for the Smith predictor.
-pi_gain_pair design(double zeta, double wn, bool smith) {
+pi_gains design(double zeta, double wn, bool smith) {
   if (!smith) return lambert_w(zeta, wn);
   const auto s = design_smith_pi(kSeed2, zeta, wn);
-  return {s.kp, s.ki};
+  return s.gains;
 }
 
-loop_evaluation evaluate(pi_gain_pair g, bool smith = false) {
+loop_evaluation evaluate(pi_gains g, bool smith = false) {
   evaluation_options opt;
   opt.smith_predictor = smith;
   return evaluate_pi_loop(kSeed2, g.kp, g.ki, opt);
@@ -96,7 +96,7 @@ TEST(Seed2Reproduction, TableIIseAtOmega0p6BelongsToTheSmithDesign) {
   EXPECT_NEAR(*lw.ise, 1.85, 0.005);                         // the Lambert W design's ISE
   EXPECT_GT(std::abs(*lw.ise / 1.699 - 1.0), 0.08);          // not the printed 1.699
   const auto s = design_smith_pi(kSeed2, 0.7, 0.6);
-  const auto smith = evaluate({s.kp, s.ki}, /*smith=*/true);
+  const auto smith = evaluate(s.gains, /*smith=*/true);
   EXPECT_NEAR(*smith.ise / 1.699, 1.0, kIntegralTolerance);  // which is the Smith predictor's
 }
 

@@ -49,7 +49,7 @@ TEST(NyquistDesign, ReachableExactlyInsideTheWindow) {
 
 TEST(NyquistDesign, Eq6PredictionOnAKnownLoop) {
   // k/(s+p) with K_p, K_i: s^2 + (p + K_p k) s + K_i k.
-  const auto pr = predict_second_order({2.0, 0.5, 4.0}, 3.0, 1.0);
+  const auto pr = predict_second_order(pi_gains::from_kp_ti(2.0, 0.5), 3.0, 1.0);  // K_i = 4
   EXPECT_NEAR(pr.omega_n_rad_s, std::sqrt(12.0), 1e-15);
   EXPECT_NEAR(pr.zeta, 7.0 / (2.0 * std::sqrt(12.0)), 1e-15);
   EXPECT_NEAR(pr.paper_rise_time_s, 3.0 * pr.zeta / pr.omega_n_rad_s, 1e-15);
@@ -160,6 +160,8 @@ TEST(RelayCli, BadInputExitsTwoNamingTheFlag) {
            {sim + "--delay-samples 2.5", "--delay-samples"},
            {sim + "--delay-samples -1", "--delay-samples"},
            {sim + "--delay-samples abc", "--delay-samples"},
+           {sim + "--delay-samples 1025", "--delay-samples"},  // beyond the firmware's delay line
+           {sim + "--delay-samples 1 --dead-time 0.1", "--dead-time"},  // 1250 samples of plant dead time
            {"relay-sim --k 500 --p 250 --ts 80e-6 --relay 5 --filter-tc -1e-4 --phase-margin 60 --delay-samples 1",
             "--filter-tc"},
            {"relay-sim --k 500 --p 250 --ts 80e-6 --relay 5 --filter-tc 1e-4 --phase-margin 90 --delay-samples 1",
