@@ -4,7 +4,8 @@ add_library(relayrig_plantsim STATIC
   params.cpp drive_model.cpp plant.cpp sensors.cpp first_order.cpp presets.cpp
   executive.cpp commands.cpp cli.cpp run.cpp)
 target_include_directories(relayrig_plantsim PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(relayrig_plantsim PUBLIC relayrig_bus relayrig_lcmtypes Eigen3::Eigen nlohmann_json::nlohmann_json
+target_link_libraries(relayrig_plantsim PUBLIC relayrig_control relayrig_bus relayrig_lcmtypes Eigen3::Eigen
+                      nlohmann_json::nlohmann_json
                       PRIVATE CLI11::CLI11)
 # Fallback location of the presets when the executable runs outside a build tree.
 target_compile_definitions(relayrig_plantsim PRIVATE

@@ -12,6 +12,8 @@
 
 #include <nlohmann/json_fwd.hpp>
 
+#include "control/first_order_plant.hpp"
+
 namespace relayrig::plantsim {
 
 /// A preset that cannot describe real hardware; what() names the field, the
@@ -99,13 +101,6 @@ struct protection_params {
   double under_voltage_v = 0;   // [V] DC link, capacitor link only (0 = no under-voltage trip)
 };
 
-/// Generic single-channel plant k/(s + p) e^{-h s}.
-struct first_order_params {
-  double k = 0;             // [unit/s]
-  double p = 0;             // [1/s]
-  double dead_time_s = 0;   // [s]
-};
-
 struct plant_config {
   std::string name;              // preset name or file name
   machine_kind machine = machine_kind::pmsm;
@@ -118,7 +113,7 @@ struct plant_config {
   inverter_params inverter;
   sensor_params sensors;
   protection_params protection;
-  first_order_params first_order;
+  control::first_order_plant first_order;  // generic single-channel plant k/(s + p) e^{-h s}
   std::string parameters_json;   // the validated preset, as JSON (for display and ground truth)
 };
 
