@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "bus/contract.hpp"
+#include "control/delay_line.hpp"
 #include "bus/lcm_bus.hpp"
 #include "relayrig/ctrl_ack_t.hpp"
 #include "relayrig/ctrl_command_t.hpp"
@@ -281,8 +282,9 @@ campaign_request campaign_request::from_json(const json& j) {
       throw std::invalid_argument("delays_samples: expected an array of 1..64 whole sample counts, got " + v.dump());
     r.delays_samples.clear();
     for (const auto& d : v) {
-      if (!d.is_number_integer() || d.get<long long>() < 0 || d.get<long long>() > 1024)
-        throw std::invalid_argument("delays_samples: expected whole samples in [0, 1024], got " + d.dump());
+      if (!d.is_number_integer() || d.get<long long>() < 0 || d.get<long long>() > control::kMaxDelaySamples)
+        throw std::invalid_argument("delays_samples: expected whole samples in [0, " +
+                                    std::to_string(control::kMaxDelaySamples) + "], got " + d.dump());
       r.delays_samples.push_back(d.get<int>());
     }
   }
