@@ -1,8 +1,9 @@
 // The only translation unit of RelayRig that includes Boost.Beast (it costs ~40 s
 // and ~0.9 GB to compile). Structure after Beast's chat-multi and advanced_server
 // examples: shared_state, listener, http_session, websocket_session, with what they
-// lack added: bounded per-client queues, body and frame limits, timeouts, a
-// connection limit and a graceful stop.
+// lack added: bounded per-client queues, body and frame limits, timeouts, the
+// connection limits of server.hpp ("Limits", kept by connection_pool) and a
+// graceful stop.
 //
 // Every connection runs on its own strand; completion handlers hold the session
 // alive through shared_from_this(); a session has at most one write in flight; a
@@ -10,8 +11,10 @@
 // clients copied under the lock and the sends made outside it.
 #include "web/server.hpp"
 
+#include <algorithm>
 #include <atomic>
 #include <deque>
+#include <map>
 #include <mutex>
 #include <optional>
 #include <shared_mutex>
@@ -53,25 +56,160 @@ std::string error_frame(const std::string& what) {
 }
 
 class websocket_session;
+class http_session;
 
-// What all connections share: options, routes, callbacks, counters and the list
-// of WebSocket subscribers.
+// The admission rule of server.hpp ("Limits") and the connections it counts. The
+// HTTP pool is at most max_http_connections entries, so the linear scans below
+// are short; they run once per accepted connection, not per request.
+class connection_pool {
+ public:
+  explicit connection_pool(const server_options& o) : options_(o) {}
+
+  struct admission {
+    std::uint64_t id = 0;                 // 0: refused
+    std::string refusal;                  // why, for the 503
+    std::weak_ptr<http_session> evicted;  // to be closed by the caller (outside the lock)
+  };
+
+  admission admit_http(const net::ip::address& peer, std::weak_ptr<http_session> session) {
+    std::lock_guard lock(mutex_);
+    admission out;
+    std::size_t from_peer = 0;
+    for (const auto& [id, c] : http_) from_peer += c.peer == peer ? 1 : 0;
+    const bool peer_full = from_peer >= options_.max_http_per_address;
+    if (peer_full || http_.size() >= options_.max_http_connections) {
+      const auto victim = oldest_waiting(peer_full ? &peer : nullptr);
+      if (victim == http_.end()) {
+        ++http_refused_;
+        out.refusal = peer_full ? "connections: at most " + std::to_string(options_.max_http_per_address) +
+                                      " HTTP connections per address (" + peer.to_string() +
+                                      ") with a request in flight at once; try again later"
+                                : "connections: at most " + std::to_string(options_.max_http_connections) +
+                                      " HTTP connections with a request in flight at once; try again later";
+        return out;
+      }
+      ++http_evicted_;
+      out.evicted = std::move(victim->second.session);
+      http_.erase(victim);
+    }
+    out.id = ++last_id_;
+    http_.emplace(out.id, http_connection{std::move(session), peer, ++last_stamp_, true});
+    return out;
+  }
+
+  // The connection has a complete request header. False if it was evicted meanwhile.
+  bool mark_busy(std::uint64_t id) {
+    std::lock_guard lock(mutex_);
+    const auto it = http_.find(id);
+    if (it == http_.end()) return false;
+    it->second.waiting = false;
+    return true;
+  }
+  // The connection waits for its next request header: the newest waiting one, unless it already waited.
+  bool mark_waiting(std::uint64_t id) {
+    std::lock_guard lock(mutex_);
+    const auto it = http_.find(id);
+    if (it == http_.end()) return false;
+    if (!it->second.waiting) it->second.waiting_since = ++last_stamp_;
+    it->second.waiting = true;
+    return true;
+  }
+  void leave_http(std::uint64_t id) {
+    std::lock_guard lock(mutex_);
+    http_.erase(id);
+  }
+
+  // "" when a WebSocket client from `peer` may upgrade (its place is then held until
+  // release_ws), else why not.
+  std::string reserve_ws(const net::ip::address& peer) {
+    std::lock_guard lock(mutex_);
+    std::size_t& from_peer = ws_by_peer_[peer];
+    std::string refusal;
+    if (ws_total_ >= options_.max_ws_clients) {
+      refusal = "ws_clients: at most " + std::to_string(options_.max_ws_clients) +
+                " WebSocket clients at once; try again later";
+    } else if (from_peer >= options_.max_ws_per_address) {
+      refusal = "ws_clients: at most " + std::to_string(options_.max_ws_per_address) +
+                " WebSocket clients per address (" + peer.to_string() + ") at once; try again later";
+    }
+    if (!refusal.empty()) {
+      ++ws_refused_;
+      if (from_peer == 0) ws_by_peer_.erase(peer);
+      return refusal;
+    }
+    ++from_peer;
+    ++ws_total_;
+    return refusal;
+  }
+  void release_ws(const net::ip::address& peer) {
+    std::lock_guard lock(mutex_);
+    const auto it = ws_by_peer_.find(peer);
+    if (it == ws_by_peer_.end()) return;
+    --ws_total_;
+    if (--it->second == 0) ws_by_peer_.erase(it);
+  }
+
+  void fill(server::statistics& out) const {
+    std::lock_guard lock(mutex_);
+    out.ws_refused = ws_refused_;
+    out.http_connections = http_.size();
+    out.http_in_flight = static_cast<std::uint64_t>(
+        std::count_if(http_.begin(), http_.end(), [](const auto& entry) { return !entry.second.waiting; }));
+    out.http_evicted = http_evicted_;
+    out.http_refused = http_refused_;
+  }
+
+ private:
+  struct http_connection {
+    std::weak_ptr<http_session> session;
+    net::ip::address peer;
+    std::uint64_t waiting_since = 0;  // a stamp, larger = newer
+    bool waiting = true;              // no complete request header yet
+  };
+  using http_map = std::unordered_map<std::uint64_t, http_connection>;
+
+  // Of `peer` only, if given.
+  http_map::iterator oldest_waiting(const net::ip::address* peer) {
+    auto oldest = http_.end();
+    for (auto it = http_.begin(); it != http_.end(); ++it) {
+      const http_connection& c = it->second;
+      if (!c.waiting || (peer && c.peer != *peer)) continue;
+      if (oldest == http_.end() || c.waiting_since < oldest->second.waiting_since) oldest = it;
+    }
+    return oldest;
+  }
+
+  const server_options& options_;
+  mutable std::mutex mutex_;
+  http_map http_;
+  std::map<net::ip::address, std::size_t> ws_by_peer_;
+  std::size_t ws_total_ = 0;
+  std::uint64_t last_id_ = 0;
+  std::uint64_t last_stamp_ = 0;
+  std::uint64_t http_evicted_ = 0;
+  std::uint64_t http_refused_ = 0;
+  std::uint64_t ws_refused_ = 0;
+};
+
+// What all connections share: options, routes, callbacks, counters, the
+// connection pool and the list of WebSocket subscribers.
 class shared_state {
  public:
-  explicit shared_state(server_options o) : options(std::move(o)) {}
+  explicit shared_state(server_options o) : options(std::move(o)), pool(options) {}
 
   const server_options options;
   route_table routes;
   std::function<std::string(const std::string&)> on_message;
   std::function<std::string()> on_connect;
+  connection_pool pool;
 
   std::atomic<std::uint64_t> http_requests{0};
   std::atomic<std::uint64_t> http_errors{0};
+  std::atomic<std::uint64_t> http_header_timeouts{0};
   std::atomic<std::uint64_t> ws_clients{0};
   std::atomic<std::uint64_t> ws_frames_sent{0};
   std::atomic<std::uint64_t> ws_frames_dropped{0};
   std::atomic<std::uint64_t> ws_bad_frames{0};
-  std::atomic<std::size_t> connections{0};
   std::atomic<bool> stopping{false};
 
   void join(websocket_session* session, std::weak_ptr<websocket_session> handle) {
@@ -102,31 +240,30 @@ class shared_state {
   std::unordered_map<websocket_session*, std::weak_ptr<websocket_session>> sessions_;
 };
 
-// One of options.max_connections, held by a connection for its lifetime (moved
-// from its http_session into its websocket_session on upgrade).
-class connection_slot {
+// A WebSocket client's place in the pool, reserved by connection_pool::reserve_ws
+// before the upgrade and released with the session.
+class ws_place {
  public:
-  connection_slot() = default;
-  explicit connection_slot(std::shared_ptr<shared_state> state) : state_(std::move(state)) {
-    state_->connections.fetch_add(1);
-  }
-  connection_slot(connection_slot&& other) noexcept : state_(std::move(other.state_)) {}
-  connection_slot& operator=(connection_slot&&) = delete;
-  connection_slot(const connection_slot&) = delete;
-  ~connection_slot() {
-    if (state_) state_->connections.fetch_sub(1);
+  ws_place(std::shared_ptr<shared_state> state, net::ip::address peer)
+      : state_(std::move(state)), peer_(std::move(peer)) {}
+  ws_place(ws_place&& other) noexcept : state_(std::move(other.state_)), peer_(other.peer_) {}
+  ws_place& operator=(ws_place&&) = delete;
+  ws_place(const ws_place&) = delete;
+  ~ws_place() {
+    if (state_) state_->pool.release_ws(peer_);
   }
 
  private:
   std::shared_ptr<shared_state> state_;
+  net::ip::address peer_;
 };
 
 // ---------------------------------------------------------------------------
 // websocket_session: one /ws client.
 class websocket_session : public std::enable_shared_from_this<websocket_session> {
  public:
-  websocket_session(tcp::socket&& socket, std::shared_ptr<shared_state> state, connection_slot slot)
-      : ws_(std::move(socket)), state_(std::move(state)), slot_(std::move(slot)) {}
+  websocket_session(tcp::socket&& socket, std::shared_ptr<shared_state> state, ws_place place)
+      : ws_(std::move(socket)), state_(std::move(state)), place_(std::move(place)) {}
 
   ~websocket_session() { state_->leave(this); }
 
@@ -273,7 +410,7 @@ class websocket_session : public std::enable_shared_from_this<websocket_session>
   websocket::stream<beast::tcp_stream> ws_;
   beast::flat_buffer buffer_;
   std::shared_ptr<shared_state> state_;
-  connection_slot slot_;
+  ws_place place_;
   std::deque<std::shared_ptr<const std::string>> queue_;  // front is in flight while writing_
   bool writing_ = false;
   bool close_requested_ = false;
@@ -293,30 +430,38 @@ std::string_view origin_authority(std::string_view origin) {
 
 class http_session : public std::enable_shared_from_this<http_session> {
  public:
-  http_session(tcp::socket&& socket, std::shared_ptr<shared_state> state, connection_slot slot, bool over_limit)
-      : stream_(std::move(socket)), state_(std::move(state)), slot_(std::move(slot)), over_limit_(over_limit) {}
+  http_session(tcp::socket&& socket, std::shared_ptr<shared_state> state, net::ip::address peer)
+      : stream_(std::move(socket)), state_(std::move(state)), peer_(std::move(peer)) {}
 
-  void run() {
-    net::dispatch(stream_.get_executor(), beast::bind_front_handler(&http_session::start, shared_from_this()));
+  // Leaves the pool, unless it was evicted or upgraded.
+  ~http_session() {
+    if (id_ != 0) state_->pool.leave_http(id_);
+  }
+
+  // `admission` from connection_pool::admit_http: serve it, or answer its refusal.
+  void run(connection_pool::admission admission) {
+    id_ = admission.id;
+    net::dispatch(stream_.get_executor(),
+                  beast::bind_front_handler(&http_session::start, shared_from_this(), std::move(admission.refusal)));
+  }
+
+  // Any thread: close this (waiting) connection, which the pool has already let go.
+  void evict() {
+    net::post(stream_.get_executor(), [self = shared_from_this()] { self->stream_.close(); });
   }
 
  private:
-  void start() {
-    if (over_limit_) {
-      send_error(http::status::service_unavailable, 11,
-                 "connections: at most " + std::to_string(state_->options.max_connections) +
-                     " at once; try again later",
-                 false);
-      return;
-    }
+  void start(const std::string& refusal) {
+    if (id_ == 0) return send_error(http::status::service_unavailable, 11, refusal, false);
     do_read();
   }
 
   void do_read() {
+    if (!state_->pool.mark_waiting(id_)) return;  // evicted
     parser_.emplace();
     parser_->body_limit(state_->options.max_body_bytes);
     parser_->header_limit(16 * 1024);
-    stream_.expires_after(state_->options.request_timeout);
+    stream_.expires_after(state_->options.header_timeout);  // the whole header, however slowly it trickles in
     http::async_read_header(stream_, buffer_, *parser_,
                             beast::bind_front_handler(&http_session::on_header, shared_from_this()));
   }
@@ -325,6 +470,11 @@ class http_session : public std::enable_shared_from_this<http_session> {
   // sent, and a client that sends "Expect: 100-continue" (curl does, for bodies
   // over 1 KiB) is told to go on instead of waiting a second.
   void on_header(error_code ec, std::size_t bytes) {
+    if (ec == beast::error::timeout && (buffer_.size() > 0 || parser_->got_some())) {
+      state_->http_header_timeouts.fetch_add(1);
+    }
+    if (!ec && !state_->pool.mark_busy(id_)) return;  // evicted while its header arrived
+    stream_.expires_after(state_->options.request_timeout);
     if (ec || parser_->is_done()) return on_read(ec, bytes);
     const auto& req = parser_->get();
     const auto expect = req.find(http::field::expect);
@@ -385,8 +535,12 @@ class http_session : public std::enable_shared_from_this<http_session> {
         return send_error(http::status::not_found, req.version(),
                           "path: WebSocket upgrades are served at /ws, got " + std::string(path), false);
       }
+      const std::string refusal = state_->pool.reserve_ws(peer_);
+      if (!refusal.empty()) return send_error(http::status::service_unavailable, req.version(), refusal, false);
+      ws_place place(state_, peer_);
+      state_->pool.leave_http(std::exchange(id_, 0));  // never counts against HTTP capacity again
       stream_.expires_never();
-      std::make_shared<websocket_session>(stream_.release_socket(), state_, std::move(slot_))->run(parser_->release());
+      std::make_shared<websocket_session>(stream_.release_socket(), state_, std::move(place))->run(parser_->release());
       return;
     }
     if (to_ws) {
@@ -427,6 +581,7 @@ class http_session : public std::enable_shared_from_this<http_session> {
   }
 
   void write(std::shared_ptr<http::response<http::string_body>> res) {
+    if (id_ != 0 && !state_->pool.mark_busy(id_)) return;  // evicted before it could answer (e.g. a 400)
     state_->count_reply(res->result_int());
     response_ = std::move(res);  // kept alive until the write completes
     stream_.expires_after(state_->options.request_timeout);
@@ -449,8 +604,8 @@ class http_session : public std::enable_shared_from_this<http_session> {
   beast::tcp_stream stream_;
   beast::flat_buffer buffer_;
   std::shared_ptr<shared_state> state_;
-  connection_slot slot_;
-  bool over_limit_;
+  net::ip::address peer_;
+  std::uint64_t id_ = 0;  // in connection_pool; 0 = refused, or no longer HTTP (upgraded)
   std::optional<http::request_parser<http::string_body>> parser_;
   std::shared_ptr<http::response<http::string_body>> response_;
 };
@@ -508,9 +663,14 @@ class listener : public std::enable_shared_from_this<listener> {
       });
       return;
     }
-    const bool over_limit = state_->connections.load() >= state_->options.max_connections;
-    connection_slot slot = over_limit ? connection_slot{} : connection_slot{state_};
-    std::make_shared<http_session>(std::move(socket), state_, std::move(slot), over_limit)->run();
+    error_code peer_ec;
+    const tcp::endpoint peer = socket.remote_endpoint(peer_ec);
+    if (!peer_ec) {  // else the peer is already gone: the socket closes here
+      auto session = std::make_shared<http_session>(std::move(socket), state_, peer.address());
+      auto admission = state_->pool.admit_http(peer.address(), session);
+      if (auto evicted = admission.evicted.lock()) evicted->evict();
+      session->run(std::move(admission));
+    }
     do_accept();
   }
 
@@ -523,8 +683,26 @@ class listener : public std::enable_shared_from_this<listener> {
 }  // namespace
 
 // ---------------------------------------------------------------------------
+namespace {
+
+// A limit or timeout of 0 would refuse or close every client: a mistake, not a setting.
+const server_options& checked(const server_options& o) {
+  const auto require = [](bool ok, const char* field, const std::string& got) {
+    if (!ok) throw std::invalid_argument(std::string("web server: ") + field + ": expected at least 1, got " + got);
+  };
+  require(o.max_http_connections > 0, "max_http_connections", std::to_string(o.max_http_connections));
+  require(o.max_http_per_address > 0, "max_http_per_address", std::to_string(o.max_http_per_address));
+  require(o.max_ws_clients > 0, "max_ws_clients", std::to_string(o.max_ws_clients));
+  require(o.max_ws_per_address > 0, "max_ws_per_address", std::to_string(o.max_ws_per_address));
+  require(o.header_timeout.count() > 0, "header_timeout [ms]", std::to_string(o.header_timeout.count()));
+  require(o.request_timeout.count() > 0, "request_timeout [s]", std::to_string(o.request_timeout.count()));
+  return o;
+}
+
+}  // namespace
+
 struct server::impl {
-  explicit impl(server_options o) : state(std::make_shared<shared_state>(std::move(o))) {
+  explicit impl(server_options o) : state(std::make_shared<shared_state>(checked(o))) {
     state->routes.set_static_dir(state->options.static_dir);
   }
   std::shared_ptr<shared_state> state;
@@ -621,6 +799,8 @@ server::statistics server::stats() const {
   out.ws_frames_sent = s.ws_frames_sent.load();
   out.ws_frames_dropped = s.ws_frames_dropped.load();
   out.ws_bad_frames = s.ws_bad_frames.load();
+  out.http_header_timeouts = s.http_header_timeouts.load();
+  s.pool.fill(out);
   return out;
 }
 

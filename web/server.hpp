@@ -37,15 +37,50 @@ struct http_reply {
 
 using route_handler = std::function<http_reply(const http_request&)>;
 
+// Limits — what clients can hold, and what happens at each limit.
+//
+// HTTP connections and WebSocket clients are counted apart: a connection leaves the
+// HTTP pool when it upgrades, so no number of WebSocket clients takes HTTP capacity.
+//
+// An HTTP connection is *waiting* while it has not sent a complete request header:
+// just accepted, half-way through a request line or headers (a slowloris socket),
+// or idle between keep-alive requests. It is *busy* from a complete header until its
+// response is written. A waiting connection is closed after header_timeout; a busy
+// one is bounded by request_timeout (body read, response write).
+//
+// A new HTTP connection from address A is admitted as follows:
+//   - if A already holds max_http_per_address connections, A's oldest waiting one is
+//     closed to make room; if all of A's are busy, the new one gets 503;
+//   - else, if the pool holds max_http_connections, the oldest waiting one (anyone's)
+//     is closed to make room; if all are busy, the new one gets 503.
+// Closed to make room is counted in http_evicted, a 503 in http_refused. So a new
+// request always finds room unless that many requests are in flight at once: waiting
+// sockets, however many, only push each other out, oldest first. The new connection
+// is itself the newest waiting one; it is pushed out only if a full pool's worth of
+// newer connections arrives before its header does.
+//
+// A WebSocket upgrade beyond max_ws_clients, or beyond max_ws_per_address from its
+// address, is answered 503 with a JSON error instead of the upgrade (ws_refused);
+// clients already connected are never closed to make room.
+//
+// The server binds to loopback by default, where every client is 127.0.0.1: there the
+// per-address limits are the effective ones (16 HTTP connections and 8 WebSocket
+// clients: a browser with a few dashboard tabs).
 struct server_options {
   std::string address = "127.0.0.1";
   unsigned short port = 8080;                    // 0 = pick a free port (tests)
   std::string static_dir;                        // dashboard files; "" = no static files
   std::size_t max_body_bytes = 64 * 1024;        // larger request bodies → 413
-  std::chrono::seconds request_timeout{30};      // per HTTP read/write and WebSocket handshake
+  std::chrono::milliseconds header_timeout{5000};  // request line + headers of a request, and idle keep-alive
+                                                   // between requests; beyond → close
+  std::chrono::seconds request_timeout{30};      // body read and response write of a request, and the
+                                                 // WebSocket handshake; beyond → close
+  std::size_t max_http_connections = 64;         // HTTP connections (not upgraded); at the limit → see Limits
+  std::size_t max_http_per_address = 16;         // HTTP connections from one client address; → see Limits
+  std::size_t max_ws_clients = 64;               // WebSocket clients; beyond → 503 before the upgrade
+  std::size_t max_ws_per_address = 8;            // WebSocket clients from one address; beyond → 503
   std::size_t max_ws_queue = 256;                // per-client outgoing frames; beyond → drop oldest (counted)
   std::size_t max_ws_frame_bytes = 16 * 1024;    // larger incoming frames → close 1009 (message too big)
-  std::size_t max_connections = 64;              // HTTP + WebSocket; beyond → 503 and close
   std::size_t io_threads = 2;                    // threads that run the server (each connection on a strand)
   std::chrono::seconds ws_idle_timeout{60};      // nothing (not even a pong) from a client for this long → close
   bool same_origin_only = true;                  // refuse (403) a browser's cross-site POST/PUT/DELETE or /ws
@@ -57,6 +92,7 @@ std::string json_error(const std::string& what);
 
 class server {
  public:
+  // Throws std::invalid_argument naming the option for a limit or timeout of 0.
   explicit server(server_options options);
   ~server();  // stop()s
   server(const server&) = delete;
@@ -101,6 +137,13 @@ class server {
     std::uint64_t ws_frames_sent = 0;     // frames written to clients
     std::uint64_t ws_frames_dropped = 0;  // frames dropped by full client queues
     std::uint64_t ws_bad_frames = 0;      // binary, non-JSON, non-UTF-8 or oversized incoming frames
+    std::uint64_t ws_refused = 0;         // upgrades answered 503: max_ws_clients or max_ws_per_address reached
+    std::uint64_t http_connections = 0;   // HTTP connections open now (waiting or busy; see Limits)
+    std::uint64_t http_in_flight = 0;     // of those, busy now: a complete request header read, not yet answered
+    std::uint64_t http_evicted = 0;       // waiting connections closed to make room for a new one
+    std::uint64_t http_refused = 0;       // new connections answered 503: the connections in the way all busy
+    std::uint64_t http_header_timeouts = 0;  // connections closed with part of a request header after
+                                             // header_timeout (an idle keep-alive closed is not counted)
   };
   statistics stats() const;
 

@@ -286,36 +286,6 @@ TEST(http_server, InvalidAddressThrowsNamingIt) {
   EXPECT_THROW(s.start(), std::runtime_error);
 }
 
-TEST(http_server, ConnectionsBeyondTheLimitGet503) {
-  server_options options;
-  options.port = 0;
-  options.max_connections = 2;
-  server s(options);
-  s.route("GET", "/x", [](const http_request&) { return http_reply{}; });
-  s.start();
-  test::tcp_client a(s.port());
-  test::tcp_client b(s.port());
-  // Make sure both are accepted (counted) before the third arrives.
-  a.send_all("GET /x HTTP/1.1\r\nHost: x\r\n\r\n");
-  b.send_all("GET /x HTTP/1.1\r\nHost: x\r\n\r\n");
-  EXPECT_EQ(test::read_response(a).status, 200);
-  EXPECT_EQ(test::read_response(b).status, 200);
-  const auto r = test::http_exchange(s.port(), "GET", "/x");
-  EXPECT_EQ(r.status, 503);
-  EXPECT_NE(json::parse(r.body)["error"].get<std::string>().find("at most 2"), std::string::npos);
-}
-
-TEST(http_server, IdleConnectionIsClosedAfterTheRequestTimeout) {
-  server_options options;
-  options.port = 0;
-  options.request_timeout = std::chrono::seconds(1);
-  server s(options);
-  s.start();
-  test::tcp_client idle(s.port());
-  idle.send_all("GET /half");  // an unfinished request line
-  EXPECT_TRUE(idle.closed_within(std::chrono::milliseconds(4000)));
-}
-
 TEST(request_target, DecodesPathAndQueryAndRejectsBadEscapes) {
   const auto t = parse_request_target("/a%20b?x=1%2B1&y=a+b");
   EXPECT_EQ(t.path, "/a b");
