@@ -18,6 +18,7 @@ run() {  # name, command...
 }
 
 run lockstep ./rig.sh _in-private-net "$BUILD/tests/bench_lockstep" 100000
+run bus_floor ./rig.sh _in-private-net "$BUILD/tests/bench_bus_floor" 20000
 run plantsim "$BUILD/bin/plantsim" bench
 for b in bench_tuner_relay bench_tuner_design bench_plantsim; do
   for dir in "$BUILD/tests" "$BUILD/bin"; do

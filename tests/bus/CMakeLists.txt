@@ -24,3 +24,8 @@ add_executable(test_codec_fuzz test_codec_fuzz.cpp)
 target_link_libraries(test_codec_fuzz PRIVATE relayrig_bus relayrig_firmware GTest::gtest_main)
 target_include_directories(test_codec_fuzz PRIVATE ${CMAKE_SOURCE_DIR}/tests)
 gtest_discover_tests(test_codec_fuzz)
+
+# The physical limit of the bus here: raw UDP vs LCM udpm, blocking vs busy-poll
+# (scripts/bench.sh; docs/realtime.md).
+add_executable(bench_bus_floor bench_bus_floor.cpp)
+target_link_libraries(bench_bus_floor PRIVATE lcm::lcm)
