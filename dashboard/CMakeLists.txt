@@ -1,6 +1,13 @@
 # dashboard: the dashboard's back end (REST over the run store, bus events,
 # status and scope relayed to /ws, campaigns started from the browser). The
 # generic HTTP/WebSocket server is web/; Beast stays behind web/server.hpp.
+# frames.* is the one producer of the JSON the dashboard reads (docs/web.md); it
+# needs only the message types, so the browser test's fixture server uses it too.
+add_library(relayrig_dashboard_frames STATIC frames.cpp)
+target_include_directories(relayrig_dashboard_frames PUBLIC ${CMAKE_SOURCE_DIR})
+target_link_libraries(relayrig_dashboard_frames PUBLIC relayrig_lcmtypes nlohmann_json::nlohmann_json)
+
 add_library(relayrig_dashboard STATIC backend.cpp)
 target_include_directories(relayrig_dashboard PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(relayrig_dashboard PUBLIC relayrig_rig relayrig_store relayrig_bus PRIVATE relayrig_web)
+target_link_libraries(relayrig_dashboard PUBLIC relayrig_dashboard_frames relayrig_rig relayrig_store relayrig_bus
+                      PRIVATE relayrig_web)

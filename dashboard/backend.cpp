@@ -6,6 +6,7 @@
 #include "bus/contract.hpp"
 #include "bus/heartbeat.hpp"
 #include "bus/lcm_bus.hpp"
+#include "relayrig/ctrl_ack_t.hpp"
 #include "relayrig/plant_status_t.hpp"
 #include "relayrig/test_record_t.hpp"
 #include "relayrig/tuning_event_t.hpp"
@@ -23,24 +24,7 @@ web::http_reply error_reply(int status, const std::string& what) { return {statu
 
 std::int64_t wall_utime() { return duration_cast<microseconds>(system_clock::now().time_since_epoch()).count(); }
 
-// The first identified point's curves are the run's Bode and step plots.
-json with_plots(json details) {
-  details["bode"] = nullptr;
-  details["step"] = nullptr;
-  details["truth_nyquist"] = details.contains("summary") && details["summary"].is_object()
-                                 ? details["summary"].value("truth_nyquist", json(nullptr))
-                                 : json(nullptr);
-  for (const auto& p : details["points"]) {
-    if (p.is_object() && p.contains("bode")) {
-      details["bode"] = p["bode"];
-      details["step"] = p.value("step", json(nullptr));
-      break;
-    }
-  }
-  for (auto& p : details["points"])
-    if (p.is_object()) p.erase("bode"), p.erase("step");
-  return details;
-}
+constexpr const char* kVersion = "relayrig 0.1.0";
 
 }  // namespace
 
@@ -52,11 +36,11 @@ backend::backend(backend_options options, store::run_store& store) : options_(st
   server_ = std::make_unique<web::server>(so);
 
   server_->route("GET", "/api/health", [](const web::http_request&) {
-    return reply(200, {{"ok", true}, {"version", "relayrig 0.1.0"}, {"contract_version", bus::kContractVersion}});
+    return reply(200, frames::health(kVersion, bus::kContractVersion));
   });
   server_->route("GET", "/api/rigs", [this](const web::http_request&) {
     std::lock_guard lock(mutex_);
-    return reply(200, {{"rigs", rigs_}});
+    return reply(200, frames::rigs_reply(rigs_));
   });
   server_->route("GET", "/api/runs", [this](const web::http_request& r) {
     int limit = 100;
@@ -69,7 +53,7 @@ backend::backend(backend_options options, store::run_store& store) : options_(st
         return error_reply(400, "limit: expected an integer in [1, 1000], got '" + it->second + "'");
       }
     }
-    return reply(200, {{"runs", store_.list_runs(limit)}});
+    return reply(200, frames::runs_reply(store_.list_runs(limit)));
   });
   server_->route("GET", "/api/runs/", [this](const web::http_request& r) {
     const std::string id_text = r.path.substr(std::string("/api/runs/").size());
@@ -83,25 +67,25 @@ backend::backend(backend_options options, store::run_store& store) : options_(st
     }
     auto details = store_.run_details(id);
     if (!details) return error_reply(404, "run " + id_text + ": no such run");
-    return reply(200, with_plots(std::move(*details)));
+    return reply(200, frames::run_reply(std::move(*details)));
   });
   server_->route("POST", "/api/campaigns", [this](const web::http_request& r) {
     const json body = json::parse(r.body, nullptr, false);
     if (body.is_discarded()) return error_reply(400, "body: expected a JSON object");
     try {
       const rig::campaign_request req = rig::campaign_request::from_json(body);
-      return reply(202, {{"campaign_id", start_campaign(req)}, {"rig_id", req.rig_id}});
+      return reply(202, frames::campaign_accepted(start_campaign(req), req.rig_id));
     } catch (const std::invalid_argument& e) {
       return error_reply(400, e.what());
     } catch (const std::runtime_error& e) {
       return error_reply(409, e.what());
     }
   });
-  server_->on_ws_connect([] { return json{{"type", "hello"}, {"version", "relayrig 0.1.0"}}.dump(); });
+  server_->on_ws_connect([] { return frames::hello(kVersion).dump(); });
   server_->on_ws_message([](const std::string& text) -> std::string {
     const json j = json::parse(text, nullptr, false);
     const std::string type = j.is_object() ? j.value("type", "") : "";
-    return json{{"type", "error"}, {"error", "type: expected \"ping\", got \"" + type + "\""}}.dump();
+    return frames::ws_error("type: expected \"ping\", got \"" + type + "\"").dump();
   });
 }
 
@@ -158,35 +142,50 @@ void backend::join_campaigns() {
     if (t.joinable()) t.join();
 }
 
+std::optional<std::int64_t> backend::run_of_campaign(const std::string& campaign_id) {
+  if (auto it = run_ids_.find(campaign_id); it != run_ids_.end()) return it->second;
+  // The store's run is begun before the campaign's first event, so the newest runs
+  // hold it if this store has it at all. Misses are not remembered: an "error"
+  // event may come before a campaign's run exists.
+  for (const auto& run : store_.list_runs(20)) {
+    if (run.value("campaign_id", "") != campaign_id) continue;
+    if (run_ids_.size() >= 1000) run_ids_.clear();  // bounded; refilled from the store on demand
+    return run_ids_[campaign_id] = run.at("id").get<std::int64_t>();
+  }
+  return std::nullopt;
+}
+
 void backend::listen_bus() {
+  // The loop of each test, from the controller's acknowledgement of the command
+  // that started it: a test record names only that command's request id. The last
+  // few per rig are enough (one test runs at a time on a rig).
+  std::map<std::string, std::vector<std::pair<std::int64_t, std::int8_t>>, std::less<>> loops_by_request;
   bus::lcm_bus lcm(options_.lcm_url);
   bus::heartbeat_monitor monitor(lcm);
+  lcm.subscribe_matching<ctrl_ack_t>(
+      "RIG\\.[A-Za-z0-9_-]+\\.CTRL_ACK", [&loops_by_request](const ctrl_ack_t& a, const bus::message_info& info) {
+        if (!a.accepted) return;
+        auto& recent = loops_by_request[std::string(bus::rig_id_of_channel(info.channel))];
+        if (!recent.empty() && recent.back().first == a.request_id) return;  // a repeated acknowledgement
+        if (recent.size() >= 8) recent.erase(recent.begin());
+        recent.emplace_back(a.request_id, a.applied.loop);
+      });
   lcm.subscribe_matching<tuning_event_t>("RIG\\.[A-Za-z0-9_-]+\\.EVENTS", [this](const tuning_event_t& e, const bus::message_info&) {
-    json payload = json::parse(e.payload_json, nullptr, false);
-    if (payload.is_discarded()) payload = json{{"unparsed", e.payload_json}};
-    broadcast({{"type", "event"}, {"campaign_id", e.campaign_id}, {"point_index", e.point_index}, {"kind", e.kind},
-               {"payload", payload}});
+    broadcast(frames::event(e, run_of_campaign(e.campaign_id)));
   });
   lcm.subscribe_matching<plant_status_t>(
       "RIG\\.[A-Za-z0-9_-]+\\.PLANT_STATUS", [this](const plant_status_t& s, const bus::message_info& info) {
-        broadcast({{"type", "status"}, {"rig_id", std::string(bus::rig_id_of_channel(info.channel))}, {"preset", s.preset},
-                   {"step", s.step}, {"time_s", s.time_s}, {"fault_flags", s.fault_flags}, {"trip_cause", s.trip_cause},
-                   {"lockstep_timeouts", s.lockstep_timeouts}, {"retransmits", s.retransmits},
-                   {"speed_rad_s", s.speed_rad_s}});
+        broadcast(frames::status(bus::rig_id_of_channel(info.channel), s));
       });
   lcm.subscribe_matching<test_record_t>(
-      "RIG\\.[A-Za-z0-9_-]+\\.RECORD", [this](const test_record_t& r, const bus::message_info& info) {
+      "RIG\\.[A-Za-z0-9_-]+\\.RECORD", [this, &loops_by_request](const test_record_t& r, const bus::message_info& info) {
         if (r.count < 1 || r.count > 64) return;
-        const auto n = static_cast<std::size_t>(r.count);
-        broadcast({{"type", "scope"},
-                   {"rig_id", std::string(bus::rig_id_of_channel(info.channel))},
-                   {"first_step", r.first_step},
-                   {"sample_time_s", r.sample_time_s},
-                   {"channels",
-                    {{"relay_output", std::vector<double>(r.relay_output, r.relay_output + n)},
-                     {"relay_input", std::vector<double>(r.relay_input, r.relay_input + n)},
-                     {"loop_input", std::vector<double>(r.loop_input, r.loop_input + n)},
-                     {"loop_output", std::vector<double>(r.loop_output, r.loop_output + n)}}}});
+        const std::string_view rig_id = bus::rig_id_of_channel(info.channel);
+        std::string_view loop;
+        if (auto it = loops_by_request.find(rig_id); it != loops_by_request.end())
+          for (const auto& [request, code] : it->second)
+            if (request == r.request_id) loop = loop_name_of_code(code);
+        broadcast(frames::scope(rig_id, r, loop));
       });
   auto last_rigs = steady_clock::now() - seconds(2);
   std::size_t problems_reported = 0;
@@ -195,22 +194,18 @@ void backend::listen_bus() {
     const auto now = steady_clock::now();
     if (now - last_rigs < seconds(1)) continue;
     last_rigs = now;
-    json rigs = json::array();
+    std::vector<rig_seen> rigs;
     const std::int64_t t = wall_utime();
     for (const auto& [key, p] : monitor.peers()) {
       const double age = (t - p.last_seen_utime) * 1e-6;
       if (age > 30.0) continue;  // gone
-      rigs.push_back({{"rig_id", p.rig_id}, {"role", p.role}, {"contract_version", p.contract_version},
-                      {"compatible", p.compatible}, {"host", p.host}, {"pid", p.pid}, {"state", p.state},
-                      {"age_s", age}});
+      rigs.push_back({p.rig_id, p.role, p.contract_version, p.compatible, p.host, p.pid, p.state, age});
     }
     for (; problems_reported < monitor.problems().size(); ++problems_reported)
       std::fprintf(stderr, "rig: %s\n", monitor.problems()[problems_reported].c_str());
-    {
-      std::lock_guard lock(mutex_);
-      rigs_ = rigs;
-    }
-    broadcast({{"type", "rigs"}, {"rigs", rigs}});
+    broadcast(frames::rigs(rigs));
+    std::lock_guard lock(mutex_);
+    rigs_ = std::move(rigs);
   }
 }
 

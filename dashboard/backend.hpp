@@ -8,9 +8,12 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
+#include <vector>
 
+#include "dashboard/frames.hpp"
 #include "rig/campaign.hpp"
 #include "store/run_store.hpp"
 
@@ -48,6 +51,9 @@ class backend {
  private:
   void listen_bus();
   void broadcast(const nlohmann::json& frame);
+  // The id of the run in this back end's store that a campaign is (events carry
+  // only the campaign id; a campaign of `rig tune --store other.sqlite` has none here).
+  std::optional<std::int64_t> run_of_campaign(const std::string& campaign_id);
 
   backend_options options_;
   store::run_store& store_;
@@ -55,7 +61,8 @@ class backend {
   std::atomic<bool> stop_{false};
   std::thread bus_thread_;
   mutable std::mutex mutex_;
-  nlohmann::json rigs_ = nlohmann::json::array();  // last snapshot of the heartbeat monitor
+  std::vector<rig_seen> rigs_;                    // last snapshot of the heartbeat monitor
+  std::map<std::string, std::int64_t> run_ids_;   // by campaign id (bus thread only)
   std::map<std::string, std::thread> campaigns_;  // by rig id
   std::map<std::string, bool> running_;           // by rig id
 };

@@ -1,0 +1,270 @@
+// The JSON the dashboard reads against its description in docs/web.md: the tables
+// are parsed from the document itself, and every producer of dashboard/frames.hpp is
+// checked against them, with the loop names and units of the code (the campaign's
+// request, the firmware's loop codes). A running back end is checked in
+// test_web_contract_over_bus.cpp.
+#include <gtest/gtest.h>
+
+#include <set>
+
+#include "dashboard/frames.hpp"
+#include "relayrig/ctrl_command_t.hpp"
+#include "rig/campaign.hpp"
+#include "store/run_store.hpp"
+#include "web/server.hpp"
+#include "web_contract.hpp"
+
+namespace relayrig::dashboard {
+namespace {
+
+using json = nlohmann::json;
+using test::web_contract;
+
+const web_contract& contract() {
+  static const web_contract c = web_contract::parse_file(RELAYRIG_WEB_DOC);
+  return c;
+}
+
+std::string joined(const std::vector<std::string>& lines) {
+  std::string out;
+  for (const auto& l : lines) out += l + "\n";
+  return out;
+}
+
+#define EXPECT_CONFORMS(value, shape)                                                            \
+  do {                                                                                           \
+    const auto problems_ = contract().check((value), (shape));                                   \
+    EXPECT_TRUE(problems_.empty()) << joined(problems_) << (value).dump().substr(0, 1500);       \
+  } while (0)
+
+test_record_t record(std::int32_t count) {
+  test_record_t r{};
+  r.request_id = 7;
+  r.first_step = 640;
+  r.count = count;
+  r.sample_time_s = 80e-6;
+  for (int i = 0; i < count; ++i) {
+    r.relay_output[i] = i % 2 ? 5.0 : -5.0;
+    r.relay_input[i] = 0.01 * i;
+    r.loop_input[i] = r.relay_output[i];
+    r.loop_output[i] = 0.02 * i;
+  }
+  return r;
+}
+
+tuning_event_t event_of(const std::string& kind, int point, const std::string& payload) {
+  tuning_event_t e{};
+  e.campaign_id = "c-1a2b";
+  e.point_index = point;
+  e.kind = kind;
+  e.payload_json = payload;
+  return e;
+}
+
+// A point as rig/campaign.cpp stores it: identified, two designs (one unreachable), curves.
+json identified_point(int index) {
+  const json nyq{{"magnitude", 0.42}, {"phase", -2.1}};
+  const json design{{"phase_margin_deg", 60.0},
+                    {"kp", 1.2},
+                    {"ki", 900.0},
+                    {"ti", 1.3e-3},
+                    {"achieved_phase_margin_deg", 59.8},
+                    {"bandwidth_hz", 310.0},
+                    {"predicted", {{"stable", true}, {"overshoot_pct", 9.0}, {"rise_time_s", 4e-4}, {"settling_time_s", nullptr}}},
+                    {"validation",
+                     {{"overshoot_pct", 9.5}, {"rise_time_s", 4.1e-4}, {"settling_time_s", 1.2e-3}, {"final_error", 1e-4},
+                      {"iae", 2e-4}, {"ise", 1e-7}}}};
+  return {{"index", index},
+          {"delay_samples", 3},
+          {"filter_tc_s", 80e-6 / 0.3},
+          {"sample_time_s", 80e-6},
+          {"experiment_retries", 0},
+          {"omega_rad_s", 3272.5},
+          {"period_samples", 24.0},
+          {"amplitude", 0.09},
+          {"df", nyq},
+          {"fourier", nyq},
+          {"truth", nyq},
+          {"quality",
+           {{"clean_cycles", 20}, {"period_spread_rel", 0.0}, {"fourier_spread_rel", 1e-6}, {"output_first_harmonic_share", 0.97}}},
+          {"designs", json::array({design, {{"phase_margin_deg", 89.0}, {"status", "margin unreachable: ..."}}})},
+          {"phase_margin_deg", 60.0},
+          {"kp", 1.2},
+          {"ki", 900.0},
+          {"ti", 1.3e-3},
+          {"achieved_phase_margin_deg", 59.8},
+          {"bandwidth_hz", 310.0},
+          {"overshoot_pct", 9.5},
+          {"status", "identified"},
+          {"bode", {{"freq_hz", {10.0, 100.0}}, {"mag_db", {20.0, 0.0}}, {"phase_deg", {-95.0, -120.0}}, {"of", "open loop C P, ground truth"}}},
+          {"step", {{"t_s", {0.0, 8e-5}}, {"y", {0.0, 0.3}}, {"of", "unit reference step, ground truth"}}}};
+}
+
+TEST(WebContract, TheDocumentsTablesAreWellFormed) {
+  const auto& c = contract();
+  for (const char* shape : {"rest/health", "rest/error", "rest/rigs", "rest/runs", "rest/run", "rest/campaign_accepted",
+                            "ws/hello", "ws/rigs", "ws/status", "ws/scope", "ws/event", "ws/pong", "ws/error", "rig",
+                            "run", "point", "design", "nyquist_point", "step_figures"})
+    EXPECT_TRUE(c.shapes.count(shape)) << shape;
+  EXPECT_EQ(joined(c.doc_problems()), "");
+}
+
+TEST(WebContract, TheCheckerRefusesUndocumentedMissingAndMistypedKeys) {
+  // The checker can fail: each of these breaks the ws/status table in one way.
+  plant_status_t s{};
+  const json good = frames::status("bench-1", s);
+  ASSERT_TRUE(contract().check(good, "ws/status").empty());
+  json extra = good;
+  extra["run_id"] = 3;
+  EXPECT_NE(joined(contract().check(extra, "ws/status")).find("run_id: not documented"), std::string::npos);
+  json missing = good;
+  missing.erase("time_s");
+  EXPECT_NE(joined(contract().check(missing, "ws/status")).find("time_s: required"), std::string::npos);
+  json mistyped = good;
+  mistyped["step"] = 1.5;
+  EXPECT_NE(joined(contract().check(mistyped, "ws/status")).find("step: expected integer"), std::string::npos);
+  json wrong_literal = good;
+  wrong_literal["type"] = "scope";
+  EXPECT_FALSE(contract().check(wrong_literal, "ws/status").empty());
+  // Nested: a point of a run reply without its required index.
+  json point = identified_point(0);
+  point.erase("index");
+  point.erase("bode");
+  point.erase("step");
+  EXPECT_NE(joined(contract().check(point, "point")).find("index: required"), std::string::npos);
+  json bad_nyquist = identified_point(0);
+  bad_nyquist["df"]["phase_deg"] = 12.0;
+  EXPECT_NE(joined(contract().check(bad_nyquist, "point")).find("df.phase_deg: not documented"), std::string::npos);
+}
+
+TEST(WebContract, LoopNamesAndUnitsAreThoseOfTheCode) {
+  const auto& table = contract().tables.at("loop-units");
+  ASSERT_EQ(table.header, (std::vector<std::string>{"loop", "firmware code", "u", "y", "plant", "kp", "ki"}));
+  const std::map<std::string, std::int8_t> codes{{"LOOP_SCALAR", ctrl_command_t::LOOP_SCALAR},
+                                                 {"LOOP_CURRENT_D", ctrl_command_t::LOOP_CURRENT_D},
+                                                 {"LOOP_CURRENT_Q", ctrl_command_t::LOOP_CURRENT_Q},
+                                                 {"LOOP_SPEED", ctrl_command_t::LOOP_SPEED}};
+  std::set<std::string> documented;
+  for (const auto& row : table.rows) {
+    const std::string& loop = row[0];
+    documented.insert(loop);
+    const loop_units* u = units_of_loop(loop);
+    ASSERT_NE(u, nullptr) << loop;
+    EXPECT_EQ(std::vector<std::string>({std::string(u->u), std::string(u->y), std::string(u->plant), std::string(u->kp),
+                                        std::string(u->ki)}),
+              std::vector<std::string>(row.begin() + 2, row.end()))
+        << loop;
+    ASSERT_TRUE(codes.count(row[1])) << row[1];
+    EXPECT_EQ(loop_name_of_code(codes.at(row[1])), loop);
+    // The campaign request takes the name (the speed loop with its inner loop's gains).
+    json request{{"rig_id", "bench-1"}, {"loop", loop}};
+    if (loop == "speed") request["inner_kp"] = 1.0, request["inner_ki"] = 100.0;
+    EXPECT_EQ(rig::campaign_request::from_json(request).loop, loop);
+  }
+  EXPECT_EQ(documented, std::set<std::string>(std::begin(kLoopNames), std::end(kLoopNames)));
+  EXPECT_EQ(documented.size(), codes.size());
+  // The names the documentation once used are no loop of the code.
+  for (const char* old : {"current", "d", "q"}) {
+    EXPECT_EQ(units_of_loop(old), nullptr);
+    EXPECT_THROW(rig::campaign_request::from_json({{"rig_id", "bench-1"}, {"loop", old}}), std::invalid_argument);
+  }
+  // The loop keys of the tables offer exactly these names.
+  for (const auto& [shape, path] : {std::pair{"run", "loop"}, std::pair{"ws/scope", "loop"}}) {
+    std::set<std::string> names;
+    for (const auto& t : contract().key(shape, path)->types)
+      if (t.front() == '"') names.insert(t.substr(1, t.size() - 2));
+    EXPECT_EQ(names, documented) << shape;
+  }
+}
+
+TEST(WebContract, EveryWsFrameOfTheProducerConforms) {
+  EXPECT_CONFORMS(frames::hello("relayrig 0.1.0"), "ws/hello");
+  EXPECT_CONFORMS(frames::rigs({}), "ws/rigs");
+  EXPECT_CONFORMS(frames::rigs({{"bench-1", "plantsim", 1, true, "hil-01", 4211, "lockstep", 0.4},
+                                {"bench-1", "ctrl", 2, false, "hil-01", 4215, "relay_test", 7.9}}),
+                  "ws/rigs");
+  plant_status_t s{};
+  s.preset = "seed1-first-order";
+  s.trip_cause = "over-current 31 A";
+  s.fault_flags = 1;
+  EXPECT_CONFORMS(frames::status("bench-1", s), "ws/status");
+  for (const std::string_view loop : kLoopNames) EXPECT_CONFORMS(frames::scope("bench-1", record(64), loop), "ws/scope");
+  EXPECT_CONFORMS(frames::scope("bench-1", record(1), ""), "ws/scope");  // the command was not heard
+  EXPECT_THROW(frames::scope("bench-1", record(0), "scalar"), std::invalid_argument);
+  EXPECT_THROW(frames::scope("bench-1", record(65), "scalar"), std::invalid_argument);
+  EXPECT_CONFORMS(frames::event(event_of("experiment_started", 0, R"({"delay_samples":3})"), 12), "ws/event");
+  EXPECT_CONFORMS(frames::event(event_of("campaign_started", -1, "{}"), std::nullopt), "ws/event");
+  EXPECT_CONFORMS(frames::event(event_of("error", -1, "not json"), std::nullopt), "ws/event");
+  EXPECT_CONFORMS(frames::event(event_of("error", -1, "[1, 2]"), std::nullopt), "ws/event");
+  EXPECT_CONFORMS(frames::ws_error("type: expected \"ping\", got \"x\""), "ws/error");
+}
+
+TEST(WebContract, ScopeFramesCarryTheUnitsOfTheirLoopPerChannelAndTheSampleTime) {
+  for (const auto& row : contract().tables.at("loop-units").rows) {
+    const json f = frames::scope("bench-1", record(10), row[0]);
+    EXPECT_EQ(f["loop"], row[0]);
+    EXPECT_EQ(f["units"], (json{{"relay_output", row[2]}, {"relay_input", row[3]}, {"loop_input", row[2]}, {"loop_output", row[3]}}))
+        << row[0];
+    EXPECT_DOUBLE_EQ(f["sample_time_s"].get<double>(), 80e-6);
+    EXPECT_EQ(f["channels"]["loop_output"].size(), 10u);
+    EXPECT_DOUBLE_EQ(f["channels"]["loop_output"][9].get<double>(), 0.18);
+  }
+  const json unknown = frames::scope("bench-1", record(10), "");
+  EXPECT_TRUE(unknown["loop"].is_null());
+  EXPECT_TRUE(unknown["units"].is_null());
+}
+
+TEST(WebContract, EventsNameTheirRunAndTheCampaignLevelHasNoPointIndex) {
+  const json e = frames::event(event_of("validation_result", 2, R"({"kp":1.5})"), 12);
+  EXPECT_EQ(e["run_id"], 12);
+  EXPECT_EQ(e["campaign_id"], "c-1a2b");
+  EXPECT_EQ(e["point_index"], 2);
+  EXPECT_EQ(e["payload"]["kp"], 1.5);
+  const json c = frames::event(event_of("campaign_finished", -1, "{}"), std::nullopt);
+  EXPECT_TRUE(c["run_id"].is_null());
+  EXPECT_TRUE(c["point_index"].is_null());
+  EXPECT_EQ(frames::event(event_of("error", -1, "oops"), std::nullopt)["payload"], (json{{"unparsed", "oops"}}));
+}
+
+TEST(WebContract, EveryRestReplyOfTheProducerConforms) {
+  EXPECT_CONFORMS(frames::health("relayrig 0.1.0", 1), "rest/health");
+  EXPECT_CONFORMS(frames::rigs_reply({{"bench-1", "ctrl", 1, true, "hil-01", 4215, "disabled", 0.2}}), "rest/rigs");
+  EXPECT_CONFORMS(frames::campaign_accepted("c-1a2b", "bench-1"), "rest/campaign_accepted");
+  EXPECT_CONFORMS(json::parse(web::json_error("limit: expected an integer in [1, 1000], got '0'")), "rest/error");
+
+  // Through a real store: a running run without points, a finished one with an
+  // identified and an unidentified point, a failed one.
+  store::run_store store(":memory:");
+  const json request = rig::campaign_request::from_json({{"rig_id", "bench-1"}}).to_json();
+  const auto running = store.begin_run({"c-1", "bench-1", "current_q", "ema-pmsm-10pp", request});
+  const auto finished = store.begin_run({"c-2", "bench-1", "scalar", "seed1-first-order", request});
+  store.add_point(finished, 0, identified_point(0));
+  store.add_point(finished, 1,
+                  {{"index", 1}, {"delay_samples", 9}, {"filter_tc_s", 2.7e-4}, {"sample_time_s", 8e-5},
+                   {"experiment_retries", 2}, {"status", "not identified: relay did not settle"}});
+  store.finish_run(finished, "finished", {{"status", "finished"}, {"error", ""}, {"truth_nyquist", {{0.5, -0.1}, {0.2, -0.3}}}});
+  const auto failed = store.begin_run({"c-3", "bench-1", "speed", "ema-pmsm-10pp", request});
+  store.finish_run(failed, "failed", {{"status", "failed"}, {"error", "plant: no answer"}, {"truth_nyquist", nullptr}});
+  EXPECT_CONFORMS(frames::runs_reply(store.list_runs()), "rest/runs");
+  for (const auto id : {running, finished, failed}) EXPECT_CONFORMS(frames::run_reply(*store.run_details(id)), "rest/run");
+}
+
+TEST(WebContract, RunReplyLiftsThePlotsOutOfThePointsAndNamesTheUnits) {
+  store::run_store store(":memory:");
+  const auto id = store.begin_run({"c-2", "bench-1", "speed", "ema-pmsm-10pp", json::object()});
+  json second = identified_point(1);
+  second["bode"]["freq_hz"] = {1.0};
+  store.add_point(id, 0, identified_point(0));
+  store.add_point(id, 1, second);
+  store.finish_run(id, "finished", {{"status", "finished"}, {"error", ""}, {"truth_nyquist", {{0.5, -0.1}}}});
+  const json r = frames::run_reply(*store.run_details(id));
+  EXPECT_EQ(r["bode"], identified_point(0)["bode"]);  // the first point's
+  EXPECT_EQ(r["step"], identified_point(0)["step"]);
+  for (const auto& p : r["points"]) EXPECT_FALSE(p.contains("bode") || p.contains("step"));
+  EXPECT_EQ(r["truth_nyquist"], (json{{0.5, -0.1}}));
+  EXPECT_FALSE(r["summary"].contains("truth_nyquist"));
+  EXPECT_EQ(r["units"], (json{{"u", "A"}, {"y", "rad/s"}, {"plant", "(rad/s)/A"}, {"kp", "A·s/rad"}, {"ki", "A/rad"}}));
+}
+
+}  // namespace
+}  // namespace relayrig::dashboard
