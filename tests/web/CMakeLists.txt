@@ -9,7 +9,7 @@ gtest_discover_tests(test_web DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 60)
 # headless Chromium via playwright-core from web/node_modules. Skipped (exit 77)
 # only when web/node_modules is absent.
 add_executable(dashboard_fixture_server dashboard_fixture_server.cpp)
-target_link_libraries(dashboard_fixture_server PRIVATE relayrig_web nlohmann_json::nlohmann_json)
+target_link_libraries(dashboard_fixture_server PRIVATE relayrig_web relayrig_dashboard_frames relayrig_store)
 
 find_program(RELAYRIG_NODE node)
 if(RELAYRIG_NODE)
@@ -17,6 +17,7 @@ if(RELAYRIG_NODE)
     COMMAND ${RELAYRIG_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/dashboard_test.mjs
             --server $<TARGET_FILE:dashboard_fixture_server>
             --node-modules ${CMAKE_SOURCE_DIR}/web/node_modules
+            --doc ${CMAKE_SOURCE_DIR}/docs/web.md
             --out ${CMAKE_BINARY_DIR}/tests/web)
   set_tests_properties(web_dashboard_renders_fixture_data_in_headless_chromium PROPERTIES
     SKIP_RETURN_CODE 77 TIMEOUT 120)

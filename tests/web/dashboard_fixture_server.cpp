@@ -1,6 +1,7 @@
-// A stand-in for `rig serve` that serves the dashboard with fixture data of the
-// documented JSON schema (docs/web.md), for the headless-browser test and for
-// looking at the dashboard without a rig:
+// A stand-in for `rig serve` that serves the dashboard with fixture data, for the
+// headless-browser test and for looking at the dashboard without a rig. Its runs
+// are kept in a real (in-memory) run store and every reply and frame is built by
+// dashboard/frames.hpp, as the back end's are (docs/web.md):
 //
 //   dashboard_fixture_server [--port N] [--static DIR] [--seconds S]
 //
@@ -22,6 +23,8 @@
 #include <thread>
 #include <vector>
 
+#include "dashboard/frames.hpp"
+#include "store/run_store.hpp"
 #include "web/server.hpp"
 #include "web/static_files.hpp"
 
@@ -97,24 +100,20 @@ json bode_of_loop(const fixture_plant& p, double kp, double ti) {
   return {{"freq_hz", f}, {"mag_db", mag}, {"phase_deg", phase}};
 }
 
+// The runs of a real run store (in memory), stored as rig/campaign.cpp stores them: a
+// point per inserted delay with one design per phase margin, the first design's
+// figures at the top, the first design's curves on the first point.
 struct fixture_data {
-  json rigs;
-  json runs = json::array();
-  std::map<std::string, json> details;
-  int next_campaign = 3;
+  std::vector<relayrig::dashboard::rig_seen> rigs;
+  relayrig::store::run_store store{":memory:"};
+  int next_campaign = 4;
 };
 
-fixture_data make_fixture() {
+void fill_fixture(fixture_data& d) {
   const fixture_plant plant;
-  fixture_data d;
-  d.rigs = json::array({
-      {{"rig_id", "bench-1"}, {"role", "plantsim"}, {"contract_version", 3}, {"compatible", true},
-       {"host", "hil-01"}, {"pid", 4211}, {"state", "lockstep"}, {"age_s", 0.4}},
-      {{"rig_id", "bench-1"}, {"role", "ctrl"}, {"contract_version", 3}, {"compatible", true},
-       {"host", "hil-01"}, {"pid", 4215}, {"state", "relay_test"}, {"age_s", 0.3}},
-      {{"rig_id", "bench-2"}, {"role", "ctrl"}, {"contract_version", 2}, {"compatible", false},
-       {"host", "hil-02"}, {"pid", 977}, {"state", "disabled"}, {"age_s", 7.9}},
-  });
+  d.rigs = {{"bench-1", "plantsim", 1, true, "hil-01", 4211, "lockstep", 0.4},
+            {"bench-1", "ctrl", 1, true, "hil-01", 4215, "relay_test", 0.3},
+            {"bench-2", "ctrl", 0, false, "hil-02", 977, "disabled", 7.9}};
   json truth = json::array();
   for (int i = 0; i <= 200; ++i) {
     const double w = 2 * pi * 20.0 * std::pow(10.0, i * std::log10(6250.0 / 20.0) / 200);
@@ -124,55 +123,69 @@ fixture_data make_fixture() {
   const std::vector<int> periods = {16, 24, 32, 40};
   const std::vector<double> margins = {45, 60};
   for (int run = 1; run <= 3; ++run) {
-    const std::string id = std::to_string(run);
-    json points = json::array();
-    int index = 0;
-    json best_bode, best_step;
+    // Run 3 is still running, on the speed loop (its numbers are the current loop's: the web layer is tested).
+    const std::string loop = run == 3 ? "speed" : "current_q";
+    const json request{{"rig_id", "bench-1"}, {"loop", loop}, {"delays_samples", {0, 2, 4, 6}}, {"phase_margins_deg", margins}};
+    const auto id = d.store.begin_run({"c-" + std::to_string(run), "bench-1", loop, "first_order", request});
     for (std::size_t k = 0; k < periods.size(); ++k) {
+      const int index = static_cast<int>(k);
       const double omega = 2 * pi / (periods[k] * plant.sample_time_s);
       const cplx g = plant.response(omega);
       const cplx df = std::polar(std::abs(g) * 1.32, std::arg(g) + 0.04);      // DF overestimates |P|
       const cplx fourier = std::polar(std::abs(g) * 1.004, std::arg(g) - 0.002);  // first harmonic: near exact
+      json point = {{"index", index}, {"delay_samples", 2 * index}, {"filter_tc_s", plant.sample_time_s / 0.3},
+                    {"sample_time_s", plant.sample_time_s}, {"experiment_retries", 0}, {"omega_rad_s", omega},
+                    {"period_samples", periods[k]}, {"amplitude", 0.1}, {"df", polar_json(df)},
+                    {"fourier", polar_json(fourier)}, {"truth", polar_json(g)}, {"status", "identified"}};
+      json designs = json::array();
       for (double pm : margins) {
         double kp = 0, ti = 0;
-        json point = {{"index", index++}, {"delay_samples", 2 * static_cast<int>(k)}, {"phase_margin_deg", pm},
-                      {"omega_rad_s", omega}, {"period_samples", periods[k]}, {"df", polar_json(df)},
-                      {"fourier", polar_json(fourier)}, {"truth", polar_json(g)}};
-        if (design_pi(fourier, omega, pm * pi / 180, kp, ti)) {
-          point.update({{"kp", kp}, {"ki", kp / ti}, {"ti", ti}, {"achieved_phase_margin_deg", pm - 0.3},
-                        {"bandwidth_hz", omega / (2 * pi) * 0.8}, {"overshoot_pct", 100 * std::exp(-pm / 19.0)},
-                        {"status", "validated"}});
-          if (best_bode.is_null() && pm == 60) {
-            best_bode = bode_of_loop(plant, kp, ti);
-            best_step = step_response(plant, kp, ti);
-          }
-        } else {
-          point.update({{"kp", nullptr}, {"ki", nullptr}, {"ti", nullptr}, {"achieved_phase_margin_deg", nullptr},
-                        {"bandwidth_hz", nullptr}, {"overshoot_pct", nullptr}, {"status", "no_design"}});
+        if (!design_pi(fourier, omega, pm * pi / 180, kp, ti)) {
+          designs.push_back({{"phase_margin_deg", pm}, {"status", "margin unreachable"}});
+          continue;
         }
-        points.push_back(point);
+        designs.push_back({{"phase_margin_deg", pm}, {"kp", kp}, {"ki", kp / ti}, {"ti", ti},
+                           {"achieved_phase_margin_deg", pm - 0.3}, {"bandwidth_hz", omega / (2 * pi) * 0.8},
+                           {"validation", {{"overshoot_pct", 100 * std::exp(-pm / 19.0)}, {"rise_time_s", 3e-4},
+                                           {"settling_time_s", 1e-3}, {"final_error", 0.0}, {"iae", 1e-4}, {"ise", 1e-6}}}});
+        if (k == 0 && designs.size() == 1) {
+          point["bode"] = bode_of_loop(plant, kp, ti);
+          point["step"] = step_response(plant, kp, ti);
+        }
       }
+      const json& first = designs[0];
+      for (const char* key : {"phase_margin_deg", "kp", "ki", "ti", "achieved_phase_margin_deg", "bandwidth_hz"})
+        if (first.contains(key)) point[key] = first[key];
+      if (first.contains("validation")) point["overshoot_pct"] = first["validation"]["overshoot_pct"];
+      point["designs"] = designs;
+      d.store.add_point(id, index, point);
     }
-    const json summary = {{"id", run}, {"campaign_id", "c-" + std::to_string(run)},
-                          {"started_utc", "2026-12-14T1" + std::to_string(run) + ":05:00Z"},
-                          {"rig_id", "bench-1"}, {"loop", run == 3 ? "speed" : "current"},
-                          {"plant", "first_order"}, {"status", run == 3 ? "running" : "finished"},
-                          {"points", points.size()}};
-    d.runs.push_back(summary);
-    d.details[id] = {{"run", summary}, {"points", points}, {"truth_nyquist", truth},
-                     {"bode", best_bode}, {"step", best_step}};
+    if (run != 3) d.store.finish_run(id, "finished", {{"status", "finished"}, {"error", ""}, {"truth_nyquist", truth}});
   }
-  return d;
+}
+
+relayrig::tuning_event_t tuning_event(const std::string& campaign_id, int point_index, const std::string& kind,
+                                      const json& payload) {
+  relayrig::tuning_event_t e{};
+  e.campaign_id = campaign_id;
+  e.point_index = point_index;
+  e.kind = kind;
+  e.payload_json = payload.dump();
+  return e;
 }
 
 // The relay experiment of seed 1 Fig. 5 on the sampled plant, for the live scope.
 class relay_scope {
  public:
-  json next_frame(std::size_t samples) {
+  // The next block of the test record (at most 64 samples, as test_record_t carries them).
+  relayrig::test_record_t next_block(int samples) {
     const double a = std::exp(-plant_.sample_time_s / plant_.time_constant_s);
-    json out = json::array(), in = json::array(), loop_in = json::array(), loop_out = json::array();
-    const std::uint64_t first = step_;
-    for (std::size_t i = 0; i < samples; ++i, ++step_) {
+    relayrig::test_record_t r{};
+    r.request_id = 1;
+    r.first_step = static_cast<std::int64_t>(step_);
+    r.count = samples;
+    r.sample_time_s = plant_.sample_time_s;
+    for (int i = 0; i < samples; ++i, ++step_) {
       // e = r - y, delayed by 4 samples, filtered (Tustin, T_f = T_s/0.3).
       delayed_.insert(delayed_.begin(), -y_);
       delayed_.pop_back();
@@ -183,14 +196,12 @@ class relay_scope {
       const double u = filtered_ >= 0 ? relay_amplitude_v_ : -relay_amplitude_v_;
       y_ = a * y_ + plant_.gain_a_per_v * (1 - a) * last_u_;
       last_u_ = u;
-      out.push_back(u);
-      in.push_back(filtered_);
-      loop_in.push_back(u);
-      loop_out.push_back(y_);
+      r.relay_output[i] = u;
+      r.relay_input[i] = filtered_;
+      r.loop_input[i] = u;
+      r.loop_output[i] = y_;
     }
-    return {{"type", "scope"}, {"rig_id", "bench-1"}, {"first_step", first},
-            {"sample_time_s", plant_.sample_time_s},
-            {"channels", {{"relay_output", out}, {"relay_input", in}, {"loop_input", loop_in}, {"loop_output", loop_out}}}};
+    return r;
   }
   std::uint64_t step() const { return step_; }
 
@@ -202,14 +213,14 @@ class relay_scope {
   std::uint64_t step_ = 0;
 };
 
-std::string campaign_error(const json& body, const json& rigs) {
+std::string campaign_error(const json& body, const std::vector<relayrig::dashboard::rig_seen>& rigs) {
   auto field_error = [](const std::string& field, const std::string& expected, const json& got) {
     return field + ": expected " + expected + ", got " + (got.is_null() ? std::string("nothing") : got.dump());
   };
   if (!body.is_object()) return field_error("body", "a JSON object", body);
   const json rig = body.value("rig_id", json());
   bool known = false;
-  for (const auto& r : rigs) known = known || (rig.is_string() && r["rig_id"] == rig && r["compatible"] == true);
+  for (const auto& r : rigs) known = known || (rig.is_string() && r.rig_id == rig && r.compatible);
   if (!known) return field_error("rig_id", "a compatible rig on the bus (bench-1)", rig);
   const json delays = body.value("delays_samples", json());
   if (!delays.is_array() || delays.empty()) return field_error("delays_samples", "a non-empty list of samples", delays);
@@ -254,30 +265,30 @@ int main(int argc, char** argv) {
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
 
+  namespace frames = relayrig::dashboard::frames;
+  const std::string version = "0.1.0-fixture";
   std::mutex mutex;
-  fixture_data data = make_fixture();
+  fixture_data data;
+  fill_fixture(data);
   relayrig::web::server server(options);
   std::vector<std::string> pending_events;
 
-  server.route("GET", "/api/health", [](const http_request&) {
-    return http_reply{200, R"({"ok":true,"version":"0.1.0-fixture"})"};
+  server.route("GET", "/api/health", [&](const http_request&) {
+    return http_reply{200, frames::health(version, 1).dump()};
   });
   server.route("GET", "/api/rigs", [&](const http_request&) {
     std::lock_guard lock(mutex);
-    return http_reply{200, json{{"rigs", data.rigs}}.dump()};
+    return http_reply{200, frames::rigs_reply(data.rigs).dump()};
   });
   server.route("GET", "/api/runs", [&](const http_request&) {
-    std::lock_guard lock(mutex);
-    return http_reply{200, json{{"runs", data.runs}}.dump()};
+    return http_reply{200, frames::runs_reply(data.store.list_runs()).dump()};
   });
   server.route("GET", "/api/runs/", [&](const http_request& r) {
-    std::lock_guard lock(mutex);
     const std::string id = r.path.substr(std::string("/api/runs/").size());
-    const auto it = data.details.find(id);
-    if (it == data.details.end()) {
-      return http_reply{404, relayrig::web::json_error("run id: expected one of the listed runs, got '" + id + "'")};
-    }
-    return http_reply{200, it->second.dump()};
+    const bool digits = !id.empty() && id.size() < 10 && id.find_first_not_of("0123456789") == std::string::npos;
+    const auto details = digits ? data.store.run_details(std::stoll(id)) : std::nullopt;
+    if (!details) return http_reply{404, relayrig::web::json_error("run id: expected one of the listed runs, got '" + id + "'")};
+    return http_reply{200, frames::run_reply(*details).dump()};
   });
   server.route("POST", "/api/campaigns", [&](const http_request& r) {
     const json body = json::parse(r.body, nullptr, false);
@@ -286,13 +297,14 @@ int main(int argc, char** argv) {
     const std::string error = campaign_error(body, data.rigs);
     if (!error.empty()) return http_reply{400, relayrig::web::json_error(error)};
     const std::string id = "c-" + std::to_string(data.next_campaign++);
-    pending_events.push_back(json{{"type", "event"}, {"campaign_id", id}, {"point_index", nullptr},
-                                  {"kind", "campaign_started"},
-                                  {"payload", {{"points", body["delays_samples"].size() * body["phase_margins_deg"].size()}}}}
-                                 .dump());
-    return http_reply{200, json{{"campaign_id", id}}.dump()};
+    const std::string rig = body["rig_id"];
+    pending_events.push_back(
+        frames::event(tuning_event(id, -1, "campaign_started", {{"request", body}, {"run_id", 0}, {"plant", "first_order"}}),
+                      std::nullopt)
+            .dump());
+    return http_reply{202, frames::campaign_accepted(id, rig).dump()};
   });
-  server.on_ws_connect([] { return json{{"type", "hello"}, {"version", "0.1.0-fixture"}}.dump(); });
+  server.on_ws_connect([&] { return frames::hello(version).dump(); });
 
   try {
     server.start();
@@ -303,23 +315,26 @@ int main(int argc, char** argv) {
   std::cout << "listening http://127.0.0.1:" << server.port() << "/" << std::endl;
 
   relay_scope scope;
+  // The running run 3's campaign goes on: an event every 0.5 s, an experiment started every 2 s.
   const char* kinds[] = {"experiment_started", "point_identified", "gains_designed", "validation_result"};
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(seconds);
   for (int tick = 0; !stop_requested.load() && std::chrono::steady_clock::now() < deadline; ++tick) {
-    server.broadcast(scope.next_frame(250).dump());  // 20 ms of the relay test per 100 ms tick
-    server.broadcast(json{{"type", "status"}, {"rig_id", "bench-1"}, {"step", scope.step()},
-                          {"time_s", scope.step() * 80e-6}, {"fault_flags", 0}, {"trip_cause", ""},
-                          {"lockstep_timeouts", tick / 50}, {"retransmits", tick / 20}}
-                         .dump());
+    for (int block = 0; block < 5; ++block)  // 20 ms of the relay test per 100 ms tick
+      server.broadcast(frames::scope("bench-1", scope.next_block(50), "current_q").dump());
+    relayrig::plant_status_t status{};
+    status.preset = "first_order";
+    status.step = static_cast<std::int64_t>(scope.step());
+    status.time_s = scope.step() * 80e-6;
+    status.lockstep_timeouts = tick / 50;
+    status.retransmits = tick / 20;
+    server.broadcast(frames::status("bench-1", status).dump());
     if (tick % 10 == 0) {
       std::lock_guard lock(mutex);
-      server.broadcast(json{{"type", "rigs"}, {"rigs", data.rigs}}.dump());
+      server.broadcast(frames::rigs(data.rigs).dump());
     }
-    if (tick % 15 == 5) {
-      server.broadcast(json{{"type", "event"}, {"campaign_id", "c-3"}, {"point_index", (tick / 15) % 8},
-                            {"kind", kinds[(tick / 15) % 4]},
-                            {"payload", {{"omega_rad_s", 4909.0}, {"phase_margin_deg", 60}}}}
-                           .dump());
+    if (tick % 5 == 2) {
+      const int n = tick / 5;
+      server.broadcast(frames::event(tuning_event("c-3", (n / 4) % 4, kinds[n % 4], {{"omega_rad_s", 4909.0}}), 3).dump());
     }
     {
       std::lock_guard lock(mutex);

@@ -2,12 +2,14 @@
 // playwright-core; no browser is downloaded): it loads from the fixture server,
 // renders the plots with non-blank pixels, lists the runs, shows the live scope
 // and shows the server's 400 message for a bad campaign. Takes a screenshot.
+// Every key the page reads from the server's JSON is checked against the tables
+// of docs/web.md (see installReadCheck).
 //
-//   node dashboard_test.mjs --server PATH --node-modules web/node_modules --out DIR
+//   node dashboard_test.mjs --server PATH --node-modules web/node_modules --doc docs/web.md --out DIR
 //
 // Exit 0 pass, 1 fail, 77 skipped (web/node_modules absent: `npm ci` not run).
 import { spawn } from 'node:child_process';
-import { existsSync, mkdtempSync, mkdirSync, rmSync } from 'node:fs';
+import { existsSync, mkdtempSync, mkdirSync, readFileSync, rmSync } from 'node:fs';
 import { createRequire } from 'node:module';
 import { tmpdir } from 'node:os';
 import { join, resolve } from 'node:path';
@@ -33,6 +35,82 @@ const require = createRequire(join(resolve(args['node-modules']), 'noop.js'));
 const { chromium } = require('playwright-core');
 
 const overall = setTimeout(() => { console.error('FAIL: the test took longer than 90 s'); process.exit(1); }, 90_000);
+
+// The shape tables of docs/web.md: { shape: { key path: [type alternatives] } }, from
+// the lines after each `<!-- contract: NAME -->` (the C++ reader is
+// tests/dashboard/web_contract.hpp; docs/web.md gives the grammar).
+function parseContract(markdown) {
+  const shapes = {};
+  let name = null, header = null;
+  for (const line of markdown.split('\n')) {
+    const marker = line.match(/^<!-- contract: (\S+) -->/);
+    if (marker) { name = marker[1]; header = null; continue; }
+    if (!name) continue;
+    if (!line.startsWith('|')) { if (header) name = null; continue; }
+    const cells = line.replace(/\\\|/g, '\u0000').split('|').slice(1, -1)
+      .map((c) => c.replace(/\u0000/g, '|').replaceAll('`', '').trim());
+    if (!header) { header = cells; continue; }
+    if (cells[0].startsWith('---') || header.join('|') !== 'key|type|unit|required|meaning') continue;
+    (shapes[name] ||= {})[cells[0]] = cells[1].split(' or ').map((t) => t.trim());
+  }
+  return shapes;
+}
+
+// Runs in the page before app.js: window.relayrigCheckReads(shape, value), which
+// app.js's fromServer() hands every JSON value from the server to, returns the value
+// wrapped in Proxies that record each key the page reads, following the types of the
+// table into nested objects, arrays of tables and referenced tables. A key the
+// table does not list for that shape is a violation.
+function installReadCheck(shapes) {
+  const violations = [];
+  const reads = {};
+  const isShape = (t) => Object.prototype.hasOwnProperty.call(shapes, t);
+  const ignored = new Set(['then', 'toJSON']);  // asked by await and JSON.stringify of any object
+  function typed(shape, path, types, value) {
+    if (value === null || typeof value !== 'object') return value;
+    for (const t of types) {
+      if (Array.isArray(value)) {
+        if (t.endsWith('[]')) return isShape(t.slice(0, -2)) ? arrayOf(t.slice(0, -2), value) : value;
+      } else if (isShape(t)) {
+        return objectOf(t, '', value);
+      } else if (t === 'object') {
+        return objectOf(shape, path, value);
+      } else if (t === 'object (open)') {
+        return value;
+      }
+    }
+    return value;
+  }
+  function objectOf(shape, prefix, value) {
+    return new Proxy(value, {
+      get(target, key, receiver) {
+        const v = Reflect.get(target, key, receiver);
+        if (typeof key !== 'string' || ignored.has(key)) return v;
+        const path = prefix ? `${prefix}.${key}` : key;
+        (reads[shape] ||= new Set()).add(path);
+        const types = shapes[shape][path];
+        if (!types) { violations.push(`${shape}: ${path}`); return v; }
+        return typed(shape, path, types, v);
+      },
+    });
+  }
+  function arrayOf(shape, value) {
+    return new Proxy(value, {
+      get(target, key, receiver) {
+        const v = Reflect.get(target, key, receiver);
+        return typeof key === 'string' && /^\d+$/.test(key) ? typed(shape, '', [shape], v) : v;
+      },
+    });
+  }
+  window.relayrigCheckReads = (shape, value) => {
+    if (!isShape(shape)) { violations.push(`${shape}: no such table in docs/web.md`); return value; }
+    return typed(shape, '', [shape], value);
+  };
+  window.relayrigContractReads = () => ({
+    violations: [...violations],
+    reads: Object.fromEntries(Object.entries(reads).map(([k, v]) => [k, [...v].sort()])),
+  });
+}
 
 async function startServer() {
   const child = spawn(args.server, ['--port', '0', '--seconds', '120'], { stdio: ['ignore', 'pipe', 'inherit'] });
@@ -90,6 +168,10 @@ try {
       '--disable-component-update', '--disable-sync', '--no-first-run'],
   });
   const page = browser.pages()[0] || await browser.newPage();
+  const contract = parseContract(readFileSync(args.doc, 'utf8'));
+  await page.addInitScript(installReadCheck, contract);
+  const runDetailRequests = [];
+  page.on('request', (r) => { if (r.url().endsWith('/api/runs/3')) runDetailRequests.push(Date.now()); });
   const consoleErrors = [];
   const offHost = [];
   // The refused campaign's 400 is expected; any other error is not.
@@ -103,7 +185,7 @@ try {
   await check('the runs table lists every run of /api/runs', async () => {
     await page.waitForSelector('#runs-table tbody tr[data-run]', { timeout: 10_000 });
     const rows = await page.$$eval('#runs-table tbody tr[data-run]', (trs) => trs.map((tr) => tr.dataset.run));
-    assert.deepEqual(rows, ['1', '2', '3']);
+    assert.deepEqual(rows, ['3', '2', '1']);  // newest first, as the store lists them
   });
   await check('the rigs table shows the rigs and flags the incompatible one', async () => {
     const rows = await page.$$eval('#rigs-table tbody tr', (trs) => trs.map((tr) => tr.textContent));
@@ -119,8 +201,11 @@ try {
     await page.waitForTimeout(600);
     const [scope] = await nonBlankPixels(page, '#scope-plot canvas');
     assert.ok(scope.other > 500, `scope canvas nearly blank: ${JSON.stringify(scope)}`);
+    // The units are the frames' (current_q loop: V and A): the page has no table of its own.
     const labels = await page.evaluate(() => window.relayrigDashboard.axisLabels().scope);
     assert.deepEqual(labels, ['time [s]', 'relay output u [V]', 'relay input e, output y [A]']);
+    assert.match(await page.textContent('#scope-rig'), /bench-1, current_q loop/);
+    assert.match(await page.textContent('#scope-caption'), /T_s = 80 µs/);
   });
   await check('the Nyquist, Bode and step plots of the first run have non-blank pixels', async () => {
     await page.waitForFunction(() => document.querySelectorAll('#bode-mag canvas, #bode-phase canvas, #step-plot canvas').length === 3, null, { timeout: 10_000 });
@@ -130,7 +215,9 @@ try {
       assert.ok(c && c.width > 100 && c.other > 300, `${selector} nearly blank: ${JSON.stringify(c)}`);
     }
     const pointRows = await page.$$eval('#points-table tbody tr', (trs) => trs.length);
-    assert.equal(pointRows, 8);
+    assert.equal(pointRows, 4);
+    const head = await page.textContent('#points-table thead');
+    assert.match(head, /\|P\| DF \[A\/V\].*Kp \[V\/A\].*Ki = Kp\/Ti \[V\/\(A·s\)\]/);
   });
   await check('every plot axis names its unit', async () => {
     const labels = await page.evaluate(() => window.relayrigDashboard.axisLabels());
@@ -147,7 +234,7 @@ try {
     assert.ok(c.other > 300, `zoomed Nyquist nearly blank: ${JSON.stringify(c)}`);
     const box = await page.$eval('#nyquist-plot', (el) => { const r = el.getBoundingClientRect(); return { x: r.left, y: r.top }; });
     const marks = await page.evaluate(() => window.relayrigDashboard.nyquistMarks());
-    assert.equal(marks.length, 8 * 3, 'DF, Fourier and true marks of 8 points');
+    assert.equal(marks.length, 4 * 3, 'DF, Fourier and true marks of 4 points');
     const fourier = marks.find((m) => m.label === 'Fourier');
     await page.mouse.move(box.x + fourier.x, box.y + fourier.y);
     await page.waitForSelector('#nyquist-tip:not([hidden])', { timeout: 2_000 });
@@ -159,6 +246,15 @@ try {
   await check('clicking a run loads its details', async () => {
     await page.click('#runs-table tbody tr[data-run="3"]');
     await page.waitForFunction(() => document.getElementById('details-title').textContent.includes('run 3'), null, { timeout: 5_000 });
+    // Run 3 is the speed loop's: the units are the reply's.
+    assert.match(await page.textContent('#points-table thead'), /\|P\| DF \[\(rad\/s\)\/A\].*Kp \[A·s\/rad\]/);
+  });
+  await check('the details of a running run reload when its campaign starts the next experiment', async () => {
+    // The fixture's campaign c-3 (run 3, selected above) starts an experiment every 2 s.
+    const before = runDetailRequests.length;
+    await page.waitForFunction(() => [...document.querySelectorAll('#events li')].some((li) => li.textContent.includes('experiment_started')), null, { timeout: 5_000 });
+    await page.waitForResponse((r) => r.url().endsWith('/api/runs/3'), { timeout: 5_000 });
+    assert.ok(runDetailRequests.length > before, 'no GET /api/runs/3 after an experiment_started event of its campaign');
     await page.click('#runs-table tbody tr[data-run="1"]');
     await page.waitForFunction(() => document.getElementById('details-title').textContent.includes('run 1'), null, { timeout: 5_000 });
   });
@@ -176,6 +272,22 @@ try {
     await page.waitForSelector('#campaign-message.ok', { timeout: 5_000 });
     assert.match(await page.textContent('#campaign-message'), /Campaign c-\d+ started/);
     await page.waitForFunction(() => document.getElementById('events').textContent.includes('campaign_started'), null, { timeout: 5_000 });
+  });
+  await check('every key the page read from the server is documented in docs/web.md', async () => {
+    // The check can fail: a read of an undocumented key is recorded.
+    await page.evaluate(() => window.relayrigCheckReads('ws/hello', { type: 'hello' }).undocumented_key);
+    const { violations, reads } = await page.evaluate(() => window.relayrigContractReads());
+    assert.deepEqual(violations.filter((v) => v !== 'ws/hello: undocumented_key'), []);
+    assert.ok(violations.includes('ws/hello: undocumented_key'), 'the read check recorded nothing');
+    // Every shape the page receives was read, and the keys of the drifts found in review.
+    for (const shape of ['rest/health', 'rest/rigs', 'rest/runs', 'rest/run', 'rest/campaign_accepted', 'rest/error',
+      'ws/hello', 'ws/rigs', 'ws/status', 'ws/scope', 'ws/event', 'rig', 'run', 'point', 'nyquist_point']) {
+      assert.ok(reads[shape] && reads[shape].length, `nothing read of ${shape}`);
+    }
+    for (const [shape, key] of [['ws/event', 'run_id'], ['ws/scope', 'units.relay_output'], ['ws/scope', 'units.loop_output'],
+      ['ws/scope', 'sample_time_s'], ['rest/run', 'units.plant'], ['run', 'loop']]) {
+      assert.ok(reads[shape].includes(key), `${shape}: ${key} not read`);
+    }
   });
   await check('the page requested nothing off the server and logged no errors', async () => {
     assert.deepEqual(offHost, []);

@@ -8,13 +8,21 @@
   const SCOPE_WINDOW_SAMPLES = 600;    // shown history of the live scope (48 ms at 80 us)
   const EVENTS_KEPT = 60;
 
-  // Units by loop: the plant's input u and output y (seed 1: current loop u = voltage,
-  // y = current; speed loop u = q-axis current reference, y = mechanical speed).
-  const LOOP_UNITS = {
-    current: { u: 'V', y: 'A', plant: 'A/V', kp: 'V/A', ki: 'V/(A·s)' },
-    speed: { u: 'A', y: 'rad/s', plant: '(rad/s)/A', kp: 'A·s/rad', ki: 'A/rad' },
-  };
-  const unitsOf = (loop) => LOOP_UNITS[loop] || LOOP_UNITS.current;
+  // Units come from the server with the data (docs/web.md, "Loops and their units"):
+  // the run reply's `units`, each scope frame's `units`. Null when the server does not
+  // know the loop; then '?' is shown rather than a guess.
+  const UNKNOWN_RUN_UNITS = { u: '?', y: '?', plant: '?', kp: '?', ki: '?' };
+  const UNKNOWN_SCOPE_UNITS = { relay_output: '?', relay_input: '?', loop_input: '?', loop_output: '?' };
+  const runUnits = (detail) => (detail && detail.units) || UNKNOWN_RUN_UNITS;
+
+  // Every JSON value from the server enters through fromServer(shape, value), named by
+  // its table in docs/web.md ("The JSON the dashboard reads"). In use it is the value
+  // itself. The headless test (tests/web/dashboard_test.mjs) installs
+  // window.relayrigCheckReads, which wraps the value so that every key the page reads
+  // is checked against that table: the page cannot read a key the server is not
+  // documented to send.
+  const fromServer = (shape, value) =>
+    (typeof window.relayrigCheckReads === 'function' ? window.relayrigCheckReads(shape, value) : value);
 
   const state = {
     rigs: [],
@@ -46,11 +54,13 @@
   }
   const deg = (rad) => (rad === null || rad === undefined ? null : (rad * 180) / Math.PI);
 
-  async function getJson(path) {
+  async function getJson(path, shape) {
     const response = await fetch(path, { headers: { Accept: 'application/json' } });
-    const body = await response.json().catch(() => ({ error: `${path}: expected JSON, got HTTP ${response.status}` }));
-    if (!response.ok) throw new Error(body.error || `${path}: HTTP ${response.status}`);
-    return body;
+    const text = await response.text();
+    let body;
+    try { body = JSON.parse(text); } catch (e) { throw new Error(`${path}: expected JSON, got HTTP ${response.status}`); }
+    if (!response.ok) throw new Error(fromServer('rest/error', body).error || `${path}: HTTP ${response.status}`);
+    return fromServer(shape, body);
   }
   function showFatal(message) {
     const box = $('fatal');
@@ -97,19 +107,22 @@
   }
 
   // ---------------------------------------------------------------- live scope
-  // Units of the scope frame: its optional "units" {"u": "V", "y": "A"}, else the current loop's.
+  // Units of the scope: the frame's units per channel (u on the left axis, e and y on the right).
+  const scopeUnitsKey = (units) => `${units.relay_output}|${units.loop_input}|${units.relay_input}|${units.loop_output}`;
   function makeScopePlot(units) {
     const container = $('scope-plot');
     if (state.scopePlot) state.scopePlot.destroy();
     container.replaceChildren();
-    state.scopeUnits = `${units.u}|${units.y}`;
+    state.scopeUnits = scopeUnitsKey(units);
+    const left = units.relay_output === units.loop_input ? units.relay_output : `${units.relay_output}, ${units.loop_input}`;
+    const right = units.relay_input === units.loop_output ? units.loop_output : `${units.relay_input}, ${units.loop_output}`;
     const opts = {
       width: widthOf(container), height: 260,
       scales: { x: { time: false }, u: {}, y: {} },
       axes: [
         { label: 'time [s]', values: (u, vals) => vals.map((v) => v.toFixed(4)) },
-        { scale: 'u', label: `relay output u [${units.u}]`, size: 56 },
-        { scale: 'y', side: 1, label: `relay input e, output y [${units.y}]`, size: 56, grid: { show: false } },
+        { scale: 'u', label: `relay output u [${left}]`, size: 56 },
+        { scale: 'y', side: 1, label: `relay input e, output y [${right}]`, size: 56, grid: { show: false } },
       ],
       series: [
         { label: 't [s]', value: (u, v) => (v == null ? '—' : v.toFixed(5)) },
@@ -126,9 +139,9 @@
   function onScope(frame) {
     const n = frame.channels.relay_output.length;
     let s = state.scope;
-    if (!s || s.rig_id !== frame.rig_id || frame.first_step !== s.nextStep) {
+    if (!s || s.rig_id !== frame.rig_id || frame.first_step !== s.nextStep || s.loop !== frame.loop) {
       // A new rig or a gap (new experiment, or frames dropped): start a fresh trace.
-      s = state.scope = { rig_id: frame.rig_id, t: [], ch: { relay_output: [], loop_input: [], relay_input: [], loop_output: [] }, nextStep: 0 };
+      s = state.scope = { rig_id: frame.rig_id, loop: frame.loop, t: [], ch: { relay_output: [], loop_input: [], relay_input: [], loop_output: [] }, nextStep: 0 };
     }
     for (let i = 0; i < n; i++) s.t.push((frame.first_step + i) * frame.sample_time_s);
     for (const name of Object.keys(s.ch)) s.ch[name].push(...(frame.channels[name] || new Array(n).fill(null)));
@@ -139,7 +152,7 @@
     }
     s.nextStep = frame.first_step + n;
     s.sampleTime = frame.sample_time_s;
-    if (frame.units) s.units = frame.units;
+    s.units = { ...(frame.units || UNKNOWN_SCOPE_UNITS) };
     if (!state.scopeDirty) {
       state.scopeDirty = true;
       requestAnimationFrame(drawScope);
@@ -150,10 +163,10 @@
     state.scopeDirty = false;
     const s = state.scope;
     if (!s) return;
-    const units = { ...unitsOf('current'), ...(s.units || {}) };
-    if (!state.scopePlot || state.scopeUnits !== `${units.u}|${units.y}`) makeScopePlot(units);
+    const units = s.units || UNKNOWN_SCOPE_UNITS;
+    if (!state.scopePlot || state.scopeUnits !== scopeUnitsKey(units)) makeScopePlot(units);
     state.scopePlot.setData([s.t, s.ch.relay_output, s.ch.loop_input, s.ch.relay_input, s.ch.loop_output]);
-    $('scope-rig').textContent = `— ${s.rig_id}`;
+    $('scope-rig').textContent = `— ${s.rig_id}${s.loop ? `, ${s.loop} loop` : ''}`;
     $('scope-caption').textContent = `Sampled at T_s = ${fmt(s.sampleTime * 1e6, 3)} µs; last ${fmt(s.t.length * s.sampleTime * 1e3, 3)} ms ` +
       '(seed 1 Fig. 5: the relay switches on the sign of the delayed, filtered error e).';
   }
@@ -178,7 +191,7 @@
   }
 
   async function loadRuns() {
-    const { runs } = await getJson('/api/runs');
+    const { runs } = await getJson('/api/runs', 'rest/runs');
     renderRuns(runs);
     // Open the newest run that has finished (a running one has no plots yet).
     const first = runs.find((r) => r.status === 'finished') || runs[0];
@@ -189,7 +202,7 @@
     state.selectedRun = id;
     for (const row of $('runs-table').tBodies[0].rows) row.classList.toggle('selected', row.dataset.run === String(id));
     try {
-      const detail = await getJson(`/api/runs/${encodeURIComponent(id)}`);
+      const detail = await getJson(`/api/runs/${encodeURIComponent(id)}`, 'rest/run');
       state.detail = detail;
       renderDetail(detail);
     } catch (e) {
@@ -206,12 +219,12 @@
   function toggleNyquistZoom() {
     state.nyquistZoom = !state.nyquistZoom;
     $('nyquist-zoom').textContent = state.nyquistZoom ? 'show unit circle' : 'zoom to points';
-    if (state.detail) drawNyquist(state.detail, unitsOf(state.detail.run.loop));
+    if (state.detail) drawNyquist(state.detail, runUnits(state.detail));
   }
 
   function renderDetail(d) {
     const run = d.run;
-    const units = unitsOf(run.loop);
+    const units = runUnits(d);
     $('details-title').textContent = `— run ${run.id}, campaign ${run.campaign_id}, ${run.loop} loop on ${run.rig_id}, ${run.plant} plant`;
     drawNyquist(d, units);
     drawBode(d.bode);
@@ -342,7 +355,7 @@
       if (d < bestD) { best = m; bestD = d; }
     }
     if (!best) { tip.hidden = true; return; }
-    const units = unitsOf(state.detail?.run?.loop);
+    const units = runUnits(state.detail);
     const p = best.p;
     tip.textContent = `#${p.index} ${best.label}: |P| = ${fmt(best.value.magnitude, 4)} ${units.plant}, ` +
       `∠P = ${fmt(deg(best.value.phase), 4)}°, ω = ${fmt(p.omega_rad_s, 4)} rad/s ` +
@@ -479,7 +492,7 @@
       const response = await fetch('/api/campaigns', {
         method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify(body),
       });
-      const reply = await response.json().catch(() => ({}));
+      const reply = fromServer(response.ok ? 'rest/campaign_accepted' : 'rest/error', await response.json().catch(() => ({})));
       if (!response.ok) {
         message.className = 'form-message error';
         message.textContent = `Refused (HTTP ${response.status}): ${reply.error || 'no reason given'}`;
@@ -508,7 +521,10 @@
       el('span', { class: 'mono muted payload' }, payload)));
     while (list.children.length > EVENTS_KEPT) list.lastElementChild.remove();
     if (e.kind === 'campaign_finished' || e.kind === 'campaign_started') loadRuns().catch(() => {});
-    if (e.kind === 'validation_result' && String(state.selectedRun) === String(e.run_id)) selectRun(e.run_id);
+    // A running run's details follow its campaign: the campaign stores a point before
+    // it starts the next delay's experiment, and its last one before it finishes.
+    const stored = e.kind === 'experiment_started' || e.kind === 'campaign_finished';
+    if (stored && e.run_id !== null && String(state.selectedRun) === String(e.run_id)) selectRun(e.run_id);
   }
 
   // ---------------------------------------------------------------- WebSocket
@@ -526,6 +542,8 @@
     socket.onmessage = (m) => {
       let frame;
       try { frame = JSON.parse(m.data); } catch (e) { return; }
+      if (frame === null || typeof frame !== 'object') return;
+      frame = fromServer(`ws/${frame.type}`, frame);
       switch (frame.type) {
         case 'hello': $('server-version').textContent = `server ${frame.version}`; break;
         case 'rigs': renderRigs(frame.rigs); break;
@@ -563,9 +581,9 @@
     window.addEventListener('resize', () => { clearTimeout(resizeTimer); resizeTimer = setTimeout(redrawAll, 150); });
     connect();
     try {
-      const health = await getJson('/api/health');
+      const health = await getJson('/api/health', 'rest/health');
       $('server-version').textContent = `server ${health.version}`;
-      const { rigs } = await getJson('/api/rigs');
+      const { rigs } = await getJson('/api/rigs', 'rest/rigs');
       renderRigs(rigs);
       await loadRuns();
     } catch (e) {
