@@ -6,6 +6,9 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
+#include <limits>
+
+#include "bus/wire_layout.hpp"
 
 namespace relayrig::bus {
 
@@ -26,14 +29,23 @@ inline std::int64_t fingerprint_of(const void* data, std::size_t size) {
   return static_cast<std::int64_t>(v);
 }
 
-// Decodes `data` into `out` after checking the fingerprint. Real-time safe for
-// fixed-size types.
+// Decodes `data` into `out` after checking the fingerprint and every length
+// inside the message (wire::well_formed): whatever the bytes, it returns a
+// status and never throws. On anything but ok, `out` may be partly
+// overwritten. Real-time safe for fixed-size types.
 template <class Msg>
-decode_status decode(const void* data, std::size_t size, Msg& out) {
+decode_status decode(const void* data, std::size_t size, Msg& out) noexcept {
   if (size < 8) return decode_status::malformed;
   if (fingerprint_of(data, size) != Msg::getHash()) return decode_status::foreign_fingerprint;
-  const int n = out.decode(data, 0, static_cast<int>(size));
-  if (n < 0 || static_cast<std::size_t>(n) != size) return decode_status::malformed;
+  if (size > static_cast<std::size_t>(std::numeric_limits<int>::max()) || !wire::well_formed<Msg>(data, size))
+    return decode_status::malformed;
+  try {
+    // After the check only running out of memory for a string can throw.
+    const int n = out.decode(data, 0, static_cast<int>(size));
+    if (n < 0 || static_cast<std::size_t>(n) != size) return decode_status::malformed;
+  } catch (...) {
+    return decode_status::malformed;
+  }
   return decode_status::ok;
 }
 

@@ -58,9 +58,18 @@ void lcm_bus::add_subscription(std::unique_ptr<subscription_base> sub, const std
 
 void lcm_bus::on_raw(const lcm_recv_buf_t* rbuf, const char* channel, void* user) {
   auto* sub = static_cast<subscription_base*>(user);
-  const decode_status st = sub->deliver(rbuf->data, rbuf->data_size, message_info{channel, rbuf->recv_utime});
-  if (st == decode_status::ok) return;
   lcm_bus& self = *sub->owner;
+  decode_status st = decode_status::ok;
+  // Called from lcm_handle: nothing may unwind through LCM's C frames. decode
+  // does not throw, so whatever arrives here came from the handler.
+  try {
+    st = sub->deliver(rbuf->data, rbuf->data_size, message_info{channel, rbuf->recv_utime});
+  } catch (const std::exception& e) {
+    self.note_handler_error(e.what());
+  } catch (...) {
+    self.note_handler_error("an exception that is not a std::exception");
+  }
+  if (st == decode_status::ok) return;
   auto& p = self.pending_rejections_;
   auto& t = self.total_rejections_;
   if (st == decode_status::foreign_fingerprint) {
@@ -70,6 +79,11 @@ void lcm_bus::on_raw(const lcm_recv_buf_t* rbuf, const char* channel, void* user
   }
   std::strncpy(self.last_rejected_channel_.data(), channel, self.last_rejected_channel_.size() - 1);
   self.last_rejected_kind_ = st;
+}
+
+void lcm_bus::note_handler_error(const char* what) {
+  ++handler_errors_;
+  std::strncpy(last_handler_error_.data(), what, last_handler_error_.size() - 1);
 }
 
 int lcm_bus::wait(std::chrono::microseconds timeout) {

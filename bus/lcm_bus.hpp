@@ -2,7 +2,9 @@
 // A thin owner of one LCM instance (C API, so that receiving a message builds no
 // std::string for its channel). Typed subscriptions decode into a message held
 // by the subscription and count what they reject; the one place a process
-// blocks on the bus is wait().
+// blocks on the bus is wait(). No datagram can end a process: decoding never
+// throws (bus/codec.hpp), and an exception from a handler is caught before it
+// reaches LCM's C code, counted (handler_errors()) and the bus goes on.
 #include <array>
 #include <chrono>
 #include <cstdint>
@@ -27,13 +29,13 @@ struct bus_error : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-// What a subscription refused, for logging outside the real-time path.
 // What a handler learns about a message besides its content.
 struct message_info {
   const char* channel;       // channel it arrived on
   std::int64_t recv_utime;   // [us] receive time (CLOCK_REALTIME) stamped by LCM
 };
 
+// What the subscriptions refused, for logging outside the real-time path.
 struct rejection_counts {
   std::int64_t foreign_fingerprint = 0;
   std::int64_t malformed = 0;
@@ -67,6 +69,9 @@ class lcm_bus {
   // Calls `on_message(msg, info)` for every message on `channel` that decodes as
   // Msg; counts and drops others. The message object is owned by the
   // subscription and reused, so fixed-size types are decoded without allocation.
+  // If `on_message` throws, the exception stops there: it is counted in
+  // handler_errors() and wait() goes on with the next message (a handler that
+  // must end the caller's loop sets a flag the loop reads).
   template <class Msg, class Handler>
   void subscribe(const std::string& channel, Handler on_message) {
     add_subscription(std::make_unique<typed_subscription<Msg, Handler>>(channel, std::move(on_message)),
@@ -91,6 +96,12 @@ class lcm_bus {
   rejection_counts take_rejections(std::string* last_channel = nullptr, std::string* last_kind = nullptr);
   rejection_counts total_rejections() const { return total_rejections_; }
 
+  // Exceptions thrown by subscription handlers since construction, caught in
+  // the dispatch, with the what() of the most recent one (truncated to 127
+  // characters); a non-zero count is a bug in a handler, for logs and status.
+  std::int64_t handler_errors() const { return handler_errors_; }
+  std::string last_handler_error() const { return last_handler_error_.data(); }
+
  private:
   struct subscription_base {
     explicit subscription_base(std::string c) : channel(std::move(c)) {}
@@ -114,6 +125,7 @@ class lcm_bus {
 
   void add_subscription(std::unique_ptr<subscription_base> sub, const std::string& regex);
   static void on_raw(const _lcm_recv_buf_t* rbuf, const char* channel, void* user);
+  void note_handler_error(const char* what);
 
   std::string url_;
   _lcm_t* lcm_ = nullptr;
@@ -124,6 +136,8 @@ class lcm_bus {
   rejection_counts total_rejections_{};
   std::array<char, 64> last_rejected_channel_{};  // LCM channels are at most 63 characters
   decode_status last_rejected_kind_ = decode_status::ok;
+  std::int64_t handler_errors_ = 0;
+  std::array<char, 128> last_handler_error_{};
 };
 
 }  // namespace relayrig::bus

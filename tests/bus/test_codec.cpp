@@ -45,12 +45,19 @@ void expect_round_trip(const Msg& original) {
 
 template <class T>
 class ContractTypeRoundTrip : public ::testing::Test {};
-using AllTypes = ::testing::Types<heartbeat_t, phase_sensors_t, scalar_sensors_t, phase_actuation_t,
-                                  scalar_actuation_t, ctrl_command_t, ctrl_ack_t, test_record_t, scenario_t,
-                                  plant_status_t, ground_truth_t, telemetry_t, tuning_event_t>;
+using AllTypes = testing::all_contract_types<::testing::Types>;
 TYPED_TEST_SUITE(ContractTypeRoundTrip, AllTypes);
 
 TYPED_TEST(ContractTypeRoundTrip, DecodeOfEncodeReproducesTheBytes) { expect_round_trip(testing::sample<TypeParam>()); }
+
+// The default message has empty strings (length 1: only the NUL) and empty
+// arrays, the smallest lengths the wire check (bus/wire_layout.hpp) must accept.
+TYPED_TEST(ContractTypeRoundTrip, DefaultMessageWithEmptyStringsRoundTrips) {
+  const auto bytes = encoded(TypeParam{});
+  TypeParam copy = testing::sample<TypeParam>();
+  ASSERT_EQ(bus::decode(bytes.data(), bytes.size(), copy), bus::decode_status::ok);
+  EXPECT_EQ(encoded(copy), bytes);
+}
 
 TYPED_TEST(ContractTypeRoundTrip, TruncatedMessageIsMalformed) {
   const auto bytes = encoded(testing::sample<TypeParam>());

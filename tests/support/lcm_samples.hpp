@@ -18,6 +18,13 @@
 
 namespace relayrig::testing {
 
+// The 13 contract types (lcmtypes/*.lcm) as the arguments of a list template,
+// e.g. all_contract_types<::testing::Types> for a typed test.
+template <template <class...> class List>
+using all_contract_types =
+    List<heartbeat_t, phase_sensors_t, scalar_sensors_t, phase_actuation_t, scalar_actuation_t, ctrl_command_t,
+         ctrl_ack_t, test_record_t, scenario_t, plant_status_t, ground_truth_t, telemetry_t, tuning_event_t>;
+
 template <class Msg>
 Msg sample();
 
