@@ -19,3 +19,12 @@ target_compile_definitions(test_plant_lockstep PRIVATE RELAYRIG_PLANTSIM="$<TARG
                                                        RELAYRIG_RIG="$<TARGET_FILE:rig>")
 add_dependencies(test_plant_lockstep plantsim rig)
 gtest_discover_tests(test_plant_lockstep PROPERTIES TIMEOUT 180)
+
+# Malformed datagrams of every type on every channel of a running rig (docs/bad-inputs.md).
+add_executable(test_crafted_datagrams test_crafted_datagrams.cpp)
+target_link_libraries(test_crafted_datagrams PRIVATE relayrig_bus GTest::gtest_main nlohmann_json::nlohmann_json)
+target_include_directories(test_crafted_datagrams PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+target_compile_definitions(test_crafted_datagrams PRIVATE RELAYRIG_PLANTSIM="$<TARGET_FILE:plantsim>"
+                                                          RELAYRIG_RIG="$<TARGET_FILE:rig>")
+add_dependencies(test_crafted_datagrams plantsim rig)
+gtest_discover_tests(test_crafted_datagrams PROPERTIES TIMEOUT 120)

@@ -39,7 +39,7 @@ class child_process {
     }
   }
   ~child_process() {
-    if (pid_ > 0) {
+    if (pid_ > 0 && !exited_) {
       kill(pid_, SIGKILL);
       waitpid(pid_, nullptr, 0);
     }
@@ -48,12 +48,21 @@ class child_process {
   child_process(const child_process&) = delete;
   child_process& operator=(const child_process&) = delete;
 
+  // True until the process has exited (then wait() returns its status at once).
+  bool running() {
+    if (exited_) return false;
+    drain();
+    exited_ = waitpid(pid_, &status_, WNOHANG) == pid_;
+    return !exited_;
+  }
+
   // Waits for the exit (SIGKILL after `timeout`); returns the exit code, or -signal.
   int wait(std::chrono::milliseconds timeout) {
     const auto deadline = std::chrono::steady_clock::now() + timeout;
-    int status = 0;
+    int status = status_;
     for (;;) {
       drain();
+      if (exited_) break;
       const pid_t r = waitpid(pid_, &status, WNOHANG);
       if (r == pid_) break;
       if (std::chrono::steady_clock::now() > deadline) {
@@ -69,7 +78,7 @@ class child_process {
   }
   const std::string& output() const { return output_; }
   void terminate() {
-    if (pid_ > 0) kill(pid_, SIGTERM);
+    if (pid_ > 0 && !exited_) kill(pid_, SIGTERM);
   }
 
  private:
@@ -87,6 +96,8 @@ class child_process {
     }
   }
   pid_t pid_ = -1;
+  bool exited_ = false;  // reaped by running()
+  int status_ = 0;
   int stdout_fd_ = -1;
   std::string output_;
 };
