@@ -11,8 +11,14 @@ namespace relayrig::bus {
 inline constexpr std::int32_t kContractVersion = 1;
 
 // UDP multicast on the host only: ttl=0 keeps every datagram on this machine.
-// Point the rig at a real LAN with e.g. --lcm-url "udpm://239.255.76.67:7667?ttl=1".
-inline constexpr const char* kDefaultLcmUrl = "udpm://239.255.76.67:7667?ttl=0";
+// recv_buf_size asks the kernel for a 2 MiB socket receive buffer (Linux grants
+// twice that, capped at 2 x net.core.rmem_max; LCM warns on stderr when it got
+// less): the default of about 200 KiB overflowed and lost thousands of
+// datagrams in a campaign while a CPU hog ran on the other core
+// (docs/lcm-contract.md, "Bus").
+// Point the rig at a real LAN with e.g.
+// --lcm-url "udpm://239.255.76.67:7667?ttl=1&recv_buf_size=2097152".
+inline constexpr const char* kDefaultLcmUrl = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=2097152";
 
 // Bits of phase_sensors_t.fault_flags, scalar_sensors_t.fault_flags and
 // plant_status_t.fault_flags. Latched by the plant until a scenario reset.

@@ -102,11 +102,11 @@ class child_process {
   std::string output_;
 };
 
-// An LCM URL for tests: RELAYRIG_TEST_LCM_URL, or the default multicast group
-// with ttl=0 (./rig.sh test runs the suite in a private network namespace).
+// An LCM URL for tests: RELAYRIG_TEST_LCM_URL, or the default one
+// (bus::kDefaultLcmUrl; ./rig.sh test runs the suite in a private network namespace).
 inline std::string test_lcm_url() {
   const char* u = std::getenv("RELAYRIG_TEST_LCM_URL");
-  return u ? u : "udpm://239.255.76.67:7667?ttl=0";
+  return u ? u : "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=2097152";
 }
 
 // A rig id unique to this test process, so that parallel tests on one bus do
