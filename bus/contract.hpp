@@ -8,7 +8,7 @@
 namespace relayrig::bus {
 
 // Bumped on any change of a type, a channel or a rule of docs/lcm-contract.md.
-inline constexpr std::int32_t kContractVersion = 1;
+inline constexpr std::int32_t kContractVersion = 2;  // 2: ctrl_command_t.lease_s, the lease rule
 
 // UDP multicast on the host only: ttl=0 keeps every datagram on this machine.
 // Point the rig at a real LAN with e.g. --lcm-url "udpm://239.255.76.67:7667?ttl=1".

@@ -16,7 +16,7 @@ command_gate::verdict command_gate::take(const ctrl_command_t& cmd, ctrl_ack_t& 
     // A repeated command (the sender missed our acknowledgement): answer again,
     // apply nothing a second time.
     ack = last_ack_;
-    return verdict::answer;
+    return verdict::repeat;
   }
   if (have_in_flight_ && cmd.request_id == in_flight_) return verdict::in_flight;
   const std::string reason = validate(cmd);
@@ -45,6 +45,20 @@ void command_gate::accepted(const ctrl_command_t& cmd, std::int64_t effective_st
   last_ack_ = ack;
   have_last_ack_ = true;
   if (have_in_flight_ && in_flight_ == cmd.request_id) have_in_flight_ = false;
+}
+
+bool command_gate::lapsed(std::int64_t request_id, std::int64_t effective_step, const std::string& reason,
+                          ctrl_ack_t& ack) {
+  if (!have_last_ack_ || last_ack_.request_id != request_id || !last_ack_.accepted) return false;
+  in_force_.mode = ctrl_command_t::MODE_DISABLED;
+  in_force_.record_samples = 0;
+  ack = last_ack_;
+  ack.accepted = 0;
+  ack.reason = reason;
+  ack.effective_step = effective_step;
+  ack.applied = in_force_;
+  last_ack_ = ack;
+  return true;
 }
 
 }  // namespace relayrig::firmware

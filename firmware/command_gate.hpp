@@ -8,6 +8,7 @@
 // safe (validation builds strings): the controller service runs it on its
 // housekeeping thread.
 #include <cstdint>
+#include <string>
 
 #include "firmware/config.hpp"
 #include "relayrig/ctrl_ack_t.hpp"
@@ -20,13 +21,21 @@ class command_gate {
 
   enum class verdict {
     hand_on,    // new and valid: give it to controller::accept(), then call accepted()
-    answer,     // `ack` holds the answer to publish (the cached one again, or a refusal)
+    answer,     // `ack` holds the answer to publish (a refusal)
+    repeat,     // a repeated request_id: `ack` holds the cached answer; an accepted one renews its lease
     in_flight,  // a repeat of a command handed on but not yet accepted: its answer is coming
   };
   verdict take(const ctrl_command_t& cmd, ctrl_ack_t& ack);
 
   // The acknowledgement of `cmd`, accepted by the controller from `effective_step`.
   void accepted(const ctrl_command_t& cmd, std::int64_t effective_step, ctrl_ack_t& ack);
+
+  // The lease of `request_id` lapsed and the controller disarmed from
+  // `effective_step` (docs/lcm-contract.md, "Lease"): `ack` refuses it with
+  // `reason` and shows MODE_DISABLED in force. It becomes the cached answer, so
+  // a late renewal is answered with it and never re-arms. Ignored (false) if
+  // another command has been acknowledged since.
+  bool lapsed(std::int64_t request_id, std::int64_t effective_step, const std::string& reason, ctrl_ack_t& ack);
 
  private:
   void fill_common(const ctrl_command_t& cmd, ctrl_ack_t& ack) const;

@@ -16,6 +16,9 @@ struct controller_config {
   double angle_advance_periods = 1.5;
 };
 
+// Longest lease a command may ask for [s] (ctrl_command_t.lease_s).
+inline constexpr double kMaxLeaseS = 60.0;
+
 // Why a command was refused: "<field>: <what was expected>", empty if valid.
 std::string validate(const ctrl_command_t& command);
 

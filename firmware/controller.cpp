@@ -1,5 +1,6 @@
 #include "firmware/controller.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -47,6 +48,9 @@ std::string validate(const ctrl_command_t& c) {
   }
   if (c.record_samples < 0 || c.record_samples > 10'000'000)
     return "record_samples: expected 0..10000000, got " + std::to_string(c.record_samples);
+  if (!finite(c.lease_s) || c.lease_s < 0 || c.lease_s > kMaxLeaseS)
+    return "lease_s: expected 0 (the controller's default) or a lease in (0, " + number(kMaxLeaseS) + "] s, got " +
+           number(c.lease_s);
   return {};
 }
 
@@ -64,6 +68,20 @@ std::int64_t controller::accept(const ctrl_command_t& cmd) {
   pending_ = cmd;
   has_pending_ = true;
   return steps_;
+}
+
+bool controller::armed() const {
+  return (has_pending_ ? pending_.mode : active_.mode) != ctrl_command_t::MODE_DISABLED;
+}
+
+std::int64_t controller::lapse() {
+  // The command in force, disabled: the same request_id (the record and the
+  // acknowledgement name what ended), nothing recorded.
+  pending_ = has_pending_ ? pending_ : active_;
+  pending_.mode = ctrl_command_t::MODE_DISABLED;
+  pending_.record_samples = 0;
+  has_pending_ = true;
+  return pending_.request_id;
 }
 
 void controller::command(const ctrl_command_t& cmd, ctrl_ack_t& ack) {
@@ -128,6 +146,7 @@ void controller::record_taken() {
 
 void controller::step_scalar(const scalar_sensors_t& s, scalar_actuation_t& a) {
   apply_pending(s.step);
+  last_step_ = s.step;
   ++steps_;
   a.utime = s.utime;
   a.answers_step = s.step;
@@ -164,6 +183,7 @@ void controller::step_scalar(const scalar_sensors_t& s, scalar_actuation_t& a) {
 
 void controller::step_phase(const phase_sensors_t& s, phase_actuation_t& a) {
   apply_pending(s.step);
+  last_step_ = s.step;
   ++steps_;
   a.utime = s.utime;
   a.answers_step = s.step;
@@ -265,6 +285,13 @@ void controller::step_phase(const phase_sensors_t& s, phase_actuation_t& a) {
   a.phase_voltage_v[0] = v_alpha;
   a.phase_voltage_v[1] = -0.5 * v_alpha + 0.5 * std::numbers::sqrt3 * v_beta;
   a.phase_voltage_v[2] = -0.5 * v_alpha - 0.5 * std::numbers::sqrt3 * v_beta;
+  // Min-max zero sequence (the average of space-vector PWM): it keeps every leg
+  // within +-V_dc/2 for a vector up to V_dc/sqrt 3, the limit above, which
+  // sinusoidal references alone reach only up to V_dc/2; the machine's isolated
+  // neutral does not see it.
+  const double v0 = -0.5 * (std::max({a.phase_voltage_v[0], a.phase_voltage_v[1], a.phase_voltage_v[2]}) +
+                            std::min({a.phase_voltage_v[0], a.phase_voltage_v[1], a.phase_voltage_v[2]}));
+  for (double& v : a.phase_voltage_v) v += v0;
   for (int i = 0; i < 3; ++i)
     a.duty[i] = s.dc_link_v > 0.0 ? std::clamp(0.5 + a.phase_voltage_v[i] / s.dc_link_v, 0.0, 1.0) : 0.5;
   a.inverter_enable = 1;

@@ -31,6 +31,15 @@ class controller {
   // boundary with what its command_gate handed on).
   std::int64_t accept(const ctrl_command_t& valid_command);
 
+  // A mode other than MODE_DISABLED is in force, or latched for the next step.
+  bool armed() const;
+  // The lease of the command in force lapsed (docs/lcm-contract.md, "Lease"):
+  // MODE_DISABLED from the next step, under the same request_id. The controller
+  // keeps no clock; the service decides when (time is an argument of the
+  // service, not of the control law). Returns the request_id that ended.
+  // Real-time safe.
+  std::int64_t lapse();
+
   // In-process use (tests, harnesses; not real-time): the command_gate and
   // accept() in one call; fills `ack` (accepted or refused with a reason).
   void command(const ctrl_command_t& cmd, ctrl_ack_t& ack);
@@ -47,6 +56,7 @@ class controller {
 
   const ctrl_command_t& active() const { return active_; }
   std::int64_t steps() const { return steps_; }
+  std::int64_t last_step() const { return last_step_; }  // plant step of the last sensors stepped (-1 = none)
   double speed_estimate_rad_s() const { return speed_rad_s_; }  // mechanical [rad/s]
   double id_a() const { return id_a_; }
   double iq_a() const { return iq_a_; }
@@ -64,6 +74,7 @@ class controller {
   bool has_pending_ = false;
   std::int64_t mode_start_step_ = 0;
   std::int64_t steps_ = 0;
+  std::int64_t last_step_ = -1;
 
   pi_controller current_d_, current_q_, speed_, scalar_;
   relay_test relay_;

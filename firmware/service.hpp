@@ -9,6 +9,11 @@
 // step, the record and the latching of commands at a step boundary. A
 // housekeeping thread owns a second LCM instance for commands, acknowledgements
 // and the heartbeat; the two meet in wait-free queues (realtime/spsc_queue.hpp).
+//
+// Lease: every mode but MODE_DISABLED ends by itself unless its sender re-sends
+// it (same request_id) within its lease. The housekeeping thread stores the
+// renewal deadline in an atomic; the real-time thread compares it with the
+// monotonic clock at every step boundary and disarms there.
 #include <atomic>
 #include <cstdint>
 #include <string>
@@ -28,6 +33,10 @@ struct service_options {
   // The plant is paced by the wall clock (plantsim --mode realtime): answer the
   // newest sensors and skip lost steps instead of waiting for a retransmit.
   bool realtime_plant = false;
+  // Lease of a command that leaves MODE_DISABLED and does not ask for its own
+  // (ctrl_command_t.lease_s = 0) [s]: without a renewal within it the controller
+  // disarms by itself (docs/lcm-contract.md, "Lease").
+  double lease_s = 2.0;
 };
 
 struct service_summary {
@@ -37,6 +46,7 @@ struct service_summary {
   std::int64_t commands = 0;     // ctrl_command_t received
   std::int64_t refused = 0;      // of which refused
   std::int64_t record_blocks = 0;
+  std::int64_t lease_lapses = 0;       // armed modes ended because their lease was not renewed
   std::int64_t rejected_messages = 0;  // malformed or foreign-fingerprint messages
 };
 

@@ -28,6 +28,10 @@ void add_ctrl_command(CLI::App& app, const std::atomic<bool>& stop) {
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--idle-exit", ctrl->idle_exit_s, "stop after this long without sensors once stepping [s]")
       ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--lease-s", ctrl->lease_s,
+                  "lease of an armed mode without its own lease_s: disarm unless renewed within it [s]")
+      ->check(CLI::Range(0.05, 60.0))
+      ->capture_default_str();
   cmd->add_flag("--realtime", ctrl->realtime_plant,
                 "the plant is paced by the wall clock: answer the newest sensors, skip lost steps");
   cmd->callback([ctrl, &stop] {
@@ -36,10 +40,10 @@ void add_ctrl_command(CLI::App& app, const std::atomic<bool>& stop) {
     const auto s = firmware::run_service(*ctrl, stop);
     std::printf(
         "{\"steps\":%lld,\"resent\":%lld,\"ahead\":%lld,\"commands\":%lld,\"refused\":%lld,\"record_blocks\":%lld,"
-        "\"rejected_messages\":%lld}\n",
+        "\"rejected_messages\":%lld,\"lease_lapses\":%lld}\n",
         static_cast<long long>(s.steps), static_cast<long long>(s.resent), static_cast<long long>(s.ahead),
         static_cast<long long>(s.commands), static_cast<long long>(s.refused), static_cast<long long>(s.record_blocks),
-        static_cast<long long>(s.rejected_messages));
+        static_cast<long long>(s.rejected_messages), static_cast<long long>(s.lease_lapses));
   });
 }
 

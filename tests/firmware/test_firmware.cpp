@@ -2,10 +2,12 @@
 // Fig. 5, field-oriented transforms and command validation.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <vector>
 
+#include "firmware/command_gate.hpp"
 #include "firmware/controller.hpp"
 #include "firmware/pi_controller.hpp"
 #include "firmware/relay_test.hpp"
@@ -231,7 +233,9 @@ TEST(Controller, ParkTransformRecoversDqCurrentsAtAnyAngle) {
     EXPECT_NEAR(ctrl.id_a(), id, 1e-12) << theta;
     EXPECT_NEAR(ctrl.iq_a(), iq, 1e-12) << theta;
     EXPECT_EQ(a.inverter_enable, 1);
-    EXPECT_NEAR(a.phase_voltage_v[0] + a.phase_voltage_v[1] + a.phase_voltage_v[2], 0.0, 1e-9);  // no zero sequence
+    // Min-max zero sequence: the highest and the lowest leg are symmetric about the midpoint.
+    const auto [lo, hi] = std::minmax({a.phase_voltage_v[0], a.phase_voltage_v[1], a.phase_voltage_v[2]});
+    EXPECT_NEAR(hi + lo, 0.0, 1e-9);
   }
 }
 
@@ -240,14 +244,20 @@ TEST(Controller, ParkTransformRecoversDqCurrentsAtAnyAngle) {
 
 namespace relayrig::firmware {
 namespace {
-TEST(Controller, RepeatedRequestIdIsAcknowledgedAgainWithoutRestartingTheTest) {
-  controller ctrl({});
-  ctrl_ack_t ack{};
+// A relay test of 1000 samples on the single-channel loop.
+ctrl_command_t scalar_relay_command(std::int64_t request_id) {
   auto c = valid_command();
   c.mode = ctrl_command_t::MODE_RELAY;
   c.relay_amplitude = 5.0;
   c.record_samples = 1000;
-  c.request_id = 9;
+  c.request_id = request_id;
+  return c;
+}
+
+TEST(Controller, RepeatedRequestIdIsAcknowledgedAgainWithoutRestartingTheTest) {
+  controller ctrl({});
+  ctrl_ack_t ack{};
+  const auto c = scalar_relay_command(9);
   ctrl.command(c, ack);
   scalar_sensors_t s{};
   scalar_actuation_t a{};
@@ -266,6 +276,98 @@ TEST(Controller, RepeatedRequestIdIsAcknowledgedAgainWithoutRestartingTheTest) {
   // Not re-latched: the record goes on from sample 70 (second block), not from 0.
   EXPECT_EQ(ctrl.record_block().first_step, 64);
   EXPECT_EQ(ctrl.record_block().count, 7);
+}
+}  // namespace
+}  // namespace relayrig::firmware
+
+// The lease (docs/lcm-contract.md, "Lease"): the controller keeps no clock; the
+// service calls lapse() when a renewal is overdue, and the gate makes the lapse
+// the cached answer so that a late renewal cannot re-arm.
+namespace relayrig::firmware {
+namespace {
+TEST(Controller, LapsedLeaseDisablesAtTheNextStepBoundaryUnderTheSameRequest) {
+  controller ctrl({});
+  ctrl_ack_t ack{};
+  const auto c = scalar_relay_command(41);
+  ctrl.command(c, ack);
+  ASSERT_TRUE(ack.accepted) << ack.reason;
+  scalar_sensors_t s{};
+  scalar_actuation_t a{};
+  s.step = 100;
+  ctrl.step_scalar(s, a);
+  ASSERT_EQ(a.enable, 1);
+  ASSERT_TRUE(ctrl.armed());
+  EXPECT_EQ(ctrl.lapse(), 41);
+  EXPECT_FALSE(ctrl.armed());
+  s.step = 101;
+  ctrl.step_scalar(s, a);
+  EXPECT_EQ(a.enable, 0);
+  EXPECT_EQ(a.u, 0.0);
+  EXPECT_EQ(ctrl.active().mode, +ctrl_command_t::MODE_DISABLED);
+  EXPECT_EQ(ctrl.active().request_id, 41);
+  EXPECT_EQ(ctrl.last_step(), 101);
+  EXPECT_FALSE(ctrl.record_ready());  // nothing more recorded
+}
+
+TEST(CommandGate, ALapsedLeaseBecomesTheAnswerToEveryLateRenewal) {
+  command_gate gate({});
+  const auto c = scalar_relay_command(7);
+  ctrl_ack_t ack{};
+  ASSERT_EQ(gate.take(c, ack), command_gate::verdict::hand_on);
+  gate.accepted(c, 10, ack);
+  ASSERT_EQ(gate.take(c, ack), command_gate::verdict::repeat);  // a keep-alive: the cached answer
+  EXPECT_TRUE(ack.accepted);
+  EXPECT_FALSE(gate.lapsed(8, 20, "lease: x", ack));  // not the command in force: nothing changes
+  ASSERT_TRUE(gate.lapsed(7, 20, "lease: not renewed", ack));
+  EXPECT_FALSE(ack.accepted);
+  EXPECT_EQ(ack.applied.mode, +ctrl_command_t::MODE_DISABLED);
+  ctrl_ack_t late{};
+  ASSERT_EQ(gate.take(c, late), command_gate::verdict::repeat);
+  EXPECT_FALSE(late.accepted);
+  EXPECT_EQ(late.reason, "lease: not renewed");
+  EXPECT_EQ(late.effective_step, 20);
+}
+
+TEST(CommandGate, LeaseOutsideZeroToSixtySecondsIsRefusedNamingTheField) {
+  auto c = valid_command();
+  for (double bad : {-1.0, 61.0, std::nan("")}) {
+    c.lease_s = bad;
+    EXPECT_EQ(validate(c).rfind("lease_s:", 0), 0u) << bad;
+  }
+  c.lease_s = 0.5;
+  EXPECT_EQ(validate(c), "");
+}
+
+// The modulator's limit V_dc/sqrt 3 is the inverter's linear range: with the
+// min-max zero sequence no leg leaves +-V_dc/2 at that vector length, and the
+// line voltages still carry exactly the commanded dq vector.
+TEST(Controller, VectorAtTheLimitKeepsEveryLegInsideHalfTheLink) {
+  controller ctrl({});
+  ctrl_ack_t ack{};
+  auto c = valid_command();
+  c.mode = ctrl_command_t::MODE_RELAY;
+  c.loop = ctrl_command_t::LOOP_CURRENT_D;
+  c.relay_amplitude = 200.0;  // above V_dc/sqrt 3 = 155.9 V: the controller's vector limit acts
+  c.voltage_limit_v = 300.0;
+  ctrl.command(c, ack);
+  ASSERT_TRUE(ack.accepted) << ack.reason;
+  const double vdc = 270.0, v_max = vdc / std::numbers::sqrt3;
+  for (double theta : {0.0, 0.3, 1.0, 2.2, 3.5, 5.9}) {
+    phase_sensors_t s{};
+    s.rotor_angle_rad = theta;
+    s.dc_link_v = vdc;
+    phase_actuation_t a{};
+    ctrl.step_phase(s, a);
+    for (double v : a.phase_voltage_v) EXPECT_LE(std::abs(v), 0.5 * vdc + 1e-9) << theta;
+    // Park of the leg voltages (the zero sequence drops out) recovers |v_d| = V_dc/sqrt 3, v_q = 0
+    // (theta_cmd = theta at standstill: no angle advance without speed).
+    const double va = a.phase_voltage_v[0], vb = a.phase_voltage_v[1], vc = a.phase_voltage_v[2];
+    const double v_alpha = (2.0 * va - vb - vc) / 3.0, v_beta = (vb - vc) / std::numbers::sqrt3;
+    const double vd = std::cos(theta) * v_alpha + std::sin(theta) * v_beta;
+    const double vq = -std::sin(theta) * v_alpha + std::cos(theta) * v_beta;
+    EXPECT_NEAR(std::abs(vd), v_max, 1e-9) << theta;
+    EXPECT_NEAR(vq, 0.0, 1e-9) << theta;
+  }
 }
 }  // namespace
 }  // namespace relayrig::firmware
