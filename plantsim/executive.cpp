@@ -34,6 +34,9 @@ plant_executive::plant_executive(const plant_config& config, std::uint64_t run_s
 std::int64_t plant_executive::step() const { return drive_ ? drive_->step_index() : fo_->step_index(); }
 double plant_executive::time_s() const { return drive_ ? drive_->time_s() : fo_->time_s(); }
 std::int32_t plant_executive::faults() const { return drive_ ? drive_->faults() : fo_faults_; }
+bool plant_executive::inverter_enabled() const {
+  return drive_ ? drive_->inverter_enabled() : fo_faults_ == 0 && last_.enabled;
+}
 
 void plant_executive::fill(phase_sensors_t& s) {
   const phase_sample m = sensors_->sample(*drive_);
@@ -130,6 +133,7 @@ actuation_verdict plant_executive::accept(const scalar_actuation_t& a) {
   held_command h;
   h.acts_on_step = j + delay_;
   h.u = a.enable ? a.u : 0.0;
+  h.enabled = a.enable != 0;
   newest_accepted_ = j;
   slot_for(h.acts_on_step) = h;
   newest_ = h;
@@ -181,12 +185,11 @@ void plant_executive::apply_scenario(const scenario_t& s) {
       fo_->reset();
       fo_faults_ = 0;
     }
-    for (auto& p : pending_) p = held_command{};
+    // The pipeline's step indices go on (lockstep rule 5): commands already in
+    // flight act as they would on a real inverter, answers to steps before the
+    // reset stay stale. Only the command held for a late period is forgotten.
     last_ = held_command{};
     newest_ = held_command{};
-    latched_step_ = -1;
-    newest_published_ = -1;
-    newest_accepted_ = -1;
   }
   if (drive_) {
     if (s.load_resistance_ohm > 0 && std::isfinite(s.load_resistance_ohm))

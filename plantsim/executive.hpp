@@ -56,6 +56,9 @@ class plant_executive {
   std::int64_t step() const;
   double time_s() const;
   std::int32_t faults() const;
+  /// The inverter (or the single-channel plant's input) is switching: the
+  /// command in force enables it and no fault is latched.
+  bool inverter_enabled() const;
 
   /// Sensors of the current step k (the plant's state at the start of period k).
   void fill(phase_sensors_t& s);
@@ -98,6 +101,7 @@ class plant_executive {
     std::int64_t acts_on_step = -1;
     drive_command drive{};
     double u = 0;
+    bool enabled = false;  // single-channel plant: scalar_actuation_t.enable
   };
   void bad_command(const char* cause);
   /// accepted if answer j is the next one in order; otherwise the verdict (counted).

@@ -19,8 +19,8 @@ first_order_plant::first_order_plant(const plant_config& c) : ts_(c.sample_time_
 }
 
 void first_order_plant::reset() {
+  // The step counter goes on (docs/lcm-contract.md, lockstep rule 5).
   y_ = 0;
-  step_ = 0;
   u_hist_.fill(0.0);
   head_ = 0;
 }

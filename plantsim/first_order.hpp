@@ -23,7 +23,8 @@ class first_order_plant {
 
   explicit first_order_plant(const plant_config& c);
 
-  /// Rest: y = 0, every delayed input 0, step 0.
+  /// Rest: y = 0, every delayed input 0; the step counter and plant time go on
+  /// (lockstep rule 5: step indices never repeat within a plant process).
   void reset();
   /// Advances one period with u held.
   void step(double u);

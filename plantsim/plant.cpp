@@ -28,7 +28,6 @@ drive_plant::drive_plant(const plant_config& config) : config_(config), model_(c
 void drive_plant::reset() {
   x_.setZero();
   if (config_.inverter.dc_link_capacitor) x_[sx::vdc_v] = config_.inverter.dc_link_v;
-  step_ = 0;
   faults_ = 0;
   trip_cause_.fill('\0');
   link_ = shaft_link::disconnected;
@@ -249,14 +248,16 @@ void drive_plant::trip(std::int32_t bit, const char* what, double value, double 
   const bool first = faults_ == 0;
   faults_ |= bit;
   if (first)
-    std::snprintf(trip_cause_.data(), trip_cause_.size(), "%s %.4g %s > %.4g %s at t = %.6f s", what, value, unit,
-                  limit, unit, time_s());
+    std::snprintf(trip_cause_.data(), trip_cause_.size(), "%s %.4g %s > %.4g %s at step %lld (t = %.6f s)", what,
+                  value, unit, limit, unit, static_cast<long long>(step_), time_s());
 }
 
 void drive_plant::latch_fault(std::int32_t bit, const char* cause) {
   const bool first = faults_ == 0;
   faults_ |= bit;
-  if (first) std::snprintf(trip_cause_.data(), trip_cause_.size(), "%s at t = %.6f s", cause, time_s());
+  if (first)
+    std::snprintf(trip_cause_.data(), trip_cause_.size(), "%s at step %lld (t = %.6f s)", cause,
+                  static_cast<long long>(step_), time_s());
   last_command_ = inverter_command::disabled;
 }
 

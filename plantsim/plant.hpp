@@ -47,7 +47,9 @@ class drive_plant {
  public:
   explicit drive_plant(const plant_config& config);
 
-  /// Rest: zero state, step 0, faults cleared, scenario settings from the preset.
+  /// Rest: zero state, faults cleared, scenario settings from the preset. The
+  /// step counter and plant time go on (docs/lcm-contract.md, lockstep rule 5:
+  /// step indices never repeat within a plant process).
   void reset();
 
   /// Scenario settings; take effect from the next step (call at a step boundary).

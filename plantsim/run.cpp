@@ -145,7 +145,7 @@ class plant_process {
     for (std::size_t i = 0; i + 1 < r.trip_cause.size() && cause[i] != 0; ++i) r.trip_cause[i] = cause[i];
     r.drive = d != nullptr;
     r.load_connected = d && d->load_connected();
-    r.inverter_enabled = d ? d->inverter_enabled() : ex_.faults() == 0;
+    r.inverter_enabled = ex_.inverter_enabled();
     r.speed_rad_s = d ? d->state()[sx::omega_m_rad_s] : 0.0;
     r.inertia_kgm2 = d ? d->total_inertia_kgm2() : 0.0;
     r.friction_nms = d ? d->total_friction_nms() : 0.0;
@@ -186,6 +186,12 @@ class plant_process {
     }
     if (ex_.faults() != last_faults_) {
       last_faults_ = ex_.faults();
+      changed = true;
+    }
+    // The inverter switching on or off is reported at once: an orchestrator
+    // that disables the controller waits for it (docs/lcm-contract.md, "Lease").
+    if (ex_.inverter_enabled() != last_inverter_enabled_) {
+      last_inverter_enabled_ = ex_.inverter_enabled();
       changed = true;
     }
     const std::int64_t now = monotonic_ns();
@@ -334,6 +340,10 @@ class plant_process {
       if (now - last_heartbeat >= std::chrono::seconds(1)) {
         last_heartbeat = now;
         heartbeat_.publish(heartbeat_state(latest));
+        // Also once a second: a server that joined after the start learns the
+        // plant (and can refuse a request that cannot work on it) without
+        // sending a scenario that would move anything.
+        publish_ground_truth(latest);
       }
     }
   }
@@ -444,6 +454,7 @@ class plant_process {
   std::int64_t last_report_ns_ = 0;
   std::int64_t last_request_id_ = 0;
   std::int32_t last_faults_ = 0;
+  bool last_inverter_enabled_ = false;
   double reported_inertia_ = 0, reported_friction_ = 0;
   std::int64_t steps_done_ = 0;
   std::int64_t timeouts_ = 0, retransmits_ = 0, watchdog_trips_ = 0, deadline_misses_ = 0;

@@ -456,10 +456,11 @@ TEST(Protection, ResetClearsTheLatchedFault) {
   drive_plant p(config(j));
   run(p, dq(0, 60), 0.2);
   ASSERT_TRUE(p.tripped());
+  const auto steps = p.step_index();
   p.reset();
   EXPECT_FALSE(p.tripped());
   EXPECT_EQ(p.state()[sx::omega_m_rad_s], 0.0);
-  EXPECT_EQ(p.step_index(), 0);
+  EXPECT_EQ(p.step_index(), steps);  // lockstep rule 5: the counter goes on
 }
 
 // First-order plant: the exact ZOH discretisation reproduces the continuous
@@ -472,7 +473,7 @@ TEST(FirstOrderPlant, StepResponseMatchesContinuousSolutionAtTheSamples) {
   }
   fo.reset();
   EXPECT_EQ(fo.output(), 0.0);
-  EXPECT_EQ(fo.step_index(), 0);
+  EXPECT_EQ(fo.step_index(), 300);  // lockstep rule 5: the counter goes on
 }
 
 TEST(FirstOrderPlant, FractionalDeadTimeDelaysTheContinuousResponseExactly) {
@@ -502,7 +503,7 @@ TEST(FirstOrderPlant, RunPathHasNoConverterDelay) {
 }
 
 // Scenario commands act at a step boundary through the executive: a reset
-// returns to rest at step 0 with faults cleared and a new noise experiment
+// returns to rest with faults cleared (the step counter goes on) and a new noise experiment
 // (the same run seed and experiment index reproduce the same noise).
 TEST(Scenario, ResetReturnsToRestAndStartsAReproducibleNoiseExperiment) {
   auto j = pmsm_json();
@@ -529,7 +530,7 @@ TEST(Scenario, ResetReturnsToRestAndStartsAReproducibleNoiseExperiment) {
     r.reset = 1;
     r.load_resistance_ohm = 10;
     ex.apply_scenario(r);
-    EXPECT_EQ(ex.step(), 0);
+    EXPECT_EQ(ex.step(), 400);
     EXPECT_EQ(ex.faults(), 0);
     EXPECT_EQ(ex.drive()->state()[sx::omega_m_rad_s], 0.0);
     EXPECT_EQ(ex.counters().experiments, 1);
@@ -538,6 +539,59 @@ TEST(Scenario, ResetReturnsToRestAndStartsAReproducibleNoiseExperiment) {
   };
   EXPECT_EQ(noise_after_reset(5), noise_after_reset(5));
   EXPECT_NE(noise_after_reset(5), noise_after_reset(6));
+}
+
+// docs/lcm-contract.md, lockstep rule 5: step indices never repeat within a
+// plant process. Across resets the published steps go on strictly increasing
+// with plant time, and an answer to a step from before a reset stays stale: it
+// can never be taken for the answer to a new step of the same index.
+TEST(Scenario, StepIndicesNeverRepeatAcrossResets) {
+  for (const bool drive : {true, false}) {
+    plant_executive ex(drive ? config(pmsm_json()) : config({{"machine", "first-order"}, {"k", 500}, {"p", 250}}), 1);
+    std::int64_t last_published = -1;
+    for (int experiment = 0; experiment < 3; ++experiment) {
+      for (int n = 0; n < 50; ++n) {
+        std::int64_t step = 0;
+        if (drive) {
+          phase_sensors_t s{};
+          ex.fill(s);
+          step = s.step;
+          phase_actuation_t a{};
+          a.answers_step = s.step;
+          a.command_kind = 1;
+          (void)ex.accept(a);
+        } else {
+          scalar_sensors_t s{};
+          ex.fill(s);
+          step = s.step;
+          scalar_actuation_t a{};
+          a.answers_step = s.step;
+          (void)ex.accept(a);
+        }
+        ASSERT_GT(step, last_published) << "experiment " << experiment;
+        EXPECT_DOUBLE_EQ(ex.time_s(), static_cast<double>(step) * 80e-6);
+        last_published = step;
+        ex.advance();
+      }
+      scenario_t r{};
+      r.reset = 1;
+      r.load_resistance_ohm = 10;
+      ex.apply_scenario(r);
+      EXPECT_EQ(ex.step(), last_published + 1);
+    }
+    EXPECT_EQ(last_published, 149);
+    // An answer to a step before the last reset is stale, not a new command.
+    if (drive) {
+      phase_actuation_t old{};
+      old.answers_step = 120;
+      old.command_kind = 1;
+      EXPECT_EQ(ex.accept(old), actuation_verdict::stale);
+    } else {
+      scalar_actuation_t old{};
+      old.answers_step = 120;
+      EXPECT_EQ(ex.accept(old), actuation_verdict::stale);
+    }
+  }
 }
 
 TEST(Scenario, ClutchCommandChangesTheInertiaReportedAsGroundTruth) {
