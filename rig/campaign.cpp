@@ -1,6 +1,7 @@
 #include "rig/campaign.hpp"
 
 #include <chrono>
+#include <cstdio>
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -11,10 +12,12 @@
 #include "relayrig/ctrl_ack_t.hpp"
 #include "relayrig/ctrl_command_t.hpp"
 #include "relayrig/ground_truth_t.hpp"
+#include "relayrig/heartbeat_t.hpp"
 #include "relayrig/plant_status_t.hpp"
 #include "relayrig/scenario_t.hpp"
 #include "relayrig/test_record_t.hpp"
 #include "relayrig/tuning_event_t.hpp"
+#include "rig/experiment_checks.hpp"
 #include "rig/step_metrics.hpp"
 #include "tuner/closed_loop.hpp"
 #include "tuner/discrete_plant.hpp"
@@ -38,6 +41,13 @@ std::string text(double x) {
   return s.str();
 }
 
+// A duration for a message, to 10 ms.
+std::string seconds_text(double s) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.2f s", s);
+  return buf;
+}
+
 json number_or_null(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
 json number_or_null(const std::optional<double>& x) { return x ? number_or_null(*x) : json(nullptr); }
 
@@ -58,21 +68,83 @@ struct campaign_stopped {};
 struct record_gap : campaign_failure {
   using campaign_failure::campaign_failure;
 };
+// A request that cannot work on this plant: refused before anything moved.
+struct campaign_refused : std::invalid_argument {
+  using std::invalid_argument::invalid_argument;
+};
+
+// How the campaign watches an armed experiment (docs/lcm-contract.md, "Lease"
+// and "Faults end experiments"). The keep-alive re-sends the command in force at
+// 10 Hz. Ten unanswered renewals in a row make the controller silent: fewer
+// are lost in bursts on a loaded host (every LCM udpm socket receives the
+// whole group's traffic, and a starved reader drops datagrams), and a lockstep
+// plant's watchdog (25 timeouts of 20 ms = 0.5 s) has disabled the inverter by
+// then; this is the guard for a plant without one (realtime, a real bench).
+constexpr auto kKeepAlivePeriod = milliseconds(100);
+constexpr double kControllerSilenceS = 1.0;
+constexpr double kPlantSilenceS = 0.5;  // five status periods
+constexpr double kDeEnergiseS = 2.0;    // bound of the wait for MODE_DISABLED's acknowledgement and the inverter off
+
+// Names of the fault bits (docs/lcm-contract.md, "Fault bits").
+std::string fault_names(std::int32_t flags) {
+  static const std::pair<std::int32_t, const char*> names[] = {
+      {bus::kFaultOverCurrent, "over_current"}, {bus::kFaultOverSpeed, "over_speed"},
+      {bus::kFaultOverVoltage, "over_voltage"}, {bus::kFaultWatchdog, "watchdog"},
+      {bus::kFaultBadCommand, "bad_command"},   {bus::kFaultUnderVoltage, "under_voltage"}};
+  std::string out;
+  for (const auto& [bit, name] : names)
+    if (flags & bit) out += (out.empty() ? "" : "+") + std::string(name);
+  return out.empty() ? "fault" : out;
+}
+
+std::string plant_fault_reason(const plant_status_t& s) {
+  char flags[16];
+  std::snprintf(flags, sizeof flags, "0x%02x", static_cast<unsigned>(s.fault_flags));
+  // plantsim's trip_cause reads "over-current: phase current 31.25 A > 30 A at step 5593 (t = 0.447 s)":
+  // its first protection's name is replaced by the fault bits' names.
+  std::string cause = s.trip_cause.empty() ? std::string("(no cause given)") : s.trip_cause;
+  if (const auto colon = cause.find(": "); colon != std::string::npos && colon < 16) cause.erase(0, colon + 2);
+  return fault_names(s.fault_flags) + ": " + cause + " (plant fault_flags " + flags + ")";
+}
+
+// What was lost on the bus during a campaign, for its output.
+struct loss_count {
+  int tests_repeated = 0;
+  int record_gaps = 0;
+  std::int64_t samples_lost = 0;
+  json to_json() const {
+    return {{"tests_repeated", tests_repeated},
+            {"record_gaps", record_gaps},
+            {"samples_lost", samples_lost},
+            {"blocks_lost", (samples_lost + 63) / 64}};
+  }
+};
 
 // The campaign's own view of one rig on the bus.
 class rig_link {
  public:
   rig_link(const std::string& url, const std::string& rig_id, const campaign_observer& obs,
-           const std::atomic<bool>& stop)
-      : lcm_(url), rig_(rig_id), observer_(obs), stop_(stop) {
+           const std::atomic<bool>& stop, std::function<void()> on_poll)
+      : lcm_(url), rig_(rig_id), observer_(obs), stop_(stop), on_poll_(std::move(on_poll)) {
     namespace ch = bus::channel_name;
     lcm_.subscribe<ctrl_ack_t>(bus::channel(rig_, ch::kCtrlAck), [this](const ctrl_ack_t& a, const bus::message_info&) {
       if (a.request_id == awaited_request_) ack_ = a, have_ack_ = true;
+      if (armed_ && a.request_id == armed_->request_id) {
+        last_armed_ack_ = steady_clock::now();
+        if (!a.accepted && lease_refusal_.empty()) lease_refusal_ = a.reason;
+      }
     });
     lcm_.subscribe<plant_status_t>(bus::channel(rig_, ch::kPlantStatus),
-                                   [this](const plant_status_t& s, const bus::message_info&) { status_ = s, have_status_ = true; });
+                                   [this](const plant_status_t& s, const bus::message_info&) {
+                                     status_ = s, have_status_ = true, ++statuses_;
+                                     last_status_ = steady_clock::now();
+                                     if (mark_status_step_) record_floor_step_ = s.step, mark_status_step_ = false;
+                                   });
     lcm_.subscribe<ground_truth_t>(bus::channel(rig_, ch::kGroundTruth),
                                    [this](const ground_truth_t& g, const bus::message_info&) { truth_ = g; });
+    lcm_.subscribe<heartbeat_t>(bus::channel(rig_, ch::kHeartbeat), [this](const heartbeat_t& h, const bus::message_info&) {
+      if (h.role == "ctrl") ctrl_state_ = h.state, last_ctrl_heartbeat_ = steady_clock::now();
+    });
     lcm_.subscribe<test_record_t>(bus::channel(rig_, ch::kTestRecord),
                                   [this](const test_record_t& r, const bus::message_info&) { on_record(r); });
     events_channel_ = bus::channel(rig_, ch::kEvents);
@@ -82,13 +154,17 @@ class rig_link {
     next_request_ = (static_cast<std::int64_t>(rd()) << 20) & 0x7fffffffffffLL;
   }
 
+  // Waits until pred() holds or the timeout; meanwhile renews the lease of the
+  // command in force and ends the experiment (throws) on a stop request, a
+  // plant fault, a lapsed lease, a silent controller or a silent plant.
   template <class Pred>
   bool wait_until(Pred pred, double timeout_s) {
     const auto deadline = steady_clock::now() + duration<double>(timeout_s);
     while (!pred()) {
       if (stop_.load()) throw campaign_stopped{};
+      watch_experiment();
       if (steady_clock::now() > deadline) return false;
-      lcm_.wait(milliseconds(10));
+      poll();
     }
     return true;
   }
@@ -109,16 +185,19 @@ class rig_link {
       throw campaign_failure("plant: no plant_status_t answering scenario " + std::to_string(s.request_id) + " on " +
                              bus::channel(rig_, bus::channel_name::kPlantStatus) + " within " + text(timeout_s) +
                              " s: is plantsim running for rig '" + rig_ + "'?");
+    if (s.reset) reset_request_ = s.request_id;
   }
 
-  // Sends a command and waits for its acknowledgement; throws if refused.
+  // Sends a command and waits for its acknowledgement; throws if refused. A
+  // command other than MODE_DISABLED is then armed: its lease is renewed while
+  // the campaign waits, until the next command.
   ctrl_ack_t command(ctrl_command_t c, double timeout_s) {
+    armed_.reset();
     c.utime = wall_utime();
     c.request_id = ++next_request_;
     awaited_request_ = c.request_id;
     have_ack_ = false;
-    reset_record();
-    record_request_ = c.request_id;
+    reset_record(c);
     // Re-sent once a second until acknowledged: a controller that is still
     // starting misses the first copy; one that acknowledged it already answers
     // the same request_id again without re-applying it.
@@ -132,12 +211,64 @@ class rig_link {
                              bus::channel(rig_, bus::channel_name::kCtrlAck) + " within " + text(timeout_s) +
                              " s: is the controller under test (rig ctrl) running?");
     if (!ack_.accepted) throw campaign_failure("controller refused the command: " + ack_.reason);
+    if (c.mode != ctrl_command_t::MODE_DISABLED) {
+      armed_ = c;
+      last_armed_ack_ = last_keep_alive_ = steady_clock::now();
+      lease_refusal_.clear();
+      mark_status_step_ = true;  // the first status after the acknowledgement bounds the record's start
+      record_floor_step_ = -1;
+    }
     return ack_;
   }
 
-  // Collects the test record of the last command until its last block.
+  // De-energises the rig on every way out of a campaign: MODE_DISABLED, re-sent
+  // until acknowledged, then the plant's report that its inverter is off;
+  // bounded, never throws. Returns what was confirmed, for the outcome.
+  json de_energise(const ctrl_command_t& base) noexcept {
+    try {
+      const bool silent = controller_silent_;
+      armed_.reset();
+      ctrl_command_t off = base;
+      off.mode = ctrl_command_t::MODE_DISABLED;
+      off.record_samples = 0;
+      off.utime = wall_utime();
+      off.request_id = ++next_request_;
+      awaited_request_ = off.request_id;
+      have_ack_ = false;
+      const std::int64_t statuses_before = statuses_;
+      bool inverter_off = false;
+      const auto deadline = steady_clock::now() + duration<double>(kDeEnergiseS);
+      auto next_send = steady_clock::now();
+      while (steady_clock::now() < deadline) {
+        if (steady_clock::now() >= next_send) lcm_.publish(command_channel_, off), next_send += kKeepAlivePeriod;
+        if (statuses_ > statuses_before && !status_.inverter_enabled) inverter_off = true;
+        // The controller's acknowledgement and the plant's inverter off; or the
+        // plant's word alone when the controller will not answer (silent) or a
+        // protection has latched the inverter off (a dead controller cannot
+        // re-arm it, and a live one disarms when its lease lapses).
+        // (A latched fault holds the inverter off until a reset: the status that
+        // reported it needs no successor.)
+        const bool plant_holds_off = have_status_ && status_.fault_flags != 0 && !status_.inverter_enabled;
+        if (plant_holds_off) inverter_off = true;
+        if ((have_ack_ || silent) && (inverter_off || !have_status_)) break;
+        if (plant_holds_off) break;
+        poll();
+      }
+      json r{{"acknowledged", have_ack_ && ack_.accepted}, {"inverter_off", inverter_off}};
+      // A fault latched since this campaign's reset (one from before it is not this campaign's).
+      if (have_status_ && status_.fault_flags != 0 && reset_request_ >= 0 && status_.last_request_id == reset_request_)
+        r["plant_fault"] = plant_fault_reason(status_);
+      return r;
+    } catch (const std::exception& e) {
+      return {{"acknowledged", false}, {"inverter_off", false}, {"error", e.what()}};
+    }
+  }
+
+  // Collects the test record of the last command until its last block. The
+  // record's length is known, so a record whose end never comes while the plant
+  // steps past it is a gap as much as a missing block in the middle.
   tuner::relay_record collect_record(double timeout_s) {
-    if (!wait_until([&] { return record_done_; }, timeout_s))
+    if (!wait_until([&] { return record_done_ || record_end_overdue(); }, timeout_s))
       throw campaign_failure("controller: test record of command " + std::to_string(record_request_) +
                              " incomplete after " + text(timeout_s) + " s (" +
                              std::to_string(record_.plant_output.size()) + " samples)");
@@ -145,6 +276,24 @@ class rig_link {
     return record_;
   }
   double record_sample_time_s() const { return record_ts_; }
+  // Samples of the last record that never arrived (0 when complete).
+  std::int64_t record_samples_missing() const {
+    return std::max<std::int64_t>(0, record_length_ - static_cast<std::int64_t>(record_.plant_output.size()));
+  }
+  // The controller's current-loop period and the tested loop's (from its acknowledgement).
+  void set_sample_times(double current_s, double tested_s) { current_ts_ = current_s, tested_ts_ = tested_s; }
+
+  // Listens (bounded) until the plant's description is known: its ground truth
+  // (plantsim) or what the controller's heartbeat says it steps.
+  plant_facts learn_plant(double timeout_s) {
+    wait_until([&] { return truth_.has_value() && !ctrl_state_.empty(); }, timeout_s);
+    plant_facts f;
+    f.rig_id = rig_;
+    if (have_status_) f.preset = status_.preset;
+    if (truth_) f.machine = truth_->machine, f.dc_link_v = truth_->dc_link_v, f.preset = truth_->preset;
+    f.sensors = sensors_of_controller_state(ctrl_state_);
+    return f;
+  }
 
   void event(const std::string& campaign_id, const std::string& kind, int point, const json& payload) {
     tuning_event_t e{};
@@ -161,20 +310,84 @@ class rig_link {
   const plant_status_t* status() const { return have_status_ ? &status_ : nullptr; }
 
  private:
+  void poll() {
+    lcm_.wait(milliseconds(10));
+    if (on_poll_) on_poll_();
+  }
+
+  // Renews the lease of the armed command and ends the experiment on a fault.
+  void watch_experiment() {
+    if (!armed_) return;
+    const auto now = steady_clock::now();
+    if (now - last_keep_alive_ >= kKeepAlivePeriod) {
+      last_keep_alive_ = now;
+      lcm_.publish(command_channel_, *armed_);  // same request_id: the gate answers from its cache
+    }
+    if (have_status_ && status_.last_request_id == reset_request_ && status_.fault_flags != 0)
+      throw campaign_failure(plant_fault_reason(status_));
+    if (!lease_refusal_.empty()) throw campaign_failure("controller: " + lease_refusal_);
+    const double ack_age = duration<double>(now - last_armed_ack_).count();
+    if (ack_age > kControllerSilenceS) {
+      controller_silent_ = true;
+      const double hb_age = duration<double>(now - last_ctrl_heartbeat_).count();
+      throw campaign_failure("controller silent: no ctrl_ack_t to the lease renewals of request " +
+                             std::to_string(armed_->request_id) + " for " + seconds_text(ack_age) + " (last heartbeat " +
+                             (ctrl_state_.empty() ? std::string("never") : seconds_text(hb_age) + " ago") + ")");
+    }
+    const double status_age = duration<double>(now - last_status_).count();
+    if (have_status_ && status_age > kPlantSilenceS)
+      throw campaign_failure("plant silent: no plant_status_t on " + bus::channel(rig_, bus::channel_name::kPlantStatus) +
+                             " for " + seconds_text(status_age));
+  }
+
+  // Plant steps between two samples of the record (50 for the speed loop).
+  std::int64_t steps_per_sample() const {
+    return tested_ts_ > 0 && current_ts_ > 0 ? std::max<std::int64_t>(1, std::llround(tested_ts_ / current_ts_)) : 1;
+  }
+
+  // True (and a gap recorded) once the plant has stepped well past the end the
+  // record must have had, for a grace period, without its last block.
+  bool record_end_overdue() {
+    if (record_done_ || record_length_ <= 0 || !have_status_) return false;
+    const std::int64_t sps = steps_per_sample();
+    // A bound of the record's last step: from the first block received (later
+    // than the true start if earlier blocks were lost), else from the first plant
+    // status after the acknowledgement (at most one report period, 10 ms, early).
+    std::int64_t end;
+    if (!record_.plant_output.empty()) end = record_first_step_ + record_length_ * sps;
+    else if (record_floor_step_ >= 0) end = record_floor_step_ + 256 + record_length_ * sps;
+    else return false;
+    const std::int64_t margin = 128 * sps;
+    if (status_.step <= end + margin) {
+      overdue_since_.reset();
+      return false;
+    }
+    const auto now = steady_clock::now();
+    if (!overdue_since_) overdue_since_ = now;
+    if (now - *overdue_since_ < milliseconds(250)) return false;
+    record_error_ = "test record: the plant is at step " + std::to_string(status_.step) + ", past the record's end (by step " +
+                    std::to_string(end) + "), and its last block never came (" +
+                    std::to_string(record_.plant_output.size()) + " of " + std::to_string(record_length_) + " samples)";
+    record_done_ = true;
+    return true;
+  }
+
   void on_record(const test_record_t& r) {
     if (r.request_id != record_request_ || record_done_) return;
-    const auto expected_step = record_first_step_ + static_cast<std::int64_t>(record_.plant_output.size());
-    if (record_.plant_output.empty()) {
-      record_first_step_ = r.first_step;
-      record_ts_ = r.sample_time_s;
-    } else if (r.first_step != expected_step && record_error_.empty()) {
-      record_error_ = "test record: block starts at step " + std::to_string(r.first_step) + ", expected " +
-                      std::to_string(expected_step) + " (a block was lost)";
-    }
     if (r.count < 1 || r.count > 64) {
       record_error_ = "test record: block count " + std::to_string(r.count) + ", expected 1..64";
       record_done_ = true;
       return;
+    }
+    if (record_.plant_output.empty()) {
+      record_first_step_ = r.first_step;
+      record_ts_ = r.sample_time_s;
+    } else {
+      const auto expected_step =
+          record_first_step_ + static_cast<std::int64_t>(record_.plant_output.size()) * steps_per_sample();
+      if (r.first_step != expected_step && record_error_.empty())
+        record_error_ = "test record: block starts at step " + std::to_string(r.first_step) + ", expected " +
+                        std::to_string(expected_step) + " (a block was lost)";
     }
     for (int i = 0; i < r.count; ++i) {
       record_.relay_output.push_back(r.relay_output[i]);
@@ -190,30 +403,55 @@ class rig_link {
                            {"loop_output", std::vector<double>(r.loop_output, r.loop_output + r.count)}};
       observer_.on_scope(scope);
     }
-    if (r.last_block) record_done_ = true;
+    if (r.last_block) {
+      record_done_ = true;
+      // A lost first block leaves no gap between the blocks received: the length tells.
+      if (record_error_.empty() && static_cast<std::int64_t>(record_.plant_output.size()) != record_length_)
+        record_error_ = "test record: " + std::to_string(record_.plant_output.size()) + " of " +
+                        std::to_string(record_length_) + " samples (a block was lost)";
+    }
   }
 
-  void reset_record() {
+  void reset_record(const ctrl_command_t& c) {
     record_ = {};
     record_done_ = false;
     record_error_.clear();
+    record_request_ = c.request_id;
+    record_length_ = c.record_samples;
+    overdue_since_.reset();
   }
 
   bus::lcm_bus lcm_;
   std::string rig_;
   const campaign_observer& observer_;
   const std::atomic<bool>& stop_;
+  std::function<void()> on_poll_;
   std::string events_channel_, command_channel_, scenario_channel_;
   std::int64_t next_request_ = 0;
   std::int64_t awaited_request_ = -1;
   ctrl_ack_t ack_{};
   bool have_ack_ = false;
+  // The armed command (its lease renewed while waiting) and what the campaign heard of it.
+  std::optional<ctrl_command_t> armed_;
+  steady_clock::time_point last_keep_alive_{}, last_armed_ack_{};
+  std::string lease_refusal_;
+  bool controller_silent_ = false;
+  std::string ctrl_state_;
+  steady_clock::time_point last_ctrl_heartbeat_{};
   plant_status_t status_{};
   bool have_status_ = false;
+  steady_clock::time_point last_status_{};
+  std::int64_t reset_request_ = -1;  // the last reset scenario: faults in statuses answering it are new
   std::optional<ground_truth_t> truth_;
+  double current_ts_ = 0.0, tested_ts_ = 0.0;
+  std::int64_t statuses_ = 0;  // plant_status_t received
   tuner::relay_record record_;
   std::int64_t record_request_ = -1;
+  std::int64_t record_length_ = 0;
   std::int64_t record_first_step_ = 0;
+  bool mark_status_step_ = false;
+  std::int64_t record_floor_step_ = -1;
+  std::optional<steady_clock::time_point> overdue_since_;
   double record_ts_ = 0.0;
   bool record_done_ = false;
   std::string record_error_;
@@ -323,6 +561,17 @@ campaign_request campaign_request::from_json(const json& j) {
   number("experiment_timeout_s", r.experiment_timeout_s, 0.0, 3600.0, true);
   number("inner_kp", r.inner_kp, 0.0, 1e6, false);
   number("inner_ki", r.inner_ki, 0.0, 1e9, false);
+  // A relay beyond the loop's own limit is clamped by the controller: its point
+  // would describe the clamp, not the plant (the plant's own limits, e.g. the
+  // inverter's linear range, are checked against the plant: refusal_on_plant).
+  const bool current_loop = r.loop == "current_d" || r.loop == "current_q";
+  const double relay_peak = r.relay_amplitude + std::abs(r.relay_bias);
+  if (current_loop && relay_peak > r.voltage_limit_v)
+    throw std::invalid_argument("relay_amplitude: expected relay_amplitude + |relay_bias| <= voltage_limit_v = " +
+                                text(r.voltage_limit_v) + " V (the controller clamps above it), got " + text(relay_peak));
+  if (r.loop == "speed" && relay_peak > r.current_limit_a)
+    throw std::invalid_argument("relay_amplitude: expected relay_amplitude + |relay_bias| <= current_limit_a = " +
+                                text(r.current_limit_a) + " A (the controller clamps above it), got " + text(relay_peak));
   if (r.loop == "speed" && !(r.inner_kp > 0.0))
     throw std::invalid_argument("inner_kp: the speed loop is tuned with the current loop closed: expected the current "
                                 "loop's K_p > 0 (tune loop current_q first)");
@@ -361,7 +610,19 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
                               const std::string& campaign_id) {
   campaign_outcome out;
   out.campaign_id = campaign_id.empty() ? new_campaign_id() : campaign_id;
-  rig_link link(lcm_url, req.rig_id, observer, stop);
+  // The run's owner shows it is alive (store/run_store.hpp, "interrupted runs").
+  auto last_touch = steady_clock::now();
+  auto touch_run = [&] {
+    if (!store || !out.run_id || steady_clock::now() - last_touch < seconds(1)) return;
+    last_touch = steady_clock::now();
+    try {
+      store->touch_run(out.run_id);
+    } catch (const std::exception&) {
+      // A busy store is no reason to stop an experiment; the next touch follows.
+    }
+  };
+  rig_link link(lcm_url, req.rig_id, observer, stop, touch_run);
+  loss_count losses;
   const std::int8_t loop = loop_code(req.loop);
   const bool current_loop = req.loop == "current_d" || req.loop == "current_q";
   const double t_exp = req.experiment_timeout_s;
@@ -374,12 +635,16 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
     c.voltage_limit_v = req.voltage_limit_v;
     return c;
   };
-  // Disables the controller and resets the plant; returns the controller's
-  // acknowledgement (it carries the loops' sample times).
-  auto plant_at_rest = [&] {
+  // Disables the controller; returns its acknowledgement (it carries the
+  // loops' sample times).
+  auto disable = [&] {
     ctrl_command_t off = base_command();
     off.mode = ctrl_command_t::MODE_DISABLED;
-    const ctrl_ack_t ack = link.command(off, 5.0);
+    return link.command(off, 5.0);
+  };
+  // Disables the controller and resets the plant.
+  auto plant_at_rest = [&] {
+    const ctrl_ack_t ack = disable();
     scenario_t s{};
     s.reset = 1;
     s.rotor_locked = current_loop ? 1 : 0;
@@ -394,7 +659,8 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
 
   // Runs one test from rest and returns its record. A lost block (a datagram
   // dropped by a starved receiver on a loaded host) makes a record useless for
-  // identification: the test is repeated, at most twice, and counted.
+  // identification: the test is repeated, at most twice, and counted. A lost
+  // last block is a gap too: the record's length is known.
   auto run_test = [&](const ctrl_command_t& command, int index, int& retries) {
     for (retries = 0;; ++retries) {
       plant_at_rest();
@@ -402,20 +668,29 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
       try {
         return link.collect_record(t_exp);
       } catch (const record_gap& gap) {
+        ++losses.record_gaps;
+        losses.samples_lost += link.record_samples_missing();
         if (retries >= 2) throw campaign_failure(gap.what());
+        ++losses.tests_repeated;
         link.event(out.campaign_id, "error", index, {{"error", std::string(gap.what()) + "; repeating the test"}});
       }
     }
   };
 
   try {
-    const ctrl_ack_t first = plant_at_rest();
+    // Nothing moves before the request is known to fit the plant: the
+    // controller is only disabled (its acknowledgement carries the sample
+    // times) and the plant is listened to, not reset.
+    const ctrl_ack_t first = disable();
     // The filter's default needs the tested loop's sample time, which the
     // controller reports in its acknowledgement.
     const double ts = req.loop == "speed" ? first.speed_sample_time_s : first.current_sample_time_s;
+    link.set_sample_times(first.current_sample_time_s, ts);
     const double tf = req.filter_tc_s.value_or(ts / 0.3);
-    const std::string plant_name = link.status() ? link.status()->preset : "unknown";
+    const plant_facts facts = link.learn_plant(1.5);
+    const std::string plant_name = !facts.preset.empty() ? facts.preset : "unknown";
     if (store) out.run_id = store->begin_run({out.campaign_id, req.rig_id, req.loop, plant_name, req.to_json()});
+    if (const std::string why = refusal_on_plant(req, facts); !why.empty()) throw campaign_refused(why);
     link.event(out.campaign_id, "campaign_started", -1, {{"request", req.to_json()}, {"run_id", out.run_id}, {"plant", plant_name}});
 
     int index = 0;
@@ -473,6 +748,20 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
         point["truth"] = point_json(tuner::to_nyquist_point(chosen.omega_rad_s, tuner::zoh_response(zoh, chosen.omega_rad_s)));
       } else {
         point["truth"] = nullptr;
+      }
+      // A relay that saturated in practice identifies a point of the clipped
+      // loop, not of the plant: flagged, and nothing designed on it.
+      const saturation_check sat = check_relay_saturation(rec, an, req.relay_bias);
+      point["saturation"] = sat.to_json();
+      if (sat.saturated()) {
+        std::string findings;
+        for (const auto& f : sat.findings) findings += (findings.empty() ? "" : "; ") + f;
+        point["status"] = "not usable: the relay saturated: " + findings;
+        link.event(out.campaign_id, "point_identified", index, point);
+        out.points.push_back(point);
+        if (store) store->add_point(out.run_id, index, point);
+        ++index;
+        continue;
       }
       link.event(out.campaign_id, "point_identified", index, point);
 
@@ -576,20 +865,41 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
         out.truth_nyquist = curve;
       }
     }
-    ctrl_command_t off = base_command();
-    off.mode = ctrl_command_t::MODE_DISABLED;
-    link.command(off, 5.0);
     out.status = "finished";
   } catch (const campaign_stopped&) {
     out.status = "stopped";
+  } catch (const campaign_refused& e) {
+    out.status = "refused";
+    out.error = e.what();
   } catch (const std::exception& e) {
     out.status = "failed";
     out.error = e.what();
-    link.event(out.campaign_id, "error", -1, {{"error", out.error}});
+  } catch (...) {
+    out.status = "failed";
+    out.error = "unexpected exception";
   }
-  const json summary{{"status", out.status}, {"error", out.error}, {"truth_nyquist", out.truth_nyquist}};
-  if (store && out.run_id) store->finish_run(out.run_id, out.status, summary);
-  link.event(out.campaign_id, "campaign_finished", -1, {{"status", out.status}, {"error", out.error}, {"run_id", out.run_id}});
+  // Every way out de-energises the rig, and says what was confirmed. A fault the
+  // plant reports meanwhile (its watchdog acting on a silent controller) is
+  // named beside the reason the experiment ended.
+  out.de_energised = link.de_energise(base_command());
+  if (out.de_energised.contains("plant_fault")) {
+    const std::string fault = out.de_energised["plant_fault"].get<std::string>();
+    if (!out.error.empty() && out.error.find(fault) == std::string::npos) out.error += "; then the plant: " + fault;
+  }
+  out.losses = losses.to_json();
+  if (!out.error.empty()) link.event(out.campaign_id, "error", -1, {{"error", out.error}});
+  const json summary{{"status", out.status},
+                     {"error", out.error},
+                     {"truth_nyquist", out.truth_nyquist},
+                     {"losses", out.losses},
+                     {"de_energised", out.de_energised}};
+  try {
+    if (store && out.run_id) store->finish_run(out.run_id, out.status, summary);
+  } catch (const std::exception& e) {
+    out.error += (out.error.empty() ? "" : "; ") + std::string(e.what());
+  }
+  link.event(out.campaign_id, "campaign_finished", -1,
+             {{"status", out.status}, {"error", out.error}, {"run_id", out.run_id}, {"losses", out.losses}});
   return out;
 }
 

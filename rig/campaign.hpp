@@ -54,10 +54,14 @@ struct campaign_observer {
 struct campaign_outcome {
   std::string campaign_id;
   std::int64_t run_id = 0;          // in the store, 0 without one
-  std::string status;               // "finished", "failed", "stopped"
-  std::string error;                // why it failed
+  std::string status;               // "finished", "failed", "stopped", "refused" (did not fit the plant; nothing moved)
+  std::string error;                // why it failed or was refused ("<field>: ..." when refused)
   nlohmann::json points = nlohmann::json::array();
   nlohmann::json truth_nyquist;     // [[re, im], ...] or null
+  // What the bus lost: {"tests_repeated", "record_gaps", "samples_lost", "blocks_lost"}.
+  nlohmann::json losses = nlohmann::json::object();
+  // How the campaign left the rig: {"acknowledged", "inverter_off"[, "plant_fault"]}.
+  nlohmann::json de_energised = nlohmann::json::object();
 };
 
 // A new campaign id ("c-" and 10 hex digits of the wall clock in microseconds).
@@ -65,6 +69,11 @@ std::string new_campaign_id();
 
 // Runs one campaign; bounded in time by experiment_timeout_s per experiment.
 // `store` may be null (nothing kept); an empty campaign_id gets a new one.
+// Fail safe (docs/lcm-contract.md, "Lease"): every armed test holds a lease the
+// campaign renews; a stop request (polled every 10 ms), a plant fault, a lapsed
+// lease or a silent controller or plant ends the experiment at once, and every
+// way out sends MODE_DISABLED and waits (bounded) for the controller's
+// acknowledgement and the plant's inverter off.
 campaign_outcome run_campaign(const campaign_request& request, const std::string& lcm_url, store::run_store* store,
                               const campaign_observer& observer, const std::atomic<bool>& stop,
                               const std::string& campaign_id = {});

@@ -2,8 +2,13 @@
 
 #include <sqlite3.h>
 
+#include <unistd.h>
+
 #include <chrono>
 #include <ctime>
+#include <fstream>
+#include <sstream>
+#include <vector>
 
 namespace relayrig::store {
 namespace {
@@ -50,6 +55,64 @@ std::string utc_now() {
   return buf;
 }
 
+std::int64_t wall_us() {
+  return std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+std::string utc_of_us(std::int64_t us) {
+  const std::time_t t = static_cast<std::time_t>(us / 1000000);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+std::string first_line(const char* path) {
+  std::ifstream in(path);
+  std::string line;
+  std::getline(in, line);
+  return line;
+}
+
+// Field 22 of /proc/<pid>/stat: the process's start time in clock ticks since
+// boot; "" if there is no such process.
+std::string process_start_time(long pid) {
+  const std::string stat = first_line(("/proc/" + std::to_string(pid) + "/stat").c_str());
+  const auto close = stat.rfind(')');
+  if (close == std::string::npos) return {};
+  std::istringstream rest(stat.substr(close + 1));
+  std::string field;
+  for (int i = 3; i <= 22 && rest >> field; ++i)
+    if (i == 22) return field;
+  return {};
+}
+
+std::string host_name() {
+  char buf[256] = {};
+  gethostname(buf, sizeof buf - 1);
+  return buf;
+}
+
+// "<host> <boot id> <pid> <start time>" of this process.
+std::string this_owner() {
+  return host_name() + " " + first_line("/proc/sys/kernel/random/boot_id") + " " + std::to_string(::getpid()) + " " +
+         process_start_time(::getpid());
+}
+
+// Whether the owner of a run still works on it (see run_store.hpp).
+bool owner_alive(const std::string& owner, std::int64_t last_seen_us) {
+  std::istringstream in(owner);
+  std::string host, boot, start;
+  long pid = 0;
+  if (!(in >> host >> boot >> pid >> start)) return false;  // a run from before owners were kept
+  if (host != host_name())
+    return static_cast<double>(wall_us() - last_seen_us) * 1e-6 < run_store::kForeignOwnerStaleS;
+  if (boot != first_line("/proc/sys/kernel/random/boot_id")) return false;
+  return process_start_time(pid) == start;
+}
+
 nlohmann::json parse_or_null(const std::string& s) {
   if (s.empty()) return nullptr;
   return nlohmann::json::parse(s, nullptr, false);
@@ -72,7 +135,19 @@ run_store::run_store(const std::string& path) : path_(path) {
            id INTEGER PRIMARY KEY AUTOINCREMENT,
            campaign_id TEXT NOT NULL, started_utc TEXT NOT NULL, finished_utc TEXT,
            rig_id TEXT NOT NULL, loop TEXT NOT NULL, plant TEXT NOT NULL,
-           status TEXT NOT NULL, request_json TEXT NOT NULL, summary_json TEXT))");
+           status TEXT NOT NULL, request_json TEXT NOT NULL, summary_json TEXT,
+           owner TEXT, last_seen_us INTEGER))");
+  // Stores from before owners were kept: add the columns (their running runs
+  // have no owner and count as interrupted).
+  bool has_owner = false;
+  {
+    statement cols(db_, "PRAGMA table_info(runs)");
+    while (cols.step()) has_owner = has_owner || cols.text(1) == "owner";
+  }
+  if (!has_owner) {
+    exec("ALTER TABLE runs ADD COLUMN owner TEXT");
+    exec("ALTER TABLE runs ADD COLUMN last_seen_us INTEGER");
+  }
   exec(R"(CREATE TABLE IF NOT EXISTS points(
            run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,
            idx INTEGER NOT NULL, point_json TEXT NOT NULL, PRIMARY KEY(run_id, idx)))");
@@ -80,6 +155,7 @@ run_store::run_store(const std::string& path) : path_(path) {
            run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,
            idx INTEGER NOT NULL, kind TEXT NOT NULL, record_json TEXT NOT NULL,
            PRIMARY KEY(run_id, idx, kind)))");
+  mark_interrupted_runs();
 }
 
 run_store::~run_store() { sqlite3_close(db_); }
@@ -96,10 +172,10 @@ void run_store::exec(const char* sql) {
 std::int64_t run_store::begin_run(const run_info& info) {
   std::lock_guard lock(mutex_);
   statement st(db_,
-               "INSERT INTO runs(campaign_id, started_utc, rig_id, loop, plant, status, request_json) "
-               "VALUES(?,?,?,?,?,'running',?)");
+               "INSERT INTO runs(campaign_id, started_utc, rig_id, loop, plant, status, request_json, owner, "
+               "last_seen_us) VALUES(?,?,?,?,?,'running',?,?,?)");
   st.bind(1, info.campaign_id).bind(2, utc_now()).bind(3, info.rig_id).bind(4, info.loop).bind(5, info.plant);
-  st.bind(6, info.request.dump());
+  st.bind(6, info.request.dump()).bind(7, this_owner()).bind(8, wall_us());
   st.step();
   return sqlite3_last_insert_rowid(db_);
 }
@@ -109,6 +185,7 @@ void run_store::add_point(std::int64_t run_id, int index, const nlohmann::json& 
   statement st(db_, "INSERT OR REPLACE INTO points(run_id, idx, point_json) VALUES(?,?,?)");
   st.bind(1, run_id).bind(2, std::int64_t{index}).bind(3, point.dump());
   st.step();
+  seen(run_id);
 }
 
 void run_store::add_record(std::int64_t run_id, int index, const std::string& kind, const nlohmann::json& record) {
@@ -116,12 +193,51 @@ void run_store::add_record(std::int64_t run_id, int index, const std::string& ki
   statement st(db_, "INSERT OR REPLACE INTO records(run_id, idx, kind, record_json) VALUES(?,?,?,?)");
   st.bind(1, run_id).bind(2, std::int64_t{index}).bind(3, kind).bind(4, record.dump());
   st.step();
+  seen(run_id);
+}
+
+void run_store::seen(std::int64_t run_id) {
+  statement st(db_, "UPDATE runs SET last_seen_us = ? WHERE id = ?");
+  st.bind(1, wall_us()).bind(2, run_id);
+  st.step();
+}
+
+void run_store::touch_run(std::int64_t run_id) {
+  std::lock_guard lock(mutex_);
+  seen(run_id);
+}
+
+int run_store::mark_interrupted_runs() {
+  std::lock_guard lock(mutex_);
+  struct row {
+    std::int64_t id, last_seen_us;
+    std::string owner;
+  };
+  std::vector<row> gone;
+  {
+    statement st(db_, "SELECT id, COALESCE(owner, ''), COALESCE(last_seen_us, 0) FROM runs WHERE status = 'running'");
+    while (st.step())
+      if (!owner_alive(st.text(1), st.integer(2))) gone.push_back({st.integer(0), st.integer(2), st.text(1)});
+  }
+  for (const auto& r : gone) {
+    const std::string last = r.last_seen_us > 0 ? utc_of_us(r.last_seen_us) : "never";
+    const nlohmann::json summary{
+        {"status", "interrupted"},
+        {"error", "interrupted: its process (" + (r.owner.empty() ? std::string("unknown") : r.owner) +
+                      ") ended without finishing it; last seen " + last},
+        {"last_seen_utc", r.last_seen_us > 0 ? nlohmann::json(last) : nlohmann::json(nullptr)}};
+    // Only if still running: the owner may have finished it meanwhile.
+    statement st(db_, "UPDATE runs SET status = 'interrupted', summary_json = ? WHERE id = ? AND status = 'running'");
+    st.bind(1, summary.dump()).bind(2, r.id);
+    st.step();
+  }
+  return static_cast<int>(gone.size());
 }
 
 void run_store::finish_run(std::int64_t run_id, const std::string& status, const nlohmann::json& summary) {
   std::lock_guard lock(mutex_);
-  statement st(db_, "UPDATE runs SET status = ?, finished_utc = ?, summary_json = ? WHERE id = ?");
-  st.bind(1, status).bind(2, utc_now()).bind(3, summary.dump()).bind(4, run_id);
+  statement st(db_, "UPDATE runs SET status = ?, finished_utc = ?, summary_json = ?, last_seen_us = ? WHERE id = ?");
+  st.bind(1, status).bind(2, utc_now()).bind(3, summary.dump()).bind(4, wall_us()).bind(5, run_id);
   st.step();
 }
 
@@ -129,12 +245,14 @@ static nlohmann::json run_row(statement& st) {
   return {{"id", st.integer(0)},     {"campaign_id", st.text(1)}, {"started_utc", st.text(2)},
           {"finished_utc", st.text(3).empty() ? nlohmann::json(nullptr) : nlohmann::json(st.text(3))},
           {"rig_id", st.text(4)},    {"loop", st.text(5)},        {"plant", st.text(6)},
-          {"status", st.text(7)},    {"points", st.integer(8)}};
+          {"status", st.text(7)},    {"points", st.integer(8)},
+          {"last_seen_utc", st.integer(11) > 0 ? nlohmann::json(utc_of_us(st.integer(11))) : nlohmann::json(nullptr)}};
 }
 
 static constexpr const char* kRunColumns =
     "SELECT r.id, r.campaign_id, r.started_utc, r.finished_utc, r.rig_id, r.loop, r.plant, r.status, "
-    "(SELECT COUNT(*) FROM points p WHERE p.run_id = r.id), r.request_json, r.summary_json FROM runs r ";
+    "(SELECT COUNT(*) FROM points p WHERE p.run_id = r.id), r.request_json, r.summary_json, "
+    "COALESCE(r.last_seen_us, 0) FROM runs r ";
 
 nlohmann::json run_store::list_runs(int limit) const {
   std::lock_guard lock(mutex_);

@@ -3,6 +3,15 @@
 // point with its design and validation, and the raw test records, so that a
 // run can be shown, compared and replayed later (docs/architecture.md, "Run store"). Thread-safe:
 // the campaign writes while the web server reads.
+//
+// Interrupted runs: a run is `running` while its owner works on it. The owner
+// is the process that began it, kept as host, boot id, pid and the process's
+// start time (so that a recycled pid is not taken for it), and the run's
+// last-seen time is renewed on every write and by touch_run(). Every open of the
+// store marks `interrupted` the runs left `running` by an owner that is gone:
+// on this host, a process that no longer exists (or another one under the same
+// pid, or a previous boot); on another host sharing the file, one whose run was
+// not seen for kForeignOwnerStaleS.
 #include <nlohmann/json.hpp>
 
 #include <cstdint>
@@ -40,8 +49,16 @@ class run_store {
   // A test record (relay or step test) of one point, for replay: columns of samples.
   void add_record(std::int64_t run_id, int index, const std::string& kind, const nlohmann::json& record);
   void finish_run(std::int64_t run_id, const std::string& status, const nlohmann::json& summary);
+  // The owner is alive and working on the run (call at least every few seconds).
+  void touch_run(std::int64_t run_id);
+  // Marks `interrupted` every run left `running` by an owner that is gone, with
+  // the time it was last seen; returns how many. Also done by the constructor.
+  int mark_interrupted_runs();
 
-  // Newest first: [{"id","campaign_id","started_utc","rig_id","loop","plant","status","points"}].
+  // How long a run owned by another host may go unseen before it counts as interrupted [s].
+  static constexpr double kForeignOwnerStaleS = 60.0;
+
+  // Newest first: [{"id","campaign_id","started_utc","finished_utc","last_seen_utc","rig_id","loop","plant","status","points"}].
   nlohmann::json list_runs(int limit = 100) const;
   // {"run":{...},"points":[...],"summary":{...}} or empty if there is no such run.
   std::optional<nlohmann::json> run_details(std::int64_t id) const;
@@ -49,6 +66,7 @@ class run_store {
 
  private:
   void exec(const char* sql);
+  void seen(std::int64_t run_id);  // last-seen time now; the caller holds the lock
   sqlite3* db_ = nullptr;
   std::string path_;
   mutable std::mutex mutex_;

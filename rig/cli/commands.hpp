@@ -14,4 +14,6 @@ void add_tune_command(CLI::App& app, const std::atomic<bool>& stop);
 // rig demo: plantsim + rig ctrl as separate processes on the bus, the dashboard,
 // and tuning campaigns one after the other, every run kept in a SQLite store.
 void add_dashboard_commands(CLI::App& app, const std::atomic<bool>& stop);
+// rig runs: the runs of a store with their status (interrupted ones marked).
+void add_runs_command(CLI::App& app);
 }  // namespace relayrig::rig::cli

@@ -3,6 +3,7 @@
 //   rig tune   a relay tuning campaign on a rig
 //   rig serve  the dashboard for the rigs on the bus
 //   rig demo   plant simulator + controller + tuning campaigns + dashboard
+//   rig runs   the runs kept in a store, with their status
 // Signal handling belongs to the executable, not to the libraries: SIGINT and
 // SIGTERM only raise the stop flag that every command polls.
 #include <CLI/CLI.hpp>
@@ -27,6 +28,7 @@ int main(int argc, char** argv) {
   cli::add_ctrl_command(app, g_stop);
   cli::add_tune_command(app, g_stop);
   cli::add_dashboard_commands(app, g_stop);
+  cli::add_runs_command(app);
 
   try {
     app.parse(argc, argv);
@@ -34,6 +36,8 @@ int main(int argc, char** argv) {
     return app.exit(e);
   } catch (const CLI::CallForAllHelp& e) {
     return app.exit(e);
+  } catch (const CLI::RuntimeError& e) {
+    return e.get_exit_code();  // the command printed its outcome (rig tune stopped: 130)
   } catch (const CLI::ParseError& e) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return 2;

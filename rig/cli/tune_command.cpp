@@ -88,9 +88,15 @@ void add_tune_command(CLI::App& app, const std::atomic<bool>& stop) {
                    point >= 0 ? (" #" + std::to_string(point)).c_str() : "", payload.dump().substr(0, 160).c_str());
     };
     const campaign_outcome out = run_campaign(req, flags->lcm_url, store.get(), obs, stop);
-    const json j{{"campaign_id", out.campaign_id}, {"run_id", out.run_id}, {"status", out.status},
-                 {"error", out.error},             {"points", out.points}, {"truth_nyquist", out.truth_nyquist}};
+    const json j{{"campaign_id", out.campaign_id}, {"run_id", out.run_id},     {"status", out.status},
+                 {"error", out.error},             {"points", out.points},     {"truth_nyquist", out.truth_nyquist},
+                 {"losses", out.losses},           {"de_energised", out.de_energised}};
     std::printf("%s\n", j.dump(2).c_str());
+    std::fflush(stdout);
+    // A request that does not fit the plant is bad input (exit 2, the field named);
+    // a stop by SIGINT/SIGTERM exits 130 once the rig is de-energised.
+    if (out.status == "refused") throw CLI::ValidationError(out.error);
+    if (out.status == "stopped") throw CLI::RuntimeError(130);
     if (out.status == "failed") throw std::runtime_error("campaign failed: " + out.error);
   });
 }

@@ -1,4 +1,4 @@
-add_executable(test_rig test_step_metrics_and_request.cpp)
+add_executable(test_rig test_step_metrics_and_request.cpp test_experiment_checks.cpp)
 target_link_libraries(test_rig PRIVATE relayrig_rig GTest::gtest_main)
 gtest_discover_tests(test_rig)
 
@@ -19,3 +19,12 @@ target_compile_definitions(test_plant_lockstep PRIVATE RELAYRIG_PLANTSIM="$<TARG
                                                        RELAYRIG_RIG="$<TARGET_FILE:rig>")
 add_dependencies(test_plant_lockstep plantsim rig)
 gtest_discover_tests(test_plant_lockstep PROPERTIES TIMEOUT 180)
+
+# Fail safe (issue 9): SIGINT/SIGKILL of rig tune, trips, a killed or stopped
+# controller, refusals and interrupted runs, across real processes on the bus.
+add_executable(test_fail_safe test_fail_safe.cpp)
+target_link_libraries(test_fail_safe PRIVATE relayrig_rig GTest::gtest_main)
+target_include_directories(test_fail_safe PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+target_compile_definitions(test_fail_safe PRIVATE RELAYRIG_PLANTSIM="$<TARGET_FILE:plantsim>" RELAYRIG_RIG="$<TARGET_FILE:rig>")
+add_dependencies(test_fail_safe plantsim rig)
+gtest_discover_tests(test_fail_safe PROPERTIES TIMEOUT 60)

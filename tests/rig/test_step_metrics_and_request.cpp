@@ -64,6 +64,15 @@ TEST(CampaignRequest, BadFieldsAreRejectedNamingFieldAndValue) {
   EXPECT_EQ(reason({{"rig_id", "a"}, {"relay_amplitude", -1}}).rfind("relay_amplitude:", 0), 0u);
   EXPECT_EQ(reason({{"rig_id", "a"}, {"relay_amplitude", "5"}}).rfind("relay_amplitude:", 0), 0u);
   EXPECT_EQ(reason({{"rig_id", "a"}, {"bogus", 1}}), "bogus: unknown field");
+  // A relay beyond the loop's own limit would identify the controller's clamp.
+  EXPECT_EQ(reason({{"rig_id", "a"}, {"loop", "current_d"}, {"relay_amplitude", 1000}}).rfind("relay_amplitude:", 0), 0u);
+  EXPECT_EQ(reason({{"rig_id", "a"}, {"loop", "current_q"}, {"relay_amplitude", 150}, {"relay_bias", 60}}).rfind(
+                "relay_amplitude:", 0),
+            0u);
+  EXPECT_EQ(reason({{"rig_id", "a"}, {"loop", "current_d"}, {"relay_amplitude", 200}}), "accepted");  // = voltage_limit_v
+  EXPECT_EQ(reason({{"rig_id", "a"}, {"loop", "speed"}, {"inner_kp", 1}, {"relay_amplitude", 25}}).rfind(
+                "relay_amplitude:", 0),
+            0u);  // above current_limit_a = 20 A
   EXPECT_EQ(reason({{"rig_id", "a"}, {"loop", "speed"}}).rfind("inner_kp:", 0), 0u);
   // What is accepted is what to_json reports back.
   const auto r = campaign_request::from_json({{"rig_id", "a"}, {"delays_samples", {2, 4}}, {"estimator", "df"}});

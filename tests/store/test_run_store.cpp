@@ -1,5 +1,6 @@
 // The run store keeps what a campaign writes and gives it back.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <filesystem>
@@ -45,5 +46,47 @@ TEST(RunStore, UnwritablePathIsAnErrorNamingIt) {
   }
 }
 
+}  // namespace
+}  // namespace relayrig::store
+
+// Interrupted runs (store/run_store.hpp): a run left `running` by a process that
+// is gone is marked `interrupted` on the next open, with when it was last seen;
+// a run whose owner is alive (here: this very process) is left alone.
+namespace relayrig::store {
+namespace {
+TEST(RunStore, RunOfADeadProcessIsInterruptedOnTheNextOpenAndALiveOnesIsNot) {
+  const auto path =
+      std::filesystem::temp_directory_path() / ("relayrig-store-owner-" + std::to_string(::getpid()) + ".sqlite");
+  std::filesystem::remove(path);
+  const pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    run_store store(path.string());
+    store.begin_run({"c-dead", "bench", "scalar", "seed1-first-order", nlohmann::json::object()});
+    _exit(0);  // gone without finish_run, like a killed campaign
+  }
+  int status = 0;
+  ASSERT_EQ(waitpid(child, &status, 0), child);
+  std::int64_t live = 0;
+  {
+    run_store mine(path.string());
+    live = mine.begin_run({"c-live", "bench", "scalar", "seed1-first-order", nlohmann::json::object()});
+  }
+  run_store reopened(path.string());
+  const auto runs = reopened.list_runs();
+  ASSERT_EQ(runs.size(), 2u);
+  EXPECT_EQ(runs[0]["id"], live);
+  EXPECT_EQ(runs[0]["status"], "running");  // this process owns it and is alive
+  EXPECT_EQ(runs[1]["campaign_id"], "c-dead");
+  EXPECT_EQ(runs[1]["status"], "interrupted");
+  EXPECT_TRUE(runs[1]["last_seen_utc"].is_string());
+  const auto details = reopened.run_details(runs[1]["id"].get<std::int64_t>());
+  ASSERT_TRUE(details);
+  EXPECT_EQ((*details)["summary"]["status"], "interrupted");
+  EXPECT_EQ(reopened.mark_interrupted_runs(), 0);  // nothing more to mark
+  std::filesystem::remove(path);
+  std::filesystem::remove(path.string() + "-wal");
+  std::filesystem::remove(path.string() + "-shm");
+}
 }  // namespace
 }  // namespace relayrig::store

@@ -68,9 +68,12 @@ class child_process {
     return WIFEXITED(status) ? WEXITSTATUS(status) : -WTERMSIG(status);
   }
   const std::string& output() const { return output_; }
-  void terminate() {
-    if (pid_ > 0) kill(pid_, SIGTERM);
+  void terminate() { send(SIGTERM); }
+  // Sends a signal (SIGINT, SIGKILL, SIGSTOP, SIGCONT, ...) while the child runs.
+  void send(int signal_number) {
+    if (pid_ > 0) kill(pid_, signal_number);
   }
+  pid_t pid() const { return pid_; }
 
  private:
   void drain() {
