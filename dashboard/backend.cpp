@@ -6,9 +6,11 @@
 #include "bus/contract.hpp"
 #include "bus/heartbeat.hpp"
 #include "bus/lcm_bus.hpp"
+#include "relayrig/ground_truth_t.hpp"
 #include "relayrig/plant_status_t.hpp"
 #include "relayrig/test_record_t.hpp"
 #include "relayrig/tuning_event_t.hpp"
+#include "rig/experiment_checks.hpp"
 #include "web/server.hpp"
 #include "web/static_files.hpp"
 
@@ -90,6 +92,10 @@ backend::backend(backend_options options, store::run_store& store) : options_(st
     if (body.is_discarded()) return error_reply(400, "body: expected a JSON object");
     try {
       const rig::campaign_request req = rig::campaign_request::from_json(body);
+      // A request that cannot work on the plant as the bus describes it is bad
+      // input (the campaign checks again before anything moves, for a rig not heard yet).
+      if (const std::string why = rig::refusal_on_plant(req, plant_facts(req.rig_id)); !why.empty())
+        return error_reply(400, why);
       return reply(202, {{"campaign_id", start_campaign(req)}, {"rig_id", req.rig_id}});
     } catch (const std::invalid_argument& e) {
       return error_reply(400, e.what());
@@ -142,6 +148,14 @@ std::string backend::start_campaign(const rig::campaign_request& request) {
   return id;
 }
 
+rig::plant_facts backend::plant_facts(const std::string& rig_id) const {
+  std::lock_guard lock(mutex_);
+  auto it = plants_.find(rig_id);
+  rig::plant_facts f = it != plants_.end() ? it->second : rig::plant_facts{};
+  f.rig_id = rig_id;
+  return f;
+}
+
 bool backend::campaign_running(const std::string& rig_id) const {
   std::lock_guard lock(mutex_);
   auto it = running_.find(rig_id);
@@ -188,6 +202,14 @@ void backend::listen_bus() {
                      {"loop_input", std::vector<double>(r.loop_input, r.loop_input + n)},
                      {"loop_output", std::vector<double>(r.loop_output, r.loop_output + n)}}}});
       });
+  lcm.subscribe_matching<ground_truth_t>(
+      "RIG\\.[A-Za-z0-9_-]+\\.GROUND_TRUTH", [this](const ground_truth_t& g, const bus::message_info& info) {
+        std::lock_guard lock(mutex_);
+        auto& f = plants_[std::string(bus::rig_id_of_channel(info.channel))];
+        f.preset = g.preset;
+        f.machine = g.machine;
+        f.dc_link_v = g.dc_link_v;
+      });
   auto last_rigs = steady_clock::now() - seconds(2);
   std::size_t problems_reported = 0;
   while (!stop_.load()) {
@@ -197,18 +219,27 @@ void backend::listen_bus() {
     last_rigs = now;
     json rigs = json::array();
     const std::int64_t t = wall_utime();
-    for (const auto& [key, p] : monitor.peers()) {
-      const double age = (t - p.last_seen_utime) * 1e-6;
-      if (age > 30.0) continue;  // gone
-      rigs.push_back({{"rig_id", p.rig_id}, {"role", p.role}, {"contract_version", p.contract_version},
-                      {"compatible", p.compatible}, {"host", p.host}, {"pid", p.pid}, {"state", p.state},
-                      {"age_s", age}});
-    }
-    for (; problems_reported < monitor.problems().size(); ++problems_reported)
-      std::fprintf(stderr, "rig: %s\n", monitor.problems()[problems_reported].c_str());
     {
       std::lock_guard lock(mutex_);
+      for (const auto& [key, p] : monitor.peers()) {
+        const double age = (t - p.last_seen_utime) * 1e-6;
+        if (age > 30.0) continue;  // gone
+        json peer{{"rig_id", p.rig_id}, {"role", p.role}, {"contract_version", p.contract_version},
+                  {"compatible", p.compatible}, {"host", p.host}, {"pid", p.pid}, {"state", p.state},
+                  {"age_s", age}};
+        // The plant as its ground truth describes it (what POST /api/campaigns checks a request against).
+        const auto it = plants_.find(p.rig_id);
+        if (p.role == "plantsim" && it != plants_.end() && !it->second.machine.empty())
+          peer["plant"] = {
+              {"preset", it->second.preset}, {"machine", it->second.machine}, {"dc_link_v", it->second.dc_link_v}};
+        rigs.push_back(peer);
+      }
+      for (; problems_reported < monitor.problems().size(); ++problems_reported)
+        std::fprintf(stderr, "rig: %s\n", monitor.problems()[problems_reported].c_str());
       rigs_ = rigs;
+      // What each rig's controller says it steps (a real bench has no ground truth).
+      for (const auto& [key, p] : monitor.peers())
+        if (p.role == "ctrl") plants_[p.rig_id].sensors = rig::sensors_of_controller_state(p.state);
     }
     broadcast({{"type", "rigs"}, {"rigs", rigs}});
   }

@@ -12,6 +12,7 @@
 #include <thread>
 
 #include "rig/campaign.hpp"
+#include "rig/experiment_checks.hpp"
 #include "store/run_store.hpp"
 
 namespace relayrig::web {
@@ -42,6 +43,8 @@ class backend {
   // std::invalid_argument for a bad request, std::runtime_error if the rig is busy.
   std::string start_campaign(const rig::campaign_request& request);
   bool campaign_running(const std::string& rig_id) const;
+  // The rig's plant as the bus has described it so far (ground truth, heartbeats).
+  rig::plant_facts plant_facts(const std::string& rig_id) const;
   // Waits (bounded) for every running campaign to end.
   void join_campaigns();
 
@@ -58,6 +61,7 @@ class backend {
   nlohmann::json rigs_ = nlohmann::json::array();  // last snapshot of the heartbeat monitor
   std::map<std::string, std::thread> campaigns_;  // by rig id
   std::map<std::string, bool> running_;           // by rig id
+  std::map<std::string, rig::plant_facts> plants_;  // by rig id
 };
 
 }  // namespace relayrig::dashboard

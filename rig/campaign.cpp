@@ -82,7 +82,11 @@ struct campaign_refused : std::invalid_argument {
 // then; this is the guard for a plant without one (realtime, a real bench).
 constexpr auto kKeepAlivePeriod = milliseconds(100);
 constexpr double kControllerSilenceS = 1.0;
-constexpr double kPlantSilenceS = 0.5;  // five status periods
+// A plant that stops reporting for 20 status periods (a lockstep plant that
+// stopped cannot move anything, but a real bench's bridge can fail while its
+// inverter runs). Shorter limits ended campaigns on a loaded host (soak: 1 in 50
+// at 0.5 s) when the campaign's socket dropped status datagrams.
+constexpr double kPlantSilenceS = 2.0;
 constexpr double kDeEnergiseS = 2.0;    // bound of the wait for MODE_DISABLED's acknowledgement and the inverter off
 
 // Names of the fault bits (docs/lcm-contract.md, "Fault bits").

@@ -21,6 +21,7 @@
 #include "relayrig/test_record_t.hpp"
 #include "relayrig/tuning_event_t.hpp"
 #include "support/child_process.hpp"
+#include "web/socket_client.hpp"
 
 namespace relayrig {
 namespace {
@@ -105,6 +106,7 @@ class FailSafe : public ::testing::Test {
     ASSERT_TRUE(bus.wait_for([&] { return bus.record_blocks > 0 && bus.status.inverter_enabled; }, 15s))
         << "no record block and inverter on within 15 s";
   }
+  std::pair<double, nlohmann::json> campaign_after_controller_signal(int signal_number);
   // Waits for the plant's first status after now that reports the inverter off; its latency [s].
   std::optional<double> inverter_off_latency(std::chrono::milliseconds timeout) {
     const auto t0 = clock_type::now();
@@ -166,17 +168,23 @@ TEST_F(FailSafe, OverCurrentTripEndsTheCampaignAtOnceNamingTheProtectionAndItsVa
   EXPECT_NE(error.find(" A > 30 A at step "), std::string::npos) << error;
 }
 
-TEST_F(FailSafe, KilledControllerEndsTheCampaignAtOnceNamingThePlantsWatchdog) {
+// Sends `signal_number` to the controller during a relay test; returns how long
+// the campaign took to end [s] and its outcome.
+std::pair<double, json> FailSafe::campaign_after_controller_signal(int signal_number) {
   testing::child_process campaign(endless_relay());
   await_relay_running();
-  ctrl.send(SIGKILL);
-  const auto killed = clock_type::now();
-  ASSERT_TRUE(bus.wait_for([&] { return bus.campaign_finished_at.has_value(); }, 10s));
-  const double ended = seconds_between(killed, *bus.campaign_finished_at);
+  ctrl.send(signal_number);
+  const auto sent = clock_type::now();
+  EXPECT_TRUE(bus.wait_for([&] { return bus.campaign_finished_at.has_value(); }, 10s));
+  const double ended = bus.campaign_finished_at ? seconds_between(sent, *bus.campaign_finished_at) : 1e9;
+  EXPECT_EQ(campaign.wait(5s), 1);
+  return {ended, outcome(campaign)};
+}
+
+TEST_F(FailSafe, KilledControllerEndsTheCampaignAtOnceNamingThePlantsWatchdog) {
+  const auto [ended, out] = campaign_after_controller_signal(SIGKILL);
   RecordProperty("campaign_end_after_controller_kill_ms", static_cast<int>(ended * 1000));
   EXPECT_LT(ended, 1.0);
-  EXPECT_EQ(campaign.wait(5s), 1);
-  const json out = outcome(campaign);
   const std::string error = out.value("error", "");
   // The plant's watchdog (25 lockstep timeouts of 20 ms) disabled the inverter.
   EXPECT_EQ(error.rfind("watchdog: controller silent at step ", 0), 0u) << error;
@@ -185,19 +193,13 @@ TEST_F(FailSafe, KilledControllerEndsTheCampaignAtOnceNamingThePlantsWatchdog) {
 }
 
 TEST_F(FailSafe, StoppedControllerEndsTheCampaignAtOnceAsSilent) {
-  testing::child_process campaign(endless_relay());
-  await_relay_running();
-  ctrl.send(SIGSTOP);
-  const auto stopped = clock_type::now();
-  ASSERT_TRUE(bus.wait_for([&] { return bus.campaign_finished_at.has_value(); }, 10s));
-  const double ended = seconds_between(stopped, *bus.campaign_finished_at);
+  const auto [ended, out] = campaign_after_controller_signal(SIGSTOP);
+  ctrl.send(SIGCONT);
   RecordProperty("campaign_end_after_controller_stop_ms", static_cast<int>(ended * 1000));
   EXPECT_LT(ended, 1.0);
-  EXPECT_EQ(campaign.wait(5s), 1);
-  ctrl.send(SIGCONT);
   // Seen from the bus a stopped controller is a killed one: the plant's watchdog
   // names it silent (before the campaign's own 1 s guard for plants without one).
-  const std::string error = outcome(campaign).value("error", "");
+  const std::string error = out.value("error", "");
   EXPECT_NE(error.find("controller silent"), std::string::npos) << error;
 }
 
@@ -225,6 +227,41 @@ TEST_F(FailSafe, ScalarLoopOnADriveIsRefusedBeforeAnythingMoves) {
   EXPECT_EQ(error.rfind("loop: \"scalar\" needs a single-channel plant", 0), 0u) << error;
   EXPECT_FALSE(bus.scenario_seen);
   EXPECT_FALSE(bus.inverter_was_on);
+}
+
+// POST /api/campaigns checks the request against the plant the dashboard has
+// heard of (its ground truth, published once a second): HTTP 400, nothing moves.
+TEST_F(FailSafe, DashboardRefusesARelayBeyondTheLinearRangeWithHttp400) {
+  const auto store = (std::filesystem::temp_directory_path() / (rig + "-serve.sqlite")).string();
+  // The test runs in its own network namespace: a port of its own.
+  const auto port = static_cast<unsigned short>(30000 + ::getpid() % 20000);
+  testing::child_process serve({RELAYRIG_RIG, "serve", "--port", std::to_string(port), "--store", store, "--lcm-url", url});
+  std::string last;
+  auto plant_known = [&] {
+    try {
+      const auto r = web::test::http_exchange(port, "GET", "/api/rigs");
+      last = r.body;
+      const json rigs = json::parse(r.body);
+      for (const auto& peer : rigs["rigs"])
+        if (peer["rig_id"] == rig && peer.contains("plant")) return true;
+    } catch (const std::exception& e) {
+      last = e.what();  // not listening yet
+    }
+    return false;
+  };
+  ASSERT_TRUE(bus.wait_for(plant_known, 15s)) << "the dashboard did not hear the plant within 15 s: " << last;
+  const auto r = web::test::http_exchange(port, "POST", "/api/campaigns",
+                                        json{{"rig_id", rig}, {"loop", "current_d"}, {"relay_amplitude", 200}}.dump(),
+                                        "Content-Type: application/json\r\n");
+  EXPECT_EQ(r.status, 400) << r.body;
+  const std::string error = json::parse(r.body, nullptr, false).value("error", "");
+  EXPECT_EQ(error.rfind("relay_amplitude: expected relay_amplitude + |relay_bias| <= 155.9 V", 0), 0u) << r.body;
+  bus.wait_for([] { return false; }, 200ms);
+  EXPECT_FALSE(bus.scenario_seen);
+  EXPECT_FALSE(bus.inverter_was_on);
+  serve.terminate();
+  EXPECT_EQ(serve.wait(10s), 0);
+  for (const char* suffix : {"", "-wal", "-shm"}) std::filesystem::remove(store + suffix);
 }
 
 json runs_in(const std::string& store) {
