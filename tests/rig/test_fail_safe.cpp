@@ -294,3 +294,14 @@ TEST_F(FailSafe, KilledRunShowsAsInterruptedOnTheNextOpenAndALiveOneDoesNot) {
 
 }  // namespace
 }  // namespace relayrig
+
+namespace relayrig {
+namespace {
+TEST(RigCtrlFlags, LeaseOutsideItsRangeExitsTwo) {
+  for (const char* bad : {"0", "61", "x"}) {
+    testing::child_process ctrl({RELAYRIG_RIG, "ctrl", "--rig-id", "lease-flag", "--lease-s", bad, "--max-steps", "1"});
+    EXPECT_EQ(ctrl.wait(std::chrono::seconds(10)), 2) << bad;
+  }
+}
+}  // namespace
+}  // namespace relayrig
