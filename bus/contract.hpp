@@ -8,7 +8,7 @@
 namespace relayrig::bus {
 
 // Bumped on any change of a type, a channel or a rule of docs/lcm-contract.md.
-inline constexpr std::int32_t kContractVersion = 1;
+inline constexpr std::int32_t kContractVersion = 2;  // 2: ctrl_command_t.lease_s, the lease rule
 
 // UDP multicast on the host only: ttl=0 keeps every datagram on this machine.
 // recv_buf_size asks the kernel for a 2 MiB socket receive buffer (Linux grants

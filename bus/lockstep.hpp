@@ -158,7 +158,7 @@ struct lockstep_controller_stats {
   std::int64_t resent = 0;           // cached answers re-sent for retransmitted sensors
   std::int64_t ahead = 0;            // sensors beyond the next expected step (a gap): ignored or skipped to
   std::int64_t skipped = 0;          // steps never seen (skip_to_newest only)
-  std::int64_t stale = 0;            // sensors older than the cache: ignored
+  std::int64_t stale = 0;            // sensors older than the cache, or with a negative step: ignored
   std::int64_t sessions = 0;         // plant (re)starts detected
 };
 
@@ -187,6 +187,10 @@ class lockstep_controller_link {
 
   void on_sensors(const Sensors& s) {
     const std::int64_t k = s.step;
+    if (k < 0) {  // never a step (a crafted or corrupt message): it would index the cache out of bounds
+      ++stats_.stale;
+      return;
+    }
     if (next_ < 0 || k < next_ - kLockstepWindow) {
       // First contact, or a plant that restarted from a lower step: a new session.
       ++stats_.sessions;

@@ -17,8 +17,11 @@ json units_json(const loop_units& u) {
 }
 
 json rig_json(const rig_seen& r) {
-  return {{"rig_id", r.rig_id}, {"role", r.role}, {"contract_version", r.contract_version},
-          {"compatible", r.compatible}, {"host", r.host}, {"pid", r.pid}, {"state", r.state}, {"age_s", r.age_s}};
+  json j{{"rig_id", r.rig_id}, {"role", r.role}, {"contract_version", r.contract_version},
+         {"compatible", r.compatible}, {"host", r.host}, {"pid", r.pid}, {"state", r.state}, {"age_s", r.age_s}};
+  if (r.plant)
+    j["plant"] = {{"preset", r.plant->preset}, {"machine", r.plant->machine}, {"dc_link_v", r.plant->dc_link_v}};
+  return j;
 }
 
 json rigs_json(const std::vector<rig_seen>& rigs) {

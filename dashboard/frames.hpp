@@ -47,6 +47,13 @@ struct rig_seen {
   std::int32_t pid = 0;
   std::string state;
   double age_s = 0.0;  // [s] since its last heartbeat
+  // A plant whose ground truth was heard: what a campaign request is checked against.
+  struct plant_facts {
+    std::string preset;
+    std::string machine;     // "pmsm", "pmfsm" or "first-order"
+    double dc_link_v = 0.0;  // [V] nominal DC link (0 for the first-order plant)
+  };
+  std::optional<plant_facts> plant;
 };
 
 namespace frames {

@@ -24,8 +24,8 @@ control::zoh_plant discretised(const plant_config& c) {
 first_order_plant::first_order_plant(const plant_config& c) : plant_(discretised(c)) {}
 
 void first_order_plant::reset() {
+  // The step counter goes on (docs/lcm-contract.md, lockstep rule 5).
   plant_.reset();
-  step_ = 0;
 }
 
 void first_order_plant::step(double u) {

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <cstdint>
 #include <vector>
 
 #include "bus/contract.hpp"
@@ -68,6 +69,20 @@ TEST(LockstepController, StepAheadOfTheNextExpectedIsIgnoredUntilTheGapIsFilled)
   for (int i = 0; i < 20; ++i) lcm.wait(1ms);
   EXPECT_EQ(stepped, (std::vector<std::int64_t>{0, 1, 2, 3}));  // strictly in order, each once
   EXPECT_EQ(ctrl.stats().ahead, 1);
+}
+
+TEST(LockstepController, NegativeStepIsIgnoredAndCountedBeforeAndAfterContact) {
+  // A step below 0 is no step: before the fix it indexed the answer cache out of bounds.
+  bus::lcm_bus lcm("memq://");
+  std::vector<std::int64_t> stepped;
+  bus::lockstep_controller_link<scalar_sensors_t, scalar_actuation_t, counting_controller> ctrl(
+      lcm, kSensors, kActuation, counting_controller{&stepped});
+  for (std::int64_t k : {-1LL, 0LL, 1LL, -9LL, -1000000000000LL, 2LL})
+    lcm.publish(kSensors, sensors_at(k));
+  for (int i = 0; i < 20; ++i) lcm.wait(1ms);
+  EXPECT_EQ(stepped, (std::vector<std::int64_t>{0, 1, 2}));
+  EXPECT_EQ(ctrl.stats().stale, 3);
+  EXPECT_EQ(ctrl.stats().sessions, 1);
 }
 
 TEST(LockstepController, RealtimePlantGapIsSkippedToTheNewestStep) {

@@ -180,8 +180,9 @@ TEST(WebContract, LoopNamesAndUnitsAreThoseOfTheCode) {
 TEST(WebContract, EveryWsFrameOfTheProducerConforms) {
   EXPECT_CONFORMS(frames::hello("relayrig 0.1.0"), "ws/hello");
   EXPECT_CONFORMS(frames::rigs({}), "ws/rigs");
-  EXPECT_CONFORMS(frames::rigs({{"bench-1", "plantsim", 1, true, "hil-01", 4211, "lockstep", 0.4},
-                                {"bench-1", "ctrl", 2, false, "hil-01", 4215, "relay_test", 7.9}}),
+  EXPECT_CONFORMS(frames::rigs({{"bench-1", "plantsim", 1, true, "hil-01", 4211, "lockstep", 0.4,
+                                 rig_seen::plant_facts{"ema-pmsm-10pp", "pmsm", 270.0}},
+                                {"bench-1", "ctrl", 2, false, "hil-01", 4215, "relay_test", 7.9, {}}}),
                   "ws/rigs");
   plant_status_t s{};
   s.preset = "seed1-first-order";
@@ -228,7 +229,7 @@ TEST(WebContract, EventsNameTheirRunAndTheCampaignLevelHasNoPointIndex) {
 
 TEST(WebContract, EveryRestReplyOfTheProducerConforms) {
   EXPECT_CONFORMS(frames::health("relayrig 0.1.0", 1), "rest/health");
-  EXPECT_CONFORMS(frames::rigs_reply({{"bench-1", "ctrl", 1, true, "hil-01", 4215, "disabled", 0.2}}), "rest/rigs");
+  EXPECT_CONFORMS(frames::rigs_reply({{"bench-1", "ctrl", 1, true, "hil-01", 4215, "disabled", 0.2, {}}}), "rest/rigs");
   EXPECT_CONFORMS(frames::campaign_accepted("c-1a2b", "bench-1"), "rest/campaign_accepted");
   EXPECT_CONFORMS(json::parse(web::json_error("limit: expected an integer in [1, 1000], got '0'")), "rest/error");
 

@@ -1,10 +1,10 @@
-add_executable(test_rig test_step_metrics_and_request.cpp)
+add_executable(test_rig test_step_metrics_and_request.cpp test_experiment_checks.cpp)
 target_link_libraries(test_rig PRIVATE relayrig_rig GTest::gtest_main)
 gtest_discover_tests(test_rig)
 
 # Crosses processes over the real UDP multicast provider (./rig.sh test runs it
 # in a private network namespace).
-add_executable(test_rig_over_bus test_campaign_over_bus.cpp)
+add_executable(test_rig_over_bus test_campaign_over_bus.cpp test_record_gaps.cpp)
 target_link_libraries(test_rig_over_bus PRIVATE relayrig_rig GTest::gtest_main)
 target_include_directories(test_rig_over_bus PRIVATE ${CMAKE_SOURCE_DIR}/tests)
 target_compile_definitions(test_rig_over_bus PRIVATE RELAYRIG_PLANTSIM="$<TARGET_FILE:plantsim>"
@@ -28,3 +28,12 @@ target_compile_definitions(test_crafted_datagrams PRIVATE RELAYRIG_PLANTSIM="$<T
                                                           RELAYRIG_RIG="$<TARGET_FILE:rig>")
 add_dependencies(test_crafted_datagrams plantsim rig)
 gtest_discover_tests(test_crafted_datagrams PROPERTIES TIMEOUT 120)
+
+# Fail safe (issue 9): SIGINT/SIGKILL of rig tune, trips, a killed or stopped
+# controller, refusals and interrupted runs, across real processes on the bus.
+add_executable(test_fail_safe test_fail_safe.cpp)
+target_link_libraries(test_fail_safe PRIVATE relayrig_rig GTest::gtest_main)
+target_include_directories(test_fail_safe PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+target_compile_definitions(test_fail_safe PRIVATE RELAYRIG_PLANTSIM="$<TARGET_FILE:plantsim>" RELAYRIG_RIG="$<TARGET_FILE:rig>")
+add_dependencies(test_fail_safe plantsim rig)
+gtest_discover_tests(test_fail_safe PROPERTIES TIMEOUT 60)

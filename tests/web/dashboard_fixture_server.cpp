@@ -111,9 +111,9 @@ struct fixture_data {
 
 void fill_fixture(fixture_data& d) {
   const fixture_plant plant;
-  d.rigs = {{"bench-1", "plantsim", 1, true, "hil-01", 4211, "lockstep", 0.4},
-            {"bench-1", "ctrl", 1, true, "hil-01", 4215, "relay_test", 0.3},
-            {"bench-2", "ctrl", 0, false, "hil-02", 977, "disabled", 7.9}};
+  d.rigs = {{"bench-1", "plantsim", 1, true, "hil-01", 4211, "lockstep", 0.4, {}},
+            {"bench-1", "ctrl", 1, true, "hil-01", 4215, "relay_test", 0.3, {}},
+            {"bench-2", "ctrl", 0, false, "hil-02", 977, "disabled", 7.9, {}}};
   json truth = json::array();
   for (int i = 0; i <= 200; ++i) {
     const double w = 2 * pi * 20.0 * std::pow(10.0, i * std::log10(6250.0 / 20.0) / 200);
