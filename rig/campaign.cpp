@@ -290,7 +290,9 @@ class rig_link {
   // Listens (bounded) until the plant's description is known: its ground truth
   // (plantsim) or what the controller's heartbeat says it steps.
   plant_facts learn_plant(double timeout_s) {
-    wait_until([&] { return truth_.has_value() && !ctrl_state_.empty(); }, timeout_s);
+    // Both come once a second (ground truth with the plant's heartbeat); either
+    // tells the plant's kind, the ground truth also its DC link.
+    wait_until([&] { return truth_.has_value() && !sensors_of_controller_state(ctrl_state_).empty(); }, timeout_s);
     plant_facts f;
     f.rig_id = rig_;
     if (have_status_) f.preset = status_.preset;
@@ -691,7 +693,7 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
     const double ts = req.loop == "speed" ? first.speed_sample_time_s : first.current_sample_time_s;
     link.set_sample_times(first.current_sample_time_s, ts);
     const double tf = req.filter_tc_s.value_or(ts / 0.3);
-    const plant_facts facts = link.learn_plant(1.5);
+    const plant_facts facts = link.learn_plant(2.5);  // two periods of the ground truth and the heartbeat
     const std::string plant_name = !facts.preset.empty() ? facts.preset : "unknown";
     if (store) out.run_id = store->begin_run({out.campaign_id, req.rig_id, req.loop, plant_name, req.to_json()});
     if (const std::string why = refusal_on_plant(req, facts); !why.empty()) throw campaign_refused(why);

@@ -40,7 +40,7 @@ TEST(Heartbeat, UnknownContractVersionIsReported) {
   ASSERT_EQ(mon.peers().size(), 1u);
   EXPECT_FALSE(mon.peers().begin()->second.compatible);
   ASSERT_EQ(mon.problems().size(), 1u);
-  EXPECT_NE(mon.problems()[0].find("contract_version 42"), std::string::npos) << mon.problems()[0];
+  EXPECT_NE(mon.problems()[0].find("contract_version " + std::to_string(bus::kContractVersion + 41)), std::string::npos) << mon.problems()[0];
 }
 
 TEST(Heartbeat, RigIdDisagreeingWithChannelIsReported) {

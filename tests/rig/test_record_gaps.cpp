@@ -15,6 +15,7 @@
 #include "relayrig/ctrl_ack_t.hpp"
 #include "relayrig/ctrl_command_t.hpp"
 #include "relayrig/ground_truth_t.hpp"
+#include "relayrig/heartbeat_t.hpp"
 #include "relayrig/plant_status_t.hpp"
 #include "relayrig/scenario_t.hpp"
 #include "relayrig/test_record_t.hpp"
@@ -102,6 +103,11 @@ class stand_in_rig {
     g.sample_time_s = kTs;
     g.k = 500.0;
     g.p = 250.0;
+    heartbeat_t heartbeat{};  // as rig ctrl says what it steps
+    heartbeat.rig_id = rig_;
+    heartbeat.role = "ctrl";
+    heartbeat.contract_version = bus::kContractVersion;
+    heartbeat.state = "stepping scalar; relay";
     auto last = std::chrono::steady_clock::now() - 1s;
     while (!done_) {
       lcm_.wait(5ms);
@@ -110,6 +116,7 @@ class stand_in_rig {
       step_ += 250;  // 20 ms of plant time at 80 us
       publish_status();
       lcm_.publish(bus::channel(rig_, bus::channel_name::kGroundTruth), g);
+      lcm_.publish(bus::channel(rig_, bus::channel_name::kHeartbeat), heartbeat);
     }
   }
 
