@@ -72,7 +72,7 @@ typedef struct rrlink_counters {
   uint32_t fragments_refused;    /* "LC03": a fragment of a large message; the link carries none */
   uint32_t channel_too_long;     /* no NUL within 64 bytes: longer than LCM's 63 characters */
   uint32_t channel_unterminated; /* the datagram ends inside the channel name */
-  /* serial frames (COBS + CRC-16/CCITT-FALSE) */
+  /* serial frames (COBS + CRC-16/GENIBUS) */
   uint32_t cobs_errors;          /* a code byte pointing past the frame's end */
   uint32_t crc_errors;           /* checksum mismatch: corrupted on the line */
   uint32_t short_frames;         /* fewer than port + CRC bytes */

@@ -2,9 +2,10 @@
 
 #include <string.h>
 
-uint16_t rrlink_crc16_ccitt(uint16_t crc, const uint8_t* data, size_t size) {
+uint16_t rrlink_crc16_genibus(const uint8_t* data, size_t size) {
   /* Bitwise form of polynomial 0x1021, MSB first: small in flash and with no table to place; about
    * 8 shifts per byte. */
+  uint16_t crc = 0xFFFFu;
   size_t i;
   int bit;
   for (i = 0; i < size; ++i) {
@@ -14,7 +15,7 @@ uint16_t rrlink_crc16_ccitt(uint16_t crc, const uint8_t* data, size_t size) {
       crc = (uint16_t)((crc & 0x8000u) ? (shifted ^ 0x1021u) : shifted);
     }
   }
-  return crc;
+  return (uint16_t)(crc ^ 0xFFFFu);
 }
 
 size_t rrlink_cobs_encode(const uint8_t* in, size_t size, uint8_t* out, size_t capacity) {
@@ -71,13 +72,16 @@ size_t rrlink_serial_frame(rrlink_serial_tx* tx, rrlink_port port, const uint8_t
   if (size > RRLINK_MAX_PAYLOAD || port <= RRLINK_PORT_NONE || port >= RRLINK_PORT_COUNT) return 0;
   tx->frame[0] = (uint8_t)port;
   memcpy(tx->frame + 1, payload, size);
-  crc = rrlink_crc16_ccitt(0xFFFFu, tx->frame, size + 1);
+  crc = rrlink_crc16_genibus(tx->frame, size + 1);
   tx->frame[size + 1] = (uint8_t)(crc >> 8);
   tx->frame[size + 2] = (uint8_t)crc;
-  n = rrlink_cobs_encode(tx->frame, size + 3, tx->wire, sizeof tx->wire - 1);
+  /* A delimiter before and after: noise or a partial frame on the line ends at the leading one
+   * instead of swallowing this frame. */
+  tx->wire[0] = 0;
+  n = rrlink_cobs_encode(tx->frame, size + 3, tx->wire + 1, sizeof tx->wire - 2);
   if (n == 0) return 0;
-  tx->wire[n] = 0;
-  return n + 1;
+  tx->wire[n + 1] = 0;
+  return n + 2;
 }
 
 int rrlink_serial_transmit(void* transport, rrlink_port port, const uint8_t* payload, size_t size) {
@@ -111,7 +115,7 @@ static void end_of_frame(rrlink_serial_rx* rx, rrlink_counters* counters, rrlink
     ++counters->short_frames;
     return;
   }
-  crc = rrlink_crc16_ccitt(0xFFFFu, rx->buffer, (size_t)n - 2);
+  crc = rrlink_crc16_genibus(rx->buffer, (size_t)n - 2);
   if (rx->buffer[n - 2] != (uint8_t)(crc >> 8) || rx->buffer[n - 1] != (uint8_t)crc) {
     ++counters->crc_errors;
     return;

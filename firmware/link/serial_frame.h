@@ -1,13 +1,17 @@
 /* The serial line between a board without Ethernet and `rig bridge` (docs/real-dsp.md, "Serial line"):
  *
- *   frame on the wire = COBS( port | payload | crc_hi crc_lo ) 0x00
+ *   frame on the wire = 0x00 COBS( port | payload | crc_hi crc_lo ) 0x00
  *
  * port is one byte (rrlink_port), payload the encoded LCM message (fingerprint first), and the CRC is
- * CRC-16/CCITT-FALSE (polynomial 0x1021, initial value 0xFFFF, not reflected, no final xor; check
- * value 0x29B1 for "123456789") over port and payload, big-endian. COBS (Cheshire and Baker,
+ * CRC-16/GENIBUS over port and payload, big-endian: the CCITT polynomial 0x1021, initial value 0xFFFF,
+ * not reflected, final XOR 0xFFFF (check value 0xD64E for "123456789"). The final XOR matters: without
+ * it (CRC-16/CCITT-FALSE) a frame followed by one zero byte checks too, since CRC(M | crc_hi) is
+ * crc_lo * 2^8, so a delimiter turned into 0x01 by the line would pass; with it, that error is always
+ * caught, as is every error burst up to 16 bits. COBS (Cheshire and Baker,
  * "Consistent Overhead Byte Stuffing", 1999) removes every zero byte from the frame, so that a single
  * 0x00 delimits frames and a receiver that starts mid-stream or meets noise resynchronises at the
- * next delimiter. Overhead: 1 byte per 254 plus the delimiter. Real-time safe: no allocation. */
+ * next delimiter; the sender puts one before each frame too, so that noise ends there rather than
+ * taking the frame with it (the receiver ignores empty frames). Overhead: 1 byte per 254, plus 2. Real-time safe: no allocation. */
 #ifndef RELAYRIG_FIRMWARE_LINK_SERIAL_FRAME_H
 #define RELAYRIG_FIRMWARE_LINK_SERIAL_FRAME_H
 
@@ -21,11 +25,11 @@ extern "C" {
 #define RRLINK_SERIAL_MAX_FRAME (1 + RRLINK_MAX_PAYLOAD + 2)
 /* COBS adds one byte per 254 (and one at the start) */
 #define RRLINK_COBS_MAX_ENCODED(n) ((n) + (n) / 254 + 1)
-/* on the wire, with the delimiter */
-#define RRLINK_SERIAL_MAX_WIRE (RRLINK_COBS_MAX_ENCODED(RRLINK_SERIAL_MAX_FRAME) + 1)
+/* on the wire, with both delimiters */
+#define RRLINK_SERIAL_MAX_WIRE (RRLINK_COBS_MAX_ENCODED(RRLINK_SERIAL_MAX_FRAME) + 2)
 
-/* CRC-16/CCITT-FALSE of `data`, continuing from `crc` (start with 0xFFFF). */
-uint16_t rrlink_crc16_ccitt(uint16_t crc, const uint8_t* data, size_t size);
+/* CRC-16/GENIBUS of `data` (see above). */
+uint16_t rrlink_crc16_genibus(const uint8_t* data, size_t size);
 
 /* COBS-encodes `size` bytes into `out` (no delimiter); returns the encoded length, or 0 if it does
  * not fit `capacity`. */

@@ -14,4 +14,6 @@ void add_tune_command(CLI::App& app, const std::atomic<bool>& stop);
 // rig demo: plantsim + rig ctrl as separate processes on the bus, the dashboard,
 // and tuning campaigns one after the other, every run kept in a SQLite store.
 void add_dashboard_commands(CLI::App& app, const std::atomic<bool>& stop);
+// rig bridge: a board on a serial line relayed to the bus (firmware/link/bridge_runner.hpp).
+void add_bridge_command(CLI::App& app, const std::atomic<bool>& stop);
 }  // namespace relayrig::rig::cli

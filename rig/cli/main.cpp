@@ -3,6 +3,7 @@
 //   rig tune   a relay tuning campaign on a rig
 //   rig serve  the dashboard for the rigs on the bus
 //   rig demo   plant simulator + controller + tuning campaigns + dashboard
+//   rig bridge a board on a serial line relayed to the bus
 // Signal handling belongs to the executable, not to the libraries: SIGINT and
 // SIGTERM only raise the stop flag that every command polls.
 #include <CLI/CLI.hpp>
@@ -27,6 +28,7 @@ int main(int argc, char** argv) {
   cli::add_ctrl_command(app, g_stop);
   cli::add_tune_command(app, g_stop);
   cli::add_dashboard_commands(app, g_stop);
+  cli::add_bridge_command(app, g_stop);
 
   try {
     app.parse(argc, argv);
