@@ -43,6 +43,57 @@ TEST(LcmDatagram, SixtyThreeCharacterChannelIsTheLongestAccepted) {
   EXPECT_EQ(rrlink_lcm_frame(out.data(), 10, 0, "RIG.b1.X", 8, out.data(), 4), 0u);  // does not fit
 }
 
+bytes from_hex(const std::string& hex) {
+  bytes b;
+  for (std::size_t i = 0; i + 1 < hex.size();) {
+    if (hex[i] == ' ' || hex[i] == '\n') {
+      ++i;
+      continue;
+    }
+    b.push_back(static_cast<std::uint8_t>(std::stoi(hex.substr(i, 2), nullptr, 16)));
+    i += 2;
+  }
+  return b;
+}
+
+// docs/real-dsp.md's worked example: the sensors of step 1200 of rig bench1, as a datagram and as a
+// serial frame, byte for byte.
+relayrig_phase_sensors_t worked_example() {
+  relayrig_phase_sensors_t s{};
+  s.utime = 96000;  // [us] 1200 x 80 us
+  s.step = 1200;
+  s.phase_current_a[0] = 1.25;
+  s.phase_current_a[1] = -0.5;
+  s.phase_current_a[2] = -0.75;
+  s.rotor_angle_rad = 2.0943951023931953;  // 2 pi / 3
+  s.dc_link_v = 270.0;
+  return s;
+}
+
+TEST(LcmDatagram, TheWorkedExampleOfTheFirmwareGuideIsWhatTheLinkSends) {
+  const relayrig_phase_sensors_t s = worked_example();
+  bytes payload(69);
+  ASSERT_EQ(relayrig_phase_sensors_t_encode(payload.data(), 0, 69, &s), 69);
+  EXPECT_EQ(testing::datagram("RIG.bench1.SENSORS", payload, 1200), from_hex(R"(
+    4c 43 30 32 00 00 04 b0 52 49 47 2e 62 65 6e 63
+    68 31 2e 53 45 4e 53 4f 52 53 00 ce 36 7d cc 74
+    fb fb 52 00 00 00 00 00 01 77 00 00 00 00 00 00
+    00 04 b0 00 3f f4 00 00 00 00 00 00 bf e0 00 00
+    00 00 00 00 bf e8 00 00 00 00 00 00 40 00 c1 52
+    38 2d 73 65 40 70 e0 00 00 00 00 00 00 00 00 00)"));
+  EXPECT_EQ(testing::serial_frame(RRLINK_PORT_SENSORS, payload), from_hex(R"(
+    00 0a 01 ce 36 7d cc 74 fb fb 52 01 01 01 01 03
+    01 77 01 01 01 01 01 01 03 04 b0 03 3f f4 01 01
+    01 01 01 03 bf e0 01 01 01 01 01 03 bf e8 01 01
+    01 01 01 02 40 0a c1 52 38 2d 73 65 40 70 e0 01
+    01 01 01 01 01 01 01 03 09 50 00)"));
+  // And the C++ side of the rig reads it as those values.
+  phase_sensors_t cpp;
+  ASSERT_EQ(cpp.decode(payload.data(), 0, 69), 69);
+  EXPECT_EQ(cpp.step, 1200);
+  EXPECT_DOUBLE_EQ(cpp.rotor_angle_rad, 2.0943951023931953);
+}
+
 class BadDatagram : public ::testing::Test {
  protected:
   void SetUp() override { ASSERT_EQ(rrlink_channels_init(&ch, "b1"), 0); }

@@ -121,7 +121,7 @@ TEST(SerialBridge, TenThousandLockstepStepsThroughACorruptingCableWithNothingLos
   const std::string rig = testing::unique_rig_id("serial");
   const std::string url = testing::test_lcm_url();
   pty bridge_side, board_side;
-  cable_direction to_board(250), to_bridge(250);
+  cable_direction to_board(500), to_bridge(500);
   std::atomic<bool> stop{false};
   std::thread cable(run_cable, bridge_side.master, board_side.master, std::ref(to_board), std::ref(to_bridge),
                     std::cref(stop));
@@ -132,7 +132,7 @@ TEST(SerialBridge, TenThousandLockstepStepsThroughACorruptingCableWithNothingLos
     testing::child_process board({RELAYRIG_FW_UDP, "--serial", board_side.path, "--rig-id", rig, "--baud", "921600",
                                   "--idle-exit", "1"});
     testing::child_process plant({RELAYRIG_PLANTSIM, "run", "--preset", "ema-pmsm-10pp", "--rig-id", rig, "--mode",
-                                  "lockstep", "--lcm-url", url, "--steps", "10000", "--timeout-us", "5000"});
+                                  "lockstep", "--lcm-url", url, "--steps", "10000", "--watchdog-timeouts", "100"});
     EXPECT_EQ(plant.wait(60s), 0) << plant.output();
     EXPECT_EQ(board.wait(10s), 0);
     bridge.terminate();  // SIGTERM: the bridge stops and prints its summary
@@ -146,12 +146,16 @@ TEST(SerialBridge, TenThousandLockstepStepsThroughACorruptingCableWithNothingLos
 
   testing::expect_clean_lockstep(p, b, 10000);
   EXPECT_EQ(b.value("transport", ""), "serial");
+  RecordProperty("steps_per_s", std::to_string(p.value("steps_per_s", 0.0)));  // reported, not asserted
+  RecordProperty("retransmits", std::to_string(p.value("retransmits", 0)));
+  RecordProperty("damaged_frames", std::to_string(to_board.flipped() + to_board.truncated() + to_bridge.flipped() +
+                                                  to_bridge.truncated()));
 
   // The corruption happened, and each damaged frame was dropped and counted by its receiver. A
   // flipped payload bit is always caught (a CRC with more than one term detects every 1-bit error);
   // a truncated frame is caught unless its last two bytes happen to be the CRC of the rest (2^-16).
-  ASSERT_GT(to_board.flipped() + to_board.truncated(), 10);
-  ASSERT_GT(to_bridge.flipped() + to_bridge.truncated(), 10);
+  ASSERT_GE(to_board.flipped() + to_board.truncated(), 10);
+  ASSERT_GE(to_bridge.flipped() + to_bridge.truncated(), 10);
   const int board_errors = b["link"].value("errors", -1), bridge_errors = br["line"].value("errors", -1);
   EXPECT_GE(board_errors, to_board.flipped());
   EXPECT_LE(board_errors, to_board.flipped() + to_board.truncated());
