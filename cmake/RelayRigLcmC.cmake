@@ -23,8 +23,7 @@ function(relayrig_add_lcm_c_types target)
     list(APPEND headers ${stem}.h)
   endforeach()
   add_library(${target} STATIC ${sources} ${headers})
-  set_target_properties(${target} PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF
-                                             POSITION_INDEPENDENT_CODE ON)
+  set_target_properties(${target} PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
   # lcm-gen's code compares a function pointer with void* (-Wpedantic) and leaves a parameter unused.
   target_compile_options(${target} PRIVATE -Wno-pedantic -Wno-unused-parameter)
   target_include_directories(${target} SYSTEM PUBLIC ${gen_dir} ${LCM_INCLUDE_DIR})

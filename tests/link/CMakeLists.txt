@@ -3,8 +3,8 @@
 # processes over the real udpm bus and pseudo-terminals (./rig.sh test runs them in a private
 # network namespace).
 add_executable(test_link test_link_contract.cpp test_lcm_datagram.cpp test_serial_frame.cpp test_fw_link.cpp
-                         test_bridge.cpp)
-target_link_libraries(test_link PRIVATE relayrig_fwlink relayrig_bus GTest::gtest_main)
+                         test_bridge.cpp test_host_io.cpp)
+target_link_libraries(test_link PRIVATE relayrig_fwlink_host relayrig_bus GTest::gtest_main)
 target_include_directories(test_link PRIVATE ${CMAKE_SOURCE_DIR}/tests)
 gtest_discover_tests(test_link)
 
@@ -27,4 +27,11 @@ if(RELAYRIG_BUILD_BENCHMARKS)
   add_executable(bench_link bench_link.cpp)
   target_link_libraries(bench_link PRIVATE relayrig_fwlink benchmark::benchmark)
   target_include_directories(bench_link PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+endif()
+
+# Freestanding: what the link takes from the C library (not in sanitizer builds, which add their own).
+if(NOT RELAYRIG_SANITIZE)
+  add_test(NAME FwLinkLibrary.NeedsOnlyTheStringFunctionsOfTheCLibrary
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_symbols.sh ${CMAKE_NM} $<TARGET_FILE:relayrig_fwlink>
+                   $<TARGET_FILE:relayrig_fwlink_types>)
 endif()
