@@ -2,6 +2,7 @@
 // The test's own seat on the bus: a plain udpm socket (firmware/link/posix_io.hpp) to wait for a
 // process's heartbeat and to send it datagrams no LCM library would send.
 #include <poll.h>
+#include <unistd.h>
 
 #include <array>
 #include <chrono>
@@ -11,6 +12,13 @@
 #include "firmware/link/posix_io.hpp"
 
 namespace relayrig::testing {
+
+// A bus of this test process's own: the default group on a port derived from the process id. These
+// tests count every bad datagram a process hears, and datagrams carry no rig id before their
+// channel name: other tests' deliberate junk on the shared port would be counted too.
+inline std::string isolated_lcm_url() {
+  return "udpm://239.255.76.67:" + std::to_string(17000 + getpid() % 20000) + "?ttl=0";
+}
 
 class bus_peer {
  public:

@@ -24,7 +24,7 @@ using testing::parse;
 
 TEST(FwUdpOverBus, PlantsimRunsTwentyThousandLockstepStepsAgainstItWithNothingLost) {
   const std::string rig = testing::unique_rig_id("fwudp");
-  const std::string url = testing::test_lcm_url();
+  const std::string url = testing::isolated_lcm_url();
   testing::child_process board({RELAYRIG_FW_UDP, "--rig-id", rig, "--lcm-url", url, "--idle-exit", "1"});
   testing::child_process plant({RELAYRIG_PLANTSIM, "run", "--preset", "ema-pmsm-10pp", "--rig-id", rig, "--mode",
                                 "lockstep", "--lcm-url", url, "--steps", "20000"});
@@ -39,7 +39,7 @@ TEST(FwUdpOverBus, PlantsimRunsTwentyThousandLockstepStepsAgainstItWithNothingLo
 
 TEST(FwUdpOverBus, BadDatagramsAreCountedByTheBoardAndTheLockstepGoesOn) {
   const std::string rig = testing::unique_rig_id("fwbad");
-  const std::string url = testing::test_lcm_url();
+  const std::string url = testing::isolated_lcm_url();
   testing::bus_peer peer(url);
   testing::child_process board({RELAYRIG_FW_UDP, "--rig-id", rig, "--lcm-url", url, "--idle-exit", "1"});
   ASSERT_TRUE(peer.wait_for(bus::channel(rig, bus::channel_name::kHeartbeat), 5s)) << "fw-udp never joined the bus";
@@ -98,7 +98,7 @@ json tune_points(const std::string& rig, const std::string& url) {
 
 TEST(FwUdpOverBus, ACampaignFindsTheSamePointsAndGainsAsAgainstRigCtrl) {
   // Two rigs on one bus at once: seed 1's first-order plant with `rig ctrl`, and with fw-udp.
-  const std::string url = testing::test_lcm_url();
+  const std::string url = testing::isolated_lcm_url();
   const std::string rig_a = testing::unique_rig_id("tune-ctrl"), rig_b = testing::unique_rig_id("tune-fw");
   testing::child_process plant_a({RELAYRIG_PLANTSIM, "run", "--preset", "seed1-first-order", "--rig-id", rig_a,
                                   "--mode", "lockstep", "--lcm-url", url});

@@ -15,6 +15,7 @@
 #include <thread>
 
 #include "firmware/link/serial_frame.h"
+#include "bus_peer.hpp"
 #include "lockstep_checks.hpp"
 #include "support/child_process.hpp"
 
@@ -119,7 +120,7 @@ void run_cable(int a, int b, cable_direction& a_to_b, cable_direction& b_to_a, c
 
 TEST(SerialBridge, TenThousandLockstepStepsThroughACorruptingCableWithNothingLost) {
   const std::string rig = testing::unique_rig_id("serial");
-  const std::string url = testing::test_lcm_url();
+  const std::string url = testing::isolated_lcm_url();
   pty bridge_side, board_side;
   cable_direction to_board(500), to_bridge(500);
   std::atomic<bool> stop{false};
