@@ -16,4 +16,6 @@ void add_tune_command(CLI::App& app, const std::atomic<bool>& stop);
 void add_dashboard_commands(CLI::App& app, const std::atomic<bool>& stop);
 // rig runs: the runs of a store with their status (interrupted ones marked).
 void add_runs_command(CLI::App& app);
+// rig bridge: a board on a serial line relayed to the bus (firmware/link/bridge_runner.hpp).
+void add_bridge_command(CLI::App& app, const std::atomic<bool>& stop);
 }  // namespace relayrig::rig::cli

@@ -4,6 +4,7 @@
 //   rig serve  the dashboard for the rigs on the bus
 //   rig demo   plant simulator + controller + tuning campaigns + dashboard
 //   rig runs   the runs kept in a store, with their status
+//   rig bridge a board on a serial line relayed to the bus
 // Signal handling belongs to the executable, not to the libraries: SIGINT and
 // SIGTERM only raise the stop flag that every command polls.
 #include <CLI/CLI.hpp>
@@ -29,6 +30,7 @@ int main(int argc, char** argv) {
   cli::add_tune_command(app, g_stop);
   cli::add_dashboard_commands(app, g_stop);
   cli::add_runs_command(app);
+  cli::add_bridge_command(app, g_stop);
 
   try {
     app.parse(argc, argv);
