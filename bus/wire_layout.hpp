@@ -69,7 +69,8 @@ struct layout<ctrl_command_t> {
            && r.f64(10)  // current_kp .. relay_bias
            && r.i32()    // relay_delay_samples
            && r.f64()    // relay_filter_tc_s
-           && r.i32();   // record_samples
+           && r.i32()    // record_samples
+           && r.f64();   // lease_s
   }
 };
 

@@ -20,7 +20,7 @@ run() {  # name, command...
 run lockstep ./rig.sh _in-private-net "$BUILD/tests/bench_lockstep" 100000
 run bus_floor ./rig.sh _in-private-net "$BUILD/tests/bench_bus_floor" 20000
 run plantsim "$BUILD/bin/plantsim" bench
-for b in bench_tuner_relay bench_tuner_design bench_plantsim; do
+for b in bench_tuner_relay bench_tuner_design bench_plantsim bench_link; do
   for dir in "$BUILD/tests" "$BUILD/bin"; do
     if [ -x "$dir/$b" ]; then
       run "$b" "$dir/$b" --benchmark_format=json --benchmark_repetitions=5 --benchmark_report_aggregates_only=true

@@ -60,21 +60,26 @@ void expect_loop_body_allocates_nothing(const std::string& preset, const std::st
     plant.lockstep_step();
   }
   const std::int64_t allocations = scope.count();
-  // The scenarios did cross: the housekeeping thread reports the last one applied.
+  // The scenarios did cross: the housekeeping thread reports the last one
+  // applied. (A datagram can be lost on a loaded machine: re-send the last one,
+  // as a campaign does, stepping on meanwhile outside the measurement.)
   std::int64_t last_applied = 0;
   orchestrator.subscribe<plant_status_t>(bus::channel(rig_id, bus::channel_name::kPlantStatus),
                                          [&](const plant_status_t& st, const bus::message_info&) {
                                            last_applied = st.last_request_id;
                                          });
-  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(3);
-  while (last_applied != 15001 && std::chrono::steady_clock::now() < give_up)
-    orchestrator.wait(std::chrono::milliseconds(50));
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+  for (int n = 0; last_applied != 15001 && std::chrono::steady_clock::now() < give_up; ++n) {
+    if (n % 200 == 199) orchestrator.publish(scenario_channel, s);
+    plant.lockstep_step();
+    orchestrator.wait(std::chrono::microseconds(0));
+  }
   EXPECT_EQ(last_applied, 15001);
   plant.end_lockstep();
   plant.stop_housekeeping();
   stop = true;
   controller.join();
-  EXPECT_EQ(plant.steps_done(), 22000);
+  EXPECT_GE(plant.steps_done(), 22000);
   EXPECT_EQ(allocations, 0);
   EXPECT_EQ(err.str(), "");
 }
