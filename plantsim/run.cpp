@@ -338,7 +338,6 @@ struct plant_process::impl {
       const std::int64_t started = monotonic_ns();
       const std::int64_t late = started - deadline;
       const bool judged = steps_done_ >= allowance_periods;
-      if (steps_done_ == allowance_periods) late_commands_at_allowance_ = ex_.counters().late_commands;
       if (judged) lateness_.add(late);
       if (late >= period_ns) {
         ++deadline_misses_;
@@ -350,6 +349,8 @@ struct plant_process::impl {
       ex_.advance();
       ++steps_done_;
       between_steps();
+      // The first judged period's command is latched next: late ones count from here.
+      if (steps_done_ == allowance_periods) late_commands_at_allowance_ = ex_.counters().late_commands;
       if (!done()) ex_.latch();
       publish();
       deadline += period_ns;

@@ -338,5 +338,31 @@ TEST(RunCommand, RealtimeWithoutControllerHoldsTheLastCommandAndCountsLateComman
   EXPECT_GT(j["elapsed_s"].get<double>(), 199 * 80e-6);  // paced by the wall clock
 }
 
+TEST(RunCommand, RealtimeVerdictJudgesThePeriodsAfterTheAllowanceAgainstTheContract) {
+  // 300 periods, the first 100 (8 ms) not judged; every command is late (no
+  // controller), whatever the machine's load: the contract cannot be met, and
+  // the verdict says which clause failed with its figure and its limit.
+  const auto r = cli({"run", "--preset", "seed1-first-order", "--rig-id", "t3", "--mode", "realtime", "--lcm-url",
+                      "memq://", "--steps", "300", "--rt-allowance-s", "0.008", "--rt-lateness-p99-us", "20000",
+                      "--rt-missed-pct", "100", "--rt-overruns", "1000000"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto v = nlohmann::json::parse(r.out)["realtime"];
+  EXPECT_EQ(v["allowance_periods"], 100);
+  EXPECT_EQ(v["judged_periods"].get<int>() >= 200, true);
+  EXPECT_EQ(v["late_commands"], 200);
+  EXPECT_DOUBLE_EQ(v["late_commands_pct"].get<double>() * v["judged_periods"].get<double>(), 100.0 * 200);
+  EXPECT_FALSE(v["met"].get<bool>());
+  ASSERT_EQ(v["violations"].size(), 1u) << v.dump();
+  EXPECT_NE(v["violations"][0].get<std::string>().find("late commands"), std::string::npos);
+  EXPECT_NE(v["violations"][0].get<std::string>().find("> 1.000 %"), std::string::npos);
+}
+
+TEST(RunCommand, RealtimeContractFlagsAreCheckedNamingTheFlag) {
+  const auto r = cli({"run", "--preset", "seed1-first-order", "--rig-id", "t4", "--mode", "realtime", "--lcm-url",
+                      "memq://", "--steps", "10", "--rt-allowance-s", "-1"});
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--rt-allowance-s"), std::string::npos) << r.err;
+}
+
 }  // namespace
 }  // namespace relayrig::plantsim
