@@ -7,6 +7,7 @@
 #include "bus/heartbeat.hpp"
 #include "bus/lcm_bus.hpp"
 #include "relayrig/ctrl_ack_t.hpp"
+#include "relayrig/ctrl_command_t.hpp"
 #include "relayrig/ground_truth_t.hpp"
 #include "relayrig/plant_status_t.hpp"
 #include "relayrig/test_record_t.hpp"
@@ -176,13 +177,23 @@ void backend::listen_bus() {
   std::map<std::string, std::vector<std::pair<std::int64_t, std::int8_t>>, std::less<>> loops_by_request;
   bus::lcm_bus lcm(options_.lcm_url);
   bus::heartbeat_monitor monitor(lcm);
+  auto remember_loop = [&loops_by_request](const char* channel, std::int64_t request_id, std::int8_t loop) {
+    auto& recent = loops_by_request[std::string(bus::rig_id_of_channel(channel))];
+    if (!recent.empty() && recent.back().first == request_id) return;  // a repeat (lease renewal, acknowledgement)
+    if (recent.size() >= 8) recent.erase(recent.begin());
+    recent.emplace_back(request_id, loop);
+  };
+  // From the command itself as well as its acknowledgement: the controller sends
+  // records from its real-time thread and acknowledgements from its housekeeping
+  // thread, so the first record block may arrive before the acknowledgement; the
+  // command always comes before both.
+  lcm.subscribe_matching<ctrl_command_t>(
+      "RIG\\.[A-Za-z0-9_-]+\\.CTRL_CMD", [remember_loop](const ctrl_command_t& c, const bus::message_info& info) {
+        remember_loop(info.channel, c.request_id, c.loop);
+      });
   lcm.subscribe_matching<ctrl_ack_t>(
-      "RIG\\.[A-Za-z0-9_-]+\\.CTRL_ACK", [&loops_by_request](const ctrl_ack_t& a, const bus::message_info& info) {
-        if (!a.accepted) return;
-        auto& recent = loops_by_request[std::string(bus::rig_id_of_channel(info.channel))];
-        if (!recent.empty() && recent.back().first == a.request_id) return;  // a repeated acknowledgement
-        if (recent.size() >= 8) recent.erase(recent.begin());
-        recent.emplace_back(a.request_id, a.applied.loop);
+      "RIG\\.[A-Za-z0-9_-]+\\.CTRL_ACK", [remember_loop](const ctrl_ack_t& a, const bus::message_info& info) {
+        if (a.accepted) remember_loop(info.channel, a.request_id, a.applied.loop);
       });
   lcm.subscribe_matching<tuning_event_t>("RIG\\.[A-Za-z0-9_-]+\\.EVENTS", [this](const tuning_event_t& e, const bus::message_info&) {
     broadcast(frames::event(e, run_of_campaign(e.campaign_id)));
