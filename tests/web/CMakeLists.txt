@@ -19,8 +19,10 @@ if(RELAYRIG_NODE)
             --node-modules ${CMAKE_SOURCE_DIR}/web/node_modules
             --doc ${CMAKE_SOURCE_DIR}/docs/web.md
             --out ${CMAKE_BINARY_DIR}/tests/web)
+  # Alone: its page waits are bounded (10 s), and a headless Chromium beside the
+  # cross-process tests on two cores can miss them.
   set_tests_properties(web_dashboard_renders_fixture_data_in_headless_chromium PROPERTIES
-    SKIP_RETURN_CODE 77 TIMEOUT 120)
+    SKIP_RETURN_CODE 77 TIMEOUT 120 RUN_SERIAL TRUE)
 endif()
 
 # /ws against an independent client: Debian's python3-websockets (on /usr/bin/python3;
