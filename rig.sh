@@ -49,7 +49,12 @@ setup() {
     as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${missing[@]}" \
       >/dev/null || die "apt-get install failed for: ${missing[*]}"
   fi
-  if [ -f web/package-lock.json ] && [ ! -d web/node_modules ]; then
+  # The Node.js on PATH runs the headless-browser test (tests/web): say here, not in a failing test, when it is
+  # outside the engines.node of a package web/package-lock.json pins (Debian 12's nodejs is 18).
+  local node_check
+  node_check=$(node web/check_pins.cjs engines --lock web/package-lock.json 2>&1) || die "$node_check"
+  # npm ci again when web/node_modules is absent or holds other versions than the lock (after a pin changed).
+  if ! node web/check_pins.cjs installed --lock web/package-lock.json --node-modules web/node_modules 2>/dev/null; then
     say "installing the dashboard's npm packages (web/package-lock.json)"
     (cd web && npm ci --no-audit --no-fund --loglevel=error) || die "npm ci failed in web/"
   fi

@@ -23,6 +23,12 @@ if(RELAYRIG_NODE)
   # cross-process tests on two cores can miss them.
   set_tests_properties(web_dashboard_renders_fixture_data_in_headless_chromium PROPERTIES
     SKIP_RETURN_CODE 77 TIMEOUT 120 RUN_SERIAL TRUE)
+
+  # The check ./rig.sh setup runs of the machine's Node.js against web/package-lock.json.
+  add_test(NAME web_setup_check_refuses_a_node_outside_the_pinned_engines
+    COMMAND ${RELAYRIG_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/check_pins_test.mjs
+            --script ${CMAKE_SOURCE_DIR}/web/check_pins.cjs)
+  set_tests_properties(web_setup_check_refuses_a_node_outside_the_pinned_engines PROPERTIES TIMEOUT 60)
 endif()
 
 # /ws against an independent client: Debian's python3-websockets (on /usr/bin/python3;
