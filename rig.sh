@@ -45,9 +45,11 @@ setup() {
   command -v npm >/dev/null 2>&1 || missing+=(npm)
   if [ ${#missing[@]} -gt 0 ]; then
     say "installing ${#missing[@]} Debian packages: ${missing[*]}"
+    local t0=$SECONDS
     as_root apt-get update -qq || die "apt-get update failed: is the Debian package archive reachable?"
     as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${missing[@]}" \
       >/dev/null || die "apt-get install failed for: ${missing[*]}"
+    say "apt-get update and install took $((SECONDS - t0)) s"
   fi
   # The Node.js on PATH runs the headless-browser test (tests/web): say here, not in a failing test, when it is
   # outside the engines.node of a package web/package-lock.json pins (Debian 12's nodejs is 18).
