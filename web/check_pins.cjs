@@ -5,7 +5,8 @@
 //   node check_pins.cjs engines   [--lock FILE]                    exit 1: this Node is outside a pin's engines.node
 //   node check_pins.cjs installed [--lock FILE] [--node-modules DIR]  exit 1: node_modules differs from the lock
 //
-// Exit 2 for bad arguments or a lock it cannot read. Written in the oldest syntax
+// Exit 2 for bad arguments or a lock it cannot read. require() gives satisfies(version,
+// range) for the test (tests/web/check_pins_test.mjs). Written in the oldest syntax
 // (CommonJS, no ?. or ??) so that an old Node still runs it and gets the message.
 'use strict';
 const fs = require('fs');
@@ -136,21 +137,20 @@ function checkInstalled(lockFile, nodeModules) {
   }
 }
 
-const here = __dirname;
-const argv = process.argv.slice(2);
-const option = function (name, fallback) {
-  const i = argv.indexOf(name);
-  if (i < 0) return fallback;
-  if (i + 1 >= argv.length) fail(2, 'check_pins: ' + name + ': expected a path after it');
-  return argv[i + 1];
-};
-const lockFile = option('--lock', path.join(here, 'package-lock.json'));
-if (argv[0] === 'engines') checkEngines(lockFile);
-else if (argv[0] === 'installed') checkInstalled(lockFile, option('--node-modules', path.join(here, 'node_modules')));
-else if (argv[0] === 'satisfies' && argv.length === 3) {
-  // For the test of the range reader: prints true, false or unreadable.
-  const ok = satisfies(argv[1], argv[2]);
-  process.stdout.write((ok === undefined ? 'unreadable' : String(ok)) + '\n');
-} else {
-  fail(2, 'check_pins: expected "engines", "installed" or "satisfies VERSION RANGE", got "' + argv.join(' ') + '"');
+module.exports = { satisfies: satisfies };
+
+function main(argv) {
+  const option = function (name, fallback) {
+    const i = argv.indexOf(name);
+    if (i < 0) return fallback;
+    if (i + 1 >= argv.length) fail(2, 'check_pins: ' + name + ': expected a path after it');
+    return argv[i + 1];
+  };
+  const lockFile = option('--lock', path.join(__dirname, 'package-lock.json'));
+  const nodeModules = option('--node-modules', path.join(__dirname, 'node_modules'));
+  if (argv[0] === 'engines') checkEngines(lockFile);
+  else if (argv[0] === 'installed') checkInstalled(lockFile, nodeModules);
+  else fail(2, 'check_pins: expected "engines" or "installed", got "' + argv.join(' ') + '"');
 }
+
+if (require.main === module) main(process.argv.slice(2));

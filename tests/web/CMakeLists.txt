@@ -28,7 +28,8 @@ if(RELAYRIG_NODE)
   add_test(NAME web_setup_check_refuses_a_node_outside_the_pinned_engines
     COMMAND ${RELAYRIG_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/check_pins_test.mjs
             --script ${CMAKE_SOURCE_DIR}/web/check_pins.cjs)
-  set_tests_properties(web_setup_check_refuses_a_node_outside_the_pinned_engines PROPERTIES TIMEOUT 60)
+  # Nine short node processes: a second or less each, more on a loaded machine.
+  set_tests_properties(web_setup_check_refuses_a_node_outside_the_pinned_engines PROPERTIES TIMEOUT 120)
 endif()
 
 # /ws against an independent client: Debian's python3-websockets (on /usr/bin/python3;
