@@ -30,6 +30,7 @@ list(APPEND CMAKE_MODULE_PATH ${CMAKE_SOURCE_DIR}/cmake)
 include(RelayRigDependencies)
 include(RelayRigLcm)
 
+add_subdirectory(cli)
 add_subdirectory(lcmtypes)
 add_subdirectory(realtime)
 add_subdirectory(bus)
