@@ -6,4 +6,4 @@ target_link_libraries(relayrig_tuner PUBLIC relayrig_control Eigen3::Eigen)
 
 file(GLOB RELAYRIG_TUNER_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
 add_executable(tuner ${RELAYRIG_TUNER_CLI_SOURCES})
-target_link_libraries(tuner PRIVATE relayrig_tuner CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(tuner PRIVATE relayrig_tuner relayrig_cli nlohmann_json::nlohmann_json)

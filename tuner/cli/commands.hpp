@@ -17,7 +17,7 @@ void add_reproduce_command(CLI::App& app);
 
 namespace relayrig::tuner::cli {
 // A table of a seed paper recomputed: {"columns":[...],"rows":[{"<column>":{"paper","computed","diff"}}],
-// "errata":[...]}; throws bad_input for an unknown table name.
+// "errata":[...]}; throws usage_error for an unknown table name.
 // seed1-table1, seed1-table2: relay_commands.cpp. seed2-table1..4: design_commands.cpp.
 nlohmann::json reproduce_seed1(const std::string& table);
 nlohmann::json reproduce_seed2(const std::string& table);

@@ -1,7 +1,8 @@
 // Seed 2 subcommands and closed-loop evaluation (README, "tuner"):
 // lambertw-pi, smith-pi, evaluate, stability-region, and reproduce seed2-*.
+#include <fmt/core.h>
+
 #include <cmath>
-#include <cstdio>
 #include <memory>
 #include <numbers>
 #include <string>
@@ -10,7 +11,6 @@
 #include "tuner/closed_loop.hpp"
 #include "tuner/cli/commands.hpp"
 #include "tuner/cli/common.hpp"
-#include "tuner/cli/relay_flags.hpp"
 #include "tuner/pole_placement.hpp"
 #include "tuner/smith.hpp"
 #include "tuner/stability_region.hpp"
@@ -21,10 +21,8 @@ namespace {
 constexpr double kTwoPi = 2.0 * std::numbers::pi;
 
 struct design_command_state {
-  relay_flag_values flags;  // numbers as text: every bad value gets "error: <flag>: ..."
   plant_flags plant;
-  bool smith = false;
-  bool curves = false;
+  double zeta = 0.0, wn_rad_s = 0.0;  // --zeta, --wn
 };
 
 nlohmann::json complex_json(std::complex<double> z) { return nlohmann::json::array({z.real(), z.imag()}); }
@@ -34,15 +32,13 @@ nlohmann::json hz_or_null(const std::optional<double>& omega_rad_s) {
 }
 
 // --zeta Z --wn W, both > 0.
-struct zeta_wn {
-  double zeta, wn;
-};
-zeta_wn zeta_wn_flags(const relay_flag_values& f) {
-  return {f.positive("--zeta"), f.positive("--wn")};
-}
-void add_zeta_wn(CLI::App& cmd, relay_flag_values& f) {
-  f.add(cmd, "--zeta", "damping ratio zeta > 0 of the desired poles");
-  f.add(cmd, "--wn", "natural frequency omega_n > 0 of the desired poles [rad/s]");
+void add_zeta_wn(CLI::App& cmd, design_command_state& st) {
+  cmd.add_option("--zeta", st.zeta, "damping ratio zeta > 0 of the desired poles")
+      ->required()
+      ->check(positive_number());
+  cmd.add_option("--wn", st.wn_rad_s, "natural frequency omega_n > 0 of the desired poles [rad/s]")
+      ->required()
+      ->check(positive_number());
 }
 
 // Where (kp, ki) lies with respect to the PI stabilising set (null where the
@@ -108,10 +104,10 @@ void add_lambertw_pi(CLI::App& app) {
   auto* cmd = app.add_subcommand("lambertw-pi",
                                  "PI by dominant pole placement with the matrix Lambert W (seed 2 eqs. 9-13)");
   add_plant_flags(*cmd, st->plant);
-  add_zeta_wn(*cmd, st->flags);
+  add_zeta_wn(*cmd, *st);
   cmd->callback([st] {
     const auto plant = st->plant.plant(/*dead_time_required=*/true);
-    const auto [zeta, wn] = zeta_wn_flags(st->flags);
+    const double zeta = st->zeta, wn = st->wn_rad_s;
     const auto outcome = design_lambert_w_pi(plant, zeta, wn);
     if (!outcome.design) throw no_answer("lambertw-pi", outcome.failure);
     const auto& d = *outcome.design;
@@ -124,11 +120,9 @@ void add_lambertw_pi(CLI::App& app) {
     const auto set = stabilising_set_json(plant, d.gains.kp, d.gains.ki);
     nlohmann::json warnings = nlohmann::json::array();
     if (!d.dominant && !d.rightmost.empty()) {
-      char buf[200];
-      std::snprintf(buf, sizeof buf,
-                    "the assigned poles are not dominant: a root at %.6g%+.6gj lies at or right of them",
-                    d.rightmost.front().real(), d.rightmost.front().imag());
-      warnings.push_back(buf);
+      warnings.push_back(
+          fmt::format("the assigned poles are not dominant: a root at {:.6g}{:+.6g}j lies at or right of them",
+                      d.rightmost.front().real(), d.rightmost.front().imag()));
     }
     if (set.is_object() && !set["inside"].get<bool>()) warnings.push_back("the gains lie outside the PI stabilising set");
     print_json({{"kp", d.gains.kp},
@@ -153,11 +147,10 @@ void add_smith_pi(CLI::App& app) {
   auto st = std::make_shared<design_command_state>();
   auto* cmd = app.add_subcommand("smith-pi", "PI for a Smith predictor with a perfect model (seed 2 eq. 14)");
   add_plant_flags(*cmd, st->plant);
-  add_zeta_wn(*cmd, st->flags);
+  add_zeta_wn(*cmd, *st);
   cmd->callback([st] {
     const auto plant = st->plant.plant();
-    const auto [zeta, wn] = zeta_wn_flags(st->flags);
-    const auto d = design_smith_pi(plant, zeta, wn);
+    const auto d = design_smith_pi(plant, st->zeta, st->wn_rad_s);
     nlohmann::json warnings = nlohmann::json::array();
     if (d.warning) warnings.push_back(*d.warning);
     print_json({{"kp", d.gains.kp}, {"ki", d.gains.ki}, {"warnings", warnings}});
@@ -165,36 +158,42 @@ void add_smith_pi(CLI::App& app) {
 }
 
 void add_evaluate(CLI::App& app) {
-  auto st = std::make_shared<design_command_state>();
+  struct flags {
+    plant_flags plant;
+    double kp = 0.0, ki = 0.0;
+    evaluation_options options;
+  };
+  auto st = std::make_shared<flags>();
+  auto& opt = st->options;
   auto* cmd = app.add_subcommand("evaluate", "Closed-loop evaluation of a PI on the plant (continuous or sampled)");
   add_plant_flags(*cmd, st->plant);
-  auto& f = st->flags;
-  f.add(*cmd, "--kp", "proportional gain K_p");
-  f.add(*cmd, "--ki", "integral gain K_i [1/s]");
-  f.add(*cmd, "--ts", "sample time T_s > 0 [s]: sampled-data loop (ZOH plant, Tustin PI)");
-  f.add(*cmd, "--horizon", "T > 0 of the step response and of IAE, ISE [s] (default 30)");
-  f.add(*cmd, "--disturbance", "with --curves: step at the plant input (default 10, seed 2 Figs. 5-6)");
-  f.add(*cmd, "--disturbance-time", "with --curves: when the disturbance steps [s] (default: the horizon)");
-  cmd->add_flag("--smith", st->smith, "Smith predictor with a perfect model (margins are then null)");
-  cmd->add_flag("--curves", st->curves, "add step, disturbance, nyquist and bode arrays");
+  cmd->add_option("--kp", st->kp, "proportional gain K_p")->required()->check(finite_number());
+  cmd->add_option("--ki", st->ki, "integral gain K_i [1/s]")->required()->check(finite_number());
+  cmd->add_option("--ts", opt.sample_time_s, "sample time T_s > 0 [s]: sampled-data loop (ZOH plant, Tustin PI)")
+      ->check(positive_number());
+  cmd->add_option("--horizon", opt.horizon_s, "T > 0 of the step response and of IAE, ISE [s]")
+      ->check(positive_number())
+      ->capture_default_str();
+  cmd->add_option("--disturbance", opt.disturbance_amplitude,
+                  "with --curves: step at the plant input (seed 2 Figs. 5-6)")
+      ->check(finite_number())
+      ->capture_default_str();
+  cmd->add_option("--disturbance-time", opt.disturbance_time_s,
+                  "with --curves: when the disturbance steps [s] (default: the horizon)")
+      ->check(non_negative_number());
+  cmd->add_flag("--smith", opt.smith_predictor, "Smith predictor with a perfect model (margins are then null)");
+  cmd->add_flag("--curves", opt.curves, "add step, disturbance, nyquist and bode arrays");
   cmd->callback([st] {
-    const auto& f = st->flags;
     const auto plant = st->plant.plant();
-    const double kp = f.number("--kp"), ki = f.number("--ki");
-    evaluation_options opt;
-    if (f.given("--ts")) opt.sample_time_s = f.positive("--ts");
-    if (f.given("--horizon")) opt.horizon_s = f.positive("--horizon");
+    const double kp = st->kp, ki = st->ki;
+    const evaluation_options& opt = st->options;
     if (opt.sample_time_s && *opt.sample_time_s > opt.horizon_s)
-      throw bad_input("--ts", "expected a sample time below the horizon");
-    opt.smith_predictor = st->smith;
-    opt.curves = st->curves;
-    opt.disturbance_amplitude = f.number_or("--disturbance", 10.0);
-    if (f.given("--disturbance-time")) opt.disturbance_time_s = f.non_negative("--disturbance-time");
+      throw usage_error("--ts", "expected a sample time below the horizon");
     const auto ev = evaluate_pi_loop(plant, kp, ki, opt);
-    auto out = evaluation_json(ev, st->smith, st->curves);
+    auto out = evaluation_json(ev, opt.smith_predictor, opt.curves);
     // The set is that of the continuous loop without a predictor.
-    out["stabilising_set"] = (st->smith || opt.sample_time_s) ? nlohmann::json(nullptr)
-                                                               : stabilising_set_json(plant, kp, ki);
+    out["stabilising_set"] =
+        (opt.smith_predictor || opt.sample_time_s) ? nlohmann::json(nullptr) : stabilising_set_json(plant, kp, ki);
     print_json(out);
   });
 }
@@ -204,13 +203,14 @@ void add_stability_region(CLI::App& app) {
   auto* cmd = app.add_subcommand("stability-region",
                                  "PI stabilising set (K_p, K_i) of the plant with dead time (D-partition)");
   add_plant_flags(*cmd, st->plant);
-  st->flags.add(*cmd, "--points", "number of boundary points (default 201, >= 3)");
-  cmd->callback([st] {
+  auto points = std::make_shared<int>(201);
+  cmd->add_option("--points", *points, "number of boundary points")
+      ->check(whole_number(3, 1000000000))
+      ->capture_default_str();
+  cmd->callback([st, points] {
     const auto plant = st->plant.plant(/*dead_time_required=*/true);
-    if (!(plant.k > 0.0)) throw bad_input(st->plant.k ? "--k" : "--km", "expected a positive plant gain");
-    const int points = st->flags.whole_or("--points", 201);
-    if (points < 3) throw bad_input("--points", "expected at least 3");
-    const auto region = pi_stabilising_set(plant, points);
+    if (!(plant.k > 0.0)) throw usage_error(st->plant.k ? "--k" : "--km", "expected a positive plant gain");
+    const auto region = pi_stabilising_set(plant, *points);
     if (!region) throw no_answer("stability-region", "no stabilising set for this plant");
     nlohmann::json boundary = nlohmann::json::array();
     for (const auto& [kp, ki] : region->boundary) boundary.push_back({kp, ki});
@@ -284,12 +284,11 @@ nlohmann::json seed2_table1() {
   evaluation_options smith;
   smith.smith_predictor = true;
   const auto ev = evaluate_pi_loop(seed2_plant(), s.gains.kp, s.gains.ki, smith);
-  char buf[320];
-  std::snprintf(buf, sizeof buf,
-                "Table I, omega_n = 0.6: the printed ISE 1.699 is not the Lambert W design's (computed %.4f); it "
-                "matches the Smith predictor's ISE for the same zeta, omega_n (computed %.4f)",
-                t["rows"][1]["ISE"]["computed"].get<double>(), *ev.ise);
-  t["errata"] = {buf, kMetricErratum, kLambdaNote};
+  t["errata"] = {
+      fmt::format("Table I, omega_n = 0.6: the printed ISE 1.699 is not the Lambert W design's (computed "
+                  "{:.4f}); it matches the Smith predictor's ISE for the same zeta, omega_n (computed {:.4f})",
+                  t["rows"][1]["ISE"]["computed"].get<double>(), *ev.ise),
+      kMetricErratum, kLambdaNote};
   return t;
 }
 
@@ -387,7 +386,7 @@ nlohmann::json reproduce_seed2(const std::string& table) {
   if (table == "seed2-table2") return seed2_table2();
   if (table == "seed2-table3") return seed2_table3();
   if (table == "seed2-table4") return seed2_table4();
-  throw bad_input("table", "expected seed2-table1..seed2-table4, got '" + table + "'");
+  throw usage_error("table", "expected seed2-table1..seed2-table4, got '" + table + "'");
 }
 
 }  // namespace relayrig::tuner::cli

@@ -1,7 +1,8 @@
 // Seed 1 subcommands: relay-design, relay-sim, grid, target, fit, analyze
 // (README, "tuner"). reproduce seed1-* lives in relay_reproduce.cpp.
+#include <fmt/os.h>
+
 #include <cmath>
-#include <cstdio>
 #include <fstream>
 #include <memory>
 #include <numbers>
@@ -22,9 +23,12 @@ namespace {
 
 constexpr double deg = std::numbers::pi / 180.0;
 
+// The flags of one relay subcommand, typed; each command uses the ones it registers.
 struct relay_command_state {
-  relay_flag_values flags;
   plant_flags plant;
+  relay_loop_flags loop;
+  std::string estimator = "fourier";
+  std::optional<double> phase_margin_deg;
 };
 
 const char* estimator_name(nyquist_estimator e) { return e == nyquist_estimator::fourier ? "fourier" : "df"; }
@@ -62,37 +66,46 @@ nlohmann::json achieved_json(const relay_design_row& row) {
           {"bandwidth", number_or_null(row.achieved_bandwidth_rad_s)}};
 }
 
-std::vector<int> delays_flag(const relay_flag_values& f) {
-  std::vector<int> delays;
-  for (const double m : f.numbers("--delays")) delays.push_back(parse_delay_samples("--delays", m));
-  return delays;
+void add_phase_margin_flag(CLI::App& cmd, std::optional<double>& pm, bool required = true) {
+  cmd.add_option("--phase-margin", pm, "requested phase margin [deg], in (0, 90)")
+      ->check(phase_margin_deg())
+      ->required(required);
 }
 
 void write_relay_csv(const std::string& path, const relay_record& rec) {
-  std::FILE* file = std::fopen(path.c_str(), "w");
-  if (!file) throw bad_input("--record", "expected a writable path, got '" + path + "'");
-  std::fputs("step,relay_output,relay_input,loop_input,loop_output\n", file);
+  std::optional<fmt::ostream> file;
+  try {
+    file.emplace(fmt::output_file(path));
+  } catch (const std::system_error&) {
+    throw usage_error("--record", "expected a writable path, got '" + path + "'");
+  }
+  file->print("step,relay_output,relay_input,loop_input,loop_output\n");
   for (std::size_t i = 0; i < rec.relay_output.size(); ++i)
-    std::fprintf(file, "%zu,%.17g,%.17g,%.17g,%.17g\n", i, rec.relay_output[i], rec.relay_input[i], rec.relay_output[i],
-                 rec.plant_output[i]);
-  std::fclose(file);
+    file->print("{},{:.17g},{:.17g},{:.17g},{:.17g}\n", i, rec.relay_output[i], rec.relay_input[i], rec.relay_output[i],
+                rec.plant_output[i]);
 }
 
 void add_relay_design(CLI::App& app) {
-  auto st = std::make_shared<relay_command_state>();
+  struct flags {
+    double omega_rad_s, amplitude, relay_amplitude, delay_s, filter_tc_s;
+    std::optional<double> phase_margin_deg;
+  };
+  auto st = std::make_shared<flags>();
   auto* cmd = app.add_subcommand("relay-design", "PI from a relay test's omega and relay-input peak (seed 1 eqs. 13, 16, 17)");
-  auto& f = st->flags;
-  f.add(*cmd, "--omega", "oscillation frequency [rad/s]");
-  f.add(*cmd, "--amplitude", "peak a of the relay input (after delay and filter)");
-  f.add(*cmd, "--relay", "relay amplitude U");
-  f.add(*cmd, "--delay", "inserted delay tau [s]");
-  f.add(*cmd, "--filter-tc", "filter time constant T_f [s] (0: no filter)");
-  f.add(*cmd, "--phase-margin", "requested phase margin [deg], in (0, 90)");
+  cmd->add_option("--omega", st->omega_rad_s, "oscillation frequency [rad/s]")->required()->check(positive_number());
+  cmd->add_option("--amplitude", st->amplitude, "peak a of the relay input (after delay and filter)")
+      ->required()
+      ->check(positive_number());
+  cmd->add_option("--relay", st->relay_amplitude, "relay amplitude U")->required()->check(positive_number());
+  cmd->add_option("--delay", st->delay_s, "inserted delay tau [s]")->required()->check(non_negative_number());
+  cmd->add_option("--filter-tc", st->filter_tc_s, "filter time constant T_f [s] (0: no filter)")
+      ->required()
+      ->check(non_negative_number());
+  add_phase_margin_flag(*cmd, st->phase_margin_deg);
   cmd->callback([st] {
-    const auto& f = st->flags;
-    const double w = f.positive("--omega"), a = f.positive("--amplitude"), u = f.positive("--relay");
-    const double tau = f.non_negative("--delay"), tf = f.non_negative("--filter-tc");
-    const double pm = f.phase_margin_deg("--phase-margin");
+    const double w = st->omega_rad_s, a = st->amplitude, u = st->relay_amplitude;
+    const double tau = st->delay_s, tf = st->filter_tc_s;
+    const double pm = *st->phase_margin_deg;
     const nyquist_point point = describing_function_point(w, a, u, tau, tf);  // seed 1 eq. 13
     const pi_design d = design_pi_from_point(point, pm * deg);                // seed 1 eqs. 16-17
     if (!d.reachable) throw no_answer("--phase-margin", unreachable_reason(point, d, pm));
@@ -106,21 +119,23 @@ void add_relay_sim(CLI::App& app) {
   auto st = std::make_shared<relay_command_state>();
   auto* cmd = app.add_subcommand("relay-sim", "Simulate the sampled relay experiment on a plant and design the PI");
   add_plant_flags(*cmd, st->plant);
-  add_relay_loop_flags(*cmd, st->flags, true);
-  st->flags.add(*cmd, "--phase-margin", "requested phase margin [deg], in (0, 90)");
-  st->flags.add(*cmd, "--estimator", "df (seed 1 eq. 13) or fourier (first harmonic, default)", "df|fourier");
-  st->flags.add(*cmd, "--record", "also write the experiment as a CSV for `analyze` (step,relay_output,relay_input,"
-                                  "loop_input,loop_output) to this path", "PATH");
-  cmd->callback([st] {
-    const auto& f = st->flags;
+  add_relay_loop_flags(*cmd, st->loop, true);
+  add_phase_margin_flag(*cmd, st->phase_margin_deg);
+  add_estimator_flag(*cmd, st->estimator, "df (seed 1 eq. 13) or fourier (first harmonic)");
+  auto record = std::make_shared<std::string>();
+  cmd->add_option("--record", *record,
+                  "also write the experiment as a CSV for `analyze` (step,relay_output,relay_input,"
+                  "loop_input,loop_output) to this path")
+      ->type_name("PATH");
+  cmd->callback([st, record] {
     const first_order_plant plant = st->plant.plant();
-    const relay_experiment_config cfg = relay_loop_config(f, true);
+    const relay_experiment_config cfg = st->loop.config();
     require_relay_plant(plant, cfg);
-    const double pm = f.phase_margin_deg("--phase-margin");
-    const nyquist_estimator est = estimator_flag(f);
-    const relay_identification id = identify_by_relay(plant, cfg, settle_rule_flag(f));
+    const double pm = *st->phase_margin_deg;
+    const nyquist_estimator est = estimator_of(st->estimator);
+    const relay_identification id = identify_by_relay(plant, cfg, st->loop.settle_rule());
     if (!id.experiment.settled) throw no_answer("relay oscillation", id.experiment.failure_reason);
-    if (f.given("--record")) write_relay_csv(f.text("--record"), record_relay_experiment(plant, cfg, id.experiment.samples_run));
+    if (!record->empty()) write_relay_csv(*record, record_relay_experiment(plant, cfg, id.experiment.samples_run));
     const relay_design_row row = design_and_verify(id, est, pm, plant);
     if (!row.design.reachable) throw no_answer("--phase-margin", unreachable_reason(id.point(est), row.design, pm));
     nlohmann::json out = identification_json(id);
@@ -137,21 +152,22 @@ void add_grid(CLI::App& app) {
   auto st = std::make_shared<relay_command_state>();
   auto* cmd = app.add_subcommand("grid", "Relay campaign: delays x phase margins (like seed 1 Tables 1-2)");
   add_plant_flags(*cmd, st->plant);
-  add_relay_loop_flags(*cmd, st->flags, false);
-  st->flags.add(*cmd, "--delays", "inserted delays M, comma-separated [samples]", "LIST");
-  st->flags.add(*cmd, "--phase-margins", "phase margins, comma-separated [deg]", "LIST");
-  st->flags.add(*cmd, "--estimator", "df or fourier (default)", "df|fourier");
-  cmd->callback([st] {
-    const auto& f = st->flags;
+  add_relay_loop_flags(*cmd, st->loop, false);
+  auto delays = std::make_shared<std::vector<int>>();
+  auto pms = std::make_shared<std::vector<double>>();
+  add_list_option(*cmd, "--delays", *delays, "inserted delays M, comma-separated [samples]")
+      ->required()
+      ->check(delay_samples());
+  add_list_option(*cmd, "--phase-margins", *pms, "phase margins, comma-separated [deg]")
+      ->required()
+      ->check(phase_margin_deg());
+  add_estimator_flag(*cmd, st->estimator, "df or fourier");
+  cmd->callback([st, delays, pms] {
     const first_order_plant plant = st->plant.plant();
-    const relay_experiment_config cfg = relay_loop_config(f, false);
+    const relay_experiment_config cfg = st->loop.config();
     require_relay_plant(plant, cfg);
-    const std::vector<int> delays = delays_flag(f);
-    const std::vector<double> pms = f.numbers("--phase-margins");
-    for (const double pm : pms)
-      if (!(pm > 0.0 && pm < 90.0)) throw bad_input("--phase-margins", "expected phase margins in (0, 90) degrees");
-    const nyquist_estimator est = estimator_flag(f);
-    const campaign_table table = run_campaign(plant, cfg, delays, pms, est, settle_rule_flag(f));
+    const nyquist_estimator est = estimator_of(st->estimator);
+    const campaign_table table = run_campaign(plant, cfg, *delays, *pms, est, st->loop.settle_rule());
     nlohmann::json rows = nlohmann::json::array();
     for (const auto& pt : table.points) {
       nlohmann::json experiment = {{"delay_samples", pt.loop_delay_samples},
@@ -186,26 +202,33 @@ void add_target(CLI::App& app) {
   auto st = std::make_shared<relay_command_state>();
   auto* cmd = app.add_subcommand("target", "Find the inserted delay whose design meets a bandwidth (seed 1 step 5)");
   add_plant_flags(*cmd, st->plant);
-  add_relay_loop_flags(*cmd, st->flags, false);
-  st->flags.add(*cmd, "--phase-margin", "requested phase margin [deg], in (0, 90)");
-  st->flags.add(*cmd, "--estimator", "df or fourier (default)", "df|fourier");
-  st->flags.add(*cmd, "--bandwidth", "required closed-loop -3 dB bandwidth [rad/s]");
-  st->flags.add(*cmd, "--min-delay-samples", "shortest delay searched (default 1)");
-  st->flags.add(*cmd, "--max-delay-samples", "longest delay searched (default 64)");
-  cmd->callback([st] {
-    const auto& f = st->flags;
+  add_relay_loop_flags(*cmd, st->loop, false);
+  add_phase_margin_flag(*cmd, st->phase_margin_deg);
+  add_estimator_flag(*cmd, st->estimator, "df or fourier");
+  struct search {
+    double bandwidth_rad_s = 0.0;
+    int min_delay_samples = 1, max_delay_samples = 64;
+  };
+  auto s = std::make_shared<search>();
+  cmd->add_option("--bandwidth", s->bandwidth_rad_s, "required closed-loop -3 dB bandwidth [rad/s]")
+      ->required()
+      ->check(positive_number());
+  cmd->add_option("--min-delay-samples", s->min_delay_samples, "shortest delay searched")
+      ->check(delay_samples())
+      ->capture_default_str();
+  cmd->add_option("--max-delay-samples", s->max_delay_samples, "longest delay searched")
+      ->check(delay_samples())
+      ->capture_default_str();
+  cmd->callback([st, s] {
     const first_order_plant plant = st->plant.plant();
-    const relay_experiment_config cfg = relay_loop_config(f, false);
+    const relay_experiment_config cfg = st->loop.config();
     require_relay_plant(plant, cfg);
-    const double pm = f.phase_margin_deg("--phase-margin");
-    const double bw = f.positive("--bandwidth");
-    auto delay_or = [&](const char* flag, int fallback) {
-      return f.given(flag) ? parse_delay_samples(flag, f.number(flag)) : fallback;
-    };
-    const int lo = delay_or("--min-delay-samples", 1), hi = delay_or("--max-delay-samples", 64);
-    if (hi < lo) throw bad_input("--max-delay-samples", "expected >= --min-delay-samples");
-    const auto est = estimator_flag(f);
-    const auto r = search_delay_for_bandwidth(plant, cfg, pm, est, bw, lo, hi, settle_rule_flag(f));
+    const double pm = *st->phase_margin_deg;
+    const double bw = s->bandwidth_rad_s;
+    const int lo = s->min_delay_samples, hi = s->max_delay_samples;
+    if (hi < lo) throw usage_error("--max-delay-samples", "expected >= --min-delay-samples");
+    const auto est = estimator_of(st->estimator);
+    const auto r = search_delay_for_bandwidth(plant, cfg, pm, est, bw, lo, hi, st->loop.settle_rule());
     if (!r.found) throw no_answer("--bandwidth", r.failure_reason);
     nlohmann::json probes = nlohmann::json::array();
     for (const auto& p : r.probes)
@@ -227,35 +250,44 @@ void add_fit(CLI::App& app) {
   auto* cmd = app.add_subcommand(
       "fit", "Fit k e^{-Ls}/(s+p) to identified points (--points) or to relay experiments on a plant (--delays)");
   add_plant_flags(*cmd, st->plant);
-  add_relay_loop_flags(*cmd, st->flags, false);
-  st->flags.add(*cmd, "--delays", "inserted delays M for simulated experiments, comma-separated [samples]", "LIST");
-  st->flags.add(*cmd, "--points", "identified points omega,magnitude,phase,omega,magnitude,phase,... [rad/s, -, rad]", "LIST");
-  st->flags.add(*cmd, "--estimator", "df or fourier (default), with --delays", "df|fourier");
-  st->flags.add(*cmd, "--tau-c", "SIMC closed-loop time constant [s] (default: the fitted dead time)");
-  cmd->callback([st] {
-    const auto& f = st->flags;
+  add_relay_loop_flags(*cmd, st->loop, false, /*required=*/false);
+  struct sources {
+    std::vector<int> delays;
+    std::vector<double> points;
+    std::optional<double> tau_c_s;
+  };
+  auto src = std::make_shared<sources>();
+  add_list_option(*cmd, "--delays", src->delays,
+                  "inserted delays M for simulated experiments, comma-separated [samples]")
+      ->check(delay_samples());
+  add_list_option(*cmd, "--points", src->points,
+                  "identified points omega,magnitude,phase,omega,magnitude,phase,... [rad/s, -, rad]")
+      ->check(finite_number());
+  add_estimator_flag(*cmd, st->estimator, "df or fourier, with --delays");
+  cmd->add_option("--tau-c", src->tau_c_s, "SIMC closed-loop time constant [s] (default: the fitted dead time)")
+      ->check(non_negative_number());
+  cmd->callback([st, src] {
     std::vector<nyquist_point> points;
     nlohmann::json out;
     std::optional<first_order_plant> plant;
     double ts = 0.0;
-    if (f.given("--points") == f.given("--delays"))
-      throw bad_input("--points/--delays", "give identified points or a plant with delays, not both or neither");
-    if (f.given("--points")) {
-      const auto v = f.numbers("--points");
+    if (src->points.empty() == src->delays.empty())
+      throw usage_error("--points/--delays", "give identified points or a plant with delays, not both or neither");
+    if (!src->points.empty()) {
+      const auto& v = src->points;
       if (v.size() % 3 != 0 || v.size() < 6)
-        throw bad_input("--points", "expected at least 2 triples omega,magnitude,phase");
+        throw usage_error("--points", "expected at least 2 triples omega,magnitude,phase");
       for (std::size_t i = 0; i < v.size(); i += 3) {
-        if (!(v[i] > 0.0) || !(v[i + 1] > 0.0)) throw bad_input("--points", "expected omega > 0 and magnitude > 0");
+        if (!(v[i] > 0.0) || !(v[i + 1] > 0.0)) throw usage_error("--points", "expected omega > 0 and magnitude > 0");
         points.push_back({v[i], v[i + 1], v[i + 2]});
       }
     } else {
       plant = st->plant.plant();
-      const relay_experiment_config cfg = relay_loop_config(f, false);
+      const relay_experiment_config cfg = st->loop.config();
       ts = cfg.sample_time_s;
-      const auto est = estimator_flag(f);
+      const auto est = estimator_of(st->estimator);
       require_relay_plant(*plant, cfg);
-      const std::vector<int> delays = delays_flag(f);
-      const auto table = run_campaign(*plant, cfg, delays, {}, est, settle_rule_flag(f));
+      const auto table = run_campaign(*plant, cfg, src->delays, {}, est, st->loop.settle_rule());
       for (const auto& pt : table.points)
         if (pt.identification.experiment.settled) points.push_back(pt.identification.point(est));
       out["estimator"] = estimator_name(est);
@@ -263,7 +295,7 @@ void add_fit(CLI::App& app) {
       relay_experiment_config critical = cfg;
       critical.loop_delay_samples = 0;
       critical.filter = loop_filter::none;
-      const auto crit = identify_by_relay(*plant, critical, settle_rule_flag(f));
+      const auto crit = identify_by_relay(*plant, critical, st->loop.settle_rule());
       if (crit.experiment.settled) {
         const pi_gains zn = ziegler_nichols_pi(crit.point(est));
         out["ziegler_nichols"] = gains_json(zn);
@@ -281,7 +313,7 @@ void add_fit(CLI::App& app) {
     out["model"] = model_json(fit);
     // The fitted dead time of sampled data includes the ZOH's T_s/2; SIMC designs
     // on it directly (no second T_s/2 is added for the achieved margin).
-    const double tau_c = f.given("--tau-c") ? f.non_negative("--tau-c") : -1.0;
+    const double tau_c = src->tau_c_s.value_or(-1.0);
     if (fit.model.dead_time_s + std::max(0.0, tau_c) > 0.0) {
       const pi_gains simc = simc_pi(fit.model, tau_c);
       out["simc"] = gains_json(simc);
@@ -303,9 +335,9 @@ void add_fit(CLI::App& app) {
 //   loop_input    what reached the plant (alias plant_input; default relay_output)
 relay_record read_relay_csv(const std::string& path) {
   std::ifstream in(path);
-  if (!in) throw bad_input("--csv", "expected a readable file, got '" + path + "'");
+  if (!in) throw usage_error("--csv", "expected a readable file, got '" + path + "'");
   std::string line;
-  if (!std::getline(in, line)) throw bad_input("--csv", "expected a header line");
+  if (!std::getline(in, line)) throw usage_error("--csv", "expected a header line");
   std::vector<std::string> names;
   {
     std::stringstream h(line);
@@ -325,7 +357,7 @@ relay_record read_relay_csv(const std::string& path) {
   const int cu = column({"relay_output"}), cef = column({"relay_input"});
   const int cy = column({"loop_output", "plant_output"}), cpu = column({"loop_input", "plant_input"});
   if (cu < 0 || cef < 0 || cy < 0)
-    throw bad_input("--csv", "expected columns relay_output, relay_input and loop_output in the header");
+    throw usage_error("--csv", "expected columns relay_output, relay_input and loop_output in the header");
   relay_record rec;
   std::size_t line_no = 1;
   while (std::getline(in, line)) {
@@ -340,12 +372,12 @@ relay_record read_relay_csv(const std::string& path) {
       char* end = nullptr;
       const double x = std::strtod(cell.c_str(), &end);
       if (cell.empty() || *end != '\0')
-        throw bad_input("--csv", "line " + std::to_string(line_no) + ": expected a number, got '" + cell + "'");
+        throw usage_error("--csv", "line " + std::to_string(line_no) + ": expected a number, got '" + cell + "'");
       v.push_back(x);
     }
     if (v.size() != names.size())
-      throw bad_input("--csv", "line " + std::to_string(line_no) + ": expected " + std::to_string(names.size()) +
-                                   " values, got " + std::to_string(v.size()));
+      throw usage_error("--csv", "line " + std::to_string(line_no) + ": expected " + std::to_string(names.size()) +
+                                     " values, got " + std::to_string(v.size()));
     rec.relay_output.push_back(v[static_cast<std::size_t>(cu)]);
     rec.relay_input.push_back(v[static_cast<std::size_t>(cef)]);
     rec.plant_output.push_back(v[static_cast<std::size_t>(cy)]);
@@ -355,33 +387,46 @@ relay_record read_relay_csv(const std::string& path) {
 }
 
 void add_analyze(CLI::App& app) {
-  auto st = std::make_shared<relay_command_state>();
+  struct flags {
+    std::string csv_path;
+    relay_analysis_options options;
+    int loop_delay_samples = 0;
+    std::string estimator = "fourier";
+    std::optional<double> phase_margin_deg;
+  };
+  auto st = std::make_shared<flags>();
+  auto& opt = st->options;
   auto* cmd = app.add_subcommand("analyze", "Analyze a recorded relay test (CSV) and design the PI");
-  auto& f = st->flags;
-  f.add(*cmd, "--csv", "recording: header with relay_output, relay_input, loop_output [, loop_input]", "PATH");
-  f.add(*cmd, "--ts", "sample time T_s > 0 [s]");
-  f.add(*cmd, "--delay-samples", "inserted loop delay M [samples] (for eq. 13)");
-  f.add(*cmd, "--filter-tc", "loop filter T_f [s] (for eq. 13; 0 or absent: none)");
-  f.add(*cmd, "--phase-margin", "requested phase margin [deg] (optional: design a PI)");
-  f.add(*cmd, "--estimator", "df or fourier (default)", "df|fourier");
-  f.add(*cmd, "--settle-tol", "cycle-to-cycle relative change counted as settled (default 0.02)");
-  f.add(*cmd, "--min-cycles", "settled cycles required (default 3)");
-  f.add(*cmd, "--max-samples", "only the first samples are searched (default 1000000)");
+  cmd->add_option("--csv", st->csv_path, "recording: header with relay_output, relay_input, loop_output [, loop_input]")
+      ->required()
+      ->type_name("PATH");
+  cmd->add_option("--ts", opt.sample_time_s, "sample time T_s > 0 [s]")->required()->check(positive_number());
+  cmd->add_option("--delay-samples", st->loop_delay_samples, "inserted loop delay M [samples] (for eq. 13)")
+      ->check(whole_number(0, 1000000000))
+      ->capture_default_str();
+  cmd->add_option("--filter-tc", opt.filter_tc_s, "loop filter T_f [s] (for eq. 13; 0: none)")
+      ->check(non_negative_number())
+      ->capture_default_str();
+  add_phase_margin_flag(*cmd, st->phase_margin_deg, /*required=*/false);
+  cmd->get_option("--phase-margin")->description("requested phase margin [deg], in (0, 90) (optional: design a PI)");
+  add_estimator_flag(*cmd, st->estimator, "df or fourier");
+  cmd->add_option("--settle-tol", opt.settle_rel_tol, "cycle-to-cycle relative change counted as settled")
+      ->check(positive_number())
+      ->capture_default_str();
+  cmd->add_option("--min-cycles", opt.min_clean_cycles, "settled cycles required")
+      ->check(whole_number(1, 1000000000))
+      ->capture_default_str();
+  cmd->add_option("--max-samples", opt.max_samples, "only the first samples are searched")
+      ->check(whole_number(0, 1000000000))
+      ->capture_default_str();
   cmd->callback([st] {
-    const auto& f = st->flags;
-    relay_analysis_options opt;
-    opt.sample_time_s = f.positive("--ts");
-    opt.loop_delay_s = f.whole_or("--delay-samples", 0) * opt.sample_time_s;
-    opt.filter_tc_s = f.given("--filter-tc") ? f.non_negative("--filter-tc") : 0.0;
-    if (f.given("--settle-tol")) opt.settle_rel_tol = f.positive("--settle-tol");
-    opt.min_clean_cycles = f.whole_or("--min-cycles", 3);
-    if (opt.min_clean_cycles < 1) throw bad_input("--min-cycles", "expected >= 1");
-    opt.max_samples = static_cast<std::size_t>(f.whole_or("--max-samples", 1000000));
-    const auto est = estimator_flag(f);
-    const bool design = f.given("--phase-margin");
-    const double pm = design ? f.phase_margin_deg("--phase-margin") : 0.0;
-    const relay_analysis a = analyze_relay_record(read_relay_csv(f.text("--csv")), opt);
-    if (a.failure == relay_failure::bad_record) throw bad_input("--csv", a.failure_reason);
+    relay_analysis_options opt = st->options;
+    opt.loop_delay_s = st->loop_delay_samples * opt.sample_time_s;
+    const auto est = estimator_of(st->estimator);
+    const bool design = st->phase_margin_deg.has_value();
+    const double pm = st->phase_margin_deg.value_or(0.0);
+    const relay_analysis a = analyze_relay_record(read_relay_csv(st->csv_path), opt);
+    if (a.failure == relay_failure::bad_record) throw usage_error("--csv", a.failure_reason);
     if (!a.ok()) {
       // The analysis names its own subject ("cycles: ...", "oscillation: ...").
       const auto colon = a.failure_reason.find(": ");

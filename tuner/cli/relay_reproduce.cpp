@@ -5,8 +5,9 @@
 // from the library. Columns follow the paper's own conventions (see the errata
 // lines) so that the reproduction is exact where it can be; the extra columns
 // give the corrected design (first-harmonic estimate) and the achieved margins.
+#include <fmt/core.h>
+
 #include <cmath>
-#include <cstdio>
 #include <numbers>
 #include <string>
 #include <vector>
@@ -33,14 +34,6 @@ nlohmann::json cell(const nlohmann::json& paper, double computed) {
 nlohmann::json cell(const nlohmann::json& paper, const std::optional<double>& computed) {
   return cell(paper, computed ? *computed : std::nan(""));
 }
-
-template <class... Numbers>
-std::string fmt(const char* f, Numbers... values) {
-  char buf[400];
-  std::snprintf(buf, sizeof buf, f, values...);
-  return buf;
-}
-
 
 relay_identification seed_experiment(int delay_samples) {
   const auto cfg = seed1::relay_config(delay_samples);
@@ -116,15 +109,17 @@ nlohmann::json table1() {
     rows.push_back(row);
   }
   auto errata = common_errata();
-  errata.insert(errata.begin(),
-                fmt("the printed A_omega is 4/pi times eq. 13 (computed A_omega likewise) and %.2f to %.2f times the "
-                    "true gain of the sampled plant at omega",
-                    ratio_min, ratio_max));
-  errata.insert(errata.begin() + 1,
-                fmt("periods 16..46 samples come from a discrete loop: ZOH plant, no extra dead time, Tustin filter, "
-                    "relay from rest; phi_omega is eq. 13's, up to %.3f rad from the sampled plant's true phase "
-                    "(eq. 13 ignores the ZOH's half sample)",
-                    worst_df_phase));
+  errata.insert(
+      errata.begin(),
+      fmt::format("the printed A_omega is 4/pi times eq. 13 (computed A_omega likewise) and {:.2f} to {:.2f} times the "
+                  "true gain of the sampled plant at omega",
+                  ratio_min, ratio_max));
+  errata.insert(
+      errata.begin() + 1,
+      fmt::format("periods 16..46 samples come from a discrete loop: ZOH plant, no extra dead time, Tustin filter, "
+                  "relay from rest; phi_omega is eq. 13's, up to {:.3f} rad from the sampled plant's true phase "
+                  "(eq. 13 ignores the ZOH's half sample)",
+                  worst_df_phase));
   return {{"columns",
            {"tau_us", "period_samples", "omega_hz", "A_omega", "phi_omega_rad", "omega_n_hz", "zeta", "Ki_printed", "Kp",
             "achieved_pm_deg", "Kp_fourier", "Ki_fourier", "achieved_pm_deg_fourier"}},
@@ -163,7 +158,7 @@ nlohmann::json table2() {
 nlohmann::json reproduce_seed1(const std::string& table) {
   if (table == "seed1-table1") return table1();
   if (table == "seed1-table2") return table2();
-  throw bad_input("table", "expected seed1-table1 or seed1-table2, got '" + table + "'");
+  throw usage_error("table", "expected seed1-table1 or seed1-table2, got '" + table + "'");
 }
 
 }  // namespace relayrig::tuner::cli

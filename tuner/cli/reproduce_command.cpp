@@ -1,8 +1,9 @@
 // tuner reproduce TABLE [--text]: a seed paper's table, printed value beside the
 // value this library computes, and the errata that explain the differences.
+#include <fmt/core.h>
+
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 #include <string>
 #include <vector>
 
@@ -14,11 +15,7 @@ namespace {
 
 std::string cell_text(const nlohmann::json& v) {
   if (v.is_null()) return "-";
-  if (v.is_number()) {
-    char buf[32];
-    std::snprintf(buf, sizeof buf, "%.6g", v.get<double>());
-    return buf;
-  }
+  if (v.is_number()) return fmt::format("{:.6g}", v.get<double>());
   if (v.is_string()) return v.get<std::string>();
   return v.dump();
 }
@@ -52,18 +49,18 @@ void print_text(const std::string& name, const nlohmann::json& table) {
   auto print_line = [&](const std::vector<std::string>& line) {
     std::string out;
     for (std::size_t i = 0; i < line.size(); ++i) out += "| " + line[i] + std::string(width[i] - line[i].size() + 1, ' ');
-    std::printf("%s|\n", out.c_str());
+    fmt::print("{}|\n", out);
   };
-  std::printf("%s\n", name.c_str());
+  fmt::print("{}\n", name);
   print_line(columns);
   std::string rule;
   for (std::size_t i = 0; i < columns.size(); ++i) rule += "|" + std::string(width[i] + 2, '-');
-  std::printf("%s|\n", rule.c_str());
+  fmt::print("{}|\n", rule);
   for (const auto& line : cells) print_line(line);
-  std::printf("\ncells: paper / computed (computed - paper)\n");
+  fmt::print("\ncells: paper / computed (computed - paper)\n");
   if (table.contains("errata")) {
-    std::printf("errata:\n");
-    for (const auto& e : table.at("errata")) std::printf("- %s\n", e.get<std::string>().c_str());
+    fmt::print("errata:\n");
+    for (const auto& e : table.at("errata")) fmt::print("- {}\n", e.get<std::string>());
   }
 }
 
@@ -84,7 +81,7 @@ void add_reproduce_command(CLI::App& app) {
     else if (table.rfind("seed2-", 0) == 0)
       result = reproduce_seed2(table);
     else
-      throw bad_input("table", "expected seed1-table1|seed1-table2|seed2-table1..seed2-table4, got '" + table + "'");
+      throw usage_error("table", "expected seed1-table1|seed1-table2|seed2-table1..seed2-table4, got '" + table + "'");
     if (text)
       print_text(table, result);
     else
