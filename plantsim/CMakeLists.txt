@@ -5,8 +5,7 @@ add_library(relayrig_plantsim STATIC
   executive.cpp offline_runs.cpp cli.cpp run.cpp)
 target_include_directories(relayrig_plantsim PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(relayrig_plantsim PUBLIC relayrig_control relayrig_bus relayrig_realtime relayrig_lcmtypes
-                      Eigen3::Eigen nlohmann_json::nlohmann_json
-                      PRIVATE CLI11::CLI11)
+                      relayrig_cli Eigen3::Eigen nlohmann_json::nlohmann_json)
 # Fallback location of the presets when the executable runs outside a build tree.
 target_compile_definitions(relayrig_plantsim PRIVATE
   RELAYRIG_PLANTSIM_SOURCE_PRESET_DIR="${CMAKE_CURRENT_SOURCE_DIR}/presets")

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
 
 #include "bus/codec.hpp"
 #include "bus/contract.hpp"
@@ -95,9 +96,8 @@ struct plant_report {
 }  // namespace
 
 struct plant_process::impl {
-  impl(const run_options& o, std::ostream& err)
+  explicit impl(const run_options& o)
       : o_(o),
-        err_(err),
         bus_(o.lcm_url),
         hk_bus_(o.lcm_url),
         ex_(o.config, o.seed),
@@ -289,17 +289,17 @@ struct plant_process::impl {
     link_unexpected_ = st.unexpected;
   }
 
+  // At setup, before the first period: the only place of the run that logs.
   void setup_realtime() {
     if (prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL) != 0)
-      err_ << "warning: PR_SET_TIMERSLACK refused (" << std::strerror(errno) << "): wake-ups ~50 us late\n";
+      spdlog::warn("PR_SET_TIMERSLACK refused ({}): wake-ups ~50 us late", std::strerror(errno));
     if (o_.lock_memory && mlockall(MCL_CURRENT | MCL_FUTURE) != 0)
-      err_ << "warning: mlockall refused (" << std::strerror(errno) << "): page faults may delay periods\n";
+      spdlog::warn("mlockall refused ({}): page faults may delay periods", std::strerror(errno));
     if (o_.rt_priority > 0) {
       sched_param sp{};
       sp.sched_priority = o_.rt_priority;
       if (sched_setscheduler(0, SCHED_FIFO, &sp) != 0)
-        err_ << "warning: SCHED_FIFO priority " << o_.rt_priority << " refused (" << std::strerror(errno)
-             << "): running SCHED_OTHER\n";
+        spdlog::warn("SCHED_FIFO priority {} refused ({}): running SCHED_OTHER", o_.rt_priority, std::strerror(errno));
       else
         rt_granted_ = true;
     }
@@ -557,7 +557,6 @@ struct plant_process::impl {
   }
 
   run_options o_;
-  std::ostream& err_;
   bus::lcm_bus bus_;     // real-time thread: sensors and actuation only
   bus::lcm_bus hk_bus_;  // housekeeping thread: scenario, status, truth, heartbeat
   plant_executive ex_;
@@ -591,7 +590,7 @@ struct plant_process::impl {
   std::optional<lockstep_session<phase_sensors_t, phase_actuation_t>> phase_session_;
 };
 
-plant_process::plant_process(const run_options& o, std::ostream& err) : impl_(std::make_unique<impl>(o, err)) {}
+plant_process::plant_process(const run_options& o) : impl_(std::make_unique<impl>(o)) {}
 plant_process::~plant_process() { impl_->stop_housekeeping(); }
 int plant_process::run(std::ostream& out) { return impl_->run(out); }
 void plant_process::start_housekeeping() { impl_->start_housekeeping(); }
@@ -601,14 +600,9 @@ void plant_process::lockstep_step() { impl_->lockstep_step(); }
 void plant_process::end_lockstep() { impl_->end_lockstep(); }
 std::int64_t plant_process::steps_done() const { return impl_->steps_done(); }
 
-int run_plant(const run_options& o, std::ostream& out, std::ostream& err) {
-  try {
-    plant_process p(o, err);
-    return p.run(out);
-  } catch (const bus::bus_error& e) {
-    err << "error: " << e.what() << "\n";
-    return 2;
-  }
+int run_plant(const run_options& o, std::ostream& out) {
+  plant_process p(o);
+  return p.run(out);
 }
 
 }  // namespace relayrig::plantsim

@@ -49,8 +49,10 @@ struct run_options {
 /// heartbeat and ground truth. They meet in wait-free queues.
 class plant_process {
  public:
-  plant_process(const run_options& o, std::ostream& err);  // opens two LCM instances on o.lcm_url
-  ~plant_process();                                         // stops the housekeeping thread
+  // Opens two LCM instances on o.lcm_url (bus::bus_error when LCM refuses it);
+  // warnings at realtime setup go to spdlog.
+  explicit plant_process(const run_options& o);
+  ~plant_process();  // stops the housekeeping thread
   plant_process(const plant_process&) = delete;
   plant_process& operator=(const plant_process&) = delete;
 
@@ -74,7 +76,7 @@ class plant_process {
 };
 
 /// Runs until `steps` are done or *stop; prints the JSON summary on `out`.
-/// Returns the process exit code.
-int run_plant(const run_options& o, std::ostream& out, std::ostream& err);
+/// Returns the process exit code; throws bus::bus_error when LCM refuses o.lcm_url.
+int run_plant(const run_options& o, std::ostream& out);
 
 }  // namespace relayrig::plantsim

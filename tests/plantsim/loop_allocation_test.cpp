@@ -7,6 +7,8 @@
 // namespace); the housekeeping thread meanwhile publishes status, heartbeat
 // and ground truth, and may allocate.
 #include <gtest/gtest.h>
+#include <spdlog/sinks/ostream_sink.h>
+#include <spdlog/spdlog.h>
 
 #include <atomic>
 #include <chrono>
@@ -39,8 +41,10 @@ void expect_loop_body_allocates_nothing(const std::string& preset, const std::st
   o.rig_id = rig_id;
   o.lcm_url = kUrl;
   o.timeout_us = 200000;  // a generous bound: this test is about allocations, not speed
-  std::ostringstream err;
-  plant_process plant(o, err);
+  std::ostringstream log;  // what the plant process logs (it should log nothing in lockstep)
+  spdlog::set_default_logger(
+      std::make_shared<spdlog::logger>("plantsim", std::make_shared<spdlog::sinks::ostream_sink_mt>(log)));
+  plant_process plant(o);
   plant.start_housekeeping();
   plant.begin_lockstep();
   for (int k = 0; k < 2000; ++k) plant.lockstep_step();  // warm: every lazy first use done
@@ -81,7 +85,7 @@ void expect_loop_body_allocates_nothing(const std::string& preset, const std::st
   controller.join();
   EXPECT_GE(plant.steps_done(), 22000);
   EXPECT_EQ(allocations, 0);
-  EXPECT_EQ(err.str(), "");
+  EXPECT_EQ(log.str(), "");
 }
 
 TEST(PlantLoopAllocations, DrivePresetLockstepBodyAllocatesNothing) {
