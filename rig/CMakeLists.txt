@@ -8,4 +8,4 @@ target_link_libraries(relayrig_rig PUBLIC relayrig_bus relayrig_tuner relayrig_s
 add_executable(rig cli/main.cpp cli/ctrl_command.cpp cli/tune_command.cpp cli/dashboard_commands.cpp cli/runs_command.cpp
                    cli/bridge_command.cpp)
 target_link_libraries(rig PRIVATE relayrig_rig relayrig_dashboard relayrig_firmware_service relayrig_fwlink_host
-                                  CLI11::CLI11)
+                                  relayrig_cli)

@@ -1,9 +1,10 @@
 // rig ctrl: the emulated DSP firmware on the bus, as a user starts it. The
 // service itself lives beside the firmware (firmware/service.hpp); this is only
 // its command line.
-#include <cstdio>
+#include <fmt/core.h>
 
 #include "bus/contract.hpp"
+#include "cli/entry.hpp"
 #include "firmware/service.hpp"
 #include "rig/cli/commands.hpp"
 
@@ -36,14 +37,13 @@ void add_ctrl_command(CLI::App& app, const std::atomic<bool>& stop) {
                 "the plant is paced by the wall clock: answer the newest sensors, skip lost steps");
   cmd->callback([ctrl, &stop] {
     if (!bus::valid_rig_id(ctrl->rig_id))
-      throw CLI::ValidationError("--rig-id", "expected 1-32 characters of [A-Za-z0-9_-], got '" + ctrl->rig_id + "'");
+      throw relayrig::cli::usage_error("--rig-id",
+                                       "expected 1-32 characters of [A-Za-z0-9_-], got '" + ctrl->rig_id + "'");
     const auto s = firmware::run_service(*ctrl, stop);
-    std::printf(
-        "{\"steps\":%lld,\"resent\":%lld,\"ahead\":%lld,\"commands\":%lld,\"refused\":%lld,\"record_blocks\":%lld,"
-        "\"rejected_messages\":%lld,\"lease_lapses\":%lld}\n",
-        static_cast<long long>(s.steps), static_cast<long long>(s.resent), static_cast<long long>(s.ahead),
-        static_cast<long long>(s.commands), static_cast<long long>(s.refused), static_cast<long long>(s.record_blocks),
-        static_cast<long long>(s.rejected_messages), static_cast<long long>(s.lease_lapses));
+    fmt::print(
+        "{{\"steps\":{},\"resent\":{},\"ahead\":{},\"commands\":{},\"refused\":{},\"record_blocks\":{},"
+        "\"rejected_messages\":{},\"lease_lapses\":{}}}\n",
+        s.steps, s.resent, s.ahead, s.commands, s.refused, s.record_blocks, s.rejected_messages, s.lease_lapses);
   });
 }
 
