@@ -72,14 +72,14 @@ std::string message_of(const CLI::App& app, const CLI::ParseError& e) {
 }  // namespace
 
 int run(CLI::App& app, int argc, const char* const* argv, std::ostream& out, std::ostream& err) {
-  std::string level_name = "info";
-  app.add_option("--log-level", level_name, "log messages on stderr at this level and above")
+  auto level_name = std::make_shared<std::string>("info");  // outlives run() with the app's callback
+  app.add_option("--log-level", *level_name, "log messages on stderr at this level and above")
       ->check(CLI::IsMember(kLogLevels))
       ->capture_default_str();
   fall_through(app);  // --log-level is accepted after the subcommand too
   use_stderr_logger(std::filesystem::path(argv[0]).filename().string(), spdlog::level::info);
   app.parse_complete_callback(
-      [&app, &level_name] { use_stderr_logger(program_name(app), spdlog::level::from_str(level_name)); });
+      [&app, level_name] { use_stderr_logger(program_name(app), spdlog::level::from_str(*level_name)); });
   try {
     app.parse(argc, argv);
     return kSuccess;

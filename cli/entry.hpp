@@ -41,8 +41,9 @@ class no_answer : public std::runtime_error {
 /// also accepted after the subcommand), parses argv, sets up the stderr logger
 /// named after the program and its subcommand ("rig ctrl: [warning] ..."),
 /// runs the callbacks and returns the exit code. Help goes to `out`, the error
-/// line to `err`. run() owns the app's parse-complete callback (it sets up the
-/// logger there, before any subcommand's callback runs). Not real-time.
+/// line to `err`. Call it once per app: it owns the app's parse-complete
+/// callback (the logger is set up there, before any subcommand's callback
+/// runs). Not real-time.
 int run(CLI::App& app, int argc, const char* const* argv, std::ostream& out = std::cout,
         std::ostream& err = std::cerr);
 

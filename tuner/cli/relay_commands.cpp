@@ -87,7 +87,7 @@ void write_relay_csv(const std::string& path, const relay_record& rec) {
 
 void add_relay_design(CLI::App& app) {
   struct flags {
-    double omega_rad_s, amplitude, relay_amplitude, delay_s, filter_tc_s;
+    double omega_rad_s = 0.0, amplitude = 0.0, relay_amplitude = 0.0, delay_s = 0.0, filter_tc_s = 0.0;
     std::optional<double> phase_margin_deg;
   };
   auto st = std::make_shared<flags>();
