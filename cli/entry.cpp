@@ -85,6 +85,8 @@ int run(CLI::App& app, int argc, const char* const* argv, std::ostream& out, std
     return kSuccess;
   } catch (const CLI::Success& e) {  // --help, --help-all
     return app.exit(e, out, err);
+  } catch (const CLI::RuntimeError& e) {  // the command printed its outcome and chose its code
+    return e.get_exit_code();
   } catch (const CLI::ParseError& e) {
     err << "error: " << message_of(app, e) << "\n";
     return kBadInput;

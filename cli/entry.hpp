@@ -6,6 +6,8 @@
 //   2  bad input: a CLI11 parse or validation error, or a usage_error thrown by a callback
 //   3  the question was well posed but has no answer (no_answer: relay not settled, margin unreachable)
 //   1  any other failure
+// A command that has printed its own outcome may end with a code of its own by
+// throwing CLI::RuntimeError(code) (rig tune, stopped by a signal: 130).
 // Every failure prints one line "error: <flag>: <what was expected>" on stderr;
 // stdout carries only the command's JSON. Logging goes through spdlog to stderr,
 // at the level of --log-level, which run() registers on the app.

@@ -22,7 +22,7 @@ struct outcome {
 };
 
 // A program "probe" with one subcommand "go": --gain (required, > 0),
-// --samples (whole, 1..100) and --fail none|usage|no-answer|other; "go" logs
+// --samples (whole, 1..100) and --fail none|usage|no-answer|other|stopped; "go" logs
 // one line at each of info and warn and prints {"ok":true} on `out`.
 outcome probe(std::vector<std::string> args) {
   CLI::App app{"probe", "probe"};
@@ -33,7 +33,7 @@ outcome probe(std::vector<std::string> args) {
   std::string fail = "none";
   go->add_option("--gain", gain, "gain")->required()->check(positive_number());
   go->add_option("--samples", samples, "samples")->check(whole_number(1, 100));
-  go->add_option("--fail", fail, "how to fail")->check(CLI::IsMember({"none", "usage", "no-answer", "other"}));
+  go->add_option("--fail", fail, "how to fail")->check(CLI::IsMember({"none", "usage", "no-answer", "other", "stopped"}));
   app.add_subcommand("stay", "do nothing");
   std::ostringstream out, err;
   go->callback([&] {
@@ -42,6 +42,7 @@ outcome probe(std::vector<std::string> args) {
     if (fail == "usage") throw usage_error("--gain", "expected a gain the plant can take");
     if (fail == "no-answer") throw no_answer("relay oscillation", "not settled");
     if (fail == "other") throw std::runtime_error("disk full");
+    if (fail == "stopped") throw CLI::RuntimeError(130);
     out << "{\"ok\":true}\n";
   });
   args.insert(args.begin(), "build/bin/probe");
@@ -98,6 +99,12 @@ TEST(CliEntry, CallbackFailuresMapToOneExitCodeRule) {
   expect_error(probe({"go", "--gain", "1", "--log-level", "off", "--fail", "no-answer"}), 3,
                "relay oscillation: not settled");
   expect_error(probe({"go", "--gain", "1", "--log-level", "off", "--fail", "other"}), 1, "disk full");
+}
+
+TEST(CliEntry, ACommandThatPrintedItsOutcomeEndsWithTheCodeItChose) {
+  const auto r = probe({"go", "--gain", "1", "--log-level", "off", "--fail", "stopped"});
+  EXPECT_EQ(r.code, 130);
+  EXPECT_EQ(r.err, "");
 }
 
 TEST(CliEntry, BadLogLevelExitsTwoNamingTheFlag) {
