@@ -66,6 +66,13 @@ std::string message_of(const CLI::App& app, const CLI::ParseError& e) {
     const std::vector<std::string> extras = app.remaining(/*recurse=*/true);  // in the order given
     if (!extras.empty()) return fmt::format("{}: unexpected argument (see --help)", fmt::join(extras, " "));
   }
+  if (dynamic_cast<const CLI::ConversionError*>(&e)) {  // "Could not convert: --delays = a"
+    const std::string prefix = "Could not convert: ";
+    const auto eq = what.find(" = ");
+    if (what.rfind(prefix, 0) == 0 && eq != std::string::npos)
+      return fmt::format("{}: expected a value of the option's type (see --help), got '{}'",
+                         what.substr(prefix.size(), eq - prefix.size()), what.substr(eq + 3));
+  }
   return what;
 }
 

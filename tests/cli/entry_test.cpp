@@ -31,6 +31,8 @@ outcome probe(std::vector<std::string> args) {
   double gain = 0;
   int samples = 1;
   std::string fail = "none";
+  std::vector<int> delays;
+  go->add_option("--delays", delays, "delays")->delimiter(',');
   go->add_option("--gain", gain, "gain")->required()->check(positive_number());
   go->add_option("--samples", samples, "samples")->check(whole_number(1, 100));
   go->add_option("--fail", fail, "how to fail")->check(CLI::IsMember({"none", "usage", "no-answer", "other", "stopped"}));
@@ -85,6 +87,12 @@ TEST(CliEntry, BadValuesExitTwoNamingTheFlagAndTheValue) {
   EXPECT_EQ(member.code, 2);
   EXPECT_EQ(member.err.rfind("error: --fail: ", 0), 0u) << member.err;
   EXPECT_NE(member.err.find("loudly"), std::string::npos) << member.err;
+}
+
+// A value CLI11 cannot convert to the option's type (no validator ran) is named the same way.
+TEST(CliEntry, UnconvertibleValuesExitTwoNamingTheFlagAndTheValue) {
+  expect_error(probe({"go", "--gain", "1", "--delays", "1,a"}), 2,
+               "--delays: expected a value of the option's type (see --help), got '1,a'");
 }
 
 TEST(CliEntry, MissingFlagsSubcommandsAndStrayArgumentsExitTwoInTheSameForm) {
