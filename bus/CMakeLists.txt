@@ -2,4 +2,4 @@
 # codec, the LCM owner and the lockstep exchange.
 add_library(relayrig_bus STATIC contract.cpp lcm_bus.cpp heartbeat.cpp)
 target_include_directories(relayrig_bus PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(relayrig_bus PUBLIC relayrig_lcmtypes lcm::lcm)
+target_link_libraries(relayrig_bus PUBLIC relayrig_lcmtypes relayrig_realtime lcm::lcm)

@@ -13,9 +13,11 @@ bool valid_rig_id(std::string_view id) {
   return true;
 }
 
+std::string any_rig_channel(std::string_view name) { return "RIG\\.[A-Za-z0-9_-]+\\." + std::string(name); }
+
 std::string channel(std::string_view rig_id, std::string_view name) {
   if (!valid_rig_id(rig_id))
-    throw std::invalid_argument("rig id: expected 1-32 characters of [A-Za-z0-9_-], got '" + std::string(rig_id) + "'");
+    throw std::invalid_argument("rig id: " + rig_id_expectation(rig_id));
   std::string c = "RIG.";
   c.append(rig_id).append(".").append(name);
   return c;

@@ -50,6 +50,16 @@ inline constexpr std::string_view kHeartbeat = "HEARTBEAT";          // heartbea
 // channel name (LCM channels are at most 63 characters) and a URL path.
 bool valid_rig_id(std::string_view rig_id);
 
+// What a bad rig id is told: "expected 1-32 characters of [A-Za-z0-9_-], got '<id>'".
+// Inline, so that the firmware link's host side (no liblcm) words it the same way.
+inline std::string rig_id_expectation(std::string_view rig_id) {
+  return "expected 1-32 characters of [A-Za-z0-9_-], got '" + std::string(rig_id) + "'";
+}
+
+// The regular expression of channel `name` on every rig ("RIG\\.[A-Za-z0-9_-]+\\.<name>"),
+// for subscribe_matching.
+std::string any_rig_channel(std::string_view name);
+
 // "RIG.<rig_id>.<name>"; throws std::invalid_argument naming the rig id if invalid.
 std::string channel(std::string_view rig_id, std::string_view name);
 

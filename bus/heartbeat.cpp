@@ -3,13 +3,10 @@
 #include <unistd.h>
 
 #include "bus/contract.hpp"
+#include "realtime/clock.hpp"
 
 namespace relayrig::bus {
 namespace {
-std::int64_t wall_utime() {
-  return std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::system_clock::now().time_since_epoch())
-      .count();
-}
 std::string host_name() {
   char buf[256] = {};
   if (gethostname(buf, sizeof buf - 1) != 0) return "unknown";
@@ -36,13 +33,13 @@ void heartbeat_publisher::poll(const std::string& state) {
 void heartbeat_publisher::publish(const std::string& state) {
   last_ = std::chrono::steady_clock::now();
   sent_ = true;
-  msg_.utime = wall_utime();
+  msg_.utime = realtime::wall_utime();
   msg_.state = state;
   bus_.publish(channel_, msg_);
 }
 
 heartbeat_monitor::heartbeat_monitor(lcm_bus& bus) {
-  bus.subscribe_matching<heartbeat_t>("RIG\\.[A-Za-z0-9_-]+\\.HEARTBEAT",
+  bus.subscribe_matching<heartbeat_t>(bus::any_rig_channel(bus::channel_name::kHeartbeat),
                                       [this](const heartbeat_t& hb, const message_info& info) { on_heartbeat(hb, info); });
 }
 

@@ -10,4 +10,4 @@ target_link_libraries(relayrig_dashboard_frames PUBLIC relayrig_lcmtypes nlohman
 add_library(relayrig_dashboard STATIC backend.cpp)
 target_include_directories(relayrig_dashboard PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(relayrig_dashboard PUBLIC relayrig_dashboard_frames relayrig_rig relayrig_store relayrig_bus
-                      PRIVATE relayrig_web)
+                      PRIVATE relayrig_web spdlog::spdlog)

@@ -3,9 +3,12 @@
 #include <chrono>
 #include <cstdio>
 
+#include <spdlog/spdlog.h>
+
 #include "bus/contract.hpp"
 #include "bus/heartbeat.hpp"
 #include "bus/lcm_bus.hpp"
+#include "realtime/clock.hpp"
 #include "relayrig/ctrl_ack_t.hpp"
 #include "relayrig/ctrl_command_t.hpp"
 #include "relayrig/ground_truth_t.hpp"
@@ -21,11 +24,11 @@ namespace {
 
 using json = nlohmann::json;
 using namespace std::chrono;
+namespace ch = bus::channel_name;
+std::string every_rig(std::string_view name) { return bus::any_rig_channel(name); }
 
 web::http_reply reply(int status, const json& body) { return {status, body.dump(), "application/json"}; }
 web::http_reply error_reply(int status, const std::string& what) { return {status, web::json_error(what), "application/json"}; }
-
-std::int64_t wall_utime() { return duration_cast<microseconds>(system_clock::now().time_since_epoch()).count(); }
 
 constexpr const char* kVersion = "relayrig 0.1.0";
 
@@ -125,8 +128,10 @@ std::string backend::start_campaign(const rig::campaign_request& request) {
   campaigns_[request.rig_id] = std::thread([this, request, id] {
     rig::campaign_observer obs;  // events and scope reach the browsers through the bus listener
     const auto out = rig::run_campaign(request, options_.lcm_url, &store_, obs, stop_, id);
-    std::fprintf(stderr, "rig: campaign %s on %s %s%s%s\n", id.c_str(), request.rig_id.c_str(), out.status.c_str(),
-                 out.error.empty() ? "" : ": ", out.error.c_str());
+    if (out.error.empty())
+      spdlog::info("campaign {} on {} {}", id, request.rig_id, out.status);
+    else
+      spdlog::warn("campaign {} on {} {}: {}", id, request.rig_id, out.status, out.error);
     std::lock_guard l(mutex_);
     running_[request.rig_id] = false;
   });
@@ -179,7 +184,10 @@ void backend::listen_bus() {
   bus::heartbeat_monitor monitor(lcm);
   auto remember_loop = [&loops_by_request](const char* channel, std::int64_t request_id, std::int8_t loop) {
     auto& recent = loops_by_request[std::string(bus::rig_id_of_channel(channel))];
-    if (!recent.empty() && recent.back().first == request_id) return;  // a repeat (lease renewal, acknowledgement)
+    // A repeat (a lease renewal, an acknowledgement) is not a new entry, wherever it is in the list: late
+    // acknowledgements of one command alternating with the next command's must not push the newest out.
+    for (const auto& [request, code] : recent)
+      if (request == request_id) return;
     if (recent.size() >= 8) recent.erase(recent.begin());
     recent.emplace_back(request_id, loop);
   };
@@ -188,22 +196,23 @@ void backend::listen_bus() {
   // thread, so the first record block may arrive before the acknowledgement; the
   // command always comes before both.
   lcm.subscribe_matching<ctrl_command_t>(
-      "RIG\\.[A-Za-z0-9_-]+\\.CTRL_CMD", [remember_loop](const ctrl_command_t& c, const bus::message_info& info) {
+      every_rig(ch::kCtrlCommand), [remember_loop](const ctrl_command_t& c, const bus::message_info& info) {
         remember_loop(info.channel, c.request_id, c.loop);
       });
   lcm.subscribe_matching<ctrl_ack_t>(
-      "RIG\\.[A-Za-z0-9_-]+\\.CTRL_ACK", [remember_loop](const ctrl_ack_t& a, const bus::message_info& info) {
+      every_rig(ch::kCtrlAck), [remember_loop](const ctrl_ack_t& a, const bus::message_info& info) {
         if (a.accepted) remember_loop(info.channel, a.request_id, a.applied.loop);
       });
-  lcm.subscribe_matching<tuning_event_t>("RIG\\.[A-Za-z0-9_-]+\\.EVENTS", [this](const tuning_event_t& e, const bus::message_info&) {
-    broadcast(frames::event(e, run_of_campaign(e.campaign_id)));
-  });
+  lcm.subscribe_matching<tuning_event_t>(
+      every_rig(ch::kEvents), [this](const tuning_event_t& e, const bus::message_info&) {
+        broadcast(frames::event(e, run_of_campaign(e.campaign_id)));
+      });
   lcm.subscribe_matching<plant_status_t>(
-      "RIG\\.[A-Za-z0-9_-]+\\.PLANT_STATUS", [this](const plant_status_t& s, const bus::message_info& info) {
+      every_rig(ch::kPlantStatus), [this](const plant_status_t& s, const bus::message_info& info) {
         broadcast(frames::status(bus::rig_id_of_channel(info.channel), s));
       });
   lcm.subscribe_matching<test_record_t>(
-      "RIG\\.[A-Za-z0-9_-]+\\.RECORD", [this, &loops_by_request](const test_record_t& r, const bus::message_info& info) {
+      every_rig(ch::kTestRecord), [this, &loops_by_request](const test_record_t& r, const bus::message_info& info) {
         if (r.count < 1 || r.count > 64) return;
         const std::string_view rig_id = bus::rig_id_of_channel(info.channel);
         std::string_view loop;
@@ -213,7 +222,7 @@ void backend::listen_bus() {
         broadcast(frames::scope(rig_id, r, loop));
       });
   lcm.subscribe_matching<ground_truth_t>(
-      "RIG\\.[A-Za-z0-9_-]+\\.GROUND_TRUTH", [this](const ground_truth_t& g, const bus::message_info& info) {
+      every_rig(ch::kGroundTruth), [this](const ground_truth_t& g, const bus::message_info& info) {
         std::lock_guard lock(mutex_);
         auto& f = plants_[std::string(bus::rig_id_of_channel(info.channel))];
         f.preset = g.preset;
@@ -228,7 +237,7 @@ void backend::listen_bus() {
     if (now - last_rigs < seconds(1)) continue;
     last_rigs = now;
     std::vector<rig_seen> rigs;
-    const std::int64_t t = wall_utime();
+    const std::int64_t t = realtime::wall_utime();
     {
       std::lock_guard lock(mutex_);
       for (const auto& [key, p] : monitor.peers()) {
@@ -242,7 +251,7 @@ void backend::listen_bus() {
         rigs.push_back(std::move(seen));
       }
       for (; problems_reported < monitor.problems().size(); ++problems_reported)
-        std::fprintf(stderr, "rig: %s\n", monitor.problems()[problems_reported].c_str());
+        spdlog::warn("{}", monitor.problems()[problems_reported]);
       rigs_ = rigs;
       // What each rig's controller says it steps (a real bench has no ground truth).
       for (const auto& [key, p] : monitor.peers())

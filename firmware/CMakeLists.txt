@@ -7,4 +7,4 @@ target_include_directories(relayrig_firmware PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(relayrig_firmware PUBLIC relayrig_control relayrig_lcmtypes)
 
 add_library(relayrig_firmware_service STATIC service.cpp)
-target_link_libraries(relayrig_firmware_service PUBLIC relayrig_firmware relayrig_bus relayrig_realtime)
+target_link_libraries(relayrig_firmware_service PUBLIC relayrig_firmware relayrig_bus relayrig_realtime spdlog::spdlog)

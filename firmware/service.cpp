@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <limits>
 #include <thread>
+#include <spdlog/spdlog.h>
 
 #include "bus/contract.hpp"
 #include "bus/heartbeat.hpp"
@@ -95,8 +96,7 @@ service_summary run_service(const service_options& opt, const std::atomic<bool>&
         }
         if (!ack.accepted) {
           ++hk_refused;
-          std::fprintf(stderr, "rig ctrl: refused command %lld: %s\n", static_cast<long long>(cmd.request_id),
-                       ack.reason.c_str());
+          spdlog::warn("refused command {}: {}", cmd.request_id, ack.reason);
         }
         ack.utime = realtime::wall_utime();
         hk_lcm.publish(ack_channel, ack);
@@ -113,7 +113,7 @@ service_summary run_service(const service_options& opt, const std::atomic<bool>&
         const std::string reason = "lease: not renewed within its lease; the controller disarmed (MODE_DISABLED) at "
                                    "plant step " + std::to_string(e.plant_step);
         state = "disarmed: request " + std::to_string(e.request_id) + " " + reason;
-        std::fprintf(stderr, "rig ctrl: request %lld: %s\n", static_cast<long long>(e.request_id), reason.c_str());
+        spdlog::warn("request {}: {}", e.request_id, reason);
         if (!gate.lapsed(e.request_id, e.effective_step, reason, ack)) continue;
       }
       ack.utime = realtime::wall_utime();
@@ -139,8 +139,7 @@ service_summary run_service(const service_options& opt, const std::atomic<bool>&
         std::string channel, kind;
         const auto rejected = hk_lcm.take_rejections(&channel, &kind);
         reported_rejections += rejected.total();
-        std::fprintf(stderr, "rig ctrl: rejected %lld message(s), last on %s: %s\n",
-                     static_cast<long long>(rejected.total()), channel.c_str(), kind.c_str());
+        spdlog::warn("rejected {} message(s), last on {}: {}", rejected.total(), channel, kind);
       }
     }
   });

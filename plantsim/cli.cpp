@@ -61,7 +61,7 @@ struct preset_choice {
 CLI::Validator rig_id() {
   return CLI::Validator(
       [](std::string& id) -> std::string {
-        return bus::valid_rig_id(id) ? "" : "expected 1-32 characters of [A-Za-z0-9_-], got '" + id + "'";
+        return bus::valid_rig_id(id) ? "" : bus::rig_id_expectation(id);
       },
       "RIG_ID");
 }

@@ -24,16 +24,13 @@
 #include "tuner/discrete_plant.hpp"
 #include "tuner/nyquist_design.hpp"
 #include "tuner/relay_analysis.hpp"
+#include "realtime/clock.hpp"
 
 namespace relayrig::rig {
 namespace {
 
 using json = nlohmann::json;
 using namespace std::chrono;
-
-std::int64_t wall_utime() {
-  return duration_cast<microseconds>(system_clock::now().time_since_epoch()).count();
-}
 
 std::string text(double x) {
   std::ostringstream s;
@@ -176,7 +173,7 @@ class rig_link {
 
   // Sends a scenario and waits until the plant reports it applied.
   void scenario(scenario_t s, double timeout_s) {
-    s.utime = wall_utime();
+    s.utime = realtime::wall_utime();
     s.request_id = ++next_request_;
     // Re-sent once a second until the plant reports it (a plant still starting
     // misses the first copy; applying a reset twice is harmless).
@@ -198,7 +195,7 @@ class rig_link {
   // the campaign waits, until the next command.
   ctrl_ack_t command(ctrl_command_t c, double timeout_s) {
     armed_.reset();
-    c.utime = wall_utime();
+    c.utime = realtime::wall_utime();
     c.request_id = ++next_request_;
     awaited_request_ = c.request_id;
     have_ack_ = false;
@@ -236,7 +233,7 @@ class rig_link {
       ctrl_command_t off = base;
       off.mode = ctrl_command_t::MODE_DISABLED;
       off.record_samples = 0;
-      off.utime = wall_utime();
+      off.utime = realtime::wall_utime();
       off.request_id = ++next_request_;
       awaited_request_ = off.request_id;
       have_ack_ = false;
@@ -304,7 +301,7 @@ class rig_link {
 
   void event(const std::string& campaign_id, const std::string& kind, int point, const json& payload) {
     tuning_event_t e{};
-    e.utime = wall_utime();
+    e.utime = realtime::wall_utime();
     e.campaign_id = campaign_id;
     e.point_index = point;
     e.kind = kind;
@@ -401,14 +398,6 @@ class rig_link {
       record_.relay_input.push_back(r.relay_input[i]);
       record_.plant_input.push_back(r.loop_input[i]);
       record_.plant_output.push_back(r.loop_output[i]);
-    }
-    if (observer_.on_scope) {
-      json scope{{"type", "scope"}, {"rig_id", rig_}, {"first_step", r.first_step}, {"sample_time_s", r.sample_time_s}};
-      scope["channels"] = {{"relay_output", std::vector<double>(r.relay_output, r.relay_output + r.count)},
-                           {"relay_input", std::vector<double>(r.relay_input, r.relay_input + r.count)},
-                           {"loop_input", std::vector<double>(r.loop_input, r.loop_input + r.count)},
-                           {"loop_output", std::vector<double>(r.loop_output, r.loop_output + r.count)}};
-      observer_.on_scope(scope);
     }
     if (r.last_block) {
       record_done_ = true;
@@ -512,7 +501,7 @@ campaign_request campaign_request::from_json(const json& j) {
     throw std::invalid_argument("rig_id: expected a string");
   r.rig_id = j.at("rig_id").get<std::string>();
   if (!bus::valid_rig_id(r.rig_id))
-    throw std::invalid_argument("rig_id: expected 1-32 characters of [A-Za-z0-9_-], got '" + r.rig_id + "'");
+    throw std::invalid_argument("rig_id: " + bus::rig_id_expectation(r.rig_id));
   if (j.contains("loop")) {
     const auto& v = j.at("loop");
     const std::string l = v.is_string() ? v.get<std::string>() : "";
@@ -609,7 +598,7 @@ json campaign_request::to_json() const {
 
 std::string new_campaign_id() {
   std::ostringstream id;
-  id << "c-" << std::hex << (wall_utime() & 0xffffffffffLL);
+  id << "c-" << std::hex << (realtime::wall_utime() & 0xffffffffffLL);
   return id.str();
 }
 

@@ -47,8 +47,8 @@ struct campaign_request {
 // What a campaign reports as it goes (tuning_event_t kinds, docs/lcm-contract.md).
 struct campaign_observer {
   std::function<void(const std::string& kind, int point_index, const nlohmann::json& payload)> on_event;
-  // A block of a test record as it arrives (for live scopes).
-  std::function<void(const nlohmann::json& scope)> on_scope;
+  // (Live scopes come from the bus: the dashboard's listener turns RECORD blocks into scope frames,
+  // dashboard/frames.hpp.)
 };
 
 struct campaign_outcome {

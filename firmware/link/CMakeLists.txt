@@ -32,7 +32,7 @@ target_link_libraries(relayrig_fwlink PUBLIC relayrig_fwlink_types)
 
 add_library(relayrig_fwlink_host STATIC posix_io.cpp emulated_board.cpp board_runner.cpp bridge_runner.cpp)
 target_link_libraries(relayrig_fwlink_host PUBLIC relayrig_fwlink relayrig_firmware relayrig_realtime
-                                                  nlohmann_json::nlohmann_json)
+                                                  nlohmann_json::nlohmann_json spdlog::spdlog)
 
 add_executable(fw-udp fw_udp.cpp)
-target_link_libraries(fw-udp PRIVATE relayrig_fwlink_host CLI11::CLI11)
+target_link_libraries(fw-udp PRIVATE relayrig_fwlink_host relayrig_cli)

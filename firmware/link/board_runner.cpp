@@ -8,6 +8,7 @@
 #include <memory>
 #include <optional>
 
+#include "bus/contract.hpp"
 #include "firmware/link/emulated_board.hpp"
 #include "firmware/link/lcm_udp.h"
 #include "firmware/link/posix_io.hpp"
@@ -38,7 +39,7 @@ nlohmann::json run_board(const board_options& opt, const std::atomic<bool>& stop
   using namespace std::chrono;
   rrlink_channels channels{};
   if (rrlink_channels_init(&channels, opt.rig_id.c_str()) != 0)
-    throw std::invalid_argument("--rig-id: expected 1-32 characters of [A-Za-z0-9_-], got '" + opt.rig_id + "'");
+    throw std::invalid_argument("--rig-id: " + bus::rig_id_expectation(opt.rig_id));
 
   // The board's two possible transports; exactly one is opened.
   std::optional<udpm_socket> udp;

@@ -7,6 +7,7 @@
 #include <chrono>
 #include <memory>
 
+#include "bus/contract.hpp"
 #include "firmware/link/board_runner.hpp"
 #include "firmware/link/bridge.h"
 #include "firmware/link/fw_link.h"
@@ -28,7 +29,7 @@ nlohmann::json by_port(const std::uint32_t (&counts)[RRLINK_PORT_COUNT]) {
 nlohmann::json run_bridge(const bridge_options& opt, const std::atomic<bool>& stop) {
   using namespace std::chrono;
   if (!rrlink_valid_rig_id(opt.rig_id.c_str()))
-    throw std::invalid_argument("--rig-id: expected 1-32 characters of [A-Za-z0-9_-], got '" + opt.rig_id + "'");
+    throw std::invalid_argument("--rig-id: " + bus::rig_id_expectation(opt.rig_id));
   if (opt.serial_device.empty()) throw std::invalid_argument("--serial: expected a serial device, got ''");
   udpm_socket udp(parse_udpm_url(opt.lcm_url));
   serial_port line(opt.serial_device, opt.baud);

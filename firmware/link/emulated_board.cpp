@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <cstdio>
 #include <stdexcept>
+#include <spdlog/spdlog.h>
 
+#include "bus/contract.hpp"
 #include "realtime/clock.hpp"
 
 namespace relayrig::fwlink {
@@ -60,7 +62,7 @@ emulated_board::emulated_board(const firmware::controller_config& config, const 
     : controller_(config) {
   const rrlink_firmware fw{this, &emulated_board::step_phase, &emulated_board::step_scalar, &emulated_board::command};
   if (rrlink_fw_init(&link_, rig_id.c_str(), fw, transmit, transport, skip_gaps ? 1 : 0) != 0)
-    throw std::invalid_argument("--rig-id: expected 1-32 characters of [A-Za-z0-9_-], got '" + rig_id + "'");
+    throw std::invalid_argument("--rig-id: " + bus::rig_id_expectation(rig_id));
 }
 
 void emulated_board::step_phase(void* self, const relayrig_phase_sensors_t* in, relayrig_phase_actuation_t* out) {
@@ -129,8 +131,7 @@ void emulated_board::command(void* self, const relayrig_ctrl_command_t* command)
   board->controller_.command(to_cpp(*command), ack);
   if (!ack.accepted) {
     ++board->refused_;
-    std::fprintf(stderr, "fw-udp: refused command %lld: %s\n", static_cast<long long>(command->request_id),
-                 ack.reason.c_str());
+    spdlog::warn("refused command {}: {}", command->request_id, ack.reason);
   }
   relayrig_ctrl_ack_t c{};
   c.utime = realtime::wall_utime();

@@ -2,14 +2,18 @@
 // board would use (firmware/link/, docs/real-dsp.md): over a plain UDP multicast socket on the bus,
 // or with --serial over a serial line to `rig bridge`. It answers plantsim in lockstep, takes
 // commands and streams test records like `rig ctrl`; at the end it prints a JSON summary of its
-// steps and of every bad input it met. Exit 2 on a bad option.
+// steps and of every bad input it met. Exit codes and the error line are the shared entry's
+// (cli/entry.hpp).
 #include <CLI/CLI.hpp>
 
 #include <atomic>
 #include <csignal>
-#include <cstdio>
+#include <stdexcept>
+
+#include <fmt/core.h>
 
 #include "bus/contract.hpp"
+#include "cli/entry.hpp"
 #include "firmware/link/board_runner.hpp"
 
 namespace {
@@ -20,7 +24,7 @@ extern "C" void on_signal(int) { g_stop.store(true); }
 int main(int argc, char** argv) {
   relayrig::fwlink::board_options opt;
   opt.lcm_url = relayrig::bus::kDefaultLcmUrl;
-  CLI::App app{"The emulated DSP firmware through the firmware link (firmware/link/): UDP or a serial line"};
+  CLI::App app{"The emulated DSP firmware through the firmware link (firmware/link/): UDP or a serial line", "fw-udp"};
   app.add_option("--rig-id", opt.rig_id, "rig id (channels RIG.<id>.*)")->required();
   app.add_option("--lcm-url", opt.lcm_url, "udpm://<group>:<port>?ttl=<n>")->capture_default_str();
   app.add_option("--serial", opt.serial_device, "a serial line to `rig bridge` instead of the bus");
@@ -40,22 +44,14 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   app.add_flag("--realtime", opt.realtime_plant,
                "the plant is paced by the wall clock: answer the newest sensors, skip lost steps");
+  app.callback([&opt] {
+    try {
+      fmt::print("{}\n", relayrig::fwlink::run_board(opt, g_stop).dump());
+    } catch (const std::invalid_argument& e) {  // an option the link refuses: "<flag>: <expected>", exit 2
+      throw CLI::ValidationError(e.what());
+    }
+  });
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
-  try {
-    app.parse(argc, argv);
-    const auto summary = relayrig::fwlink::run_board(opt, g_stop);
-    std::printf("%s\n", summary.dump().c_str());
-  } catch (const CLI::ParseError& e) {
-    if (e.get_exit_code() == 0) return app.exit(e);
-    std::fprintf(stderr, "error: %s\n", e.what());
-    return 2;
-  } catch (const std::invalid_argument& e) {
-    std::fprintf(stderr, "error: %s\n", e.what());
-    return 2;
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "error: %s\n", e.what());
-    return 1;
-  }
-  return 0;
+  return relayrig::cli::run(app, argc, argv);
 }

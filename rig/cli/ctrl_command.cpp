@@ -37,8 +37,7 @@ void add_ctrl_command(CLI::App& app, const std::atomic<bool>& stop) {
                 "the plant is paced by the wall clock: answer the newest sensors, skip lost steps");
   cmd->callback([ctrl, &stop] {
     if (!bus::valid_rig_id(ctrl->rig_id))
-      throw relayrig::cli::usage_error("--rig-id",
-                                       "expected 1-32 characters of [A-Za-z0-9_-], got '" + ctrl->rig_id + "'");
+      throw relayrig::cli::usage_error("--rig-id", bus::rig_id_expectation(ctrl->rig_id));
     const auto s = firmware::run_service(*ctrl, stop);
     fmt::print(
         "{{\"steps\":{},\"resent\":{},\"ahead\":{},\"commands\":{},\"refused\":{},\"record_blocks\":{},"

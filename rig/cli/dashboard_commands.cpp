@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <memory>
 #include <thread>
+#include <spdlog/spdlog.h>
 
 #include "bus/contract.hpp"
 #include "dashboard/backend.hpp"
@@ -46,8 +47,8 @@ void add_dashboard_commands(CLI::App& app, const std::atomic<bool>& stop) {
     store::run_store store(serve_flags->store_path);
     dashboard::backend board({serve_flags->lcm_url, serve_flags->address, serve_flags->port, serve_flags->static_dir}, store);
     board.start();
-    std::fprintf(stderr, "rig serve: dashboard on http://%s:%u, bus %s, runs in %s\n", serve_flags->address.c_str(),
-                 board.port(), serve_flags->lcm_url.c_str(), serve_flags->store_path.c_str());
+    spdlog::info("dashboard on http://{}:{}, bus {}, runs in {}", serve_flags->address, board.port(),
+                 serve_flags->lcm_url, serve_flags->store_path);
     while (!stop.load()) std::this_thread::sleep_for(std::chrono::milliseconds(100));
     board.stop();
   });
@@ -64,16 +65,14 @@ void add_dashboard_commands(CLI::App& app, const std::atomic<bool>& stop) {
   demo->add_option("--campaigns", *campaigns, "campaigns to run, then exit (0 = until stopped)")
       ->check(CLI::NonNegativeNumber);
   demo->callback([f, rig_id, preset, campaigns, &stop] {
-    if (!bus::valid_rig_id(*rig_id)) throw CLI::ValidationError("--rig-id", "expected 1-32 characters of [A-Za-z0-9_-]");
+    if (!bus::valid_rig_id(*rig_id)) throw CLI::ValidationError("--rig-id", bus::rig_id_expectation(*rig_id));
     const auto started = std::chrono::steady_clock::now();
     const std::string bin = executable_dir();
     store::run_store store(f->store_path);
     dashboard::backend board({f->lcm_url, f->address, f->port, f->static_dir}, store);
     board.start();
-    std::fprintf(stderr,
-                 "rig demo: dashboard on http://%s:%u — rig '%s' (%s) on %s; runs kept in %s; Ctrl-C stops\n",
-                 f->address.c_str(), board.port(), rig_id->c_str(), preset->c_str(), f->lcm_url.c_str(),
-                 f->store_path.c_str());
+    spdlog::info("dashboard on http://{}:{} — rig '{}' ({}) on {}; runs kept in {}; Ctrl-C stops", f->address,
+                 board.port(), *rig_id, *preset, f->lcm_url, f->store_path);
     child_process plant({bin + "/plantsim", "run", "--preset", *preset, "--rig-id", *rig_id, "--mode", "lockstep",
                          "--lcm-url", f->lcm_url});
     child_process ctrl({bin + "/rig", "ctrl", "--rig-id", *rig_id, "--lcm-url", f->lcm_url});
@@ -87,13 +86,13 @@ void add_dashboard_commands(CLI::App& app, const std::atomic<bool>& stop) {
       while (!stop.load() && board.campaign_running(*rig_id)) wait_until_stopped(stop, std::chrono::milliseconds(200));
       try {
         const std::string id = board.start_campaign(req);
-        std::fprintf(stderr, "rig demo: campaign %s started\n", id.c_str());
+        spdlog::info("campaign {} started", id);
       } catch (const std::runtime_error&) {
         continue;  // lost the race with a browser's campaign
       }
       while (!stop.load() && board.campaign_running(*rig_id)) wait_until_stopped(stop, std::chrono::milliseconds(200));
       // The README's cold-start figure: how long after start the dashboard has a finished run.
-      std::fprintf(stderr, "rig demo: campaign %d ended %.1f s after the demo started\n", n + 1,
+      spdlog::info("campaign {} ended {:.1f} s after the demo started", n + 1,
                    std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count());
       wait_until_stopped(stop, std::chrono::seconds(3));
     }

@@ -4,6 +4,8 @@
 #include <fstream>
 #include <memory>
 #include <sstream>
+#include <fmt/core.h>
+#include <spdlog/spdlog.h>
 
 #include "bus/contract.hpp"
 #include "rig/campaign.hpp"
@@ -84,8 +86,7 @@ void add_tune_command(CLI::App& app, const std::atomic<bool>& stop) {
     if (!flags->store_path.empty()) store = std::make_unique<store::run_store>(flags->store_path);
     campaign_observer obs;
     obs.on_event = [](const std::string& kind, int point, const json& payload) {
-      std::fprintf(stderr, "rig tune: %s%s %s\n", kind.c_str(),
-                   point >= 0 ? (" #" + std::to_string(point)).c_str() : "", payload.dump().substr(0, 160).c_str());
+      spdlog::info("{}{} {}", kind, point >= 0 ? fmt::format(" #{}", point) : "", payload.dump().substr(0, 160));
     };
     const campaign_outcome out = run_campaign(req, flags->lcm_url, store.get(), obs, stop);
     const json j{{"campaign_id", out.campaign_id}, {"run_id", out.run_id},     {"status", out.status},
