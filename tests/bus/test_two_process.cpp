@@ -40,11 +40,14 @@ TEST(TwoProcessBus, SubscriberReceivesEveryMessageInOrderAndCountsBadOnes) {
                                     steps.push_back(s.step);
                                     EXPECT_DOUBLE_EQ(s.y, 0.5 * static_cast<double>(s.step));
                                   });
-  child_process peer({RELAYRIG_BUS_TEST_PEER, "publish", testing::test_lcm_url(), rig, "500"});
+  // 200 good + 5 bad messages fit the subscription's queue (256, bus/lcm_bus.cpp): LCM drops beyond
+  // it when the handling thread is starved (a load of 20 on two cores lost 123 of 500), which is
+  // LCM's documented rule, not the bus under test.
+  child_process peer({RELAYRIG_BUS_TEST_PEER, "publish", testing::test_lcm_url(), rig, "200"});
   const auto deadline = std::chrono::steady_clock::now() + 10s;
   while (std::chrono::steady_clock::now() < deadline && lcm.total_rejections().total() < 5) lcm.wait(20ms);
   EXPECT_EQ(peer.wait(5s), 0);
-  ASSERT_EQ(steps.size(), 500u);
+  ASSERT_EQ(steps.size(), 200u);
   for (std::size_t i = 0; i < steps.size(); ++i) ASSERT_EQ(steps[i], static_cast<std::int64_t>(i));
   const auto rejected = lcm.total_rejections();
   EXPECT_EQ(rejected.malformed, 3);

@@ -10,15 +10,14 @@
 
 #include "firmware/link/lcm_udp.h"
 #include "firmware/link/posix_io.hpp"
+#include "support/child_process.hpp"
 
 namespace relayrig::testing {
 
 // A bus of this test process's own: the default group on a port derived from the process id. These
 // tests count every bad datagram a process hears, and datagrams carry no rig id before their
 // channel name: other tests' deliberate junk on the shared port would be counted too.
-inline std::string isolated_lcm_url() {
-  return "udpm://239.255.76.67:" + std::to_string(17000 + getpid() % 20000) + "?ttl=0";
-}
+inline std::string isolated_lcm_url() { return testing::test_lcm_url(); }
 
 class bus_peer {
  public:

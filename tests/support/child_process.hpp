@@ -105,11 +105,16 @@ class child_process {
   std::string output_;
 };
 
-// An LCM URL for tests: RELAYRIG_TEST_LCM_URL, or the default one
-// (bus::kDefaultLcmUrl; ./rig.sh test runs the suite in a private network namespace).
+// An LCM URL for tests: RELAYRIG_TEST_LCM_URL, or the default group on a port of
+// this test process's own (./rig.sh test runs the suite in a private network
+// namespace). Every socket on a group and port receives all of its datagrams, so
+// a shared port let a neighbour's flood (crafted datagrams, 10,000-step
+// exchanges) overflow a starved receiver's buffer under -j2 and a CPU hog: a
+// publish test then lost half of its 500 messages. The children a test starts
+// get this URL on their command line.
 inline std::string test_lcm_url() {
-  const char* u = std::getenv("RELAYRIG_TEST_LCM_URL");
-  return u ? u : "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=2097152";
+  if (const char* u = std::getenv("RELAYRIG_TEST_LCM_URL")) return u;
+  return "udpm://239.255.76.67:" + std::to_string(17000 + getpid() % 20000) + "?ttl=0&recv_buf_size=2097152";
 }
 
 // A rig id unique to this test process, so that parallel tests on one bus do
