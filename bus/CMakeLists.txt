@@ -1,5 +1,5 @@
-# bus: the contract beyond the .lcm types (channels, faults, version), fixed-buffer
-# codec, the LCM owner and the lockstep exchange.
-add_library(relayrig_bus STATIC contract.cpp lcm_bus.cpp heartbeat.cpp)
+# bus: the contract beyond the .lcm types (channels, faults, version, injected
+# faults and their JSON form), fixed-buffer codec, the LCM owner and the lockstep exchange.
+add_library(relayrig_bus STATIC contract.cpp lcm_bus.cpp heartbeat.cpp scenario_faults.cpp scenario_json.cpp)
 target_include_directories(relayrig_bus PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(relayrig_bus PUBLIC relayrig_lcmtypes lcm::lcm)
+target_link_libraries(relayrig_bus PUBLIC relayrig_lcmtypes lcm::lcm nlohmann_json::nlohmann_json)

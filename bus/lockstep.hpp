@@ -38,6 +38,20 @@ struct lockstep_plant_stats {
 
 enum class wait_status { answered, watchdog };
 
+// Injected message faults on the plant's side of the link (docs/lcm-contract.md,
+// "Injected faults"): how many copies of each sensor message the plant sends
+// (retransmits included) and how many times it takes in each answer that
+// arrives. The plant's executive implements it; called on the thread that
+// publishes and waits, real-time safe.
+class link_tap {
+ public:
+  virtual int sensor_copies() = 0;  // 0: dropped, 1, 2: duplicated
+  virtual int answer_copies() = 0;  // 0: ignored (dropped, or a silent controller), 1, 2: seen twice
+
+ protected:
+  ~link_tap() = default;
+};
+
 // Ring of the last few steps, indexed by step modulo its size.
 inline constexpr int kLockstepWindow = 8;
 
@@ -60,7 +74,7 @@ class lockstep_plant_link {
     const int n = encode(s, sl.encoded);
     if (n < 0) return false;
     sl.encoded_size = n;
-    return bus_.publish_raw(sensors_channel_.c_str(), sl.encoded.data(), n);
+    return send(sl.encoded.data(), n);
   }
 
   // Blocks until the answer to `step` is held (copied into `out`) or the
@@ -91,6 +105,8 @@ class lockstep_plant_link {
   // watchdog_timeouts, applied at a step boundary).
   void set_config(lockstep_config config) { config_ = config; }
   const lockstep_config& config() const { return config_; }
+  // Message faults from now on (nullptr: none). The tap must outlive the link.
+  void set_tap(link_tap* tap) { tap_ = tap; }
 
  private:
   struct slot {
@@ -102,7 +118,18 @@ class lockstep_plant_link {
   };
   static int index(std::int64_t step) { return static_cast<int>(step % kLockstepWindow); }
 
+  // The copies the tap asks for (one without a tap); true when each was sent.
+  bool send(const std::uint8_t* data, int n) {
+    bool ok = true;
+    for (int c = tap_ ? tap_->sensor_copies() : 1; c > 0; --c) ok &= bus_.publish_raw(sensors_channel_.c_str(), data, n);
+    return ok;
+  }
+
   void on_answer(const Actuation& a) {
+    for (int c = tap_ ? tap_->answer_copies() : 1; c > 0; --c) take_answer(a);
+  }
+
+  void take_answer(const Actuation& a) {
     const std::int64_t k = a.answers_step;
     if (k > newest_ || k < 0) {
       ++stats_.unexpected;
@@ -136,7 +163,7 @@ class lockstep_plant_link {
       s.retransmit = 1;
       std::array<std::uint8_t, 512> buf{};
       const int n = encode(s, buf);
-      if (n > 0 && bus_.publish_raw(sensors_channel_.c_str(), buf.data(), n)) ++stats_.retransmits;
+      if (n > 0 && send(buf.data(), n)) ++stats_.retransmits;
     }
   }
 
@@ -146,6 +173,7 @@ class lockstep_plant_link {
   std::array<slot, kLockstepWindow> ring_{};
   std::int64_t newest_ = -1;
   lockstep_plant_stats stats_{};
+  link_tap* tap_ = nullptr;
 };
 
 // What the controller does with sensors beyond the next expected step (a gap):

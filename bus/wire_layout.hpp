@@ -13,6 +13,7 @@
 #include "relayrig/plant_status_t.hpp"
 #include "relayrig/scalar_actuation_t.hpp"
 #include "relayrig/scalar_sensors_t.hpp"
+#include "relayrig/scenario_fault_t.hpp"
 #include "relayrig/scenario_t.hpp"
 #include "relayrig/telemetry_t.hpp"
 #include "relayrig/test_record_t.hpp"
@@ -98,14 +99,27 @@ struct layout<test_record_t> {
 };
 
 template <>
+struct layout<scenario_fault_t> {
+  static bool fields(reader& r) {
+    return r.i8(2)      // kind, signal
+           && r.f64(2)  // value, at_s
+           && r.i8()    // when
+           && r.f64();  // threshold
+  }
+};
+
+template <>
 struct layout<scenario_t> {
   static bool fields(reader& r) {
-    return r.i64(2)     // utime, request_id
-           && r.i8(2)   // reset, load_connected
-           && r.f64(2)  // load_resistance_ohm, load_torque_nm
-           && r.i8(2)   // rotor_locked, mode
-           && r.i32(2)  // lockstep_timeout_us, watchdog_timeouts
-           && r.i64();  // seed
+    bool ok = r.i64(2)     // utime, request_id
+              && r.i8(2)   // reset, load_connected
+              && r.f64(2)  // load_resistance_ohm, load_torque_nm
+              && r.i8(2)   // rotor_locked, mode
+              && r.i32(2)  // lockstep_timeout_us, watchdog_timeouts
+              && r.i64()   // seed
+              && r.i8();   // num_faults (its range is the plant's check: a refusal, not malformed)
+    for (int i = 0; ok && i < 16; ++i) ok = r.nested<scenario_fault_t>();  // faults[16], fixed
+    return ok;
   }
 };
 
@@ -121,7 +135,13 @@ struct layout<plant_status_t> {
            && r.string()  // trip_cause
            && r.i8(2)     // load_connected, inverter_enabled
            && r.f64()     // speed_rad_s
-           && r.i64(6);   // lockstep_timeouts .. rejected_messages
+           && r.i64(6)    // lockstep_timeouts .. rejected_messages
+           && r.string()  // scenario_refusal
+           && r.i64()     // faults_request_id
+           && r.i8()      // num_faults
+           && r.i64(16)   // fault_active_step[16]
+           && r.f64(16)   // fault_active_time_s[16]
+           && r.string(); // injected_faults
   }
 };
 

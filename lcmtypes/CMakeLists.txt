@@ -9,6 +9,7 @@ relayrig_add_lcm_types(relayrig_lcmtypes PACKAGE relayrig TYPES
   ctrl_command_t.lcm
   ctrl_ack_t.lcm
   test_record_t.lcm
+  scenario_fault_t.lcm
   scenario_t.lcm
   plant_status_t.lcm
   ground_truth_t.lcm

@@ -2,7 +2,7 @@
 # the run executive) and the thin `plantsim` executable in build/bin.
 add_library(relayrig_plantsim STATIC
   params.cpp drive_model.cpp plant.cpp sensors.cpp first_order.cpp presets.cpp
-  executive.cpp offline_runs.cpp cli.cpp run.cpp)
+  faults.cpp executive.cpp offline_runs.cpp cli.cpp run.cpp)
 target_include_directories(relayrig_plantsim PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(relayrig_plantsim PUBLIC relayrig_control relayrig_bus relayrig_realtime relayrig_lcmtypes
                       relayrig_cli Eigen3::Eigen nlohmann_json::nlohmann_json)

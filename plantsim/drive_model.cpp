@@ -15,6 +15,14 @@ double sat(double x) { return std::clamp(x, -1.0, 1.0); }
 
 double drive_model::diode_limit_v(double vdc_v) { return vdc_v / std::numbers::sqrt3; }
 
+void drive_model::phase_direction(int phase, double c0, double s0, double& cd, double& cq) {
+  // cos, sin of th - 2 pi x / 3 by the angle-sum formulas (x = 1: th - 120 deg, x = 2: th + 120 deg).
+  const double cs = phase == 0 ? 1.0 : std::cos(k2pi3), sn = phase == 0 ? 0.0 : (phase == 1 ? 1.0 : -1.0) * std::sin(k2pi3);
+  const double cx = c0 * cs + s0 * sn, sinx = s0 * cs - c0 * sn;
+  cd = cx;
+  cq = -sinx;
+}
+
 drive_model::drive_model(plant_config c) : c_(std::move(c)) {
   const auto& m = c_.motor;
   const auto& l = c_.load;
@@ -115,7 +123,8 @@ drive_state drive_model::derivative(const drive_state& x, const drive_input& u, 
   const double w_m = x[sx::omega_m_rad_s];
   const double th_e = p * th_m;
   const double w_e = p * w_m;  // electrical speed couples the axes (seed 1 sec. 2.1 erratum)
-  const double vdc = inv.dc_link_capacitor ? std::max(x[sx::vdc_v], 1e-3) : inv.dc_link_v;
+  const double source_v = inv.dc_link_v + u.dc_source_step_v;  // the rectifier's source (a DC-link step fault)
+  const double vdc = inv.dc_link_capacitor ? std::max(x[sx::vdc_v], 1e-3) : source_v;
 
   double c0, s0;
   sincos_near(u.theta_e_ref, th_e, c0, s0);
@@ -186,6 +195,21 @@ drive_state drive_model::derivative(const drive_state& x, const drive_input& u, 
       break;
   }
 
+  if (u.open_phase >= 0 && !currents_frozen) {
+    // An open terminal on phase x: its current i_x = c . i_dq stays 0, so
+    // c . di/dt = -dc/dt . i with dc/dt = w_e (-sin th_x, -cos th_x) = w_e (cq, -cd).
+    // The floating terminal's voltage is the multiplier lambda along c (the
+    // open leg's pole voltage lies along c too, so it drops out); it does no
+    // work (lambda c . i = 0), so the power balance holds unchanged.
+    double cd, cq;
+    phase_direction(u.open_phase, c0, s0, cd, cq);
+    const double ad = (vd - m.rs_ohm * id - e_d) * inv_ld_, aq = (vq - m.rs_ohm * iq - e_q) * inv_lq_;
+    const double dc_dot_i = w_e * (cq * id - cd * iq);
+    const double lambda = (-dc_dot_i - (cd * ad + cq * aq)) / (cd * cd * inv_ld_ + cq * cq * inv_lq_);
+    vd += lambda * cd;
+    vq += lambda * cq;
+  }
+
   if (!currents_frozen) {
     dx[sx::id_a] = (vd - m.rs_ohm * id - e_d) * inv_ld_;
     dx[sx::iq_a] = (vq - m.rs_ohm * iq - e_q) * inv_lq_;
@@ -249,11 +273,11 @@ drive_state drive_model::derivative(const drive_state& x, const drive_input& u, 
 
   // ---- DC link ----
   if (inv.dc_link_capacitor) {
-    const double i_rect = std::max(0.0, (inv.dc_link_v - vdc) / inv.source_resistance_ohm);
+    const double i_rect = std::max(0.0, (source_v - vdc) / inv.source_resistance_ohm);
     const double i_brake = u.brake_on ? vdc / inv.brake_resistance_ohm : 0.0;
     const double i_inv = (currents_frozen ? 0.0 : p_term) / vdc;
     dx[sx::vdc_v] = (i_rect - i_inv - i_brake) / inv.capacitance_f;
-    dx[sx::e_source_j] = inv.dc_link_v * i_rect;
+    dx[sx::e_source_j] = source_v * i_rect;
     dx[sx::e_source_loss_j] = inv.source_resistance_ohm * i_rect * i_rect;
     dx[sx::e_brake_j] = vdc * i_brake;
   }

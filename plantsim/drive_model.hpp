@@ -81,6 +81,9 @@ struct drive_input {
   bool rotor_locked = false;
   bool brake_on = false;                    // brake chopper state (hysteresis kept by the plant)
   bool diodes_blocked = false;              // disabled inverter: rectifier not conducting
+  // Injected faults (plantsim/faults.hpp)
+  int open_phase = -1;                      // 0, 1, 2: phase a, b, c has an open terminal; -1 none
+  double dc_source_step_v = 0;              // [V] added to the DC source voltage (negative: a sag)
 };
 
 /// Quantities derived from a state and input (for outputs, checks and tests).
@@ -125,6 +128,11 @@ class drive_model {
   /// series of the small difference (|a - ref| <= 0.2 rad: truncation < 1e-17),
   /// else by std::cos/std::sin. Same result as the library to rounding.
   static void sincos_near(const angle_ref& ref, double a, double& c, double& s);
+
+  /// The direction c in the dq plane of phase `phase`'s current, i_x = c . i_dq
+  /// (i_x = i_d cos th_x - i_q sin th_x, th_x = th_e - 2 pi x / 3), from cos and
+  /// sin of th_e.
+  static void phase_direction(int phase, double c0, double s0, double& cd, double& cq);
 
   /// The reference angles of a state (electrical angle, cogging angle).
   angle_ref theta_e_ref(const drive_state& x) const;

@@ -1,5 +1,6 @@
 #include "plantsim/executive.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "bus/contract.hpp"
@@ -19,8 +20,17 @@ const char* to_string(actuation_verdict v) {
   return "?";
 }
 
+namespace {
+// The link's draws (message drop, duplicate) are a stream of their own, apart
+// from the sensors' noise.
+constexpr std::uint64_t kLinkStream = 0x11A4'0000'0000'0000ULL;
+}  // namespace
+
+plant_executive::~plant_executive() = default;
+
 plant_executive::plant_executive(const plant_config& config, std::uint64_t run_seed)
-    : config_(config), run_seed_(run_seed) {
+    : config_(config), run_seed_(run_seed), faults_(experiment_seed(run_seed, 0) ^ kLinkStream) {
+  history_step_.fill(-1);
   if (config_.machine == machine_kind::first_order) {
     fo_ = std::make_unique<first_order_plant>(config_);
     delay_ = 0;
@@ -39,8 +49,19 @@ bool plant_executive::inverter_enabled() const {
 }
 
 void plant_executive::fill(phase_sensors_t& s) {
-  const phase_sample m = sensors_->sample(*drive_);
-  s.step = step();
+  const std::int64_t k = step();
+  phase_sample m = sensors_->sample(*drive_);
+  phase_history_[static_cast<std::size_t>(k) % kHistory] = m;
+  history_step_[static_cast<std::size_t>(k) % kHistory] = k;
+  if (const int n = faults_.latency_steps(); n > 0) {
+    // The sample of step k - n, or the oldest kept since (a run younger than n steps).
+    for (std::int64_t j = k - n; j < k; ++j)
+      if (j >= 0 && history_step_[static_cast<std::size_t>(j) % kHistory] == j) {
+        m = phase_history_[static_cast<std::size_t>(j) % kHistory];
+        break;
+      }
+  }
+  s.step = k;
   s.utime = static_cast<std::int64_t>(std::llround(time_s() * 1e6));
   s.retransmit = 0;
   for (int k = 0; k < 3; ++k) s.phase_current_a[k] = m.phase_current_a[static_cast<std::size_t>(k)];
@@ -54,7 +75,16 @@ void plant_executive::fill(scalar_sensors_t& s) {
   s.step = step();
   s.utime = static_cast<std::int64_t>(std::llround(time_s() * 1e6));
   s.retransmit = 0;
+  const std::int64_t k = step();
   s.y = fo_->output();
+  scalar_history_[static_cast<std::size_t>(k) % kHistory] = s.y;
+  history_step_[static_cast<std::size_t>(k) % kHistory] = k;
+  if (const int n = faults_.latency_steps(); n > 0)
+    for (std::int64_t j = k - n; j < k; ++j)
+      if (j >= 0 && history_step_[static_cast<std::size_t>(j) % kHistory] == j) {
+        s.y = scalar_history_[static_cast<std::size_t>(j) % kHistory];
+        break;
+      }
   s.fault_flags = fo_faults_;
   newest_published_ = s.step;
 }
@@ -165,6 +195,24 @@ void plant_executive::advance() {
   } else {
     fo_->step(fo_faults_ ? 0.0 : last_.u);
   }
+  update_faults();
+}
+
+void plant_executive::update_faults() {
+  double speed = 0.0, peak = 0.0;
+  if (drive_ && faults_.awaits_condition()) {
+    speed = drive_->state()[sx::omega_m_rad_s];
+    for (double i : drive_->phase_currents_a()) peak = std::max(peak, std::abs(i));
+  }
+  if (faults_.update(step(), speed, peak) > 0) hand_on_fault_effects();
+}
+
+void plant_executive::hand_on_fault_effects() {
+  if (!drive_) return;  // the single-channel plant takes message faults only (on the link)
+  sensors_->set_faults(faults_.sensors());
+  drive_->set_open_phase(faults_.open_phase());
+  drive_->set_dc_source_step(faults_.dc_source_step_v());
+  drive_->set_load_torque_step(faults_.load_torque_step_nm());
 }
 
 void plant_executive::watchdog() {
@@ -198,6 +246,11 @@ void plant_executive::apply_scenario(const scenario_t& s) {
     drive_->set_rotor_locked(s.rotor_locked != 0);
     drive_->set_load_connected(s.load_connected != 0);
   }
+  if (s.reset) faults_.reseed(experiment_seed(run_seed_, static_cast<std::uint64_t>(counters_.experiments)) ^ kLinkStream);
+  // The scenario's faults replace those in force (none: cleared), armed from now.
+  faults_.load(s, step(), config_.sample_time_s);
+  hand_on_fault_effects();
+  update_faults();
 }
 
 }  // namespace relayrig::plantsim

@@ -7,8 +7,13 @@
 // plant). advance() integrates step k with the command held for k; when none
 // arrived (a late controller in realtime mode) the last command is held.
 //
-// Real-time safe: fill(), accept(), advance() and apply_scenario() allocate
-// nothing and lock nothing.
+// Injected faults (faults.hpp) act here: the sensor faults and message latency
+// in fill(), the message faults as the link's tap (sensor_copies,
+// answer_copies), the physics faults on the drive plant; each is activated at a
+// step boundary (advance(), apply_scenario()).
+//
+// Real-time safe: fill(), accept(), advance(), apply_scenario() and the tap
+// allocate nothing and lock nothing.
 #pragma once
 
 #include <array>
@@ -16,6 +21,8 @@
 #include <memory>
 #include <optional>
 
+#include "bus/lockstep.hpp"
+#include "plantsim/faults.hpp"
 #include "plantsim/first_order.hpp"
 #include "plantsim/params.hpp"
 #include "plantsim/plant.hpp"
@@ -47,9 +54,10 @@ struct executive_counters {
   std::int64_t experiments = 0;    // resets so far (the experiment index of the noise seed)
 };
 
-class plant_executive {
+class plant_executive final : public bus::link_tap {
  public:
   plant_executive(const plant_config& config, std::uint64_t run_seed);
+  ~plant_executive();
 
   bool scalar() const { return fo_ != nullptr; }
   int converter_delay_steps() const { return delay_; }
@@ -87,8 +95,16 @@ class plant_executive {
   /// Latches the watchdog fault (controller silent): inverter disabled.
   void watchdog();
 
-  /// Applies a scenario at a step boundary (reset, clutch, load, lock, seed).
+  /// Applies a scenario at a step boundary (reset, clutch, load, lock, seed, and
+  /// its faults, which replace those in force; at_s counts from now). The
+  /// scenario must have passed scenario_refusal(s, config()).
   void apply_scenario(const scenario_t& s);
+
+  /// The link's message faults (bus::link_tap): copies of a sensor message to
+  /// send, times an arrived answer is taken in. Real-time safe.
+  int sensor_copies() override { return faults_.sensor_copies(); }
+  int answer_copies() override { return faults_.answer_copies(); }
+  const fault_injector& faults_injected() const { return faults_; }
 
   const executive_counters& counters() const { return counters_; }
   drive_plant* drive() { return drive_.get(); }
@@ -104,6 +120,9 @@ class plant_executive {
     bool enabled = false;  // single-channel plant: scalar_actuation_t.enable
   };
   void bad_command(const char* cause);
+  /// Activates the faults whose trigger holds now and hands their effects on.
+  void update_faults();
+  void hand_on_fault_effects();
   /// accepted if answer j is the next one in order; otherwise the verdict (counted).
   actuation_verdict check_order(std::int64_t j);
   // Answers may arrive one step ahead of their use (two in flight): a small ring
@@ -125,6 +144,14 @@ class plant_executive {
   std::int64_t newest_accepted_ = -1;
   std::int32_t fo_faults_ = 0;
   executive_counters counters_{};
+  fault_injector faults_;
+  // The last samples as measured, by step modulo the size, for message_latency:
+  // sensors of step k report the sample of step k - N.
+  static constexpr std::size_t kHistory = 128;
+  static_assert(kHistory > bus::kMaxFaultLatencySteps);
+  std::array<std::int64_t, kHistory> history_step_{};
+  std::array<phase_sample, kHistory> phase_history_{};
+  std::array<double, kHistory> scalar_history_{};
 };
 
 }  // namespace relayrig::plantsim

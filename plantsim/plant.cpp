@@ -39,6 +39,9 @@ void drive_plant::reset() {
   diodes_blocked_ = true;
   load_resistance_ohm_ = config_.load.present ? config_.load.resistance_ohm : 1.0;
   load_torque_nm_ = 0;
+  open_phase_ = -1;
+  dc_source_step_v_ = 0;
+  load_torque_step_nm_ = 0;
   last_command_ = inverter_command::disabled;
   last_input_ = make_input(drive_command{});
   restart_energy_account();
@@ -112,13 +115,46 @@ void drive_plant::set_rotor_locked(bool locked) {
   rotor_locked_ = locked;
 }
 
+void drive_plant::set_open_phase(int phase) {
+  open_phase_ = phase >= 0 && phase <= 2 ? phase : -1;
+  hold_open_phase();
+}
+
+void drive_plant::set_dc_source_step(double v) {
+  if (std::isfinite(v)) dc_source_step_v_ = v;
+}
+
+void drive_plant::set_load_torque_step(double nm) {
+  if (std::isfinite(nm)) load_torque_step_nm_ = nm;
+}
+
+void drive_plant::hold_open_phase() {
+  if (open_phase_ < 0) return;
+  // Removes the open phase's current i_x = c . i by the jump a voltage impulse
+  // along c makes (delta psi = Lambda c, so delta i = Lambda L^-1 c): at the
+  // fault itself, and the integrator's drift of c . i from 0 after each
+  // substep (rounding-level). The field energy it takes is a discrete loss.
+  double cd, cq;
+  drive_model::phase_direction(open_phase_, ref_e_.c, ref_e_.s, cd, cq);
+  const double ix = cd * x_[sx::id_a] + cq * x_[sx::iq_a];
+  if (ix == 0.0) return;
+  const double gd = cd / config_.motor.ld_h, gq = cq / config_.motor.lq_h;
+  const double k = ix / (cd * gd + cq * gq);
+  const double before = model_.stored_machine_energy(x_, link_);
+  x_[sx::id_a] -= k * gd;
+  x_[sx::iq_a] -= k * gq;
+  discrete_loss_j_ += before - model_.stored_machine_energy(x_, link_);
+}
+
 drive_input drive_plant::make_input(const drive_command& cmd) const {
   drive_input u;
   u.command = faults_ != 0 ? inverter_command::disabled : cmd.command;
   u.vd_v = cmd.vd_v;
   u.vq_v = cmd.vq_v;
   for (int i = 0; i < 3; ++i) u.pole_v[i] = cmd.pole_v[i];
-  u.load_torque_nm = load_torque_nm_;
+  u.load_torque_nm = load_torque_nm_ + load_torque_step_nm_;
+  u.open_phase = open_phase_;
+  u.dc_source_step_v = dc_source_step_v_;
   u.load_resistance_ohm = load_resistance_ohm_;
   u.link = link_;
   u.rotor_locked = rotor_locked_;
@@ -150,6 +186,7 @@ void drive_plant::step(const drive_command& cmd) {
     const drive_state before = x_;
     x_ = rk4_step(sm, x_, u, t0 + n * h, h);
     advance_angle_refs();
+    hold_open_phase();
     after_substep(before);
   }
   const double wrapped = x_[sx::theta_m_rad] - k2pi * std::floor(x_[sx::theta_m_rad] / k2pi);
@@ -274,7 +311,7 @@ double drive_plant::total_friction_nms() const {
 }
 
 double drive_plant::dc_link_v() const {
-  return config_.inverter.dc_link_capacitor ? x_[sx::vdc_v] : config_.inverter.dc_link_v;
+  return config_.inverter.dc_link_capacitor ? x_[sx::vdc_v] : config_.inverter.dc_link_v + dc_source_step_v_;
 }
 
 double drive_plant::electrical_angle_rad() const {

@@ -58,6 +58,15 @@ class drive_plant {
   void set_load_torque(double nm);
   void set_rotor_locked(bool locked);
 
+  /// Injected faults (plantsim/faults.hpp), from the next step; reset() clears them.
+  /// An open terminal on phase 0, 1 or 2 (a, b, c; -1: none): its current is
+  /// forced to zero at once (the field energy that takes is booked as a discrete
+  /// loss) and held there by the floating terminal's voltage.
+  void set_open_phase(int phase);
+  void set_dc_source_step(double v);         // [V] added to the DC source (negative: a sag)
+  void set_load_torque_step(double nm);      // [N m] added to the scenario's load torque
+  int open_phase() const { return open_phase_; }
+
   /// Advances one control period T_s with the command held (RK4 substeps).
   void step(const drive_command& cmd);
 
@@ -109,6 +118,7 @@ class drive_plant {
   void engage_rigid();
   void refresh_angle_refs();
   void advance_angle_refs();
+  void hold_open_phase();
   void restart_energy_account();
 
   plant_config config_;
@@ -124,6 +134,9 @@ class drive_plant {
   bool diodes_blocked_ = true;
   double load_resistance_ohm_ = 1;
   double load_torque_nm_ = 0;
+  int open_phase_ = -1;
+  double dc_source_step_v_ = 0;
+  double load_torque_step_nm_ = 0;
   double discrete_loss_j_ = 0;
   double stored_initial_j_ = 0;
   double capacitor_initial_j_ = 0;

@@ -84,6 +84,20 @@ struct plant_report {
   std::int64_t late_commands = 0, rejected_messages = 0;
   bool urgent = false;                // faults changed or a scenario was applied: publish status now
   bool truth_changed = false;         // a scenario was applied or the shaft changed: publish the truth
+  // The answer to scenario last_request_id: empty, or why it was refused (nothing of it applied).
+  std::array<char, 240> scenario_refusal{};
+  // The injected faults in force and when each became active (-1: not yet).
+  std::int64_t faults_request_id = 0;
+  int num_faults = 0;
+  std::array<scenario_fault_t, bus::kMaxScenarioFaults> injected{};
+  std::array<std::int64_t, bus::kMaxScenarioFaults> fault_active_step{};
+};
+
+/// A scenario on its way to the real-time thread, checked by the housekeeping
+/// thread: a refused one (refusal not empty) is only answered, never applied.
+struct scenario_entry {
+  scenario_t scenario{};
+  std::array<char, 240> refusal{};
 };
 
 /// The plant process: a real-time thread that only steps (the lockstep or
@@ -105,9 +119,11 @@ struct plant_process::impl {
         status_channel_(bus::channel(o.rig_id, bus::channel_name::kPlantStatus)),
         truth_channel_(bus::channel(o.rig_id, bus::channel_name::kGroundTruth)) {
     hk_bus_.subscribe<scenario_t>(bus::channel(o.rig_id, bus::channel_name::kScenario),
-                                  [this](const scenario_t& s, const bus::message_info&) { scenarios_.push(s); });
+                                  [this](const scenario_t& s, const bus::message_info&) { take_scenario(s); });
     status_.preset = o.config.name;
     status_.trip_cause.reserve(200);
+    status_.scenario_refusal.reserve(240);
+    status_.injected_faults.reserve(1200);
     status_.sample_time_s = o.config.sample_time_s;
   }
 
@@ -147,10 +163,12 @@ struct plant_process::impl {
   void begin_lockstep() {
     if (ex_.scalar())
       begin(scalar_session_.emplace(bus_, bus::channel(o_.rig_id, bus::channel_name::kScalarSensors),
-                                    bus::channel(o_.rig_id, bus::channel_name::kScalarActuation), lockstep_config()));
+                                    bus::channel(o_.rig_id, bus::channel_name::kScalarActuation), lockstep_config(),
+                                    ex_));
     else
       begin(phase_session_.emplace(bus_, bus::channel(o_.rig_id, bus::channel_name::kSensors),
-                                   bus::channel(o_.rig_id, bus::channel_name::kActuation), lockstep_config()));
+                                   bus::channel(o_.rig_id, bus::channel_name::kActuation), lockstep_config(),
+                                   ex_));
   }
   void lockstep_step() { ex_.scalar() ? step(*scalar_session_) : step(*phase_session_); }
   void end_lockstep() { ex_.scalar() ? end(*scalar_session_) : end(*phase_session_); }
@@ -170,8 +188,7 @@ struct plant_process::impl {
     r.time_s = ex_.time_s();
     r.faults = ex_.faults();
     const auto* d = ex_.drive();
-    const char* cause = d ? d->trip_cause() : (ex_.faults() ? "fault latched" : "");
-    for (std::size_t i = 0; i + 1 < r.trip_cause.size() && cause[i] != 0; ++i) r.trip_cause[i] = cause[i];
+    copy_text(d ? d->trip_cause() : (ex_.faults() ? "fault latched" : ""), r.trip_cause);
     r.drive = d != nullptr;
     r.load_connected = d && d->load_connected();
     r.inverter_enabled = ex_.inverter_enabled();
@@ -186,6 +203,14 @@ struct plant_process::impl {
     r.late_commands = ex_.counters().late_commands;
     r.rejected_messages = bus_.total_rejections().total() + ex_.counters().rejected + ex_.counters().stale +
                           link_rejected_;
+    copy_text(scenario_refusal_.data(), r.scenario_refusal);
+    const fault_injector& fi = ex_.faults_injected();
+    r.faults_request_id = fi.request_id();
+    r.num_faults = fi.count();
+    for (std::size_t i = 0; i < fi.slots().size(); ++i) {
+      r.injected[i] = fi.slots()[i].spec;
+      r.fault_active_step[i] = fi.slots()[i].active_step;
+    }
     r.urgent = urgent;
     r.truth_changed = truth_changed || r.inertia_kgm2 != reported_inertia_ || r.friction_nms != reported_friction_;
     reported_inertia_ = r.inertia_kgm2;
@@ -196,10 +221,21 @@ struct plant_process::impl {
   /// Everything at a step boundary that is not the exchange: scenario commands
   /// (latched here, in order) and a report to the housekeeping thread every
   /// 10 ms and at every change. Real-time safe.
+  template <std::size_t N>
+  static void copy_text(const char* from, std::array<char, N>& to) {
+    std::size_t i = 0;
+    for (; i + 1 < N && from[i] != 0; ++i) to[i] = from[i];
+    to[i] = 0;
+  }
+
   void between_steps() {
-    scenario_t s;
     bool changed = false, scenario_applied = false;
-    while (scenarios_.pop(s)) {
+    while (scenarios_.pop(entry_)) {
+      const scenario_t& s = entry_.scenario;
+      changed = true;
+      last_request_id_ = s.request_id;
+      copy_text(entry_.refusal.data(), scenario_refusal_);
+      if (entry_.refusal[0] != 0) continue;  // refused whole: answered, nothing applied
       scenario_applied = true;
       ex_.apply_scenario(s);
       // The scenario's lockstep settings, for the link at this step boundary
@@ -209,12 +245,16 @@ struct plant_process::impl {
         if (s.watchdog_timeouts > 0) o_.watchdog_timeouts = s.watchdog_timeouts;
         lockstep_config_changed_ = true;
       }
-      last_request_id_ = s.request_id;
       if (s.mode != (o_.realtime ? scenario_t::MODE_REALTIME : scenario_t::MODE_LOCKSTEP)) ++mode_mismatches_;
       changed = true;
     }
     if (ex_.faults() != last_faults_) {
       last_faults_ = ex_.faults();
+      changed = true;
+    }
+    // An injected fault that became active is reported at once (with its step).
+    if (ex_.faults_injected().activations() != last_fault_activations_) {
+      last_fault_activations_ = ex_.faults_injected().activations();
       changed = true;
     }
     // The inverter switching on or off is reported at once: an orchestrator
@@ -239,6 +279,11 @@ struct plant_process::impl {
     lockstep_session(bus::lcm_bus& bus, std::string sensors_channel, std::string actuation_channel,
                      bus::lockstep_config config)
         : link(bus, std::move(sensors_channel), std::move(actuation_channel), config) {}
+    lockstep_session(bus::lcm_bus& bus, std::string sensors_channel, std::string actuation_channel,
+                     bus::lockstep_config config, bus::link_tap& tap)
+        : lockstep_session(bus, std::move(sensors_channel), std::move(actuation_channel), config) {
+      link.set_tap(&tap);  // injected message faults on the plant's side
+    }
     bus::lockstep_plant_link<Sensors, Actuation> link;
     Sensors sensors{};
     Actuation answer{};
@@ -310,7 +355,10 @@ struct plant_process::impl {
     setup_realtime();
     const std::string sensors_channel = bus::channel(o_.rig_id, sensors_name);
     bus_.subscribe<Actuation>(bus::channel(o_.rig_id, actuation_name),
-                              [this](const Actuation& a, const bus::message_info&) { ex_.accept(a); });
+                              [this](const Actuation& a, const bus::message_info&) {
+                                // Injected message faults: an answer ignored, or taken in twice.
+                                for (int c = ex_.answer_copies(); c > 0; --c) ex_.accept(a);
+                              });
     const std::int64_t period_ns = std::llround(o_.config.sample_time_s * 1e9);
     const std::int64_t spin_ns = static_cast<std::int64_t>(o_.spin_us) * 1000;
     const std::int64_t allowance_periods = std::llround(o_.contract.allowance_s / o_.config.sample_time_s);
@@ -319,7 +367,8 @@ struct plant_process::impl {
     auto publish = [&] {
       ex_.fill(s);
       const int n = bus::encode(s, buf);
-      if (n > 0) bus_.publish_raw(sensors_channel.c_str(), buf.data(), n);
+      if (n > 0)
+        for (int c = ex_.sensor_copies(); c > 0; --c) bus_.publish_raw(sensors_channel.c_str(), buf.data(), n);
     };
     publish();
     ex_.latch();  // period 0 starts now
@@ -469,6 +518,35 @@ struct plant_process::impl {
     }
   }
 
+  /// A scenario from the bus (housekeeping thread): checked whole here, where a
+  /// refusal may allocate, and handed to the real-time thread either way, so
+  /// that its answer keeps the order of the scenarios.
+  void take_scenario(const scenario_t& s) {
+    scenario_entry e;
+    e.scenario = s;
+    const std::string refusal = scenario_refusal(s, o_.config);
+    if (!refusal.empty()) {
+      spdlog::warn("scenario {} refused: {}", s.request_id, refusal);
+      copy_text(refusal.c_str(), e.refusal);
+    }
+    scenarios_.push(e);
+  }
+
+  /// plant_status_t.injected_faults: the active faults with their step and time.
+  std::string injected_faults_text(const plant_report& r) const {
+    std::string text;
+    for (int i = 0; i < r.num_faults; ++i) {
+      const std::int64_t k = r.fault_active_step[static_cast<std::size_t>(i)];
+      if (k < 0) continue;
+      char at[96];
+      std::snprintf(at, sizeof at, " at step %lld (t = %.6f s)", static_cast<long long>(k),
+                    static_cast<double>(k) * o_.config.sample_time_s);
+      if (!text.empty()) text += "; ";
+      text += "fault " + std::to_string(i) + " " + bus::describe_fault(r.injected[static_cast<std::size_t>(i)]) + at;
+    }
+    return text;
+  }
+
   std::string heartbeat_state(const plant_report& r) const {
     return std::string(o_.realtime ? "realtime" : "lockstep") + " step " + std::to_string(r.step);
   }
@@ -490,6 +568,15 @@ struct plant_process::impl {
     status_.deadline_misses = r.deadline_misses;
     status_.late_commands = r.late_commands;
     status_.rejected_messages = r.rejected_messages + hk_bus_.total_rejections().total();
+    status_.scenario_refusal.assign(r.scenario_refusal.data());
+    status_.faults_request_id = r.faults_request_id;
+    status_.num_faults = static_cast<std::int8_t>(r.num_faults);
+    for (std::size_t i = 0; i < r.fault_active_step.size(); ++i) {
+      const std::int64_t k = r.fault_active_step[i];
+      status_.fault_active_step[i] = k;
+      status_.fault_active_time_s[i] = k >= 0 ? static_cast<double>(k) * o_.config.sample_time_s : 0.0;
+    }
+    status_.injected_faults = injected_faults_text(r);
     hk_bus_.publish(status_channel_, status_);
   }
 
@@ -534,6 +621,9 @@ struct plant_process::impl {
         {"rejected_commands", c.rejected},
         {"bus_rejected_messages", bus_.total_rejections().total() + hk_bus_.total_rejections().total()},
         {"faults", ex_.faults()},
+        {"injected_faults_activated", ex_.faults_injected().activations()},
+        {"messages_dropped", ex_.faults_injected().messages_dropped()},
+        {"messages_duplicated", ex_.faults_injected().messages_duplicated()},
         {"trip_cause", ex_.drive() ? ex_.drive()->trip_cause() : ""},
         {"scenario_mode_mismatches", mode_mismatches_},
         {"scenarios_dropped", scenarios_.dropped()},
@@ -562,7 +652,7 @@ struct plant_process::impl {
   plant_executive ex_;
   bus::heartbeat_publisher heartbeat_;
   std::string status_channel_, truth_channel_;
-  realtime::spsc_queue<scenario_t, 16> scenarios_;      // housekeeping -> real-time
+  realtime::spsc_queue<scenario_entry, 16> scenarios_;  // housekeeping -> real-time
   realtime::spsc_queue<plant_report, 256> reports_;     // real-time -> housekeeping
   std::atomic<bool> rt_done_{false};
   std::thread housekeeping_;
@@ -572,6 +662,9 @@ struct plant_process::impl {
   bool lockstep_config_changed_ = false;  // a scenario changed timeout_us / watchdog_timeouts
   std::int64_t last_report_ns_ = 0;
   std::int64_t last_request_id_ = 0;
+  std::array<char, 240> scenario_refusal_{};  // of last_request_id_
+  scenario_entry entry_{};                    // the scenario being taken from the queue
+  std::int64_t last_fault_activations_ = 0;
   std::int32_t last_faults_ = 0;
   bool last_inverter_enabled_ = false;
   double reported_inertia_ = 0, reported_friction_ = 0;

@@ -5,7 +5,10 @@
 // sensors. The emulated controller answers from another thread of this
 // process over the real udpm provider (the test runs in the private network
 // namespace); the housekeeping thread meanwhile publishes status, heartbeat
-// and ground truth, and may allocate.
+// and ground truth, and may allocate. The scenarios inject faults of every kind
+// the plant takes that keep the loop going (sensor faults, duplicated and late
+// messages, an open phase, a DC-link sag, a condition that is evaluated every
+// step), so that their path is measured too.
 #include <gtest/gtest.h>
 #include <spdlog/sinks/ostream_sink.h>
 #include <spdlog/spdlog.h>
@@ -15,8 +18,11 @@
 #include <sstream>
 #include <thread>
 
+#include <nlohmann/json.hpp>
+
 #include "bus/contract.hpp"
 #include "bus/lcm_bus.hpp"
+#include "bus/scenario_json.hpp"
 #include "firmware/service.hpp"
 #include "plantsim/presets.hpp"
 #include "plantsim/run.hpp"
@@ -29,7 +35,7 @@ namespace {
 
 constexpr const char* kUrl = "udpm://239.255.76.67:7667?ttl=0";
 
-void expect_loop_body_allocates_nothing(const std::string& preset, const std::string& rig_id) {
+void expect_loop_body_allocates_nothing(const std::string& preset, const std::string& rig_id, const char* faults_json) {
   std::atomic<bool> stop{false};
   firmware::service_options ctrl;
   ctrl.rig_id = rig_id;
@@ -54,6 +60,7 @@ void expect_loop_body_allocates_nothing(const std::string& preset, const std::st
   scenario_t s{};
   s.mode = scenario_t::MODE_LOCKSTEP;
   s.load_resistance_ohm = 10.0;
+  bus::set_faults_from_json(s, nlohmann::json::parse(faults_json));
   testing::allocation_scope scope;
   for (int k = 0; k < 20000; ++k) {
     if (k % 5000 == 0) {  // scenario commands cross into the loop at step boundaries
@@ -68,9 +75,11 @@ void expect_loop_body_allocates_nothing(const std::string& preset, const std::st
   // applied. (A datagram can be lost on a loaded machine: re-send the last one,
   // as a campaign does, stepping on meanwhile outside the measurement.)
   std::int64_t last_applied = 0;
+  plant_status_t status{};
   orchestrator.subscribe<plant_status_t>(bus::channel(rig_id, bus::channel_name::kPlantStatus),
                                          [&](const plant_status_t& st, const bus::message_info&) {
                                            last_applied = st.last_request_id;
+                                           status = st;
                                          });
   const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(5);
   for (int n = 0; last_applied != 15001 && std::chrono::steady_clock::now() < give_up; ++n) {
@@ -79,6 +88,10 @@ void expect_loop_body_allocates_nothing(const std::string& preset, const std::st
     orchestrator.wait(std::chrono::microseconds(0));
   }
   EXPECT_EQ(last_applied, 15001);
+  // ... applied with its faults, every one active (the condition of the last never holds).
+  EXPECT_EQ(status.scenario_refusal, "");
+  EXPECT_EQ(status.num_faults, s.num_faults);
+  for (int i = 0; i + 1 < s.num_faults; ++i) EXPECT_GE(status.fault_active_step[i], 0) << "fault " << i;
   plant.end_lockstep();
   plant.stop_housekeeping();
   stop = true;
@@ -89,11 +102,24 @@ void expect_loop_body_allocates_nothing(const std::string& preset, const std::st
 }
 
 TEST(PlantLoopAllocations, DrivePresetLockstepBodyAllocatesNothing) {
-  expect_loop_body_allocates_nothing("ema-pmsm-10pp", "alloc-pmsm");
+  expect_loop_body_allocates_nothing("ema-pmsm-10pp", "alloc-pmsm", R"([
+    {"kind": "sensor_gain", "signal": "ia", "value": 1.01},
+    {"kind": "sensor_offset", "signal": "vdc", "value": 0.5},
+    {"kind": "sensor_noise", "signal": "currents", "value": 0.01},
+    {"kind": "sensor_stuck", "signal": "ib", "value": 0.0, "at_s": 0.01},
+    {"kind": "message_duplicate", "value": 0.05},
+    {"kind": "message_latency", "value": 2},
+    {"kind": "open_phase", "signal": "ic"},
+    {"kind": "dc_link_step", "value": -5},
+    {"kind": "load_torque_step", "value": 0.01},
+    {"kind": "sensor_noise", "signal": "angle", "value": 0.001, "when": {"speed_above_rad_s": 100000}}])");
 }
 
 TEST(PlantLoopAllocations, FirstOrderPresetLockstepBodyAllocatesNothing) {
-  expect_loop_body_allocates_nothing("seed1-first-order", "alloc-fo");
+  expect_loop_body_allocates_nothing("seed1-first-order", "alloc-fo", R"([
+    {"kind": "message_duplicate", "value": 0.05},
+    {"kind": "message_latency", "value": 2},
+    {"kind": "message_drop", "value": 0.0}])");
 }
 
 }  // namespace

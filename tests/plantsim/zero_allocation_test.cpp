@@ -71,6 +71,24 @@ TEST(ZeroAllocation, ExecutivePipelineWithMessageEncodeDecodeAllocatesNothing) {
   phase_actuation_t decoded{};
   phase_sensors_t sensors_back{};
   scenario_t scenario{};
+  // Injected faults from step 6000 on: sensors, the link's draws, latency, the physics, a condition.
+  using F = scenario_fault_t;
+  const std::int8_t kinds[] = {F::KIND_SENSOR_GAIN, F::KIND_SENSOR_NOISE, F::KIND_MESSAGE_DUPLICATE,
+                               F::KIND_MESSAGE_LATENCY, F::KIND_OPEN_PHASE, F::KIND_DC_LINK_STEP,
+                               F::KIND_LOAD_TORQUE_STEP, F::KIND_SENSOR_STUCK};
+  const std::int8_t signals[] = {F::SIGNAL_CURRENTS, F::SIGNAL_ANGLE, F::SIGNAL_NONE, F::SIGNAL_NONE,
+                                 F::SIGNAL_IB,       F::SIGNAL_NONE,  F::SIGNAL_NONE, F::SIGNAL_VDC};
+  const double values[] = {0.9, 0.001, 0.2, 3, 0, -10, 0.1, 200};
+  for (int i = 0; i < 8; ++i) {
+    scenario.faults[i].kind = kinds[i];
+    scenario.faults[i].signal = signals[i];
+    scenario.faults[i].value = values[i];
+  }
+  scenario.faults[7].when = F::WHEN_CURRENT_ABOVE;
+  scenario.faults[7].threshold = 5.0;
+  scenario.num_faults = 8;
+  ASSERT_EQ(scenario_refusal(scenario, ex.config()), "");
+  int copies = 0;
   std::array<std::uint8_t, 512> sensors_buf{}, actuation_buf{};
   long bad = 0;
   {
@@ -87,6 +105,7 @@ TEST(ZeroAllocation, ExecutivePipelineWithMessageEncodeDecodeAllocatesNothing) {
       const int m = bus::encode(a, actuation_buf);
       if (bus::decode(actuation_buf.data(), static_cast<std::size_t>(m), decoded) != bus::decode_status::ok) ++bad;
       if (ex.accept(decoded) != actuation_verdict::accepted) ++bad;
+      copies += ex.sensor_copies() + ex.answer_copies();
       ex.advance();
       if (k == 6000) {
         scenario.load_connected = 0;
@@ -97,6 +116,8 @@ TEST(ZeroAllocation, ExecutivePipelineWithMessageEncodeDecodeAllocatesNothing) {
     EXPECT_EQ(guard.count(), 0);
   }
   EXPECT_EQ(bad, 0);
+  EXPECT_GT(copies, 20000);  // duplicates were drawn
+  for (int i = 0; i < 7; ++i) EXPECT_GE(ex.faults_injected().slots()[static_cast<std::size_t>(i)].active_step, 6001);
 }
 
 TEST(ZeroAllocation, FirstOrderPlantAndScalarMessagesAllocateNothing) {

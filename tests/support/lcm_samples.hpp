@@ -154,6 +154,14 @@ inline scenario_t sample<scenario_t>() {
   m.lockstep_timeout_us = 20000;
   m.watchdog_timeouts = 25;
   m.seed = 12345;
+  m.num_faults = 2;
+  m.faults[0].kind = scenario_fault_t::KIND_SENSOR_GAIN;
+  m.faults[0].signal = scenario_fault_t::SIGNAL_CURRENTS;
+  m.faults[0].value = 0.5;
+  m.faults[0].at_s = 0.01;
+  m.faults[1].kind = scenario_fault_t::KIND_CONTROLLER_SILENT;
+  m.faults[1].when = scenario_fault_t::WHEN_SPEED_ABOVE;
+  m.faults[1].threshold = 100.0;
   return m;
 }
 template <>
@@ -177,6 +185,13 @@ inline plant_status_t sample<plant_status_t>() {
   m.deadline_misses = 4;
   m.late_commands = 5;
   m.rejected_messages = 6;
+  m.scenario_refusal = "faults[1].value: expected a probability in [0, 1] for message_drop, got 1.5";
+  m.faults_request_id = 2;
+  m.num_faults = 2;
+  for (int i = 0; i < 16; ++i) m.fault_active_step[i] = -1;
+  m.fault_active_step[0] = 1100;
+  m.fault_active_time_s[0] = 0.088;
+  m.injected_faults = "fault 0 sensor_gain currents 0.5 at step 1100 (t = 0.088000 s)";
   return m;
 }
 template <>
