@@ -17,25 +17,25 @@ using F = scenario_fault_t;
 
 TEST(ScenarioJson, TheIssuesExampleFaultBecomesASensorGainOnAllCurrents) {
   const auto f = fault_from_json(json::parse(R"({"kind": "sensor_gain", "signal": "currents", "value": 0.5, "at_s": 0.0})"));
-  EXPECT_EQ(f.kind, F::KIND_SENSOR_GAIN);
-  EXPECT_EQ(f.signal, F::SIGNAL_CURRENTS);
+  EXPECT_EQ(f.kind, +F::KIND_SENSOR_GAIN);
+  EXPECT_EQ(f.signal, +F::SIGNAL_CURRENTS);
   EXPECT_EQ(f.value, 0.5);
   EXPECT_EQ(f.at_s, 0.0);
-  EXPECT_EQ(f.when, F::WHEN_ARMED);
+  EXPECT_EQ(f.when, +F::WHEN_ARMED);
   EXPECT_EQ(fault_refusal(f, 0), "");
 }
 
 TEST(ScenarioJson, ConditionsAndKindsWithoutAValue) {
   const auto a = fault_from_json(json::parse(R"({"kind": "controller_silent", "at_s": 0.2, "when": {"speed_above_rad_s": 150}})"));
-  EXPECT_EQ(a.kind, F::KIND_CONTROLLER_SILENT);
-  EXPECT_EQ(a.signal, F::SIGNAL_NONE);
+  EXPECT_EQ(a.kind, +F::KIND_CONTROLLER_SILENT);
+  EXPECT_EQ(a.signal, +F::SIGNAL_NONE);
   EXPECT_EQ(a.at_s, 0.2);
-  EXPECT_EQ(a.when, F::WHEN_SPEED_ABOVE);
+  EXPECT_EQ(a.when, +F::WHEN_SPEED_ABOVE);
   EXPECT_EQ(a.threshold, 150);
   const auto b = fault_from_json(json::parse(R"({"kind": "open_phase", "signal": "ib", "when": {"current_above_a": 12.5}})"));
-  EXPECT_EQ(b.kind, F::KIND_OPEN_PHASE);
-  EXPECT_EQ(b.signal, F::SIGNAL_IB);
-  EXPECT_EQ(b.when, F::WHEN_CURRENT_ABOVE);
+  EXPECT_EQ(b.kind, +F::KIND_OPEN_PHASE);
+  EXPECT_EQ(b.signal, +F::SIGNAL_IB);
+  EXPECT_EQ(b.when, +F::WHEN_CURRENT_ABOVE);
   EXPECT_EQ(b.threshold, 12.5);
 }
 
@@ -70,7 +70,7 @@ TEST(ScenarioJson, AScenarioHasTheCampaignsRestAsDefaults) {
   EXPECT_EQ(s.load_connected, 0);
   EXPECT_EQ(s.load_resistance_ohm, 10.0);
   EXPECT_EQ(s.rotor_locked, 0);
-  EXPECT_EQ(s.mode, scenario_t::MODE_LOCKSTEP);
+  EXPECT_EQ(s.mode, +scenario_t::MODE_LOCKSTEP);
   EXPECT_EQ(s.lockstep_timeout_us, 20000);
   EXPECT_EQ(s.watchdog_timeouts, 25);
   EXPECT_EQ(s.seed, 1);
@@ -79,7 +79,7 @@ TEST(ScenarioJson, AScenarioHasTheCampaignsRestAsDefaults) {
       R"({"rotor_locked": true, "seed": 7, "mode": "realtime", "faults": [{"kind": "message_latency", "value": 2}]})"));
   EXPECT_EQ(t.rotor_locked, 1);
   EXPECT_EQ(t.seed, 7);
-  EXPECT_EQ(t.mode, scenario_t::MODE_REALTIME);
+  EXPECT_EQ(t.mode, +scenario_t::MODE_REALTIME);
   EXPECT_EQ(t.num_faults, 1);
 }
 
@@ -150,7 +150,7 @@ TEST(ScenarioJson, BadScenariosAreRefusedAndLeaveTheScenarioAsItWas) {
   EXPECT_THROW(set_faults_from_json(s, json::parse(R"([{"kind": "controller_silent"}, {"kind": "x"}])")),
                scenario_json_error);
   EXPECT_EQ(s.num_faults, 1);  // unchanged by either refusal
-  EXPECT_EQ(s.faults[0].kind, F::KIND_CONTROLLER_SILENT);
+  EXPECT_EQ(s.faults[0].kind, +F::KIND_CONTROLLER_SILENT);
   const std::pair<const char*, const char*> cases[] = {
       {R"({"rotor_lock": true})", "scenario.rotor_lock: unknown field"},
       {R"({"mode": "fast"})", "scenario.mode: expected \"lockstep\" or \"realtime\", got \"fast\""},

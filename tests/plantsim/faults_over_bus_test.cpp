@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <cstdio>
 #include <optional>
 #include <string>
 
@@ -158,6 +159,10 @@ TEST(FaultsOverBus, HalfGainOnTheCurrentSensorsTripsOverCurrentWithin10msOfAn18A
   ASSERT_GE(tripped, faulty->effective_step) << rig.status.trip_cause;
   // 10 ms is 125 periods of 80 us.
   EXPECT_LE(tripped - faulty->effective_step, 125) << rig.status.trip_cause;
+  RecordProperty("trip_periods_after_step", static_cast<int>(tripped - faulty->effective_step));
+  std::printf("over-current %lld periods (%.2f ms) after the 18 A step: %s\n",
+              static_cast<long long>(tripped - faulty->effective_step),
+              static_cast<double>(tripped - faulty->effective_step) * 0.08, rig.status.trip_cause.c_str());
   EXPECT_EQ(rig.status.trip_cause.rfind("over-current: phase current", 0), 0u) << rig.status.trip_cause;
   rig.command(disabled());
 }
@@ -181,6 +186,7 @@ TEST(FaultsOverBus, ASilentControllerTripsTheWatchdog) {
             std::string::npos)
       << rig.status.injected_faults;
   EXPECT_GE(rig.status.lockstep_timeouts, 10);
+  std::printf("%s; %s\n", rig.status.injected_faults.c_str(), rig.status.trip_cause.c_str());
 }
 
 TEST(FaultsOverBus, ARefusedScenarioIsAnsweredWithItsReasonAndAppliesNothing) {

@@ -88,10 +88,15 @@ void expect_loop_body_allocates_nothing(const std::string& preset, const std::st
     orchestrator.wait(std::chrono::microseconds(0));
   }
   EXPECT_EQ(last_applied, 15001);
-  // ... applied with its faults, every one active (the condition of the last never holds).
+  // ... applied with its faults, every one without a delay or condition active at once (the
+  // delayed one became active after the earlier scenarios, within the measurement).
   EXPECT_EQ(status.scenario_refusal, "");
   EXPECT_EQ(status.num_faults, s.num_faults);
-  for (int i = 0; i + 1 < s.num_faults; ++i) EXPECT_GE(status.fault_active_step[i], 0) << "fault " << i;
+  for (int i = 0; i < s.num_faults; ++i) {
+    if (s.faults[i].at_s == 0 && s.faults[i].when == scenario_fault_t::WHEN_ARMED) {
+      EXPECT_GE(status.fault_active_step[i], 0) << "fault " << i;
+    }
+  }
   plant.end_lockstep();
   plant.stop_housekeeping();
   stop = true;
