@@ -16,6 +16,12 @@ struct controller_config {
   double angle_advance_periods = 1.5;
 };
 
+// The speed loop's relay test first brings the shaft to its operating speed and
+// measures the current that holds it (firmware/controller.cpp): its record
+// starts at most this many speed periods after the command (docs/lcm-contract.md,
+// "Test record"). 4 s at 4 ms: an unloaded shaft reaches speed in tens of ms.
+inline constexpr int kSpeedRelayMaxApproachPeriods = 1000;
+
 // Longest lease a command may ask for [s] (ctrl_command_t.lease_s).
 inline constexpr double kMaxLeaseS = 60.0;
 

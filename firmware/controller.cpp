@@ -88,9 +88,23 @@ void controller::command(const ctrl_command_t& cmd, ctrl_ack_t& ack) {
   if (gate_.take(cmd, ack) == command_gate::verdict::hand_on) gate_.accepted(cmd, accept(cmd), ack);
 }
 
+bool controller::bumpless(const ctrl_command_t& next) const {
+  auto closed = [](std::int8_t mode) {
+    return mode == ctrl_command_t::MODE_CLOSED_LOOP || mode == ctrl_command_t::MODE_STEP;
+  };
+  return closed(active_.mode) && closed(next.mode) && active_.loop == next.loop &&
+         active_.current_kp == next.current_kp && active_.current_ki == next.current_ki &&
+         active_.speed_kp == next.speed_kp && active_.speed_ki == next.speed_ki &&
+         active_.current_limit_a == next.current_limit_a && active_.voltage_limit_v == next.voltage_limit_v;
+}
+
 void controller::apply_pending(std::int64_t step) {
   if (!has_pending_) return;
   has_pending_ = false;
+  // A new reference for a running closed loop (a speed step from a running
+  // shaft, a reference followed sample by sample) keeps the integrators: a
+  // drive does not drop its torque when its reference moves.
+  const bool keep_states = bumpless(pending_);
   active_ = pending_;
   mode_start_step_ = step;
   const double ts = cfg_.current_sample_time_s;
@@ -101,15 +115,25 @@ void controller::apply_pending(std::int64_t step) {
   current_q_.configure(current, ts, active_.voltage_limit_v);
   scalar_.configure(current, ts, active_.voltage_limit_v);
   speed_.configure(speed, ts_speed, active_.current_limit_a);
-  current_d_.reset();
-  current_q_.reset();
-  scalar_.reset();
-  speed_.reset();
-  iq_reference_a_ = 0.0;
-  speed_phase_ = 0;
-  if (active_.mode == ctrl_command_t::MODE_RELAY)
-    relay_.start({active_.relay_amplitude, active_.relay_bias, active_.relay_delay_samples, active_.relay_filter_tc_s},
-                 active_.loop == ctrl_command_t::LOOP_SPEED ? ts_speed : ts);
+  if (!keep_states) {
+    current_d_.reset();
+    current_q_.reset();
+    scalar_.reset();
+    speed_.reset();
+    iq_reference_a_ = 0.0;
+  }
+  if (active_.mode == ctrl_command_t::MODE_RELAY) {
+    const bool speed_loop = active_.loop == ctrl_command_t::LOOP_SPEED;
+    // The speed loop's relay adds its bias itself (it measures i_q0 as it goes).
+    relay_.start({active_.relay_amplitude, speed_loop ? 0.0 : active_.relay_bias, active_.relay_delay_samples,
+                  active_.relay_filter_tc_s},
+                 speed_loop ? ts_speed : ts);
+    speed_relay_stage_ = speed_relay_stage::approach;
+    speed_relay_bias_a_ = active_.relay_bias;
+    speed_relay_sign_ = 1.0;
+    speed_relay_rising_ = speed_relay_periods_ = speed_relay_count_ = 0;
+    speed_relay_sum_a_ = 0.0;
+  }
   record_remaining_ = active_.record_samples;
   block_ = test_record_t{};
   block_.request_id = active_.request_id;
@@ -119,6 +143,42 @@ void controller::apply_pending(std::int64_t step) {
 double controller::tested_reference(std::int64_t step) const {
   if (active_.mode == ctrl_command_t::MODE_STEP && step >= mode_start_step_) return active_.reference + active_.step_amplitude;
   return active_.reference;
+}
+
+// Rising switches (- to +) of the relay mark whole cycles. The approach lasts
+// until the second one, when the oscillation about w_0 has formed (the first
+// cycle still carries the acceleration from rest); i_q* is averaged over the
+// next two cycles. An approach that finds no oscillation ends after
+// kMaxSpeedApproachPeriods and records anyway: the record then shows why.
+namespace {
+constexpr int kApproachRisingSwitches = 2;
+constexpr int kMeasuredCycles = 2;
+constexpr int kMaxSpeedApproachPeriods = kSpeedRelayMaxApproachPeriods;
+}  // namespace
+
+double controller::speed_relay(double speed_error, double& relay_input, bool& recording) {
+  const control::relay_sample r = relay_.step(speed_error);
+  relay_input = r.input;
+  const double sign = r.output > 0.0 ? 1.0 : -1.0;
+  const bool rising = sign > 0.0 && speed_relay_sign_ < 0.0;
+  speed_relay_sign_ = sign;
+  ++speed_relay_periods_;
+  if (rising) ++speed_relay_rising_;
+  if (speed_relay_stage_ == speed_relay_stage::approach &&
+      (speed_relay_rising_ >= kApproachRisingSwitches || speed_relay_periods_ >= kMaxSpeedApproachPeriods))
+    speed_relay_stage_ = speed_relay_periods_ >= kMaxSpeedApproachPeriods ? speed_relay_stage::relaying
+                                                                           : speed_relay_stage::measuring;
+  if (speed_relay_stage_ == speed_relay_stage::measuring) {
+    if (speed_relay_rising_ >= kApproachRisingSwitches + kMeasuredCycles || speed_relay_periods_ >= kMaxSpeedApproachPeriods) {
+      if (speed_relay_count_ > 0) speed_relay_bias_a_ = speed_relay_sum_a_ / speed_relay_count_;
+      speed_relay_stage_ = speed_relay_stage::relaying;
+    } else {
+      speed_relay_sum_a_ += speed_relay_bias_a_ + r.output;
+      ++speed_relay_count_;
+    }
+  }
+  recording = speed_relay_stage_ == speed_relay_stage::relaying;
+  return speed_relay_bias_a_ + r.output;
 }
 
 void controller::record(double relay_output, double relay_input, double loop_input, double loop_output,
@@ -199,6 +259,7 @@ void controller::step_phase(const phase_sensors_t& s, phase_actuation_t& a) {
     a.inverter_enable = 0;
     for (int i = 0; i < 3; ++i) a.phase_voltage_v[i] = a.duty[i] = 0.0;
     have_theta_ = false;
+    have_speed_period_ = false;
     return;
   }
   // Amplitude-invariant Clarke and Park transforms.
@@ -208,8 +269,10 @@ void controller::step_phase(const phase_sensors_t& s, phase_actuation_t& a) {
   id_a_ = c * i_alpha + sn * i_beta;
   iq_a_ = -sn * i_alpha + c * i_beta;
 
-  // Speed from the resolver: unwrapped electrical angle over one speed period.
+  // Speed from the resolver: the unwrapped electrical angle over the speed
+  // period that ends at this step, the firmware's one speed sensor.
   const double ts = cfg_.current_sample_time_s;
+  const std::int64_t divider = cfg_.speed_loop_divider;
   if (have_theta_) {
     double d = theta - theta_prev_rad_;
     if (d > std::numbers::pi) d -= 2.0 * std::numbers::pi;
@@ -218,11 +281,22 @@ void controller::step_phase(const phase_sensors_t& s, phase_actuation_t& a) {
   }
   theta_prev_rad_ = theta;
   have_theta_ = true;
-  const bool speed_tick = ++speed_phase_ >= cfg_.speed_loop_divider;
-  if (speed_tick) {
-    speed_phase_ = 0;
-    speed_rad_s_ = theta_accum_rad_ / (cfg_.pole_pairs * ts * cfg_.speed_loop_divider);
+  const std::int64_t period = s.step / divider;  // plant steps are >= 0 (the lockstep ignores others)
+  bool speed_tick = false;
+  if (!have_speed_period_) {
+    have_speed_period_ = true;
+    speed_period_ = period;
+    speed_window_step_ = s.step;
     theta_accum_rad_ = 0.0;
+  } else if (period != speed_period_) {
+    // A new speed period begins at this step: w[n] = (theta[n N] - theta[(n-1) N]) / (p N T_s),
+    // over the steps actually seen (the first window after arming may be shorter).
+    speed_tick = true;
+    speed_period_ = period;
+    const std::int64_t window = s.step - speed_window_step_;
+    if (window > 0) speed_rad_s_ = theta_accum_rad_ / (cfg_.pole_pairs * ts * static_cast<double>(window));
+    theta_accum_rad_ = 0.0;
+    speed_window_step_ = s.step;
   }
 
   const double ref = tested_reference(s.step);
@@ -236,10 +310,8 @@ void controller::step_phase(const phase_sensors_t& s, phase_actuation_t& a) {
     if (speed_tick) {
       const double e = ref - speed_rad_s_;
       if (relay) {
-        const control::relay_sample r = relay_.step(e);
-        iq_reference_a_ = std::clamp(r.output, -active_.current_limit_a, active_.current_limit_a);
-        rec_u = r.output;
-        rec_in = r.input;
+        rec_u = speed_relay(e, rec_in, rec_now);
+        iq_reference_a_ = std::clamp(rec_u, -active_.current_limit_a, active_.current_limit_a);
       } else {
         iq_reference_a_ = speed_.step(e);
         rec_u = iq_reference_a_;
@@ -297,9 +369,17 @@ void controller::step_phase(const phase_sensors_t& s, phase_actuation_t& a) {
   for (int i = 0; i < 3; ++i)
     a.duty[i] = s.dc_link_v > 0.0 ? std::clamp(0.5 + a.phase_voltage_v[i] / s.dc_link_v, 0.0, 1.0) : 0.5;
   a.inverter_enable = 1;
-  if (rec_now)
-    record(rec_u, rec_in, loop == ctrl_command_t::LOOP_CURRENT_D ? vd : (loop == ctrl_command_t::LOOP_CURRENT_Q ? vq : rec_u),
-           rec_y, static_cast<double>(s.utime), s.step, loop == ctrl_command_t::LOOP_SPEED ? ts * cfg_.speed_loop_divider : ts);
+  // The record counts samples in periods of the tested loop (test_record_t.first_step):
+  // plant steps for the current loops, speed periods for the speed loop. Its
+  // loop input is what the loop was given after the limits (i_q* clamped).
+  if (rec_now) {
+    const bool speed_loop = loop == ctrl_command_t::LOOP_SPEED;
+    const double loop_input = loop == ctrl_command_t::LOOP_CURRENT_D   ? vd
+                              : loop == ctrl_command_t::LOOP_CURRENT_Q ? vq
+                                                                       : iq_reference_a_;
+    record(rec_u, rec_in, loop_input, rec_y, static_cast<double>(s.utime), speed_loop ? speed_period_ : s.step,
+           speed_loop ? ts * static_cast<double>(divider) : ts);
+  }
 }
 
 }  // namespace relayrig::firmware

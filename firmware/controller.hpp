@@ -60,12 +60,20 @@ class controller {
   double speed_estimate_rad_s() const { return speed_rad_s_; }  // mechanical [rad/s]
   double id_a() const { return id_a_; }
   double iq_a() const { return iq_a_; }
+  // The speed relay's i_q0 [A]: measured once its approach ended, the command's
+  // relay_bias before.
+  double speed_relay_bias_a() const { return speed_relay_bias_a_; }
 
  private:
   void apply_pending(std::int64_t step);
   void record(double relay_output, double relay_input, double loop_input, double loop_output, double utime_us,
               std::int64_t step, double sample_time_s);
   double tested_reference(std::int64_t step) const;
+  // The speed loop's relay: i_q* = i_q0 +- U about the operating speed (below).
+  double speed_relay(double speed_error, double& relay_input, bool& recording);
+  // A new command that only moves the reference of a closed loop (same mode
+  // family, loop, gains and limits) keeps the loops' states: bumpless.
+  bool bumpless(const ctrl_command_t& next) const;
 
   controller_config cfg_;
   command_gate gate_;  // command() only
@@ -79,12 +87,32 @@ class controller {
   control::pi_controller current_d_, current_q_, speed_, scalar_;  // seed 1 eq. 2, Tustin, anti-windup
   control::relay_test relay_;                                       // seed 1 Fig. 5
 
-  // Speed estimate from resolver angle differences over one speed period.
+  // Speed estimate from resolver angle differences over one speed period. The
+  // speed loop's periods are those of the plant's clock: period n spans plant
+  // steps [n N, (n + 1) N) (N = speed_loop_divider), so that the speed loop's
+  // sample n is the same instant for the controller, the plant and the test
+  // record (test_record_t.first_step counts periods of the tested loop).
   double theta_prev_rad_ = 0.0;
   double theta_accum_rad_ = 0.0;
   bool have_theta_ = false;
-  int speed_phase_ = 0;
+  bool have_speed_period_ = false;
+  std::int64_t speed_period_ = 0;        // index n of the speed period in progress
+  std::int64_t speed_window_step_ = 0;   // plant step the angle accumulation started at
   double speed_rad_s_ = 0.0;
+
+  // The speed loop's relay about an operating speed w_0 = the command's
+  // reference (seed 1 section 3.2): the relay itself brings the shaft to w_0
+  // (bang-bang on e = w_0 - w), the mean i_q* over two whole cycles of the
+  // oscillation that follows is the current that holds w_0 against friction and
+  // load, and from then on the relay output is i_q0 +- U and the record runs.
+  enum class speed_relay_stage { approach, measuring, relaying };
+  speed_relay_stage speed_relay_stage_ = speed_relay_stage::approach;
+  double speed_relay_bias_a_ = 0.0;  // i_q0 once relaying; the command's relay_bias before
+  double speed_relay_sign_ = 1.0;    // sign of the last relay output (switch detection)
+  int speed_relay_rising_ = 0;       // rising switches since the start
+  int speed_relay_periods_ = 0;      // speed periods since the start
+  double speed_relay_sum_a_ = 0.0;   // sum of i_q* over the measuring cycles
+  int speed_relay_count_ = 0;
   double iq_reference_a_ = 0.0;
   double id_a_ = 0.0, iq_a_ = 0.0;
 

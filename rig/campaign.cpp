@@ -9,6 +9,7 @@
 
 #include "bus/contract.hpp"
 #include "control/delay_line.hpp"
+#include "firmware/config.hpp"
 #include "bus/lcm_bus.hpp"
 #include "relayrig/ctrl_ack_t.hpp"
 #include "relayrig/ctrl_command_t.hpp"
@@ -347,7 +348,10 @@ class rig_link {
                              " for " + seconds_text(status_age));
   }
 
-  // Plant steps between two samples of the record (50 for the speed loop).
+  // Plant steps per period of the tested loop (50 for the speed loop): the
+  // record numbers its samples in periods of the tested loop
+  // (test_record_t.first_step), and sample n of a loop that runs every N plant
+  // steps is taken at plant step n N.
   std::int64_t steps_per_sample() const {
     return tested_ts_ > 0 && current_ts_ > 0 ? std::max<std::int64_t>(1, std::llround(tested_ts_ / current_ts_)) : 1;
   }
@@ -360,9 +364,11 @@ class rig_link {
     // A bound of the record's last step: from the first block received (later
     // than the true start if earlier blocks were lost), else from the first plant
     // status after the acknowledgement (at most one report period, 10 ms, early).
+    // A speed-loop relay test first brings the shaft to its operating speed: its
+    // record starts later, by a bounded approach (firmware/controller.cpp).
     std::int64_t end;
-    if (!record_.plant_output.empty()) end = record_first_step_ + record_length_ * sps;
-    else if (record_floor_step_ >= 0) end = record_floor_step_ + 256 + record_length_ * sps;
+    if (!record_.plant_output.empty()) end = (record_first_step_ + record_length_) * sps;
+    else if (record_floor_step_ >= 0) end = record_floor_step_ + 256 + (record_length_ + approach_samples_) * sps;
     else return false;
     const std::int64_t margin = 128 * sps;
     if (status_.step <= end + margin) {
@@ -390,8 +396,7 @@ class rig_link {
       record_first_step_ = r.first_step;
       record_ts_ = r.sample_time_s;
     } else {
-      const auto expected_step =
-          record_first_step_ + static_cast<std::int64_t>(record_.plant_output.size()) * steps_per_sample();
+      const auto expected_step = record_first_step_ + static_cast<std::int64_t>(record_.plant_output.size());
       if (r.first_step != expected_step && record_error_.empty())
         record_error_ = "test record: block starts at step " + std::to_string(r.first_step) + ", expected " +
                         std::to_string(expected_step) + " (a block was lost)";
@@ -425,6 +430,9 @@ class rig_link {
     record_error_.clear();
     record_request_ = c.request_id;
     record_length_ = c.record_samples;
+    approach_samples_ = c.mode == ctrl_command_t::MODE_RELAY && c.loop == ctrl_command_t::LOOP_SPEED
+                            ? firmware::kSpeedRelayMaxApproachPeriods
+                            : 0;
     overdue_since_.reset();
   }
 
@@ -455,6 +463,7 @@ class rig_link {
   tuner::relay_record record_;
   std::int64_t record_request_ = -1;
   std::int64_t record_length_ = 0;
+  std::int64_t approach_samples_ = 0;  // samples of the tested loop before its record may start
   std::int64_t record_first_step_ = 0;
   bool mark_status_step_ = false;
   std::int64_t record_floor_step_ = -1;
