@@ -1,4 +1,4 @@
-foreach(dir relay design)
+foreach(dir relay design speed)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()
