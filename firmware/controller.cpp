@@ -147,9 +147,16 @@ double controller::tested_reference(std::int64_t step) const {
 
 // Rising switches (- to +) of the relay mark whole cycles. The approach lasts
 // until the second one, when the oscillation about w_0 has formed (the first
-// cycle still carries the acceleration from rest); i_q* is averaged over the
-// next two cycles. An approach that finds no oscillation ends after
-// kMaxSpeedApproachPeriods and records anyway: the record then shows why.
+// cycle still carries the acceleration from rest). From then on i_q* is summed,
+// and at every rising switch from the fourth on the bias becomes its mean over
+// all the whole cycles so far, and the record runs. Why the mean goes on: the
+// relay switches only at samples, so a bias error delta can be balanced only by
+// half periods that differ by whole samples, i.e. not at all for |delta| < U/P
+// (P samples per period): the cycle then slips a sample now and then instead of
+// repeating. The mean of i_q* over whole cycles is i_q0 (the mean speed stays
+// bounded) to U/(samples averaged), so the slips die out as the record goes on.
+// An approach that finds no oscillation ends after kMaxSpeedApproachPeriods and
+// records anyway: the record then shows why.
 namespace {
 constexpr int kApproachRisingSwitches = 2;
 constexpr int kMeasuredCycles = 2;
@@ -163,22 +170,23 @@ double controller::speed_relay(double speed_error, double& relay_input, bool& re
   const bool rising = sign > 0.0 && speed_relay_sign_ < 0.0;
   speed_relay_sign_ = sign;
   ++speed_relay_periods_;
-  if (rising) ++speed_relay_rising_;
-  if (speed_relay_stage_ == speed_relay_stage::approach &&
-      (speed_relay_rising_ >= kApproachRisingSwitches || speed_relay_periods_ >= kMaxSpeedApproachPeriods))
-    speed_relay_stage_ = speed_relay_periods_ >= kMaxSpeedApproachPeriods ? speed_relay_stage::relaying
-                                                                           : speed_relay_stage::measuring;
-  if (speed_relay_stage_ == speed_relay_stage::measuring) {
-    if (speed_relay_rising_ >= kApproachRisingSwitches + kMeasuredCycles || speed_relay_periods_ >= kMaxSpeedApproachPeriods) {
-      if (speed_relay_count_ > 0) speed_relay_bias_a_ = speed_relay_sum_a_ / speed_relay_count_;
+  if (rising) {
+    ++speed_relay_rising_;
+    if (speed_relay_rising_ >= kApproachRisingSwitches + kMeasuredCycles && speed_relay_count_ > 0) {
+      speed_relay_bias_a_ = speed_relay_sum_a_ / speed_relay_count_;
       speed_relay_stage_ = speed_relay_stage::relaying;
-    } else {
-      speed_relay_sum_a_ += speed_relay_bias_a_ + r.output;
-      ++speed_relay_count_;
     }
   }
+  if (speed_relay_stage_ == speed_relay_stage::approach && speed_relay_rising_ >= kApproachRisingSwitches)
+    speed_relay_stage_ = speed_relay_stage::measuring;
+  if (speed_relay_periods_ >= kMaxSpeedApproachPeriods) speed_relay_stage_ = speed_relay_stage::relaying;
+  const double iq_ref = speed_relay_bias_a_ + r.output;
+  if (speed_relay_rising_ >= kApproachRisingSwitches) {
+    speed_relay_sum_a_ += iq_ref;
+    ++speed_relay_count_;
+  }
   recording = speed_relay_stage_ == speed_relay_stage::relaying;
-  return speed_relay_bias_a_ + r.output;
+  return iq_ref;
 }
 
 void controller::record(double relay_output, double relay_input, double loop_input, double loop_output,

@@ -102,16 +102,17 @@ class controller {
 
   // The speed loop's relay about an operating speed w_0 = the command's
   // reference (seed 1 section 3.2): the relay itself brings the shaft to w_0
-  // (bang-bang on e = w_0 - w), the mean i_q* over two whole cycles of the
-  // oscillation that follows is the current that holds w_0 against friction and
-  // load, and from then on the relay output is i_q0 +- U and the record runs.
+  // (bang-bang on e = w_0 - w), the mean i_q* over the whole cycles of the
+  // oscillation that follows is the current i_q0 that holds w_0 against friction
+  // and load, and from the second such cycle on the relay output is i_q0 +- U
+  // (i_q0 refined at every cycle) and the record runs.
   enum class speed_relay_stage { approach, measuring, relaying };
   speed_relay_stage speed_relay_stage_ = speed_relay_stage::approach;
   double speed_relay_bias_a_ = 0.0;  // i_q0 once relaying; the command's relay_bias before
   double speed_relay_sign_ = 1.0;    // sign of the last relay output (switch detection)
   int speed_relay_rising_ = 0;       // rising switches since the start
   int speed_relay_periods_ = 0;      // speed periods since the start
-  double speed_relay_sum_a_ = 0.0;   // sum of i_q* over the measuring cycles
+  double speed_relay_sum_a_ = 0.0;   // sum of i_q* since the approach (whole cycles at rising switches)
   int speed_relay_count_ = 0;
   double iq_reference_a_ = 0.0;
   double id_a_ = 0.0, iq_a_ = 0.0;

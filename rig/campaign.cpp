@@ -25,6 +25,7 @@
 #include "tuner/discrete_plant.hpp"
 #include "tuner/nyquist_design.hpp"
 #include "tuner/relay_analysis.hpp"
+#include "tuner/speed_loop_model.hpp"
 
 namespace relayrig::rig {
 namespace {
@@ -282,6 +283,16 @@ class rig_link {
     return record_;
   }
   double record_sample_time_s() const { return record_ts_; }
+  // Waits (renewing the lease) until the plant's clock has advanced by `steps`
+  // from its last report: a time on the plant's clock, the same in lockstep on
+  // a loaded host as in real time. Throws on a timeout.
+  void wait_plant_steps(std::int64_t steps, double timeout_s) {
+    if (!have_status_) throw campaign_failure("plant: no plant_status_t yet");
+    const std::int64_t until = status_.step + steps;
+    if (!wait_until([&] { return status_.step >= until; }, timeout_s))
+      throw campaign_failure("plant: did not advance " + std::to_string(steps) + " steps within " + text(timeout_s) +
+                             " s (at step " + std::to_string(status_.step) + ")");
+  }
   // Samples of the last record that never arrived (0 when complete).
   std::int64_t record_samples_missing() const {
     return std::max<std::int64_t>(0, record_length_ - static_cast<std::int64_t>(record_.plant_output.size()));
@@ -485,6 +496,58 @@ std::optional<tuner::first_order_plant> true_loop_plant(const ground_truth_t& g,
   return std::nullopt;
 }
 
+// The load resistor on the DC machine's armature in every campaign's scenario.
+constexpr double kLoadResistanceOhm = 10.0;
+
+// A speed-loop request without an operating speed (run_campaign takes typed
+// requests too, not only parsed ones).
+std::string speed_request_refusal(const campaign_request& r) {
+  if (r.loop != "speed") return {};
+  if (!std::isfinite(r.speed_rad_s) || !(r.speed_rad_s > 0.0))
+    return "speed_rad_s: the speed loop's relay runs about an operating speed: expected a value > 0 [rad/s], got " +
+           text(r.speed_rad_s);
+  return {};
+}
+
+// The true speed loop (tuner/speed_loop_model.hpp) from the plant's ground truth
+// (its parameters, the clutch in the plant's status, the scenario's load
+// resistor) and the controller's acknowledged settings: its sample times and
+// the command in force (current gains, reference w_0). Null for a machine
+// without the fields, or a compliant coupling (not modelled).
+std::optional<tuner::speed_loop_model> true_speed_loop(const ground_truth_t& g, const plant_status_t* status,
+                                                       const ctrl_ack_t& ack) {
+  if (g.machine != "pmsm" && g.machine != "pmfsm") return std::nullopt;
+  const json p = json::parse(g.parameters_json, nullptr, false);
+  if (!p.is_object()) return std::nullopt;
+  tuner::speed_loop_truth t;
+  t.rs_ohm = g.rs_ohm;
+  t.ld_h = g.ld_h;
+  t.lq_h = g.lq_h;
+  t.flux_wb = g.flux_wb;
+  t.pole_pairs = g.pole_pairs;
+  t.inertia_kgm2 = g.inertia_kgm2;  // rotor + load machine if clutched
+  t.friction_nms = g.friction_nms;
+  t.coulomb_friction_nm = p.value("coulomb_friction_nm", 0.0);
+  t.converter_delay_steps = g.converter_delay_steps;
+  t.load_connected = status && status->load_connected && p.contains("load_ke_vs_rad");
+  if (t.load_connected) {
+    if (p.value("load_coupling", std::string("rigid")) != "rigid") return std::nullopt;
+    t.load_ke_vs_rad = p.value("load_ke_vs_rad", 0.0);
+    t.load_ra_ohm = p.value("load_ra_ohm", 0.0);
+    t.load_la_h = p.value("load_la_h", 0.0);
+    t.load_resistance_ohm = kLoadResistanceOhm;
+  }
+  t.current_sample_time_s = ack.current_sample_time_s;
+  t.speed_loop_divider = ack.current_sample_time_s > 0
+                             ? static_cast<int>(std::llround(ack.speed_sample_time_s / ack.current_sample_time_s))
+                             : 0;
+  t.current_kp = ack.applied.current_kp;
+  t.current_ki = ack.applied.current_ki;
+  t.speed_rad_s = ack.applied.reference;
+  if (!t.why_invalid().empty()) return std::nullopt;
+  return tuner::speed_loop_model(t);
+}
+
 }  // namespace
 
 campaign_request campaign_request::from_json(const json& j) {
@@ -492,7 +555,7 @@ campaign_request campaign_request::from_json(const json& j) {
   static const char* known[] = {"rig_id", "loop", "delays_samples", "phase_margins_deg", "relay_amplitude",
                                 "relay_bias", "filter_tc_s", "estimator", "record_samples", "current_limit_a",
                                 "voltage_limit_v", "validate", "step_amplitude", "validation_samples",
-                                "experiment_timeout_s", "inner_kp", "inner_ki"};
+                                "experiment_timeout_s", "inner_kp", "inner_ki", "speed_rad_s"};
   for (const auto& [key, value] : j.items()) {
     bool ok = false;
     for (const char* k : known) ok = ok || key == k;
@@ -578,6 +641,15 @@ campaign_request campaign_request::from_json(const json& j) {
   number("experiment_timeout_s", r.experiment_timeout_s, 0.0, 3600.0, true);
   number("inner_kp", r.inner_kp, 0.0, 1e6, false);
   number("inner_ki", r.inner_ki, 0.0, 1e9, false);
+  if (j.contains("speed_rad_s")) {
+    const auto& v = j.at("speed_rad_s");
+    if (!v.is_number() || !std::isfinite(v.get<double>()) || !(v.get<double>() > 0.0) || v.get<double>() > 1e5)
+      throw std::invalid_argument("speed_rad_s: expected an operating speed in (0, 1e5] rad/s, got " + v.dump());
+    r.speed_rad_s = v.get<double>();
+  }
+  // The speed loop's step is, unless asked for, the largest the limits allow
+  // (kSpeedStepKickShare); a step asked for is bounded by them too.
+  if (r.loop == "speed" && !j.contains("step_amplitude")) r.step_amplitude = 1e6;
   // A relay beyond the loop's own limit is clamped by the controller: its point
   // would describe the clamp, not the plant (the plant's own limits, e.g. the
   // inverter's linear range, are checked against the plant: refusal_on_plant).
@@ -589,6 +661,7 @@ campaign_request campaign_request::from_json(const json& j) {
   if (r.loop == "speed" && relay_peak > r.current_limit_a)
     throw std::invalid_argument("relay_amplitude: expected relay_amplitude + |relay_bias| <= current_limit_a = " +
                                 text(r.current_limit_a) + " A (the controller clamps above it), got " + text(relay_peak));
+  if (const std::string why = speed_request_refusal(r); !why.empty()) throw std::invalid_argument(why);
   if (r.loop == "speed" && !(r.inner_kp > 0.0))
     throw std::invalid_argument("inner_kp: the speed loop is tuned with the current loop closed: expected the current "
                                 "loop's K_p > 0 (tune loop current_q first)");
@@ -611,7 +684,8 @@ json campaign_request::to_json() const {
           {"validation_samples", validation_samples},
           {"experiment_timeout_s", experiment_timeout_s},
           {"inner_kp", inner_kp},
-          {"inner_ki", inner_ki}};
+          {"inner_ki", inner_ki},
+          {"speed_rad_s", speed_rad_s}};
   if (filter_tc_s) j["filter_tc_s"] = *filter_tc_s;
   return j;
 }
@@ -665,7 +739,7 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
     scenario_t s{};
     s.reset = 1;
     s.rotor_locked = current_loop ? 1 : 0;
-    s.load_resistance_ohm = 10.0;
+    s.load_resistance_ohm = kLoadResistanceOhm;
     s.mode = scenario_t::MODE_LOCKSTEP;
     s.lockstep_timeout_us = 20000;
     s.watchdog_timeouts = 25;
@@ -678,10 +752,18 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
   // dropped by a starved receiver on a loaded host) makes a record useless for
   // identification: the test is repeated, at most twice, and counted. A lost
   // last block is a gap too: the record's length is known.
-  auto run_test = [&](const ctrl_command_t& command, int index, int& retries) {
+  // `settle` (optional): a closed loop run first, for `settle_steps` plant
+  // steps, from which `command` continues bumpless (a speed step from w_0).
+  ctrl_ack_t test_ack{};  // the acknowledgement of the last test: the settings it ran with
+  auto run_test = [&](const ctrl_command_t& command, int index, int& retries, const ctrl_command_t* settle = nullptr,
+                      std::int64_t settle_steps = 0) {
     for (retries = 0;; ++retries) {
       plant_at_rest();
-      link.command(command, 5.0);
+      if (settle) {
+        link.command(*settle, 5.0);
+        link.wait_plant_steps(settle_steps, t_exp);
+      }
+      test_ack = link.command(command, 5.0);
       try {
         return link.collect_record(t_exp);
       } catch (const record_gap& gap) {
@@ -704,6 +786,8 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
     const double ts = req.loop == "speed" ? first.speed_sample_time_s : first.current_sample_time_s;
     link.set_sample_times(first.current_sample_time_s, ts);
     const double tf = req.filter_tc_s.value_or(ts / 0.3);
+    const bool speed_loop = req.loop == "speed";
+    if (const std::string why = speed_request_refusal(req); !why.empty()) throw campaign_refused(why);
     const plant_facts facts = link.learn_plant(2.5);  // two periods of the ground truth and the heartbeat
     const std::string plant_name = !facts.preset.empty() ? facts.preset : "unknown";
     if (store) out.run_id = store->begin_run({out.campaign_id, req.rig_id, req.loop, plant_name, req.to_json()});
@@ -720,6 +804,8 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
       relay.relay_delay_samples = delay;
       relay.record_samples = req.record_samples;
       relay.relay_filter_tc_s = tf;
+      // The speed loop's relay runs about w_0: i_q* = i_q0 +- U (firmware/controller.cpp).
+      if (speed_loop) relay.reference = req.speed_rad_s;
       link.event(out.campaign_id, "experiment_started", index,
                  {{"delay_samples", delay}, {"filter_tc_s", tf}, {"relay_amplitude", req.relay_amplitude}, {"sample_time_s", ts}});
       int retries = 0;
@@ -757,10 +843,26 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
                           {"period_spread_rel", an.quality.period_spread_rel},
                           {"fourier_spread_rel", an.quality.fourier_spread_rel},
                           {"output_first_harmonic_share", an.quality.output_first_harmonic_share}};
-      // Ground truth, labelled as such: the plant's exact sampled response at omega.
+      // Ground truth, labelled as such: the plant's exact sampled response at omega
+      // (the speed loop's: the sampled loop as the firmware runs it, built from
+      // the ground truth and the settings the relay test was acknowledged with).
       std::optional<tuner::first_order_plant> truth_plant;
+      std::optional<tuner::speed_loop_model> truth_speed;
       if (link.truth()) truth_plant = true_loop_plant(*link.truth(), req.loop);
-      if (truth_plant) {
+      if (link.truth() && speed_loop) truth_speed = true_speed_loop(*link.truth(), link.status(), test_ack);
+      if (truth_speed) {
+        point["truth"] = point_json(tuner::to_nyquist_point(chosen.omega_rad_s, truth_speed->response(chosen.omega_rad_s)));
+        point["operating_point"] = {{"speed_rad_s", req.speed_rad_s},
+                                    {"iq0_a_true", truth_speed->truth().operating_current_a()},
+                                    {"inertia_kgm2", truth_speed->truth().inertia_kgm2},
+                                    {"b_eq_nms", truth_speed->truth().equivalent_damping_nms()},
+                                    {"load_connected", truth_speed->truth().load_connected}};
+        if (!rec.relay_output.empty()) {
+          // The i_q0 the controller measured: the mean of the relay's two levels.
+          const auto [lo, hi] = std::minmax_element(rec.relay_output.begin(), rec.relay_output.end());
+          point["operating_point"]["iq0_a_measured"] = 0.5 * (*lo + *hi);
+        }
+      } else if (truth_plant) {
         const auto zoh = tuner::discretize_zoh(*truth_plant, record_ts);
         point["truth"] = point_json(tuner::to_nyquist_point(chosen.omega_rad_s, tuner::zoh_response(zoh, chosen.omega_rad_s)));
       } else {
@@ -768,7 +870,14 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
       }
       // A relay that saturated in practice identifies a point of the clipped
       // loop, not of the plant: flagged, and nothing designed on it.
-      const saturation_check sat = check_relay_saturation(rec, an, req.relay_bias);
+      // The speed loop's relay runs about (i_q0, w_0): symmetric about them.
+      tuner::relay_record about_operating_point;
+      if (speed_loop) {
+        about_operating_point = rec;
+        for (double& y : about_operating_point.plant_output) y -= req.speed_rad_s;
+      }
+      const saturation_check sat =
+          check_relay_saturation(speed_loop ? about_operating_point : rec, an, speed_loop ? 0.0 : req.relay_bias);
       point["saturation"] = sat.to_json();
       if (sat.saturated()) {
         std::string findings;
@@ -795,14 +904,28 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
         row["kp"] = d.gains.kp;
         row["ki"] = d.gains.ki;
         row["ti"] = d.gains.ti_s;
-        if (truth_plant) {
+        double peak_current_per_unit_step = 0.0;
+        std::optional<tuner::loop_evaluation> scored;
+        const double horizon_s = 60.0 * 2.0 * std::numbers::pi / chosen.omega_rad_s;
+        if (truth_speed) {
+          // Scored on the true speed loop (never used to tune): the firmware's
+          // Tustin PI at T_v on the sampled loop it closes.
+          auto e = truth_speed->evaluate_pi(d.gains.kp, d.gains.ki, horizon_s, designs.empty());
+          peak_current_per_unit_step = e.peak_current_per_unit_step;
+          scored = std::move(e.loop);
+        }
+        if (truth_plant && !truth_speed) {
           // Scored on the ground truth (never used to tune): the sampled loop
           // exactly (ZOH plant, Tustin PI), over 60 periods of the identified point.
           tuner::evaluation_options eo;
           eo.sample_time_s = record_ts;
-          eo.horizon_s = 60.0 * 2.0 * std::numbers::pi / chosen.omega_rad_s;
+          eo.horizon_s = horizon_s;
           eo.curves = designs.empty();
-          const tuner::loop_evaluation ev = tuner::evaluate_pi_loop(*truth_plant, d.gains.kp, d.gains.ki, eo);
+          scored = tuner::evaluate_pi_loop(*truth_plant, d.gains.kp, d.gains.ki, eo);
+        }
+        if (scored) {
+          const tuner::loop_evaluation& ev = *scored;
+          const bool curves = designs.empty();
           row["achieved_phase_margin_deg"] = number_or_null(ev.margins.phase_margin_deg);
           row["bandwidth_hz"] =
               ev.bandwidth_rad_s ? json(*ev.bandwidth_rad_s / (2.0 * std::numbers::pi)) : json(nullptr);
@@ -810,7 +933,7 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
                               {"overshoot_pct", number_or_null(ev.overshoot_pct)},
                               {"rise_time_s", number_or_null(ev.rise_time_s)},
                               {"settling_time_s", number_or_null(ev.settling_time_s)}};
-          if (eo.curves) {
+          if (curves) {
             json f = json::array(), mag = json::array(), ph = json::array();
             double unwrap = 0.0, last = 0.0;
             for (std::size_t i = 0; i < ev.frequency.size(); ++i) {
@@ -844,9 +967,35 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
           step.step_amplitude = req.step_amplitude;
           step.record_samples = req.validation_samples;
           int step_retries = 0;
-          const tuner::relay_record srec = run_test(step, index, step_retries);
-          const step_metrics m = measure_step(srec.plant_output, req.step_amplitude, record_ts);
+          tuner::relay_record srec;
+          if (speed_loop) {
+            // The step runs about w_0: the designed loop first holds w_0 (from
+            // rest, for ten periods of the identified point, about its
+            // crossover), then the reference steps by dw, bumpless. dw keeps the
+            // proportional kick within kSpeedStepKickShare of the relay amplitude.
+            const double dw_max = kSpeedStepKickShare * req.relay_amplitude / d.gains.kp;
+            step.reference = req.speed_rad_s;
+            step.step_amplitude = std::copysign(std::min(std::abs(req.step_amplitude), dw_max), req.step_amplitude);
+            ctrl_command_t hold = step;
+            hold.mode = ctrl_command_t::MODE_CLOSED_LOOP;
+            hold.step_amplitude = 0.0;
+            hold.record_samples = 0;
+            const double settle_s = std::max(0.5, 10.0 * 2.0 * std::numbers::pi / chosen.omega_rad_s);
+            const auto settle_steps = static_cast<std::int64_t>(std::ceil(settle_s / first.current_sample_time_s));
+            srec = run_test(step, index, step_retries, &hold, settle_steps);
+            for (double& y : srec.plant_output) y -= req.speed_rad_s;  // the step about w_0
+          } else {
+            srec = run_test(step, index, step_retries);
+          }
+          const step_metrics m = measure_step(srec.plant_output, step.step_amplitude, record_ts);
           row["validation"] = m.to_json();
+          row["validation"]["step_amplitude"] = step.step_amplitude;
+          if (speed_loop && !srec.plant_input.empty()) {
+            double peak = 0.0;
+            for (const double i : srec.plant_input) peak = std::max(peak, std::abs(i - srec.plant_input.front()));
+            row["validation"]["peak_current_step_a"] = peak;
+            if (truth_speed) row["validation"]["predicted_peak_current_step_a"] = peak_current_per_unit_step * std::abs(step.step_amplitude);
+          }
           if (store)
             store->add_record(out.run_id, index * 100 + static_cast<int>(designs.size()), "step",
                               {{"sample_time_s", record_ts}, {"loop_output", srec.plant_output}, {"loop_input", srec.plant_input}});
@@ -868,7 +1017,17 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
       ++index;
     }
     // The true Nyquist curve around the identified band, for the plot (ground truth).
-    if (link.truth() && omega_max > 0.0) {
+    if (link.truth() && omega_max > 0.0 && speed_loop) {
+      if (auto tm = true_speed_loop(*link.truth(), link.status(), test_ack)) {
+        json curve = json::array();
+        const double lo = omega_min / 20.0, hi = std::min(omega_max * 5.0, 0.99 * std::numbers::pi / tm->sample_time_s());
+        for (int i = 0; i <= 200; ++i) {
+          const auto g = tm->response(lo * std::pow(hi / lo, i / 200.0));
+          curve.push_back({g.real(), g.imag()});
+        }
+        out.truth_nyquist = curve;
+      }
+    } else if (link.truth() && omega_max > 0.0) {
       if (auto tp = true_loop_plant(*link.truth(), req.loop)) {
         const auto zoh = tuner::discretize_zoh(*tp, link.truth()->sample_time_s);
         const double nyquist_rad_s = std::numbers::pi / link.truth()->sample_time_s;

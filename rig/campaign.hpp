@@ -30,19 +30,34 @@ struct campaign_request {
   double current_limit_a = 20.0;
   double voltage_limit_v = 200.0;
   bool validate = true;                           // step-test every design on the rig
-  double step_amplitude = 1.0;                    // reference step of the validation [loop output unit]
+  // Reference step of the validation [loop output unit]. The speed loop's step
+  // is at most what keeps the PI's proportional kick K_p dw within half the
+  // relay amplitude (kSpeedStepKickShare), out of current saturation; without
+  // the field, the speed loop's step is that bound.
+  double step_amplitude = 1.0;
   int validation_samples = 1500;
   double experiment_timeout_s = 30.0;             // per experiment, wall clock
   // Speed loop only: the current loop's gains, closed during the speed loop's
   // relay test (seed 1 section 3.2: current loop first, then speed).
   double inner_kp = 0.0;
   double inner_ki = 0.0;
+  // Speed loop only: the operating speed w_0 > 0 the relay test and the
+  // validation steps run about [rad/s] (dry friction and the resolver's
+  // quantisation make a relay about standstill meaningless).
+  double speed_rad_s = 0.0;
 
   // Parses and validates a request (POST /api/campaigns, rig tune --request);
   // throws std::invalid_argument "<field>: <what was expected>, got <value>".
   static campaign_request from_json(const nlohmann::json& j);
   nlohmann::json to_json() const;
 };
+
+// The speed loop's validation step dw keeps K_p |dw| <= kSpeedStepKickShare U:
+// the relay test applied +-U about i_q0 without saturating, and the PI's first
+// response to a step is its proportional kick K_p dw; the other half of U is
+// room for the integral's share and the ripple (the predicted peak |i_q* - i_q0|
+// is reported beside it).
+inline constexpr double kSpeedStepKickShare = 0.5;
 
 // What a campaign reports as it goes (tuning_event_t kinds, docs/lcm-contract.md).
 struct campaign_observer {

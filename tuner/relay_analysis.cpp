@@ -140,25 +140,43 @@ relay_analysis analyze_relay_record(const relay_record& rec, const relay_analysi
     return failed(relay_failure::too_few_cycles, "cycles: expected at least " + std::to_string(need) +
                                                      " complete relay cycles, found " + std::to_string(cycles.size()));
 
-  // The settled run at the end: consecutive cycles whose period and amplitude
-  // change by less than settle_rel_tol.
-  std::size_t first_clean = cycles.size() - 1;
-  double worst_period_change = 0.0, worst_amplitude_change = 0.0;
-  while (first_clean > 0) {
-    const cycle& a = cycles[first_clean - 1];
-    const cycle& b = cycles[first_clean];
-    const double dp = relative_change(static_cast<double>(a.length()), static_cast<double>(b.length()));
-    const double da = relative_change(a.amplitude, b.amplitude);
+  // The settled run at the end: cycles whose period and amplitude differ by
+  // less than settle_rel_tol from the next cycle's, or from the one after it: a
+  // sampled relay whose oscillation lies between two whole periods may settle
+  // into a pattern of two alternating cycles (measured on the speed loop: 19
+  // samples with 9 high, then 10 high, the relay input's peaks 16 % apart), a
+  // periodic steady state as good as a repeating cycle when the estimates span
+  // whole pairs.
+  auto matches = [&](const cycle& a, const cycle& b, double& dp, double& da) {
+    dp = relative_change(static_cast<double>(a.length()), static_cast<double>(b.length()));
+    da = relative_change(a.amplitude, b.amplitude);
     // A bench's oscillation is not locked to the sampling: a period of 31.5
     // samples shows as 31, 32, 31, ... A change of one sample is quantisation,
     // not drift, and counts as settled.
     const bool period_settled = dp < opt.settle_rel_tol || a.length() == b.length() + 1 || b.length() == a.length() + 1;
-    if (!period_settled || da >= opt.settle_rel_tol) {
-      worst_period_change = dp;
-      worst_amplitude_change = da;
-      break;
+    return period_settled && da < opt.settle_rel_tol;
+  };
+  std::size_t first_clean = cycles.size() - 1;
+  double worst_period_change = 0.0, worst_amplitude_change = 0.0;
+  bool alternating = false;
+  while (first_clean > 0) {
+    const std::size_t i = first_clean - 1;
+    double dp = 0.0, da = 0.0, dp2 = 0.0, da2 = 0.0;
+    if (matches(cycles[i], cycles[i + 1], dp, da)) {
+      --first_clean;
+      continue;
     }
-    --first_clean;
+    // (The second-last cycle has no cycle two after it: the one two before.)
+    const std::size_t other = i + 2 < cycles.size() ? i + 2 : i;
+    if (other != i ? matches(cycles[i], cycles[other], dp2, da2)
+                   : i >= 2 && matches(cycles[i - 2], cycles[i], dp2, da2)) {
+      alternating = true;
+      --first_clean;
+      continue;
+    }
+    worst_period_change = dp;
+    worst_amplitude_change = da;
+    break;
   }
   const std::size_t clean = cycles.size() - first_clean;
   if (static_cast<int>(clean) < need)
@@ -171,7 +189,10 @@ relay_analysis analyze_relay_record(const relay_record& rec, const relay_analysi
   // The estimates use the later half of the settled run (at least `need`
   // cycles): a tolerance loose enough for noisy records also admits the tail of
   // the transient at the run's start, and the later cycles are the settled ones.
-  first_clean = cycles.size() - std::max<std::size_t>(static_cast<std::size_t>(need), clean / 2);
+  // An alternating pattern is used in whole pairs.
+  std::size_t used = std::max<std::size_t>(static_cast<std::size_t>(need), clean / 2);
+  if (alternating && used % 2 == 1) used = used + 1 <= clean ? used + 1 : used - 1;
+  first_clean = cycles.size() - used;
   const std::size_t clean_used = cycles.size() - first_clean;
 
   relay_analysis out;

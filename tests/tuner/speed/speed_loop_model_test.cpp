@@ -19,6 +19,7 @@
 #include "plantsim/executive.hpp"
 #include "plantsim/presets.hpp"
 #include "plantsim/plantsim_test_configs.hpp"
+#include "tuner/relay_analysis.hpp"
 #include "tuner/speed_loop_model.hpp"
 
 namespace relayrig::tuner {
@@ -273,6 +274,97 @@ TEST(SpeedLoopModel, APiDesignedOnTheModelsPointAchievesItsMarginOnTheModel) {
   // at w T_v = 0.24 rad: a few tenths of a degree.
   EXPECT_NEAR(*ev.loop.margins.phase_margin_deg, 50.0, 0.5);
   EXPECT_GT(ev.peak_current_per_unit_step, kp * 0.99);  // at least the proportional kick
+}
+
+}  // namespace
+}  // namespace relayrig::tuner
+
+// The firmware's speed relay about w_0 on plantsim's plant core: it brings the
+// shaft to w_0 itself, relays i_q0 +- U, and the Fourier estimate of its
+// record is the model's response at the oscillation's frequency.
+namespace relayrig::tuner {
+namespace {
+
+struct speed_relay_run {
+  relay_record record;
+  std::vector<std::int64_t> first_steps;
+  double bias_a = 0.0;
+};
+
+speed_relay_run run_speed_relay(const plantsim::plant_config& config, double speed_rad_s, double amplitude_a,
+                                int delay_samples, int record_samples) {
+  plantsim::plant_executive plant(config, 1);
+  firmware::controller ctrl({});
+  ctrl_command_t cmd = firmware::initial_command();
+  cmd.mode = ctrl_command_t::MODE_RELAY;
+  cmd.loop = ctrl_command_t::LOOP_SPEED;
+  cmd.current_kp = kCurrentKp;
+  cmd.current_ki = kCurrentKi;
+  cmd.current_limit_a = 20.0;
+  cmd.voltage_limit_v = 200.0;
+  cmd.reference = speed_rad_s;
+  cmd.relay_amplitude = amplitude_a;
+  cmd.relay_delay_samples = delay_samples;
+  cmd.relay_filter_tc_s = kTv / 0.3;
+  cmd.record_samples = record_samples;
+  cmd.request_id = 1;
+  ctrl_ack_t ack{};
+  ctrl.command(cmd, ack);
+  EXPECT_TRUE(ack.accepted) << ack.reason;
+  speed_relay_run out;
+  phase_sensors_t s{};
+  phase_actuation_t a{};
+  const long max_steps = static_cast<long>(record_samples + firmware::kSpeedRelayMaxApproachPeriods + 10) * kDivider;
+  for (long k = 0; k < max_steps && static_cast<int>(out.record.plant_output.size()) < record_samples; ++k) {
+    plant.fill(s);
+    ctrl.step_phase(s, a);
+    if (ctrl.record_ready()) {
+      const test_record_t& b = ctrl.record_block();
+      out.first_steps.push_back(b.first_step);
+      EXPECT_DOUBLE_EQ(b.sample_time_s, kTv);
+      for (int i = 0; i < b.count; ++i) {
+        out.record.relay_output.push_back(b.relay_output[i]);
+        out.record.relay_input.push_back(b.relay_input[i]);
+        out.record.plant_input.push_back(b.loop_input[i]);
+        out.record.plant_output.push_back(b.loop_output[i]);
+      }
+      ctrl.record_taken();
+    }
+    EXPECT_EQ(plant.accept(a), plantsim::actuation_verdict::accepted);
+    plant.advance();
+    if (plant.faults() != 0) {
+      ADD_FAILURE() << "plant fault " << plant.drive()->trip_cause();
+      break;
+    }
+  }
+  out.bias_a = ctrl.speed_relay_bias_a();
+  return out;
+}
+
+TEST(SpeedRelay, RunsAboutTheOperatingSpeedAndIdentifiesTheModelsPoint) {
+  const plantsim::plant_config config = quiet(plantsim::preset_json("ema-pmsm-10pp"));
+  const double w0 = 50.0;
+  for (const int delay : {1, 3}) {
+    const speed_relay_run run = run_speed_relay(config, w0, 1.0, delay, 1500);
+    ASSERT_EQ(run.record.plant_output.size(), 1500u);
+    // The record counts speed periods: consecutive blocks 64 samples apart.
+    for (std::size_t i = 1; i < run.first_steps.size(); ++i) EXPECT_EQ(run.first_steps[i] - run.first_steps[i - 1], 64);
+    relay_analysis_options opt;
+    opt.sample_time_s = kTv;
+    opt.loop_delay_s = delay * kTv;
+    opt.filter_tc_s = kTv / 0.3;
+    const relay_analysis an = analyze_relay_record(run.record, opt);
+    ASSERT_TRUE(an.ok()) << "delay " << delay << ": " << an.failure_reason;
+    speed_loop_truth t = truth_of(config, w0);
+    const speed_loop_model model(t);
+    const std::complex<double> g = model.response(an.fourier->omega_rad_s);
+    std::printf("  delay %d: period %.2f samples, %d clean cycles, i_q0 %.4f A (true %.4f), |G| %.5g vs %.5g, phase %.5f vs %.5f\n",
+                delay, an.period_samples, an.quality.clean_cycles, run.bias_a, t.operating_current_a(),
+                an.fourier->magnitude, std::abs(g), an.fourier->phase_rad, lagging_phase_rad(g));
+    EXPECT_NEAR(an.fourier->magnitude / std::abs(g), 1.0, kRelTol);
+    EXPECT_NEAR(an.fourier->phase_rad, lagging_phase_rad(g), kRelTol);
+    EXPECT_NEAR(run.bias_a, t.operating_current_a(), 0.01);
+  }
 }
 
 }  // namespace
