@@ -661,10 +661,10 @@ campaign_request campaign_request::from_json(const json& j) {
   if (r.loop == "speed" && relay_peak > r.current_limit_a)
     throw std::invalid_argument("relay_amplitude: expected relay_amplitude + |relay_bias| <= current_limit_a = " +
                                 text(r.current_limit_a) + " A (the controller clamps above it), got " + text(relay_peak));
-  if (const std::string why = speed_request_refusal(r); !why.empty()) throw std::invalid_argument(why);
   if (r.loop == "speed" && !(r.inner_kp > 0.0))
     throw std::invalid_argument("inner_kp: the speed loop is tuned with the current loop closed: expected the current "
                                 "loop's K_p > 0 (tune loop current_q first)");
+  if (const std::string why = speed_request_refusal(r); !why.empty()) throw std::invalid_argument(why);
   return r;
 }
 
@@ -684,8 +684,8 @@ json campaign_request::to_json() const {
           {"validation_samples", validation_samples},
           {"experiment_timeout_s", experiment_timeout_s},
           {"inner_kp", inner_kp},
-          {"inner_ki", inner_ki},
-          {"speed_rad_s", speed_rad_s}};
+          {"inner_ki", inner_ki}};
+  if (speed_rad_s > 0.0) j["speed_rad_s"] = speed_rad_s;
   if (filter_tc_s) j["filter_tc_s"] = *filter_tc_s;
   return j;
 }
@@ -970,7 +970,7 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
           tuner::relay_record srec;
           if (speed_loop) {
             // The step runs about w_0: the designed loop first holds w_0 (from
-            // rest, for ten periods of the identified point, about its
+            // rest, for five periods of the identified point, about its
             // crossover), then the reference steps by dw, bumpless. dw keeps the
             // proportional kick within kSpeedStepKickShare of the relay amplitude.
             const double dw_max = kSpeedStepKickShare * req.relay_amplitude / d.gains.kp;
@@ -980,7 +980,7 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
             hold.mode = ctrl_command_t::MODE_CLOSED_LOOP;
             hold.step_amplitude = 0.0;
             hold.record_samples = 0;
-            const double settle_s = std::max(0.5, 10.0 * 2.0 * std::numbers::pi / chosen.omega_rad_s);
+            const double settle_s = std::max(0.3, 5.0 * 2.0 * std::numbers::pi / chosen.omega_rad_s);
             const auto settle_steps = static_cast<std::int64_t>(std::ceil(settle_s / first.current_sample_time_s));
             srec = run_test(step, index, step_retries, &hold, settle_steps);
             for (double& y : srec.plant_output) y -= req.speed_rad_s;  // the step about w_0

@@ -156,9 +156,9 @@ TEST(WebContract, LoopNamesAndUnitsAreThoseOfTheCode) {
         << loop;
     ASSERT_TRUE(codes.count(row[1])) << row[1];
     EXPECT_EQ(loop_name_of_code(codes.at(row[1])), loop);
-    // The campaign request takes the name (the speed loop with its inner loop's gains).
+    // The campaign request takes the name (the speed loop with its inner loop's gains and operating speed).
     json request{{"rig_id", "bench-1"}, {"loop", loop}};
-    if (loop == "speed") request["inner_kp"] = 1.0, request["inner_ki"] = 100.0;
+    if (loop == "speed") request["inner_kp"] = 1.0, request["inner_ki"] = 100.0, request["speed_rad_s"] = 50.0;
     EXPECT_EQ(rig::campaign_request::from_json(request).loop, loop);
   }
   EXPECT_EQ(documented, std::set<std::string>(std::begin(kLoopNames), std::end(kLoopNames)));

@@ -4,7 +4,7 @@ gtest_discover_tests(test_rig)
 
 # Crosses processes over the real UDP multicast provider (./rig.sh test runs it
 # in a private network namespace).
-add_executable(test_rig_over_bus test_campaign_over_bus.cpp test_record_gaps.cpp)
+add_executable(test_rig_over_bus test_campaign_over_bus.cpp test_record_gaps.cpp test_speed_campaign_over_bus.cpp)
 target_link_libraries(test_rig_over_bus PRIVATE relayrig_rig GTest::gtest_main)
 target_include_directories(test_rig_over_bus PRIVATE ${CMAKE_SOURCE_DIR}/tests)
 target_compile_definitions(test_rig_over_bus PRIVATE RELAYRIG_PLANTSIM="$<TARGET_FILE:plantsim>"
