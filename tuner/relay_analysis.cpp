@@ -156,29 +156,40 @@ relay_analysis analyze_relay_record(const relay_record& rec, const relay_analysi
     const bool period_settled = dp < opt.settle_rel_tol || a.length() == b.length() + 1 || b.length() == a.length() + 1;
     return period_settled && da < opt.settle_rel_tol;
   };
-  std::size_t first_clean = cycles.size() - 1;
+  // The last run of at least `need` such cycles: a run at the very end that is
+  // shorter (noise made the oscillation slip a sample near the record's end)
+  // is passed over for the settled run before it.
+  std::size_t end_run = cycles.size();  // the run is [first_clean, end_run)
+  std::size_t first_clean = end_run - 1;
   double worst_period_change = 0.0, worst_amplitude_change = 0.0;
   bool alternating = false;
-  while (first_clean > 0) {
-    const std::size_t i = first_clean - 1;
-    double dp = 0.0, da = 0.0, dp2 = 0.0, da2 = 0.0;
-    if (matches(cycles[i], cycles[i + 1], dp, da)) {
-      --first_clean;
-      continue;
+  for (;;) {
+    bool broke = false;
+    while (first_clean > 0) {
+      const std::size_t i = first_clean - 1;
+      double dp = 0.0, da = 0.0, dp2 = 0.0, da2 = 0.0;
+      if (matches(cycles[i], cycles[i + 1], dp, da)) {
+        --first_clean;
+        continue;
+      }
+      // (The second-last cycle of the run has no cycle two after it: the one two before.)
+      const std::size_t other = i + 2 < end_run ? i + 2 : i;
+      if (other != i ? matches(cycles[i], cycles[other], dp2, da2)
+                     : i >= 2 && matches(cycles[i - 2], cycles[i], dp2, da2)) {
+        alternating = true;
+        --first_clean;
+        continue;
+      }
+      worst_period_change = dp;
+      worst_amplitude_change = da;
+      broke = true;
+      break;
     }
-    // (The second-last cycle has no cycle two after it: the one two before.)
-    const std::size_t other = i + 2 < cycles.size() ? i + 2 : i;
-    if (other != i ? matches(cycles[i], cycles[other], dp2, da2)
-                   : i >= 2 && matches(cycles[i - 2], cycles[i], dp2, da2)) {
-      alternating = true;
-      --first_clean;
-      continue;
-    }
-    worst_period_change = dp;
-    worst_amplitude_change = da;
-    break;
+    if (!broke || static_cast<int>(end_run - first_clean) >= need) break;
+    end_run = first_clean;  // restart with the cycle that broke the run
+    first_clean = end_run - 1;
   }
-  const std::size_t clean = cycles.size() - first_clean;
+  const std::size_t clean = end_run - first_clean;
   if (static_cast<int>(clean) < need)
     return failed(relay_failure::not_settled,
                   "oscillation: expected " + std::to_string(need) + " settled cycles (period and amplitude changing by < " +
@@ -192,19 +203,19 @@ relay_analysis analyze_relay_record(const relay_record& rec, const relay_analysi
   // An alternating pattern is used in whole pairs.
   std::size_t used = std::max<std::size_t>(static_cast<std::size_t>(need), clean / 2);
   if (alternating && used % 2 == 1) used = used + 1 <= clean ? used + 1 : used - 1;
-  first_clean = cycles.size() - used;
-  const std::size_t clean_used = cycles.size() - first_clean;
+  first_clean = end_run - used;
+  const std::size_t clean_used = end_run - first_clean;
 
   relay_analysis out;
   out.relay_amplitude = 0.5 * (*u_max - *u_min);
   out.first_sample = cycles[first_clean].begin;
-  out.span_samples = cycles.back().end - out.first_sample;
+  out.span_samples = cycles[end_run - 1].end - out.first_sample;
   const double ts = opt.sample_time_s;
   const double k = static_cast<double>(clean_used);
   out.period_samples = static_cast<double>(out.span_samples) / k;
   double high_sum = 0.0, amp_sum = 0.0, bias_sum = 0.0;
   double p_min = 1e300, p_max = 0.0, a_min = 1e300, a_max = 0.0;
-  for (std::size_t c = first_clean; c < cycles.size(); ++c) {
+  for (std::size_t c = first_clean; c < end_run; ++c) {
     high_sum += static_cast<double>(cycles[c].high_samples);
     amp_sum += cycles[c].amplitude;
     bias_sum += cycles[c].bias;
@@ -228,7 +239,7 @@ relay_analysis analyze_relay_record(const relay_record& rec, const relay_analysi
   q.period_spread_rel = (p_max - p_min) / out.period_samples;
   q.amplitude_spread_rel = out.amplitude > 0.0 ? (a_max - a_min) / out.amplitude : 0.0;
   q.chatter_removed = chatter;
-  for (std::size_t c = first_clean; c < cycles.size(); ++c) {
+  for (std::size_t c = first_clean; c < end_run; ++c) {
     const double wc = 2.0 * pi / (static_cast<double>(cycles[c].length()) * ts);
     const auto gc = fourier_response(plant_u, y, cycles[c].begin, cycles[c].length(), wc, ts);
     q.fourier_spread_rel = std::max(q.fourier_spread_rel, std::abs(gc - g) / std::abs(g));

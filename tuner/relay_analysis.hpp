@@ -91,9 +91,10 @@ struct relay_analysis {
   bool ok() const { return failure == relay_failure::none; }
 };
 
-// Detects the settled oscillation at the end of the record (the last run of
-// cycles, rising relay switch to rising relay switch, whose period and amplitude
-// change by less than settle_rel_tol from cycle to cycle) and estimates the
+// Detects the settled oscillation at the end of the record (the last run of at
+// least min_clean_cycles cycles, rising relay switch to rising relay switch,
+// whose period and amplitude change by less than settle_rel_tol from cycle to
+// cycle, or from one cycle to the one after next: a pattern of two alternating cycles) and estimates the
 // Nyquist point from the later half of that run (at least min_clean_cycles). Never throws on bad data: a non-finite sample, a
 // constant relay output or too few settled cycles give a failure with a reason.
 relay_analysis analyze_relay_record(const relay_record& record, const relay_analysis_options& options);

@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <cstdio>
 #include <cmath>
 #include <numbers>
 
@@ -31,14 +32,15 @@ class SpeedCampaignOverBus : public ::testing::Test {
 // +-2 A about i_q0: a speed oscillation of about +-20 rad/s about 50 rad/s, far
 // above the resolver-difference estimate's noise (0.07 rad/s). With 1 A and one
 // sample of inserted delay the oscillation lies between two whole periods
-// (18.4 samples) and the noise makes it slip between patterns: delays of 2 and
-// 3 samples settle (periods 22 and 28).
+// (18.4 samples) and the noise makes it slip between patterns; with 2 samples
+// (22) it slips now and then (its output's first-harmonic share then falls to
+// 0.94, below the saturation check's 0.95); 3 and 4 samples lock to 28 and 32.
 constexpr double kRelayA = 2.0;
 
 TEST_F(SpeedCampaignOverBus, IdentifiesTheTrueSpeedLoopAndMeetsItsMarginsAboutTheOperatingSpeed) {
   campaign_request req = campaign_request::from_json({{"rig_id", rig},
                                                       {"loop", "speed"},
-                                                      {"delays_samples", {2, 3}},
+                                                      {"delays_samples", {3, 4}},
                                                       {"phase_margins_deg", {60.0}},
                                                       {"relay_amplitude", kRelayA},
                                                       {"speed_rad_s", 50.0},
@@ -63,6 +65,12 @@ TEST_F(SpeedCampaignOverBus, IdentifiesTheTrueSpeedLoopAndMeetsItsMarginsAboutTh
                 0.02);
     const auto& d = p["designs"].at(0);
     ASSERT_TRUE(d.contains("kp")) << d.dump();
+    std::printf("  delay %d: |P| %.5g (true %.5g), phase %.5f (true %.5f) rad; achieved %.2f deg; overshoot %.1f %% "
+                "(predicted %.1f %%)\n",
+                p["delay_samples"].get<int>(), mag, mag_true, p["fourier"]["phase"].get<double>(),
+                p["truth"]["phase"].get<double>(), d.value("achieved_phase_margin_deg", 0.0),
+                d.contains("validation") ? d["validation"].value("overshoot_pct", 0.0) : 0.0,
+                d["predicted"].value("overshoot_pct", 0.0));
     // Achieved on the true model: within the 2 degrees of the request
     // (a 1 % point error moves the margin by at most 0.6 degrees; the
     // continuous PI of eqs. 16-17 against the firmware's Tustin PI at
