@@ -1,5 +1,7 @@
 # bus: the contract beyond the .lcm types (channels, faults, version), fixed-buffer
-# codec, the LCM owner and the lockstep exchange.
-add_library(relayrig_bus STATIC contract.cpp lcm_bus.cpp heartbeat.cpp)
+# codec, the LCM owner, the real-time channels' own UDP transport (LCM's datagram
+# format, framed by firmware/link) and the lockstep exchange.
+add_library(relayrig_bus STATIC contract.cpp dispatch.cpp lcm_bus.cpp udp_bus.cpp heartbeat.cpp)
 target_include_directories(relayrig_bus PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(relayrig_bus PUBLIC relayrig_lcmtypes lcm::lcm)
+target_link_libraries(relayrig_bus PUBLIC relayrig_lcmtypes relayrig_realtime lcm::lcm
+                      relayrig_fwlink PRIVATE relayrig_fwlink_posix)

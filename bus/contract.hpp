@@ -8,7 +8,9 @@
 namespace relayrig::bus {
 
 // Bumped on any change of a type, a channel or a rule of docs/lcm-contract.md.
-inline constexpr std::int32_t kContractVersion = 2;  // 2: ctrl_command_t.lease_s, the lease rule
+// 2: ctrl_command_t.lease_s, the lease rule.
+// 3: plant_status_t.realtime_verdict, judged_periods, realtime_violations (the realtime verdict).
+inline constexpr std::int32_t kContractVersion = 3;
 
 // UDP multicast on the host only: ttl=0 keeps every datagram on this machine.
 // recv_buf_size asks the kernel for a 2 MiB socket receive buffer (Linux grants

@@ -3,21 +3,9 @@
 #include <lcm/lcm.h>
 #include <poll.h>
 
-#include <cerrno>
-#include <cstring>
 #include <ctime>
-#include <exception>
 
 namespace relayrig::bus {
-
-const char* to_string(decode_status status) {
-  switch (status) {
-    case decode_status::ok: return "ok";
-    case decode_status::foreign_fingerprint: return "foreign fingerprint";
-    case decode_status::malformed: return "malformed";
-  }
-  return "?";
-}
 
 std::string regex_quote(const std::string& channel) {
   std::string out;
@@ -38,8 +26,8 @@ lcm_bus::lcm_bus(const std::string& url) : url_(url) {
 }
 
 lcm_bus::~lcm_bus() {
-  for (auto& s : subscriptions_)
-    if (s->handle) lcm_unsubscribe(lcm_, s->handle);
+  for (const auto& s : dispatch_.subscriptions())
+    if (s->transport_handle) lcm_unsubscribe(lcm_, static_cast<lcm_subscription_t*>(s->transport_handle));
   if (lcm_) lcm_destroy(lcm_);
 }
 
@@ -47,44 +35,19 @@ bool lcm_bus::publish_raw(const char* channel, const void* data, int size) {
   return lcm_publish(lcm_, channel, data, static_cast<unsigned>(size)) == 0;
 }
 
-void lcm_bus::add_subscription(std::unique_ptr<subscription_base> sub, const std::string& regex) {
-  sub->owner = this;
-  sub->handle = lcm_subscribe(lcm_, regex.c_str(), &lcm_bus::on_raw, sub.get());
-  if (!sub->handle) throw bus_error("subscribe: LCM refused channel '" + sub->channel + "'");
+void lcm_bus::add_subscription(subscription_base& sub, const std::string& regex) {
+  auto* handle = lcm_subscribe(lcm_, regex.c_str(), &lcm_bus::on_raw, &sub);
+  if (!handle) throw bus_error("subscribe: LCM refused channel '" + sub.channel + "'");
+  sub.transport_handle = handle;
   // Deep enough for bursts of retransmits; LCM drops beyond it and lockstep
   // recovers by retransmission.
-  lcm_subscription_set_queue_capacity(sub->handle, 256);
-  subscriptions_.push_back(std::move(sub));
+  lcm_subscription_set_queue_capacity(handle, 256);
 }
 
 void lcm_bus::on_raw(const lcm_recv_buf_t* rbuf, const char* channel, void* user) {
+  // Called from lcm_handle: nothing may unwind through LCM's C frames (deliver never throws).
   auto* sub = static_cast<subscription_base*>(user);
-  lcm_bus& self = *sub->owner;
-  decode_status st = decode_status::ok;
-  // Called from lcm_handle: nothing may unwind through LCM's C frames. decode
-  // does not throw, so whatever arrives here came from the handler.
-  try {
-    st = sub->deliver(rbuf->data, rbuf->data_size, message_info{channel, rbuf->recv_utime});
-  } catch (const std::exception& e) {
-    self.note_handler_error(e.what());
-  } catch (...) {
-    self.note_handler_error("an exception that is not a std::exception");
-  }
-  if (st == decode_status::ok) return;
-  auto& p = self.pending_rejections_;
-  auto& t = self.total_rejections_;
-  if (st == decode_status::foreign_fingerprint) {
-    ++p.foreign_fingerprint, ++t.foreign_fingerprint;
-  } else {
-    ++p.malformed, ++t.malformed;
-  }
-  std::strncpy(self.last_rejected_channel_.data(), channel, self.last_rejected_channel_.size() - 1);
-  self.last_rejected_kind_ = st;
-}
-
-void lcm_bus::note_handler_error(const char* what) {
-  ++handler_errors_;
-  std::strncpy(last_handler_error_.data(), what, last_handler_error_.size() - 1);
+  sub->dispatch->deliver(*sub, rbuf->data, rbuf->data_size, message_info{channel, rbuf->recv_utime});
 }
 
 int lcm_bus::wait(std::chrono::microseconds timeout) {
@@ -101,14 +64,6 @@ int lcm_bus::wait(std::chrono::microseconds timeout) {
     ready = ppoll(&pfd, 1, &zero, nullptr);
   }
   return dispatched;
-}
-
-rejection_counts lcm_bus::take_rejections(std::string* last_channel, std::string* last_kind) {
-  const rejection_counts r = pending_rejections_;
-  pending_rejections_ = {};
-  if (last_channel) *last_channel = last_rejected_channel_.data();
-  if (last_kind) *last_kind = to_string(last_rejected_kind_);
-  return r;
 }
 
 }  // namespace relayrig::bus

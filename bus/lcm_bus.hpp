@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "bus/codec.hpp"
+#include "bus/dispatch.hpp"
 
 struct _lcm_t;
 struct _lcm_subscription_t;
@@ -24,23 +25,6 @@ namespace relayrig::bus {
 
 // LCM treats a subscription channel as a regular expression; this quotes one.
 std::string regex_quote(const std::string& channel);
-
-struct bus_error : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
-
-// What a handler learns about a message besides its content.
-struct message_info {
-  const char* channel;       // channel it arrived on
-  std::int64_t recv_utime;   // [us] receive time (CLOCK_REALTIME) stamped by LCM
-};
-
-// What the subscriptions refused, for logging outside the real-time path.
-struct rejection_counts {
-  std::int64_t foreign_fingerprint = 0;
-  std::int64_t malformed = 0;
-  std::int64_t total() const { return foreign_fingerprint + malformed; }
-};
 
 class lcm_bus {
  public:
@@ -74,15 +58,13 @@ class lcm_bus {
   // must end the caller's loop sets a flag the loop reads).
   template <class Msg, class Handler>
   void subscribe(const std::string& channel, Handler on_message) {
-    add_subscription(std::make_unique<typed_subscription<Msg, Handler>>(channel, std::move(on_message)),
-                     regex_quote(channel));
+    add_subscription(dispatch_.add<Msg>(channel, std::move(on_message)), regex_quote(channel));
   }
   // The same for every channel matching an LCM regular expression (anchored),
   // e.g. "RIG\\..*\\.HEARTBEAT".
   template <class Msg, class Handler>
   void subscribe_matching(const std::string& channel_regex, Handler on_message) {
-    add_subscription(std::make_unique<typed_subscription<Msg, Handler>>(channel_regex, std::move(on_message)),
-                     channel_regex);
+    add_subscription(dispatch_.add<Msg>(channel_regex, std::move(on_message)), channel_regex);
   }
 
   // Waits at most `timeout` for traffic, then dispatches every message already
@@ -93,51 +75,26 @@ class lcm_bus {
   // Rejections since the last call, summed over all subscriptions, with the
   // channel and kind of the most recent one; for status messages and logs
   // (counting happens on the real-time path, logging outside it).
-  rejection_counts take_rejections(std::string* last_channel = nullptr, std::string* last_kind = nullptr);
-  rejection_counts total_rejections() const { return total_rejections_; }
+  rejection_counts take_rejections(std::string* last_channel = nullptr, std::string* last_kind = nullptr) {
+    return dispatch_.take_rejections(last_channel, last_kind);
+  }
+  rejection_counts total_rejections() const { return dispatch_.total_rejections(); }
 
   // Exceptions thrown by subscription handlers since construction, caught in
   // the dispatch, with the what() of the most recent one (truncated to 127
   // characters); a non-zero count is a bug in a handler, for logs and status.
-  std::int64_t handler_errors() const { return handler_errors_; }
-  std::string last_handler_error() const { return last_handler_error_.data(); }
+  std::int64_t handler_errors() const { return dispatch_.handler_errors(); }
+  std::string last_handler_error() const { return dispatch_.last_handler_error(); }
 
  private:
-  struct subscription_base {
-    explicit subscription_base(std::string c) : channel(std::move(c)) {}
-    virtual ~subscription_base() = default;
-    virtual decode_status deliver(const void* data, std::size_t size, const message_info& info) = 0;
-    std::string channel;  // as given: a name, or a regex for subscribe_matching
-    _lcm_subscription_t* handle = nullptr;
-    lcm_bus* owner = nullptr;
-  };
-  template <class Msg, class Handler>
-  struct typed_subscription final : subscription_base {
-    typed_subscription(std::string c, Handler h) : subscription_base(std::move(c)), handler(std::move(h)) {}
-    decode_status deliver(const void* data, std::size_t size, const message_info& info) override {
-      const decode_status s = decode(data, size, message);
-      if (s == decode_status::ok) handler(static_cast<const Msg&>(message), info);
-      return s;
-    }
-    Msg message{};
-    Handler handler;
-  };
-
-  void add_subscription(std::unique_ptr<subscription_base> sub, const std::string& regex);
+  void add_subscription(subscription_base& sub, const std::string& regex);
   static void on_raw(const _lcm_recv_buf_t* rbuf, const char* channel, void* user);
-  void note_handler_error(const char* what);
 
   std::string url_;
   _lcm_t* lcm_ = nullptr;
   int fd_ = -1;
-  std::vector<std::unique_ptr<subscription_base>> subscriptions_;
+  message_dispatch dispatch_;
   std::vector<std::uint8_t> scratch_ = std::vector<std::uint8_t>(4096);
-  rejection_counts pending_rejections_{};
-  rejection_counts total_rejections_{};
-  std::array<char, 64> last_rejected_channel_{};  // LCM channels are at most 63 characters
-  decode_status last_rejected_kind_ = decode_status::ok;
-  std::int64_t handler_errors_ = 0;
-  std::array<char, 128> last_handler_error_{};
 };
 
 }  // namespace relayrig::bus

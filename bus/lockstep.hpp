@@ -10,7 +10,9 @@
 //  - a controller that receives a step it already answered re-sends its cached
 //    answer without stepping again; it steps strictly in order.
 // Both ends are templates over the message pair, so the phase and the
-// single-channel forms share one implementation. Nothing here allocates after
+// single-channel forms share one implementation, and over the transport:
+// liblcm (lcm_bus) or the real-time channels' own UDP socket (udp_bus), which
+// offer the same subscribe / publish_raw / wait. Nothing here allocates after
 // construction.
 #include <array>
 #include <chrono>
@@ -41,13 +43,13 @@ enum class wait_status { answered, watchdog };
 // Ring of the last few steps, indexed by step modulo its size.
 inline constexpr int kLockstepWindow = 8;
 
-template <class Sensors, class Actuation>
+template <class Sensors, class Actuation, class Bus = lcm_bus>
 class lockstep_plant_link {
  public:
-  lockstep_plant_link(lcm_bus& bus, std::string sensors_channel, std::string actuation_channel,
+  lockstep_plant_link(Bus& bus, std::string sensors_channel, std::string actuation_channel,
                       lockstep_config config = {})
       : bus_(bus), sensors_channel_(std::move(sensors_channel)), config_(config) {
-    bus_.subscribe<Actuation>(actuation_channel, [this](const Actuation& a, const message_info&) { on_answer(a); });
+    bus_.template subscribe<Actuation>(actuation_channel, [this](const Actuation& a, const message_info&) { on_answer(a); });
   }
 
   // Publishes the sensors of step s.step (which must be newest_ + 1, or the first
@@ -140,7 +142,7 @@ class lockstep_plant_link {
     }
   }
 
-  lcm_bus& bus_;
+  Bus& bus_;
   std::string sensors_channel_;
   lockstep_config config_;
   std::array<slot, kLockstepWindow> ring_{};
@@ -165,13 +167,13 @@ struct lockstep_controller_stats {
 // Controller end: `step(const Sensors&, Actuation&)` is called exactly once per
 // step, in order; its answer is cached and published. Real-time safe when the
 // step function is.
-template <class Sensors, class Actuation, class StepFunction>
+template <class Sensors, class Actuation, class StepFunction, class Bus = lcm_bus>
 class lockstep_controller_link {
  public:
-  lockstep_controller_link(lcm_bus& bus, const std::string& sensors_channel, std::string actuation_channel,
+  lockstep_controller_link(Bus& bus, const std::string& sensors_channel, std::string actuation_channel,
                            StepFunction step)
       : bus_(bus), actuation_channel_(std::move(actuation_channel)), step_(std::move(step)) {
-    bus_.subscribe<Sensors>(sensors_channel, [this](const Sensors& s, const message_info&) { on_sensors(s); });
+    bus_.template subscribe<Sensors>(sensors_channel, [this](const Sensors& s, const message_info&) { on_sensors(s); });
   }
 
   const lockstep_controller_stats& stats() const { return stats_; }
@@ -226,7 +228,7 @@ class lockstep_controller_link {
     ++stats_.ahead;  // k > next_: wait for the plant to retransmit the missing step
   }
 
-  lcm_bus& bus_;
+  Bus& bus_;
   std::string actuation_channel_;
   StepFunction step_;
   std::array<slot, kLockstepWindow> cache_{};

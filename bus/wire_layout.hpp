@@ -121,7 +121,10 @@ struct layout<plant_status_t> {
            && r.string()  // trip_cause
            && r.i8(2)     // load_connected, inverter_enabled
            && r.f64()     // speed_rad_s
-           && r.i64(6);   // lockstep_timeouts .. rejected_messages
+           && r.i64(6)    // lockstep_timeouts .. rejected_messages
+           && r.i8()      // realtime_verdict (contract version 3)
+           && r.i64()     // judged_periods
+           && r.string(); // realtime_violations
   }
 };
 

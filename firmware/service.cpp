@@ -4,12 +4,14 @@
 #include <chrono>
 #include <cstdio>
 #include <limits>
+#include <optional>
 #include <thread>
 
 #include "bus/contract.hpp"
 #include "bus/heartbeat.hpp"
 #include "bus/lcm_bus.hpp"
 #include "bus/lockstep.hpp"
+#include "bus/udp_bus.hpp"
 #include "firmware/command_gate.hpp"
 #include "realtime/clock.hpp"
 #include "realtime/spsc_queue.hpp"
@@ -38,71 +40,72 @@ const char* mode_name(std::int8_t mode) {
 }
 
 constexpr std::int64_t kNoDeadline = std::numeric_limits<std::int64_t>::max();
+// [ns] Without sensors for this long the UDP transport stops busy-polling and
+// waits (bounded) instead: an idle controller does not hold a core.
+constexpr std::int64_t kBusyPollIdleNs = 200'000'000;
 
 }  // namespace
 
-service_summary run_service(const service_options& opt, const std::atomic<bool>& stop) {
-  using namespace std::chrono;
-  namespace ch = bus::channel_name;
-  bus::lcm_bus lcm(opt.lcm_url);     // real-time thread: sensors, actuation, record
-  bus::lcm_bus hk_lcm(opt.lcm_url);  // housekeeping thread: commands, acknowledgements, heartbeat
-  controller ctrl(opt.firmware);
-  service_summary summary;
-  realtime::spsc_queue<ctrl_command_t, 16> to_controller;
-  realtime::spsc_queue<controller_event, 16> from_controller;
-  std::atomic<std::int64_t> steps{0};
-  std::atomic<bool> rt_done{false};
-  // [ns, monotonic] until when the armed command's lease runs; written by the
-  // housekeeping thread (hand-on and renewals), read by the real-time one.
-  std::atomic<std::int64_t> lease_deadline_ns{kNoDeadline};
-  std::atomic<int> sensors_kind{0};  // 0 none yet, 1 scalar (SENSORS1), 2 phase (SENSORS)
-  auto lease_ns = [&](const ctrl_command_t& c) {
-    return static_cast<std::int64_t>((c.lease_s > 0 ? c.lease_s : opt.lease_s) * 1e9);
-  };
+struct controller_service::impl {
+  impl(const service_options& o, const std::atomic<bool>& stop)
+      : opt(o), stop_(stop), hk_lcm(o.lcm_url), ctrl(o.firmware), gate(o.firmware),
+        ack_channel(bus::channel(o.rig_id, bus::channel_name::kCtrlAck)),
+        record_channel(bus::channel(o.rig_id, bus::channel_name::kTestRecord)) {
+    if (o.realtime_plant && o.rt_transport == "udp" && bus::udp_bus::supports(o.lcm_url)) {
+      udp.emplace(o.lcm_url);
+      udp_links.emplace(*udp, *this);
+    } else {
+      lcm.emplace(o.lcm_url);
+      lcm_links.emplace(*lcm, *this);
+    }
+    summary_.transport = udp ? "udp" : "lcm";
+    hk_lcm.subscribe<ctrl_command_t>(bus::channel(o.rig_id, bus::channel_name::kCtrlCommand),
+                                     [this](const ctrl_command_t& cmd, const bus::message_info&) { on_command(cmd); });
+  }
 
   // ---- housekeeping thread -------------------------------------------------
-  command_gate gate(opt.firmware);
-  const std::string ack_channel = bus::channel(opt.rig_id, ch::kCtrlAck);
-  std::int64_t hk_commands = 0, hk_refused = 0;
-  std::string state = "disabled";  // for the heartbeat: the mode in force, or why it ended
-  hk_lcm.subscribe<ctrl_command_t>(
-      bus::channel(opt.rig_id, ch::kCtrlCommand), [&](const ctrl_command_t& cmd, const bus::message_info&) {
-        ++hk_commands;
-        ctrl_ack_t ack{};
-        switch (gate.take(cmd, ack)) {
-          case command_gate::verdict::hand_on: {
-            // The lease runs from the hand-on, set before the real-time thread can take it.
-            const std::int64_t before = lease_deadline_ns.load(std::memory_order_relaxed);
-            lease_deadline_ns.store(cmd.mode == ctrl_command_t::MODE_DISABLED
-                                        ? kNoDeadline
-                                        : realtime::monotonic_ns() + lease_ns(cmd),
-                                    std::memory_order_release);
-            if (to_controller.push(cmd)) return;  // answered once the controller has taken it
-            lease_deadline_ns.store(before, std::memory_order_release);
-            ack.request_id = cmd.request_id;
-            ack.reason = "request_id: the controller's command queue is full; re-send";
-            break;
-          }
-          case command_gate::verdict::in_flight: return;
-          case command_gate::verdict::repeat:
-            // A re-sent command in force renews its lease (the keep-alive).
-            if (ack.accepted && ack.applied.mode != ctrl_command_t::MODE_DISABLED)
-              lease_deadline_ns.store(realtime::monotonic_ns() + lease_ns(ack.applied), std::memory_order_release);
-            ack.utime = realtime::wall_utime();
-            hk_lcm.publish(ack_channel, ack);
-            return;
-          case command_gate::verdict::answer: break;
-        }
-        if (!ack.accepted) {
-          ++hk_refused;
-          std::fprintf(stderr, "rig ctrl: refused command %lld: %s\n", static_cast<long long>(cmd.request_id),
-                       ack.reason.c_str());
-        }
+
+  std::int64_t lease_ns(const ctrl_command_t& c) const {
+    return static_cast<std::int64_t>((c.lease_s > 0 ? c.lease_s : opt.lease_s) * 1e9);
+  }
+
+  void on_command(const ctrl_command_t& cmd) {
+    ++hk_commands;
+    ctrl_ack_t ack{};
+    switch (gate.take(cmd, ack)) {
+      case command_gate::verdict::hand_on: {
+        // The lease runs from the hand-on, set before the real-time thread can take it.
+        const std::int64_t before = lease_deadline_ns.load(std::memory_order_relaxed);
+        lease_deadline_ns.store(
+            cmd.mode == ctrl_command_t::MODE_DISABLED ? kNoDeadline : realtime::monotonic_ns() + lease_ns(cmd),
+            std::memory_order_release);
+        if (to_controller.push(cmd)) return;  // answered once the controller has taken it
+        lease_deadline_ns.store(before, std::memory_order_release);
+        ack.request_id = cmd.request_id;
+        ack.reason = "request_id: the controller's command queue is full; re-send";
+        break;
+      }
+      case command_gate::verdict::in_flight: return;
+      case command_gate::verdict::repeat:
+        // A re-sent command in force renews its lease (the keep-alive).
+        if (ack.accepted && ack.applied.mode != ctrl_command_t::MODE_DISABLED)
+          lease_deadline_ns.store(realtime::monotonic_ns() + lease_ns(ack.applied), std::memory_order_release);
         ack.utime = realtime::wall_utime();
         hk_lcm.publish(ack_channel, ack);
-      });
+        return;
+      case command_gate::verdict::answer: break;
+    }
+    if (!ack.accepted) {
+      ++hk_refused;
+      std::fprintf(stderr, "rig ctrl: refused command %lld: %s\n", static_cast<long long>(cmd.request_id),
+                   ack.reason.c_str());
+    }
+    ack.utime = realtime::wall_utime();
+    hk_lcm.publish(ack_channel, ack);
+  }
+
   // Acknowledges what the controller took (housekeeping side).
-  auto acknowledge_taken = [&] {
+  void acknowledge_taken() {
     controller_event e;
     while (from_controller.pop(e)) {
       ctrl_ack_t ack{};
@@ -119,13 +122,16 @@ service_summary run_service(const service_options& opt, const std::atomic<bool>&
       ack.utime = realtime::wall_utime();
       hk_lcm.publish(ack_channel, ack);
     }
-  };
-  auto heartbeat_state = [&] {
+  }
+
+  std::string heartbeat_state() const {
     const int kind = sensors_kind.load(std::memory_order_relaxed);
     if (kind == 0) return "waiting for sensors; " + state;
     return std::string(kind == 1 ? "stepping scalar" : "stepping phase") + "; " + state;
-  };
-  std::thread housekeeping([&] {
+  }
+
+  void housekeeping_loop() {
+    using namespace std::chrono;
     bus::heartbeat_publisher heartbeat(hk_lcm, opt.rig_id, "ctrl");
     std::int64_t reported_rejections = 0;
     auto last_log = steady_clock::now();
@@ -143,78 +149,180 @@ service_summary run_service(const service_options& opt, const std::atomic<bool>&
                      static_cast<long long>(rejected.total()), channel.c_str(), kind.c_str());
       }
     }
-  });
+  }
 
-  // ---- real-time thread (this one) -----------------------------------------
-  const std::string record_channel = bus::channel(opt.rig_id, ch::kTestRecord);
-  std::array<std::uint8_t, 4096> record_buffer{};
-  auto publish_record = [&] {
+  void start_housekeeping() {
+    rt_done.store(false, std::memory_order_release);
+    housekeeping = std::thread([this] { housekeeping_loop(); });
+  }
+
+  void stop_housekeeping() {
+    if (!housekeeping.joinable()) return;
+    rt_done.store(true, std::memory_order_release);
+    housekeeping.join();
+    acknowledge_taken();  // what was taken after the housekeeping thread's last look
+  }
+
+  // ---- real-time thread ----------------------------------------------------
+
+  void publish_record() {
     // Real-time safe: fixed buffer, fixed-size type.
     if (!ctrl.record_ready()) return;
     const int n = bus::encode(ctrl.record_block(), record_buffer);
-    if (n > 0) lcm.publish_raw(record_channel.c_str(), record_buffer.data(), n);
+    if (n > 0) udp ? udp->publish_raw(record_channel.c_str(), record_buffer.data(), n)
+                   : lcm->publish_raw(record_channel.c_str(), record_buffer.data(), n);
     ctrl.record_taken();
-    ++summary.record_blocks;
-  };
+    ++summary_.record_blocks;
+  }
+
   // Commands are latched at a step boundary: before every step, and after every
   // wait when no sensors come.
-  auto latch_commands = [&] {
+  void latch_commands() {
     ctrl_command_t cmd;
-    while (to_controller.pop(cmd)) from_controller.push({cmd, cmd.request_id, ctrl.accept(cmd), ctrl.last_step(), false});
+    while (to_controller.pop(cmd))
+      from_controller.push({cmd, cmd.request_id, ctrl.accept(cmd), ctrl.last_step(), false});
     // The lease: an armed mode whose renewal is overdue ends here, at a step boundary.
     if (ctrl.armed() && realtime::monotonic_ns() > lease_deadline_ns.load(std::memory_order_acquire)) {
       const std::int64_t request = ctrl.lapse();
-      ++summary.lease_lapses;
+      ++summary_.lease_lapses;
       from_controller.push({ctrl_command_t{}, request, ctrl.steps(), ctrl.last_step(), true});
     }
-  };
-  auto scalar_step = [&](const scalar_sensors_t& s, scalar_actuation_t& a) {
+  }
+
+  void step(const scalar_sensors_t& s, scalar_actuation_t& a) {
     latch_commands();
     sensors_kind.store(1, std::memory_order_relaxed);
     ctrl.step_scalar(s, a);
     publish_record();
-    steps.store(ctrl.steps(), std::memory_order_relaxed);
-  };
-  auto phase_step = [&](const phase_sensors_t& s, phase_actuation_t& a) {
+  }
+  void step(const phase_sensors_t& s, phase_actuation_t& a) {
     latch_commands();
     sensors_kind.store(2, std::memory_order_relaxed);
     ctrl.step_phase(s, a);
     publish_record();
-    steps.store(ctrl.steps(), std::memory_order_relaxed);
-  };
-  bus::lockstep_controller_link<scalar_sensors_t, scalar_actuation_t, decltype(scalar_step)> scalar_link(
-      lcm, bus::channel(opt.rig_id, ch::kScalarSensors), bus::channel(opt.rig_id, ch::kScalarActuation), scalar_step);
-  bus::lockstep_controller_link<phase_sensors_t, phase_actuation_t, decltype(phase_step)> phase_link(
-      lcm, bus::channel(opt.rig_id, ch::kSensors), bus::channel(opt.rig_id, ch::kActuation), phase_step);
-  if (opt.realtime_plant) {
-    scalar_link.set_gap_policy(bus::gap_policy::skip_to_newest);
-    phase_link.set_gap_policy(bus::gap_policy::skip_to_newest);
   }
 
-  auto last_sensor = steady_clock::now();
-  std::int64_t last_steps = 0;
-  for (;;) {
+  // The lockstep links' step function: the controller step of this service.
+  struct stepper {
+    impl* self;
+    template <class Sensors, class Actuation>
+    void operator()(const Sensors& s, Actuation& a) const {
+      self->step(s, a);
+    }
+  };
+
+  template <class Bus>
+  struct links {
+    links(Bus& b, impl& self)
+        : scalar(b, bus::channel(self.opt.rig_id, bus::channel_name::kScalarSensors),
+                 bus::channel(self.opt.rig_id, bus::channel_name::kScalarActuation), stepper{&self}),
+          phase(b, bus::channel(self.opt.rig_id, bus::channel_name::kSensors),
+                bus::channel(self.opt.rig_id, bus::channel_name::kActuation), stepper{&self}) {
+      if (self.opt.realtime_plant) {
+        scalar.set_gap_policy(bus::gap_policy::skip_to_newest);
+        phase.set_gap_policy(bus::gap_policy::skip_to_newest);
+      }
+    }
+    bus::lockstep_controller_link<scalar_sensors_t, scalar_actuation_t, stepper, Bus> scalar;
+    bus::lockstep_controller_link<phase_sensors_t, phase_actuation_t, stepper, Bus> phase;
+  };
+
+  bool loop_body() {
+    using namespace std::chrono;
     // The one wait of the real-time thread, bounded; 5 ms also bounds how long
-    // a command waits for its step boundary while no sensors come.
-    lcm.wait(milliseconds(5));
+    // a command waits for its step boundary while no sensors come. On the UDP
+    // transport it is a busy-poll while the plant steps (a blocked receiver
+    // wakes tens of microseconds late here: docs/realtime.md).
+    if (udp) {
+      const bool stepping = ctrl.steps() > 0 && realtime::monotonic_ns() - last_sensor_ns < kBusyPollIdleNs;
+      stepping ? udp->spin(milliseconds(5)) : udp->wait(milliseconds(5));
+    } else {
+      lcm->wait(milliseconds(5));
+    }
     latch_commands();
     const std::int64_t n = ctrl.steps();
-    const auto now = steady_clock::now();
-    if (n != last_steps) last_sensor = now, last_steps = n;
-    if (stop.load(std::memory_order_relaxed)) break;
-    if (opt.max_steps > 0 && n >= opt.max_steps) break;
-    if (opt.idle_exit_s > 0 && n > 0 && duration<double>(now - last_sensor).count() > opt.idle_exit_s) break;
+    const std::int64_t now = realtime::monotonic_ns();
+    if (n != last_steps) last_sensor_ns = now, last_steps = n;
+    if (stop_.load(std::memory_order_relaxed)) return false;
+    if (opt.max_steps > 0 && n >= opt.max_steps) return false;
+    if (opt.idle_exit_s > 0 && n > 0 && static_cast<double>(now - last_sensor_ns) * 1e-9 > opt.idle_exit_s)
+      return false;
+    return true;
   }
-  rt_done.store(true, std::memory_order_release);
-  housekeeping.join();
-  acknowledge_taken();  // what was taken after the housekeeping thread's last look
-  summary.steps = ctrl.steps();
-  summary.resent = scalar_link.stats().resent + phase_link.stats().resent;
-  summary.ahead = scalar_link.stats().ahead + phase_link.stats().ahead;
-  summary.commands = hk_commands;
-  summary.refused = hk_refused;
-  summary.rejected_messages = lcm.total_rejections().total() + hk_lcm.total_rejections().total();
-  return summary;
+
+  service_summary run() {
+    if (opt.realtime_plant) summary_.rt = realtime::apply_to_this_thread(opt.rt);
+    if (const auto w = summary_.rt.warnings(); !w.empty()) std::fprintf(stderr, "rig ctrl: %s\n", w.c_str());
+    start_housekeeping();
+    last_sensor_ns = realtime::monotonic_ns();
+    while (loop_body()) {
+    }
+    stop_housekeeping();
+    return summary();
+  }
+
+  template <class L>
+  static void add_link_stats(service_summary& s, const L& l) {
+    s.resent += l.scalar.stats().resent + l.phase.stats().resent;
+    s.ahead += l.scalar.stats().ahead + l.phase.stats().ahead;
+  }
+
+  service_summary summary() const {
+    service_summary s = summary_;
+    s.steps = ctrl.steps();
+    if (lcm_links) add_link_stats(s, *lcm_links);
+    if (udp_links) add_link_stats(s, *udp_links);
+    s.commands = hk_commands;
+    s.refused = hk_refused;
+    s.rejected_messages = (lcm ? lcm->total_rejections().total() : udp->total_rejections().total()) +
+                          hk_lcm.total_rejections().total();
+    return s;
+  }
+
+  service_options opt;
+  const std::atomic<bool>& stop_;
+  bus::lcm_bus hk_lcm;  // housekeeping thread: commands, acknowledgements, heartbeat
+  // Real-time thread: sensors, actuation, record, on one of the two.
+  std::optional<bus::lcm_bus> lcm;
+  std::optional<bus::udp_bus> udp;
+  controller ctrl;
+  service_summary summary_;
+  realtime::spsc_queue<ctrl_command_t, 16> to_controller;
+  realtime::spsc_queue<controller_event, 16> from_controller;
+  std::atomic<bool> rt_done{false};
+  // [ns, monotonic] until when the armed command's lease runs; written by the
+  // housekeeping thread (hand-on and renewals), read by the real-time one.
+  std::atomic<std::int64_t> lease_deadline_ns{kNoDeadline};
+  std::atomic<int> sensors_kind{0};  // 0 none yet, 1 scalar (SENSORS1), 2 phase (SENSORS)
+  std::thread housekeeping;
+
+  // Housekeeping thread only.
+  command_gate gate;
+  std::string ack_channel;
+  std::int64_t hk_commands = 0, hk_refused = 0;
+  std::string state = "disabled";  // for the heartbeat: the mode in force, or why it ended
+
+  // Real-time thread only.
+  std::string record_channel;
+  std::array<std::uint8_t, 4096> record_buffer{};
+  std::int64_t last_sensor_ns = 0, last_steps = 0;
+  std::optional<links<bus::lcm_bus>> lcm_links;
+  std::optional<links<bus::udp_bus>> udp_links;
+};
+
+controller_service::controller_service(const service_options& options, const std::atomic<bool>& stop)
+    : impl_(std::make_unique<impl>(options, stop)) {}
+controller_service::~controller_service() { impl_->stop_housekeeping(); }
+service_summary controller_service::run() { return impl_->run(); }
+void controller_service::start_housekeeping() { impl_->start_housekeeping(); }
+void controller_service::stop_housekeeping() { impl_->stop_housekeeping(); }
+bool controller_service::loop_body() { return impl_->loop_body(); }
+service_summary controller_service::summary() const { return impl_->summary(); }
+bool controller_service::on_udp() const { return impl_->udp.has_value(); }
+
+service_summary run_service(const service_options& options, const std::atomic<bool>& stop) {
+  controller_service service(options, stop);
+  return service.run();
 }
 
 }  // namespace relayrig::firmware

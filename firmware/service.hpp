@@ -4,11 +4,13 @@
 // plant sends), takes mode commands on CTRL_CMD and acknowledges them on
 // CTRL_ACK, streams the full-rate test record on RECORD and a heartbeat.
 //
-// Threads: the calling thread is the real-time one. It owns an LCM instance that
-// carries only sensors, actuation and the test record, and does nothing but the
+// Threads: the calling thread is the real-time one. It owns the transport that
+// carries only sensors, actuation and the test record (an LCM instance, or with
+// a plant paced by the wall clock on a udpm bus a UDP socket of its own that it
+// busy-polls: bus/udp_bus.hpp, docs/realtime.md), and does nothing but the
 // step, the record and the latching of commands at a step boundary. A
-// housekeeping thread owns a second LCM instance for commands, acknowledgements
-// and the heartbeat; the two meet in wait-free queues (realtime/spsc_queue.hpp).
+// housekeeping thread owns an LCM instance for commands, acknowledgements and
+// the heartbeat; the two meet in wait-free queues (realtime/spsc_queue.hpp).
 //
 // Lease: every mode but MODE_DISABLED ends by itself unless its sender re-sends
 // it (same request_id) within its lease. The housekeeping thread stores the
@@ -16,9 +18,11 @@
 // monotonic clock at every step boundary and disarms there.
 #include <atomic>
 #include <cstdint>
+#include <memory>
 #include <string>
 
 #include "firmware/controller.hpp"
+#include "realtime/thread_setup.hpp"
 
 namespace relayrig::firmware {
 
@@ -37,6 +41,12 @@ struct service_options {
   // (ctrl_command_t.lease_s = 0) [s]: without a renewal within it the controller
   // disarms by itself (docs/lcm-contract.md, "Lease").
   double lease_s = 2.0;
+  // realtime_plant on a udpm bus: the real-time channels on a socket of the
+  // loop's own, busy-polled ("udp"), or on liblcm ("lcm"; always so on memq://).
+  std::string rt_transport = "udp";
+  // realtime_plant: what the real-time thread asks for (SCHED_FIFO, mlockall,
+  // CPU affinity; all opt-in), reported in the summary.
+  realtime::thread_request rt{};
 };
 
 struct service_summary {
@@ -48,6 +58,40 @@ struct service_summary {
   std::int64_t record_blocks = 0;
   std::int64_t lease_lapses = 0;       // armed modes ended because their lease was not renewed
   std::int64_t rejected_messages = 0;  // malformed or foreign-fingerprint messages
+  std::string transport;               // of the real-time channels: "udp" or "lcm"
+  realtime::thread_grant rt{};         // what the real-time thread asked for and got (realtime_plant only)
+};
+
+// The controller process: construct, then run(); or, for tests and benchmarks of
+// the loop body, start_housekeeping(), loop_body() as often as wanted,
+// stop_housekeeping(), summary().
+class controller_service {
+ public:
+  // Opens the transports on options.lcm_url (bus::bus_error when refused).
+  controller_service(const service_options& options, const std::atomic<bool>& stop);
+  ~controller_service();  // stops the housekeeping thread
+  controller_service(const controller_service&) = delete;
+  controller_service& operator=(const controller_service&) = delete;
+
+  // The whole run: the real-time thread's set-up (realtime_plant), housekeeping,
+  // loop_body() until it returns false, the summary.
+  service_summary run();
+
+  void start_housekeeping();
+  void stop_housekeeping();
+  // One iteration of the real-time loop: the one bounded wait for sensors (at
+  // most 5 ms; busy-polled on the UDP transport while the plant is stepping),
+  // the steps it brought, commands latched and the lease checked at the step
+  // boundary. False when the loop should end (stop, max_steps, idle_exit_s).
+  // Real-time safe: no allocation, no lock.
+  bool loop_body();
+  service_summary summary() const;
+  // The real-time channels travel on bus/udp_bus.hpp (else on liblcm).
+  bool on_udp() const;
+
+ private:
+  struct impl;
+  std::unique_ptr<impl> impl_;
 };
 
 // Runs until `stop` becomes true, max_steps are done or the idle timeout expires.

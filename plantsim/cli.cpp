@@ -134,6 +134,13 @@ int run_cli(int argc, const char* const* argv, std::ostream& out, std::ostream& 
       ->check(whole_number(0, 99))
       ->capture_default_str();
   run->add_flag("--mlockall", o.lock_memory, "realtime: lock the process's memory");
+  run->add_option("--rt-cpu", o.rt_cpu, "realtime: pin the real-time thread to this CPU (-1 = do not ask)")
+      ->check(whole_number(-1, 1023))
+      ->capture_default_str();
+  run->add_option("--rt-transport", o.rt_transport,
+                  "realtime: the real-time channels on a socket of the loop's own (udp, on a udpm bus) or on liblcm")
+      ->check(CLI::IsMember({"udp", "lcm"}))
+      ->capture_default_str();
   run->add_option("--spin-us", o.spin_us, "realtime: spin this long before each deadline [us]")
       ->check(whole_number(0, 10000))
       ->capture_default_str();

@@ -1,8 +1,5 @@
 #include "plantsim/run.hpp"
 
-#include <sched.h>
-#include <sys/mman.h>
-#include <sys/prctl.h>
 #include <time.h>
 
 #include <algorithm>
@@ -16,6 +13,8 @@
 #include <ostream>
 #include <string>
 #include <thread>
+#include <type_traits>
+#include <variant>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -26,9 +25,11 @@
 #include "bus/heartbeat.hpp"
 #include "bus/lcm_bus.hpp"
 #include "bus/lockstep.hpp"
+#include "bus/udp_bus.hpp"
 #include "plantsim/executive.hpp"
 #include "realtime/clock.hpp"
 #include "realtime/spsc_queue.hpp"
+#include "realtime/thread_setup.hpp"
 #include "relayrig/ground_truth_t.hpp"
 #include "relayrig/plant_status_t.hpp"
 #include "relayrig/scenario_t.hpp"
@@ -66,6 +67,58 @@ struct duration_histogram {
   }
 };
 
+/// The counts a realtime verdict judges (plain data: the real-time thread
+/// keeps them, the housekeeping thread and the summary judge them).
+struct realtime_tally {
+  std::int64_t judged = 0;               // periods judged (after the allowance; skipped ones included)
+  std::int64_t lateness_samples = 0;     // judged period starts measured
+  std::int64_t lateness_over_limit = 0;  // of which later than the contract's p99 limit
+  std::int64_t missed = 0;               // judged periods that started a whole period late, or were skipped
+  std::int64_t late_commands = 0;        // judged periods that began without their command
+  std::int64_t max_consecutive_overruns = 0;
+
+  double pct(std::int64_t n) const {
+    return judged > 0 ? 100.0 * static_cast<double>(n) / static_cast<double>(judged) : 0.0;
+  }
+
+  /// The clauses of `k` these counts break, each with its figure and limit;
+  /// empty when the contract is met. The one rule of the verdict, for the
+  /// status while the run goes on and for the summary at its end. Lateness:
+  /// p99 <= limit exactly when no more than count - ceil(0.99 count) period
+  /// starts are later than the limit (the quantile of duration_histogram);
+  /// `p99_us` (< 0 while the run goes on) only words the clause. Not
+  /// real-time (builds strings).
+  std::vector<std::string> violations(const realtime_contract& k, double p99_us) const {
+    std::vector<std::string> v;
+    char text[160];
+    const auto allowed_over = lateness_samples - static_cast<std::int64_t>(std::ceil(0.99 * static_cast<double>(lateness_samples)));
+    if (lateness_over_limit > allowed_over) {
+      if (p99_us >= 0)
+        std::snprintf(text, sizeof text, "lateness p99 %.0f us > %.0f us", p99_us, k.lateness_p99_us_max);
+      else
+        std::snprintf(text, sizeof text, "lateness p99 > %.0f us (%lld of %lld period starts later)",
+                      k.lateness_p99_us_max, static_cast<long long>(lateness_over_limit),
+                      static_cast<long long>(lateness_samples));
+      v.emplace_back(text);
+    }
+    if (pct(missed) > k.missed_deadlines_pct_max) {
+      std::snprintf(text, sizeof text, "missed deadlines %.3f %% > %.3f %%", pct(missed), k.missed_deadlines_pct_max);
+      v.emplace_back(text);
+    }
+    if (pct(late_commands) > k.late_commands_pct_max) {
+      std::snprintf(text, sizeof text, "late commands %.3f %% > %.3f %%", pct(late_commands), k.late_commands_pct_max);
+      v.emplace_back(text);
+    }
+    if (max_consecutive_overruns > k.consecutive_overruns_max) {
+      std::snprintf(text, sizeof text, "%lld consecutive overruns > %d",
+                    static_cast<long long>(max_consecutive_overruns), k.consecutive_overruns_max);
+      v.emplace_back(text);
+    }
+    if (judged == 0) v.emplace_back("no period judged: the run ended within the start-up allowance");
+    return v;
+  }
+};
+
 /// What the real-time loop tells the housekeeping thread: a snapshot of the
 /// plant at a step boundary (plain data, copied through a wait-free queue).
 struct plant_report {
@@ -82,6 +135,8 @@ struct plant_report {
   std::int64_t last_request_id = 0;   // of the last scenario applied
   std::int64_t lockstep_timeouts = 0, retransmits = 0, watchdog_trips = 0, deadline_misses = 0;
   std::int64_t late_commands = 0, rejected_messages = 0;
+  realtime_tally realtime{};          // realtime: the counts the verdict judges so far
+  double lateness_p99_us = -1;        // realtime: the p99 once the loop has ended (-1 while it runs)
   bool urgent = false;                // faults changed or a scenario was applied: publish status now
   bool truth_changed = false;         // a scenario was applied or the shaft changed: publish the truth
 };
@@ -98,7 +153,6 @@ struct plant_report {
 struct plant_process::impl {
   explicit impl(const run_options& o)
       : o_(o),
-        bus_(o.lcm_url),
         hk_bus_(o.lcm_url),
         ex_(o.config, o.seed),
         heartbeat_(hk_bus_, o.rig_id, "plantsim"),
@@ -109,6 +163,13 @@ struct plant_process::impl {
     status_.preset = o.config.name;
     status_.trip_cause.reserve(200);
     status_.sample_time_s = o.config.sample_time_s;
+    status_.realtime_violations.reserve(400);
+    // The real-time channels: in realtime mode on a udpm bus, a socket of the
+    // loop's own (bus/udp_bus.hpp); otherwise (lockstep, memq://) liblcm.
+    if (o.realtime && o.rt_transport == "udp" && bus::udp_bus::supports(o.lcm_url))
+      udp_.emplace(o.lcm_url);
+    else
+      bus_.emplace(o.lcm_url);
   }
 
   void start_housekeeping() {
@@ -121,18 +182,19 @@ struct plant_process::impl {
     if (!housekeeping_.joinable()) return;
     rt_done_.store(true, std::memory_order_release);
     housekeeping_.join();
-    // The last word after the loop, from this thread now that it is alone.
-    publish_status(report(true, false));
+    // The last word after the loop, from this thread now that it is alone:
+    // in realtime, the run's verdict.
+    plant_report last = report(true, false);
+    if (o_.realtime) last.lateness_p99_us = lateness_.quantile_us(0.99);
+    publish_status(last);
   }
 
   int run(std::ostream& out) {
     start_housekeeping();
     const auto t0 = std::chrono::steady_clock::now();
     if (o_.realtime) {
-      ex_.scalar() ? realtime_loop<scalar_sensors_t, scalar_actuation_t>(bus::channel_name::kScalarSensors,
-                                                                        bus::channel_name::kScalarActuation)
-                   : realtime_loop<phase_sensors_t, phase_actuation_t>(bus::channel_name::kSensors,
-                                                                      bus::channel_name::kActuation);
+      begin_realtime();
+      while (!done()) realtime_period();
     } else {
       begin_lockstep();
       while (!done()) lockstep_step();
@@ -146,19 +208,25 @@ struct plant_process::impl {
 
   void begin_lockstep() {
     if (ex_.scalar())
-      begin(scalar_session_.emplace(bus_, bus::channel(o_.rig_id, bus::channel_name::kScalarSensors),
+      begin(scalar_session_.emplace(*bus_, bus::channel(o_.rig_id, bus::channel_name::kScalarSensors),
                                     bus::channel(o_.rig_id, bus::channel_name::kScalarActuation), lockstep_config()));
     else
-      begin(phase_session_.emplace(bus_, bus::channel(o_.rig_id, bus::channel_name::kSensors),
+      begin(phase_session_.emplace(*bus_, bus::channel(o_.rig_id, bus::channel_name::kSensors),
                                    bus::channel(o_.rig_id, bus::channel_name::kActuation), lockstep_config()));
   }
   void lockstep_step() { ex_.scalar() ? step(*scalar_session_) : step(*phase_session_); }
   void end_lockstep() { ex_.scalar() ? end(*scalar_session_) : end(*phase_session_); }
   std::int64_t steps_done() const { return steps_done_; }
+  bool realtime_on_udp() const { return udp_.has_value(); }
+  nlohmann::json summary_now() const { return summary(0.0); }
 
- private:
+  // Everything below is the impl's own (the impl itself is private to plant_process).
+  std::int64_t rt_bus_rejections() const {
+    return bus_ ? bus_->total_rejections().total() : udp_->total_rejections().total();
+  }
   bool done() const {
-    return (o_.stop && o_.stop->load(std::memory_order_relaxed)) || (o_.steps >= 0 && steps_done_ >= o_.steps);
+    return halted_ || (o_.stop && o_.stop->load(std::memory_order_relaxed)) ||
+           (o_.steps >= 0 && steps_done_ >= o_.steps);
   }
 
   // ---- real-time thread ----------------------------------------------------
@@ -184,8 +252,9 @@ struct plant_process::impl {
     r.watchdog_trips = watchdog_trips_;
     r.deadline_misses = deadline_misses_;
     r.late_commands = ex_.counters().late_commands;
-    r.rejected_messages = bus_.total_rejections().total() + ex_.counters().rejected + ex_.counters().stale +
+    r.rejected_messages = rt_bus_rejections() + ex_.counters().rejected + ex_.counters().stale +
                           link_rejected_;
+    r.realtime = tally();
     r.urgent = urgent;
     r.truth_changed = truth_changed || r.inertia_kgm2 != reported_inertia_ || r.friction_nms != reported_friction_;
     reported_inertia_ = r.inertia_kgm2;
@@ -264,7 +333,7 @@ struct plant_process::impl {
         ex_.accept(ls.answer);
       }
     } else {
-      bus_.wait(std::chrono::microseconds(0));  // nothing to wait for: only dispatch
+      bus_->wait(std::chrono::microseconds(0));  // nothing to wait for: only dispatch
     }
     ex_.advance();
     ++steps_done_;
@@ -289,138 +358,210 @@ struct plant_process::impl {
     link_unexpected_ = st.unexpected;
   }
 
+  // ---- realtime: one period at a time (real-time thread) --------------------
+
+  /// A realtime run's state on one transport and message pair.
+  template <class Bus, class Sensors, class Actuation>
+  struct realtime_session {
+    using actuation_type = Actuation;
+    realtime_session(Bus& b, std::string channel) : bus(b), sensors_channel(std::move(channel)) {}
+    Bus& bus;
+    std::string sensors_channel;
+    Sensors sensors{};
+    std::array<std::uint8_t, 512> encoded{};
+    std::int64_t deadline_ns = 0;  // [ns, monotonic] end of the current period
+  };
+
   // At setup, before the first period: the only place of the run that logs.
   void setup_realtime() {
-    if (prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL) != 0)
-      spdlog::warn("PR_SET_TIMERSLACK refused ({}): wake-ups ~50 us late", std::strerror(errno));
-    if (o_.lock_memory && mlockall(MCL_CURRENT | MCL_FUTURE) != 0)
-      spdlog::warn("mlockall refused ({}): page faults may delay periods", std::strerror(errno));
-    if (o_.rt_priority > 0) {
-      sched_param sp{};
-      sp.sched_priority = o_.rt_priority;
-      if (sched_setscheduler(0, SCHED_FIFO, &sp) != 0)
-        spdlog::warn("SCHED_FIFO priority {} refused ({}): running SCHED_OTHER", o_.rt_priority, std::strerror(errno));
-      else
-        rt_granted_ = true;
+    realtime::thread_request r;
+    r.fifo_priority = o_.rt_priority;
+    r.lock_memory = o_.lock_memory;
+    r.cpu = o_.rt_cpu;
+    rt_grant_ = realtime::apply_to_this_thread(r);
+    if (const auto w = rt_grant_.warnings(); !w.empty()) spdlog::warn("{}", w);
+    if (udp_ && !udp_->setup().busy_poll_granted && udp_->setup().busy_poll_us_asked > 0)
+      spdlog::debug("SO_BUSY_POLL refused ({}): the loop polls its socket itself",
+                    std::strerror(udp_->setup().busy_poll_errno));
+    period_ns_ = std::llround(o_.config.sample_time_s * 1e9);
+    spin_ns_ = static_cast<std::int64_t>(o_.spin_us) * 1000;
+    allowance_periods_ = std::llround(o_.contract.allowance_s / o_.config.sample_time_s);
+    // The lateness clause is judged by counting period starts later than the
+    // limit (the histogram's 1 us bins): p99 <= limit exactly when at most
+    // 1 % of them are (realtime_tally::violations).
+    lateness_limit_bin_ = static_cast<std::int64_t>(
+        std::floor(std::min(o_.contract.lateness_p99_us_max, static_cast<double>(duration_histogram::kBins + 1))));
+  }
+
+  void begin_realtime() {
+    setup_realtime();
+    if (udp_)
+      begin_realtime_on(*udp_);
+    else
+      begin_realtime_on(*bus_);
+  }
+
+  template <class Bus>
+  void begin_realtime_on(Bus& b) {
+    namespace ch = bus::channel_name;
+    if (ex_.scalar())
+      begin_periods(rt_.template emplace<realtime_session<Bus, scalar_sensors_t, scalar_actuation_t>>(
+                        b, bus::channel(o_.rig_id, ch::kScalarSensors)),
+                    ch::kScalarActuation);
+    else
+      begin_periods(rt_.template emplace<realtime_session<Bus, phase_sensors_t, phase_actuation_t>>(
+                        b, bus::channel(o_.rig_id, ch::kSensors)),
+                    ch::kActuation);
+  }
+
+  template <class Session>
+  void begin_periods(Session& rt, std::string_view actuation_name) {
+    using Actuation = typename Session::actuation_type;
+    rt.bus.template subscribe<Actuation>(bus::channel(o_.rig_id, actuation_name),
+                                         [this](const Actuation& a, const bus::message_info&) { ex_.accept(a); });
+    publish_sensors(rt);
+    ex_.latch();  // period 0 starts now
+    rt.deadline_ns = monotonic_ns() + period_ns_;
+  }
+
+  void realtime_period() {
+    std::visit(
+        [this](auto& rt) {
+          if constexpr (!std::is_same_v<std::decay_t<decltype(rt)>, std::monostate>) period(rt);
+        },
+        rt_);
+  }
+
+  template <class Session>
+  void publish_sensors(Session& rt) {
+    ex_.fill(rt.sensors);
+    const int n = bus::encode(rt.sensors, rt.encoded);
+    if (n > 0) rt.bus.publish_raw(rt.sensors_channel.c_str(), rt.encoded.data(), n);
+  }
+
+  /// One period of the realtime loop. Real-time safe: no allocation, no lock;
+  /// the one wait is the sleep to an absolute time.
+  template <class Session>
+  void period(Session& rt) {
+    // Sleep to an absolute time shortly before the deadline (answers queue on
+    // the socket meanwhile), then drain the socket and spin until the
+    // deadline: absolute deadlines, no drift.
+    const std::int64_t wake = rt.deadline_ns - spin_ns_;
+    if (monotonic_ns() < wake) {
+      const timespec ts{static_cast<time_t>(wake / 1000000000), static_cast<long>(wake % 1000000000)};
+      clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr);
+    }
+    rt.bus.wait(std::chrono::microseconds(0));
+    while (monotonic_ns() < rt.deadline_ns) rt.bus.wait(std::chrono::microseconds(0));
+    const std::int64_t started = monotonic_ns();
+    const std::int64_t late = started - rt.deadline_ns;
+    const bool judged = steps_done_ >= allowance_periods_;
+    if (judged) {
+      lateness_.add(late);
+      if (std::min<std::int64_t>(std::max<std::int64_t>(late, 0) / 1000, duration_histogram::kBins) >
+          lateness_limit_bin_)
+        ++lateness_over_limit_;
+    }
+    if (late >= period_ns_) {
+      ++deadline_misses_;
+      if (judged) ++judged_misses_;
+    }
+    // Period k ends now: integrate it with the command latched at its start,
+    // then period k + 1 starts: latch its command (the answer to sensors k,
+    // which had one period to arrive), publish its sensors.
+    ex_.advance();
+    ++steps_done_;
+    between_steps();
+    // The first judged period's command is latched next: late ones count from here.
+    if (steps_done_ == allowance_periods_) late_commands_at_allowance_ = ex_.counters().late_commands;
+    if (!done()) ex_.latch();
+    publish_sensors(rt);
+    rt.deadline_ns += period_ns_;
+    const std::int64_t finished = monotonic_ns();
+    if (judged) {
+      execution_.add(finished - started);
+      // An overrun: this period's work ended after the next deadline.
+      consecutive_overruns_ = finished > rt.deadline_ns ? consecutive_overruns_ + 1 : 0;
+      max_consecutive_overruns_ = std::max(max_consecutive_overruns_, consecutive_overruns_);
+      if (o_.contract.halt_on_overruns && consecutive_overruns_ > o_.contract.consecutive_overruns_max) {
+        halted_ = true;
+        return;
+      }
+    }
+    // After a long stall (hypervisor, page fault) do not try to catch up by
+    // running periods back to back: skip them, counted as misses.
+    const std::int64_t behind = finished - rt.deadline_ns;
+    if (behind > 10 * period_ns_) {
+      const std::int64_t skipped = behind / period_ns_;
+      deadline_misses_ += skipped;
+      if (judged) {
+        judged_misses_ += skipped;
+        judged_skipped_ += skipped;
+      }
+      rt.deadline_ns += skipped * period_ns_;
     }
   }
 
-  template <class Sensors, class Actuation>
-  void realtime_loop(std::string_view sensors_name, std::string_view actuation_name) {
-    setup_realtime();
-    const std::string sensors_channel = bus::channel(o_.rig_id, sensors_name);
-    bus_.subscribe<Actuation>(bus::channel(o_.rig_id, actuation_name),
-                              [this](const Actuation& a, const bus::message_info&) { ex_.accept(a); });
-    const std::int64_t period_ns = std::llround(o_.config.sample_time_s * 1e9);
-    const std::int64_t spin_ns = static_cast<std::int64_t>(o_.spin_us) * 1000;
-    const std::int64_t allowance_periods = std::llround(o_.contract.allowance_s / o_.config.sample_time_s);
-    Sensors s{};
-    std::array<std::uint8_t, 512> buf{};
-    auto publish = [&] {
-      ex_.fill(s);
-      const int n = bus::encode(s, buf);
-      if (n > 0) bus_.publish_raw(sensors_channel.c_str(), buf.data(), n);
-    };
-    publish();
-    ex_.latch();  // period 0 starts now
-    std::int64_t deadline = monotonic_ns() + period_ns;
-    while (!done()) {
-      // Sleep to an absolute time shortly before the deadline (commands are
-      // received meanwhile by LCM's own thread), then spin dispatching them:
-      // absolute deadlines, no drift.
-      const std::int64_t wake = deadline - spin_ns;
-      if (monotonic_ns() < wake) {
-        const timespec ts{static_cast<time_t>(wake / 1000000000), static_cast<long>(wake % 1000000000)};
-        clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr);
-      }
-      bus_.wait(std::chrono::microseconds(0));
-      while (monotonic_ns() < deadline) bus_.wait(std::chrono::microseconds(0));
-      const std::int64_t started = monotonic_ns();
-      const std::int64_t late = started - deadline;
-      const bool judged = steps_done_ >= allowance_periods;
-      if (judged) lateness_.add(late);
-      if (late >= period_ns) {
-        ++deadline_misses_;
-        if (judged) ++judged_misses_;
-      }
-      // Period k ends now: integrate it with the command latched at its start,
-      // then period k + 1 starts: latch its command (the answer to sensors k - 1
-      // had one period to arrive), publish its sensors.
-      ex_.advance();
-      ++steps_done_;
-      between_steps();
-      // The first judged period's command is latched next: late ones count from here.
-      if (steps_done_ == allowance_periods) late_commands_at_allowance_ = ex_.counters().late_commands;
-      if (!done()) ex_.latch();
-      publish();
-      deadline += period_ns;
-      const std::int64_t finished = monotonic_ns();
-      if (judged) {
-        execution_.add(finished - started);
-        // An overrun: this period's work ended after the next deadline.
-        consecutive_overruns_ = finished > deadline ? consecutive_overruns_ + 1 : 0;
-        max_consecutive_overruns_ = std::max(max_consecutive_overruns_, consecutive_overruns_);
-        if (o_.contract.halt_on_overruns && consecutive_overruns_ > o_.contract.consecutive_overruns_max) {
-          halted_ = true;
-          break;
-        }
-      }
-      // After a long stall (hypervisor, page fault) do not try to catch up by
-      // running periods back to back: skip them, counted as misses.
-      const std::int64_t behind = finished - deadline;
-      if (behind > 10 * period_ns) {
-        const std::int64_t skipped = behind / period_ns;
-        deadline_misses_ += skipped;
-        if (judged) {
-          judged_misses_ += skipped;
-          judged_skipped_ += skipped;
-        }
-        deadline += skipped * period_ns;
-      }
-    }
+  /// The counts the verdict judges, now. Real-time safe.
+  realtime_tally tally() const {
+    realtime_tally t;
+    t.judged = std::max<std::int64_t>(0, steps_done_ - allowance_periods_) + judged_skipped_;
+    t.lateness_samples = lateness_.count;
+    t.lateness_over_limit = lateness_over_limit_;
+    t.missed = judged_misses_;
+    t.late_commands = steps_done_ > allowance_periods_
+                          ? std::max<std::int64_t>(0, ex_.counters().late_commands - late_commands_at_allowance_)
+                          : 0;
+    t.max_consecutive_overruns = max_consecutive_overruns_;
+    return t;
   }
 
   /// The realtime verdict: every figure of the judged periods against the contract.
   nlohmann::json realtime_verdict() const {
     const auto& k = o_.contract;
-    const std::int64_t allowance = std::llround(k.allowance_s / o_.config.sample_time_s);
-    // Skipped periods (after a stall) are judged too: each is a missed deadline.
-    const std::int64_t judged = std::max<std::int64_t>(0, steps_done_ - allowance) + judged_skipped_;
-    const std::int64_t late_commands = std::max<std::int64_t>(0, ex_.counters().late_commands - late_commands_at_allowance_);
-    const double missed_pct = judged > 0 ? 100.0 * static_cast<double>(judged_misses_) / static_cast<double>(judged) : 0.0;
-    const double late_pct = judged > 0 ? 100.0 * static_cast<double>(late_commands) / static_cast<double>(judged) : 0.0;
+    const realtime_tally t = tally();
     const double p99 = lateness_.quantile_us(0.99);
-    std::vector<std::string> violations;
-    auto check = [&](bool ok, const std::string& what) {
-      if (!ok) violations.push_back(what);
+    const std::vector<std::string> violations = t.violations(k, p99);
+    auto grant_json = [](const realtime::grant& g) {
+      nlohmann::json j = {{"asked", g.asked}, {"granted", g.granted}};
+      if (!g.refused.empty()) j["refused"] = g.refused;
+      return j;
     };
-    char text[160];
-    std::snprintf(text, sizeof text, "lateness p99 %.0f us > %.0f us", p99, k.lateness_p99_us_max);
-    check(p99 <= k.lateness_p99_us_max, text);
-    std::snprintf(text, sizeof text, "missed deadlines %.3f %% > %.3f %%", missed_pct, k.missed_deadlines_pct_max);
-    check(missed_pct <= k.missed_deadlines_pct_max, text);
-    std::snprintf(text, sizeof text, "late commands %.3f %% > %.3f %%", late_pct, k.late_commands_pct_max);
-    check(late_pct <= k.late_commands_pct_max, text);
-    std::snprintf(text, sizeof text, "%lld consecutive overruns > %d", static_cast<long long>(max_consecutive_overruns_),
-                  k.consecutive_overruns_max);
-    check(max_consecutive_overruns_ <= k.consecutive_overruns_max, text);
-    check(judged > 0, "no period judged: the run ended within the start-up allowance");
+    nlohmann::json setup = {
+        {"transport", udp_ ? "udp" : "lcm"},
+        {"spin_us", o_.spin_us},
+        {"timer_slack_ns", rt_grant_.timer_slack_ns},
+        {"timer_slack", grant_json(rt_grant_.timer_slack)},
+        {"sched_fifo", grant_json(rt_grant_.fifo)},
+        {"sched_fifo_priority", rt_grant_.fifo_priority},
+        {"mlockall", grant_json(rt_grant_.memory)},
+        {"cpu_affinity", grant_json(rt_grant_.affinity)},
+        {"cpu", rt_grant_.cpu},
+    };
+    if (udp_) {
+      const auto& u = udp_->setup();
+      setup["busy_poll"] = {{"asked_us", u.busy_poll_us_asked},
+                            {"granted", u.busy_poll_granted},
+                            {"refused", u.busy_poll_granted ? "" : std::strerror(u.busy_poll_errno)}};
+      setup["recv_buffer_bytes"] = {{"asked", u.recv_buffer_asked}, {"granted", u.recv_buffer_granted}};
+    }
     return {{"met", violations.empty()},
             {"violations", violations},
             {"halted", halted_},
-            {"judged_periods", judged},
-            {"allowance_periods", allowance},
+            {"judged_periods", t.judged},
+            {"allowance_periods", allowance_periods_},
             {"lateness_us", {{"p50", lateness_.quantile_us(0.5)}, {"p99", p99},
                              {"max", static_cast<double>(lateness_.max_ns) / 1000.0}}},
             {"execution_us", {{"min", static_cast<double>(execution_.min_ns) / 1000.0},
                               {"p50", execution_.quantile_us(0.5)},
                               {"p99", execution_.quantile_us(0.99)},
                               {"max", static_cast<double>(execution_.max_ns) / 1000.0}}},
-            {"missed_deadlines", judged_misses_},
-            {"missed_deadlines_pct", missed_pct},
-            {"late_commands", late_commands},
-            {"late_commands_pct", late_pct},
-            {"max_consecutive_overruns", max_consecutive_overruns_},
+            {"missed_deadlines", t.missed},
+            {"missed_deadlines_pct", t.pct(t.missed)},
+            {"late_commands", t.late_commands},
+            {"late_commands_pct", t.pct(t.late_commands)},
+            {"max_consecutive_overruns", t.max_consecutive_overruns},
+            {"setup", setup},
             {"contract", {{"allowance_s", k.allowance_s},
                           {"lateness_p99_us_max", k.lateness_p99_us_max},
                           {"missed_deadlines_pct_max", k.missed_deadlines_pct_max},
@@ -490,6 +631,15 @@ struct plant_process::impl {
     status_.deadline_misses = r.deadline_misses;
     status_.late_commands = r.late_commands;
     status_.rejected_messages = r.rejected_messages + hk_bus_.total_rejections().total();
+    status_.realtime_verdict = plant_status_t::REALTIME_NOT_JUDGED;
+    status_.judged_periods = 0;
+    status_.realtime_violations.clear();
+    if (o_.realtime && r.realtime.judged > 0) {
+      const std::vector<std::string> v = r.realtime.violations(o_.contract, r.lateness_p99_us);
+      status_.realtime_verdict = v.empty() ? plant_status_t::REALTIME_MET : plant_status_t::REALTIME_BROKEN;
+      status_.judged_periods = r.realtime.judged;
+      for (const auto& clause : v) status_.realtime_violations += (status_.realtime_violations.empty() ? "" : "; ") + clause;
+    }
     hk_bus_.publish(status_channel_, status_);
   }
 
@@ -532,7 +682,7 @@ struct plant_process::impl {
         {"answers_accepted", c.accepted},
         {"late_commands", c.late_commands},
         {"rejected_commands", c.rejected},
-        {"bus_rejected_messages", bus_.total_rejections().total() + hk_bus_.total_rejections().total()},
+        {"bus_rejected_messages", rt_bus_rejections() + hk_bus_.total_rejections().total()},
         {"faults", ex_.faults()},
         {"trip_cause", ex_.drive() ? ex_.drive()->trip_cause() : ""},
         {"scenario_mode_mismatches", mode_mismatches_},
@@ -542,7 +692,7 @@ struct plant_process::impl {
     if (o_.realtime) {
       j["deadline_misses"] = deadline_misses_;  // over the whole run, start-up included
       j["realtime"] = realtime_verdict();
-      j["sched_fifo"] = rt_granted_;
+      j["sched_fifo"] = rt_grant_.fifo.granted;
       j["stale_answers"] = c.stale;
       j["duplicate_answers"] = c.duplicates;
     } else {
@@ -557,8 +707,10 @@ struct plant_process::impl {
   }
 
   run_options o_;
-  bus::lcm_bus bus_;     // real-time thread: sensors and actuation only
   bus::lcm_bus hk_bus_;  // housekeeping thread: scenario, status, truth, heartbeat
+  // Real-time thread: sensors and actuation only, on one of the two.
+  std::optional<bus::lcm_bus> bus_;
+  std::optional<bus::udp_bus> udp_;
   plant_executive ex_;
   bus::heartbeat_publisher heartbeat_;
   std::string status_channel_, truth_channel_;
@@ -583,11 +735,19 @@ struct plant_process::impl {
   duration_histogram lateness_{};   // judged periods' start lateness
   duration_histogram execution_{};  // judged periods' execution time
   std::int64_t judged_misses_ = 0, judged_skipped_ = 0, late_commands_at_allowance_ = 0;
+  std::int64_t lateness_over_limit_ = 0;  // judged period starts later than the p99 limit
+  std::int64_t lateness_limit_bin_ = 0;   // [us] the limit, floored to the histogram's bins
+  std::int64_t period_ns_ = 0, spin_ns_ = 0, allowance_periods_ = 0;
+  realtime::thread_grant rt_grant_{};
   std::int64_t consecutive_overruns_ = 0, max_consecutive_overruns_ = 0;
   bool halted_ = false;
-  bool rt_granted_ = false;
   std::optional<lockstep_session<scalar_sensors_t, scalar_actuation_t>> scalar_session_;
   std::optional<lockstep_session<phase_sensors_t, phase_actuation_t>> phase_session_;
+  std::variant<std::monostate, realtime_session<bus::udp_bus, phase_sensors_t, phase_actuation_t>,
+               realtime_session<bus::udp_bus, scalar_sensors_t, scalar_actuation_t>,
+               realtime_session<bus::lcm_bus, phase_sensors_t, phase_actuation_t>,
+               realtime_session<bus::lcm_bus, scalar_sensors_t, scalar_actuation_t>>
+      rt_;
 };
 
 plant_process::plant_process(const run_options& o) : impl_(std::make_unique<impl>(o)) {}
@@ -599,6 +759,10 @@ void plant_process::begin_lockstep() { impl_->begin_lockstep(); }
 void plant_process::lockstep_step() { impl_->lockstep_step(); }
 void plant_process::end_lockstep() { impl_->end_lockstep(); }
 std::int64_t plant_process::steps_done() const { return impl_->steps_done(); }
+void plant_process::begin_realtime() { impl_->begin_realtime(); }
+void plant_process::realtime_period() { impl_->realtime_period(); }
+bool plant_process::realtime_on_udp() const { return impl_->realtime_on_udp(); }
+nlohmann::json plant_process::summary() const { return impl_->summary_now(); }
 
 int run_plant(const run_options& o, std::ostream& out) {
   plant_process p(o);

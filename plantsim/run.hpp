@@ -9,6 +9,8 @@
 #include <memory>
 #include <string>
 
+#include <nlohmann/json_fwd.hpp>
+
 #include "plantsim/params.hpp"
 
 namespace relayrig::plantsim {
@@ -39,6 +41,10 @@ struct run_options {
   int watchdog_timeouts = 25;     // lockstep: consecutive timeouts before the watchdog trips
   int rt_priority = 0;            // realtime: SCHED_FIFO priority (0 = do not ask)
   bool lock_memory = false;       // realtime: mlockall
+  int rt_cpu = -1;                // realtime: pin the real-time thread to this CPU (-1 = do not ask)
+  // realtime: the real-time channels on a socket of the loop's own ("udp", on a
+  // udpm:// bus; docs/realtime.md) or on liblcm ("lcm", and always on memq://).
+  std::string rt_transport = "udp";
   int spin_us = 50;               // realtime: spin this long before each deadline
   realtime_contract contract{};   // realtime: what the verdict judges
 };
@@ -69,6 +75,16 @@ class plant_process {
   void lockstep_step();
   void end_lockstep();
   std::int64_t steps_done() const;
+
+  /// The realtime loop a period at a time, likewise: begin_realtime() once
+  /// (thread set-up, may log), then realtime_period() per period (real-time
+  /// safe: sleeps to its absolute deadline, drains the socket, steps).
+  void begin_realtime();
+  void realtime_period();
+  /// The real-time channels travel on bus/udp_bus.hpp (else on liblcm).
+  bool realtime_on_udp() const;
+  /// The JSON summary of the run so far (its "realtime" verdict in realtime mode).
+  nlohmann::json summary() const;
 
  private:
   struct impl;

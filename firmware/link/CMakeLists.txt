@@ -4,8 +4,9 @@
 #  relayrig_fwlink        C99, freestanding-friendly: LCM's UDP datagram format, the serial framing
 #                         (COBS + CRC-16/CCITT-FALSE), the lockstep controller end, the bridge's
 #                         translation. No heap, no OS calls: what a board's firmware links.
-#  relayrig_fwlink_host   this host's side of it (C++/POSIX): the UDP multicast socket, serial ports,
-#                         the emulated firmware behind the link, the loops of fw-udp and `rig bridge`.
+#  relayrig_fwlink_posix  this host's devices (C++/POSIX): the UDP multicast socket, serial ports.
+#  relayrig_fwlink_host   this host's side of it: the emulated firmware behind the link, the loops of
+#                         fw-udp and `rig bridge`.
 #  fw-udp                 the emulated firmware as a board would run it: over UDP or a serial line.
 enable_language(C)
 include(RelayRigLcmC)
@@ -30,9 +31,14 @@ target_compile_options(relayrig_fwlink PRIVATE -ffreestanding -Wconversion -Wsha
 target_include_directories(relayrig_fwlink PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(relayrig_fwlink PUBLIC relayrig_fwlink_types)
 
-add_library(relayrig_fwlink_host STATIC posix_io.cpp emulated_board.cpp board_runner.cpp bridge_runner.cpp)
-target_link_libraries(relayrig_fwlink_host PUBLIC relayrig_fwlink relayrig_firmware relayrig_realtime
-                                                  nlohmann_json::nlohmann_json)
+# The host's devices alone (the UDP multicast socket, serial ports): also the socket of bus/udp_bus,
+# the real-time channels' transport of plantsim and rig ctrl.
+add_library(relayrig_fwlink_posix STATIC posix_io.cpp)
+target_include_directories(relayrig_fwlink_posix PUBLIC ${CMAKE_SOURCE_DIR})
+
+add_library(relayrig_fwlink_host STATIC emulated_board.cpp board_runner.cpp bridge_runner.cpp)
+target_link_libraries(relayrig_fwlink_host PUBLIC relayrig_fwlink relayrig_fwlink_posix relayrig_firmware
+                                                  relayrig_realtime nlohmann_json::nlohmann_json)
 
 add_executable(fw-udp fw_udp.cpp)
 target_link_libraries(fw-udp PRIVATE relayrig_fwlink_host CLI11::CLI11)

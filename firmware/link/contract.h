@@ -14,7 +14,7 @@ extern "C" {
 #endif
 
 /* relayrig::bus::kContractVersion; a test checks that the two agree. */
-#define RRLINK_CONTRACT_VERSION 2
+#define RRLINK_CONTRACT_VERSION 3
 
 /* Longest rig id ([A-Za-z0-9_-]) and longest LCM channel name (LCM_MAX_CHANNEL_NAME_LENGTH). */
 #define RRLINK_MAX_RIG_ID 32

@@ -35,15 +35,32 @@ void add_ctrl_command(CLI::App& app, const std::atomic<bool>& stop) {
       ->capture_default_str();
   cmd->add_flag("--realtime", ctrl->realtime_plant,
                 "the plant is paced by the wall clock: answer the newest sensors, skip lost steps");
+  cmd->add_option("--rt-transport", ctrl->rt_transport,
+                  "realtime: sensors and actuation on a busy-polled socket of its own (udp, on a udpm bus) or liblcm")
+      ->check(CLI::IsMember({"udp", "lcm"}))
+      ->capture_default_str();
+  cmd->add_option("--rt-priority", ctrl->rt.fifo_priority, "realtime: ask for SCHED_FIFO at this priority (0 = do not)")
+      ->check(CLI::Range(0, 99))
+      ->capture_default_str();
+  cmd->add_option("--rt-cpu", ctrl->rt.cpu, "realtime: pin the real-time thread to this CPU (-1 = do not ask)")
+      ->check(CLI::Range(-1, 1023))
+      ->capture_default_str();
+  cmd->add_flag("--mlockall", ctrl->rt.lock_memory, "realtime: lock the process's memory");
   cmd->callback([ctrl, &stop] {
     if (!bus::valid_rig_id(ctrl->rig_id))
       throw relayrig::cli::usage_error("--rig-id",
                                        "expected 1-32 characters of [A-Za-z0-9_-], got '" + ctrl->rig_id + "'");
     const auto s = firmware::run_service(*ctrl, stop);
+    // What the real-time thread asked for and got (all false unless --realtime asked).
+    auto grant = [](const realtime::grant& g) {
+      return fmt::format("{{\"asked\":{},\"granted\":{}}}", g.asked, g.granted);
+    };
     fmt::print(
         "{{\"steps\":{},\"resent\":{},\"ahead\":{},\"commands\":{},\"refused\":{},\"record_blocks\":{},"
-        "\"rejected_messages\":{},\"lease_lapses\":{}}}\n",
-        s.steps, s.resent, s.ahead, s.commands, s.refused, s.record_blocks, s.rejected_messages, s.lease_lapses);
+        "\"rejected_messages\":{},\"lease_lapses\":{},\"transport\":\"{}\",\"realtime_setup\":{{\"sched_fifo\":{},"
+        "\"mlockall\":{},\"cpu_affinity\":{}}}}}\n",
+        s.steps, s.resent, s.ahead, s.commands, s.refused, s.record_blocks, s.rejected_messages, s.lease_lapses,
+        s.transport, grant(s.rt.fifo), grant(s.rt.memory), grant(s.rt.affinity));
   });
 }
 

@@ -46,7 +46,7 @@ using testing::string_length_offsets;
 template <class Msg> constexpr std::size_t kStringFields = 0;
 template <> constexpr std::size_t kStringFields<heartbeat_t> = 4;
 template <> constexpr std::size_t kStringFields<ctrl_ack_t> = 1;
-template <> constexpr std::size_t kStringFields<plant_status_t> = 2;
+template <> constexpr std::size_t kStringFields<plant_status_t> = 3;
 template <> constexpr std::size_t kStringFields<ground_truth_t> = 3;
 template <> constexpr std::size_t kStringFields<telemetry_t> = 5;
 template <> constexpr std::size_t kStringFields<tuning_event_t> = 3;

@@ -1,7 +1,8 @@
 // Both ends of the lockstep exchange, stepped in one thread over one LCM
-// instance, allocate nothing per step once warm, as seen by the malloc-level
-// guard (support/alloc_counter.hpp): encode, publish, the wait, dispatch and
-// decode of the real-time types all run without the heap.
+// instance, or over one socket of the real-time channels' own transport
+// (bus/udp_bus.hpp), allocate nothing per step once warm, as seen by the
+// malloc-level guard (support/alloc_counter.hpp): encode, framing, publish, the
+// wait, dispatch and decode of the real-time types all run without the heap.
 #include <gtest/gtest.h>
 
 #include <cstdlib>
@@ -9,6 +10,7 @@
 
 #include "bus/lcm_bus.hpp"
 #include "bus/lockstep.hpp"
+#include "bus/udp_bus.hpp"
 #include "relayrig/scalar_actuation_t.hpp"
 #include "relayrig/scalar_sensors_t.hpp"
 #include "support/alloc_counter.hpp"
@@ -22,13 +24,15 @@ struct loop_result {
 };
 
 // Plant and controller ends on `bus`; the plant's wait dispatches the
-// controller's handler, which answers into the same bus.
+// controller's handler, which answers into the same bus (a multicast socket
+// hears its own datagrams).
+template <class Bus = bus::lcm_bus>
 loop_result run_links(const std::string& url, int warmup_steps, int measured_steps) {
-  bus::lcm_bus lcm(url);
+  Bus lcm(url);
   auto control = [](const scalar_sensors_t& s, scalar_actuation_t& a) { a.u = 0.5 * s.y; };
-  bus::lockstep_controller_link<scalar_sensors_t, scalar_actuation_t, decltype(control)> controller(
+  bus::lockstep_controller_link<scalar_sensors_t, scalar_actuation_t, decltype(control), Bus> controller(
       lcm, "RIG.alloc.SCALAR_SENSORS", "RIG.alloc.SCALAR_ACTUATION", control);
-  bus::lockstep_plant_link<scalar_sensors_t, scalar_actuation_t> plant(
+  bus::lockstep_plant_link<scalar_sensors_t, scalar_actuation_t, Bus> plant(
       lcm, "RIG.alloc.SCALAR_SENSORS", "RIG.alloc.SCALAR_ACTUATION",
       {std::chrono::microseconds(200000), 25});
   scalar_sensors_t s{};
@@ -51,6 +55,14 @@ loop_result run_links(const std::string& url, int warmup_steps, int measured_ste
 TEST(LockstepAllocations, BothLinksOverUdpmAllocateNothingPerStep) {
   // The real transport (the test runs in the private network namespace).
   const auto r = run_links("udpm://239.255.76.67:7667?ttl=0", 200, 5000);
+  EXPECT_EQ(r.answered, 5200);
+  EXPECT_EQ(r.allocations, 0);
+}
+
+TEST(LockstepAllocations, BothLinksOverTheRealtimeUdpTransportAllocateNothingPerStep) {
+  // The same links on the real-time channels' own socket (LCM's datagrams
+  // framed by firmware/link/lcm_udp.h), on a port of its own.
+  const auto r = run_links<bus::udp_bus>("udpm://239.255.76.67:7683?ttl=0", 200, 5000);
   EXPECT_EQ(r.answered, 5200);
   EXPECT_EQ(r.allocations, 0);
 }

@@ -5,13 +5,16 @@
 // sensors. The emulated controller answers from another thread of this
 // process over the real udpm provider (the test runs in the private network
 // namespace); the housekeeping thread meanwhile publishes status, heartbeat
-// and ground truth, and may allocate.
+// and ground truth, and may allocate. The same for the realtime loop's period
+// (the sleep to its deadline, the drain of its own UDP socket, the step) against
+// the controller service in realtime on the same transport (bus/udp_bus.hpp).
 #include <gtest/gtest.h>
 #include <spdlog/sinks/ostream_sink.h>
 #include <spdlog/spdlog.h>
 
 #include <atomic>
 #include <chrono>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <thread>
 
@@ -28,6 +31,26 @@ namespace relayrig::plantsim {
 namespace {
 
 constexpr const char* kUrl = "udpm://239.255.76.67:7667?ttl=0";
+
+// Steps on after `s` was sent, re-sending now and then, until
+// the plant's status reports it applied (bounded: 5 s). A datagram can be lost
+// on a loaded machine; a campaign re-sends the same way.
+template <class Step>
+std::int64_t until_applied(bus::lcm_bus& orchestrator, const std::string& rig_id, scenario_t s, Step step) {
+  const std::string scenario_channel = bus::channel(rig_id, bus::channel_name::kScenario);
+  std::int64_t last_applied = 0;
+  orchestrator.subscribe<plant_status_t>(bus::channel(rig_id, bus::channel_name::kPlantStatus),
+                                         [&](const plant_status_t& st, const bus::message_info&) {
+                                           last_applied = st.last_request_id;
+                                         });
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+  for (int n = 0; last_applied != s.request_id && std::chrono::steady_clock::now() < give_up; ++n) {
+    if (n % 200 == 199) orchestrator.publish(scenario_channel, s);
+    step();
+    orchestrator.wait(std::chrono::microseconds(0));
+  }
+  return last_applied;
+}
 
 void expect_loop_body_allocates_nothing(const std::string& preset, const std::string& rig_id) {
   std::atomic<bool> stop{false};
@@ -65,20 +88,8 @@ void expect_loop_body_allocates_nothing(const std::string& preset, const std::st
   }
   const std::int64_t allocations = scope.count();
   // The scenarios did cross: the housekeeping thread reports the last one
-  // applied. (A datagram can be lost on a loaded machine: re-send the last one,
-  // as a campaign does, stepping on meanwhile outside the measurement.)
-  std::int64_t last_applied = 0;
-  orchestrator.subscribe<plant_status_t>(bus::channel(rig_id, bus::channel_name::kPlantStatus),
-                                         [&](const plant_status_t& st, const bus::message_info&) {
-                                           last_applied = st.last_request_id;
-                                         });
-  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(5);
-  for (int n = 0; last_applied != 15001 && std::chrono::steady_clock::now() < give_up; ++n) {
-    if (n % 200 == 199) orchestrator.publish(scenario_channel, s);
-    plant.lockstep_step();
-    orchestrator.wait(std::chrono::microseconds(0));
-  }
-  EXPECT_EQ(last_applied, 15001);
+  // applied (re-sent if lost, stepping on meanwhile outside the measurement).
+  EXPECT_EQ(until_applied(orchestrator, rig_id, s, [&] { plant.lockstep_step(); }), 15001);
   plant.end_lockstep();
   plant.stop_housekeeping();
   stop = true;
@@ -86,6 +97,56 @@ void expect_loop_body_allocates_nothing(const std::string& preset, const std::st
   EXPECT_GE(plant.steps_done(), 22000);
   EXPECT_EQ(allocations, 0);
   EXPECT_EQ(log.str(), "");
+}
+
+TEST(PlantLoopAllocations, DrivePresetRealtimePeriodOverTheUdpTransportAllocatesNothing) {
+  const std::string rig_id = "alloc-rt";
+  std::atomic<bool> stop{false};
+  firmware::service_options ctrl;
+  ctrl.rig_id = rig_id;
+  ctrl.lcm_url = kUrl;
+  ctrl.realtime_plant = true;  // the controller busy-polls its own socket too
+  std::thread controller([&] { firmware::run_service(ctrl, stop); });
+
+  run_options o;
+  o.config = load_preset("ema-pmsm-10pp");
+  o.rig_id = rig_id;
+  o.lcm_url = kUrl;
+  o.realtime = true;
+  std::ostringstream log;
+  spdlog::set_default_logger(
+      std::make_shared<spdlog::logger>("plantsim", std::make_shared<spdlog::sinks::ostream_sink_mt>(log)));
+  plant_process plant(o);
+  EXPECT_TRUE(plant.realtime_on_udp());
+  plant.start_housekeeping();
+  plant.begin_realtime();  // thread set-up: may warn, before the periods
+  const std::string setup_log = log.str();
+  for (int k = 0; k < 2500; ++k) plant.realtime_period();  // warm: 0.2 s
+
+  bus::lcm_bus orchestrator(kUrl);
+  const std::string scenario_channel = bus::channel(rig_id, bus::channel_name::kScenario);
+  scenario_t s{};
+  s.mode = scenario_t::MODE_REALTIME;
+  s.load_resistance_ohm = 10.0;
+  testing::allocation_scope scope;
+  for (int k = 0; k < 10000; ++k) {  // 0.8 s
+    if (k % 5000 == 0) {
+      s.request_id = k + 1;
+      orchestrator.publish(scenario_channel, s);
+    }
+    plant.realtime_period();
+  }
+  const std::int64_t allocations = scope.count();
+  EXPECT_EQ(until_applied(orchestrator, rig_id, s, [&] { plant.realtime_period(); }), 5001);
+  plant.stop_housekeeping();
+  stop = true;
+  controller.join();
+  const auto summary = plant.summary();
+  EXPECT_GE(plant.steps_done(), 12500);
+  EXPECT_GT(summary["answers_accepted"].get<std::int64_t>(), 0);  // the controller did answer
+  EXPECT_EQ(summary["realtime"]["setup"]["transport"], "udp");
+  EXPECT_EQ(allocations, 0);
+  EXPECT_EQ(log.str(), setup_log);  // nothing logged by the periods
 }
 
 TEST(PlantLoopAllocations, DrivePresetLockstepBodyAllocatesNothing) {

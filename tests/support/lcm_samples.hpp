@@ -177,6 +177,9 @@ inline plant_status_t sample<plant_status_t>() {
   m.deadline_misses = 4;
   m.late_commands = 5;
   m.rejected_messages = 6;
+  m.realtime_verdict = plant_status_t::REALTIME_BROKEN;
+  m.judged_periods = 747500;
+  m.realtime_violations = "late commands 24.236 % > 1.000 %";
   return m;
 }
 template <>
