@@ -43,6 +43,10 @@ constexpr std::int64_t kNoDeadline = std::numeric_limits<std::int64_t>::max();
 // [ns] Without sensors for this long the UDP transport stops busy-polling and
 // waits (bounded) instead: an idle controller does not hold a core.
 constexpr std::int64_t kBusyPollIdleNs = 200'000'000;
+// [ns] While stepping, the UDP transport busy-polls from this long before the
+// next sensors are due: it covers the timer's wake-up latency here (~10 us at
+// p99 with 1 us timer slack, docs/realtime.md) and the plant's own lateness.
+constexpr std::int64_t kBusyPollGuardNs = 30'000;
 
 }  // namespace
 
@@ -190,12 +194,14 @@ struct controller_service::impl {
   }
 
   void step(const scalar_sensors_t& s, scalar_actuation_t& a) {
+    last_step_ns = realtime::monotonic_ns();
     latch_commands();
     sensors_kind.store(1, std::memory_order_relaxed);
     ctrl.step_scalar(s, a);
     publish_record();
   }
   void step(const phase_sensors_t& s, phase_actuation_t& a) {
+    last_step_ns = realtime::monotonic_ns();
     latch_commands();
     sensors_kind.store(2, std::memory_order_relaxed);
     ctrl.step_phase(s, a);
@@ -235,7 +241,16 @@ struct controller_service::impl {
     // wakes tens of microseconds late here: docs/realtime.md).
     if (udp) {
       const bool stepping = ctrl.steps() > 0 && realtime::monotonic_ns() - last_sensor_ns < kBusyPollIdleNs;
-      stepping ? udp->spin(milliseconds(5)) : udp->wait(milliseconds(5));
+      if (stepping) {
+        // The plant sends at absolute deadlines, one period apart: sleep to a
+        // guard before the next sensors are due (the core is free meanwhile,
+        // and a thread that sleeps is scheduled at once when it wakes), then
+        // busy-poll. Sensors that came early wait at most until the wake-up.
+        realtime::sleep_until(last_step_ns + period_ns - kBusyPollGuardNs);
+        udp->spin(milliseconds(5));
+      } else {
+        udp->wait(milliseconds(5));
+      }
     } else {
       lcm->wait(milliseconds(5));
     }
@@ -306,6 +321,8 @@ struct controller_service::impl {
   std::string record_channel;
   std::array<std::uint8_t, 4096> record_buffer{};
   std::int64_t last_sensor_ns = 0, last_steps = 0;
+  std::int64_t last_step_ns = 0;  // [ns, monotonic] when the last sensors were stepped
+  std::int64_t period_ns = static_cast<std::int64_t>(opt.firmware.current_sample_time_s * 1e9);
   std::optional<links<bus::lcm_bus>> lcm_links;
   std::optional<links<bus::udp_bus>> udp_links;
 };

@@ -446,11 +446,7 @@ struct plant_process::impl {
     // Sleep to an absolute time shortly before the deadline (answers queue on
     // the socket meanwhile), then drain the socket and spin until the
     // deadline: absolute deadlines, no drift.
-    const std::int64_t wake = rt.deadline_ns - spin_ns_;
-    if (monotonic_ns() < wake) {
-      const timespec ts{static_cast<time_t>(wake / 1000000000), static_cast<long>(wake % 1000000000)};
-      clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr);
-    }
+    realtime::sleep_until(rt.deadline_ns - spin_ns_);
     rt.bus.wait(std::chrono::microseconds(0));
     while (monotonic_ns() < rt.deadline_ns) rt.bus.wait(std::chrono::microseconds(0));
     const std::int64_t started = monotonic_ns();

@@ -22,4 +22,14 @@ inline std::int64_t monotonic_ns() {
   return static_cast<std::int64_t>(ts.tv_sec) * 1000000000 + ts.tv_nsec;
 }
 
+// Sleeps until the monotonic time `until_ns` (an absolute deadline: no drift
+// from the time spent before the call). Returns at once if it has passed.
+// Real-time safe; wakes within the thread's timer slack (realtime/thread_setup.hpp
+// asks for 1 us) plus the scheduler's latency.
+inline void sleep_until(std::int64_t until_ns) {
+  if (monotonic_ns() >= until_ns) return;
+  const timespec ts{static_cast<time_t>(until_ns / 1000000000), static_cast<long>(until_ns % 1000000000)};
+  clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr);
+}
+
 }  // namespace relayrig::realtime

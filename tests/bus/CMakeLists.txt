@@ -29,4 +29,4 @@ gtest_discover_tests(test_codec_fuzz)
 # The physical limit of the bus here: raw UDP vs LCM udpm, blocking vs busy-poll
 # (scripts/bench.sh; docs/realtime.md).
 add_executable(bench_bus_floor bench_bus_floor.cpp)
-target_link_libraries(bench_bus_floor PRIVATE lcm::lcm)
+target_link_libraries(bench_bus_floor PRIVATE relayrig_bus lcm::lcm)

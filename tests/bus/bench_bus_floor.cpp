@@ -1,15 +1,18 @@
 // Benchmark command: the physical limit of the bus on this machine
 // (docs/realtime.md). A ping-pong between two processes (fork) over UDP
-// multicast on loopback, ttl 0, in four ways:
-//   raw_blocking   plain sockets, each side blocks in recv
-//   raw_busy_poll  plain sockets, each side spins on a non-blocking recv
-//   lcm_blocking   LCM udpm, each side blocks in lcm_handle_timeout
-//   lcm_busy_poll  LCM udpm, each side spins on lcm_handle_timeout(0)
+// multicast on loopback, ttl 0, in six ways:
+//   raw_blocking       plain sockets, each side blocks in recv
+//   raw_busy_poll      plain sockets, each side spins on a non-blocking recv
+//   lcm_blocking       LCM udpm, each side blocks in lcm_handle_timeout
+//   lcm_busy_poll      LCM udpm, each side spins on lcm_handle_timeout(0)
+//   udp_bus_blocking   the real-time channels' transport (bus/udp_bus.hpp: LCM's
+//                      datagrams, typed messages), each side blocks in wait()
+//   udp_bus_busy_poll  the same, each side spins (udp_bus::spin), as rig ctrl --realtime
 // each with one exchange in flight (round trip: median, p99, max) and two in
 // flight (the request for k + 1 leaves before the answer to k is needed, as
 // with the converter's one-period delay: exchanges per second).
 // Run it in a private network namespace (scripts/bench.sh does):
-//   bench_bus_floor [EXCHANGES]   (default 20000)
+//   bench_bus_floor [EXCHANGES [WAY,WAY...]]   (default 20000, every way)
 // Prints one JSON object.
 #include <arpa/inet.h>
 #include <lcm/lcm.h>
@@ -20,6 +23,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
 #include <cerrno>
 #include <chrono>
 #include <cstdint>
@@ -29,6 +33,10 @@
 #include <memory>
 #include <string>
 #include <vector>
+
+#include "bus/udp_bus.hpp"
+#include "relayrig/phase_actuation_t.hpp"
+#include "relayrig/phase_sensors_t.hpp"
 
 namespace {
 
@@ -112,6 +120,44 @@ struct lcm_transport {
   }
 };
 
+// The real-time channels' transport with the contract's messages: the pinger
+// sends phase_sensors_t (step = sequence), the peer answers phase_actuation_t.
+constexpr const char* kUdpBusUrl = "udpm://239.255.76.67:7673?ttl=0";
+struct udp_bus_transport {
+  relayrig::bus::udp_bus bus{kUdpBusUrl};
+  bool pinger;
+  // A poll dispatches every datagram queued (two in flight: two): kept in order.
+  std::array<std::int64_t, 16> got{};
+  std::size_t head = 0, tail = 0;
+  std::array<std::uint8_t, 512> buf{};
+  explicit udp_bus_transport(bool is_pinger) : pinger(is_pinger) {
+    if (pinger)
+      bus.subscribe<relayrig::phase_actuation_t>(
+          "FLOOR.ACTUATION", [this](const relayrig::phase_actuation_t& a, const auto&) { got[tail++ % 16] = a.answers_step; });
+    else
+      bus.subscribe<relayrig::phase_sensors_t>(
+          "FLOOR.SENSORS", [this](const relayrig::phase_sensors_t& s, const auto&) { got[tail++ % 16] = s.step; });
+  }
+  void send(char, std::int64_t seq) {
+    int n;
+    if (pinger) {
+      relayrig::phase_sensors_t s{};
+      s.step = seq;
+      n = s.encode(buf.data(), 0, static_cast<int>(buf.size()));
+      bus.publish_raw("FLOOR.SENSORS", buf.data(), n);
+    } else {
+      relayrig::phase_actuation_t a{};
+      a.answers_step = seq;
+      n = a.encode(buf.data(), 0, static_cast<int>(buf.size()));
+      bus.publish_raw("FLOOR.ACTUATION", buf.data(), n);
+    }
+  }
+  std::int64_t receive(char, bool busy) {
+    while (head == tail) busy ? bus.spin(std::chrono::milliseconds(1)) : bus.wait(std::chrono::milliseconds(1));
+    return got[head++ % 16];
+  }
+};
+
 // ---- the two ends ------------------------------------------------------------
 
 template <class Transport>
@@ -188,10 +234,19 @@ int main(int argc, char** argv) {
     return pinger ? std::make_unique<lcm_transport>("FLOOR.ANSWER", "FLOOR.REQUEST")
                   : std::make_unique<lcm_transport>("FLOOR.REQUEST", "FLOOR.ANSWER");
   };
-  std::printf("{\"exchanges\":%d,\"payload_bytes\":%d,%s,%s,%s,%s}\n", exchanges, kPayload,
-              measure("raw_blocking", raw, false, exchanges).c_str(),
-              measure("raw_busy_poll", raw, true, exchanges).c_str(),
-              measure("lcm_blocking", over_lcm, false, exchanges).c_str(),
-              measure("lcm_busy_poll", over_lcm, true, exchanges).c_str());
+  auto over_udp_bus = [](bool pinger) { return std::make_unique<udp_bus_transport>(pinger); };
+  const std::string only = argc > 2 ? std::string(",") + argv[2] + "," : "";
+  std::string json = "{\"exchanges\":" + std::to_string(exchanges) + ",\"payload_bytes\":" + std::to_string(kPayload);
+  auto way = [&](const char* name, auto make, bool busy) {
+    if (only.empty() || only.find(std::string(",") + name + ",") != std::string::npos)
+      json += "," + measure(name, make, busy, exchanges);
+  };
+  way("raw_blocking", raw, false);
+  way("raw_busy_poll", raw, true);
+  way("lcm_blocking", over_lcm, false);
+  way("lcm_busy_poll", over_lcm, true);
+  way("udp_bus_blocking", over_udp_bus, false);
+  way("udp_bus_busy_poll", over_udp_bus, true);
+  std::printf("%s}\n", json.c_str());
   return 0;
 }
