@@ -23,8 +23,8 @@ struct bus_error : std::runtime_error {
 
 // What a handler learns about a message besides its content.
 struct message_info {
-  const char* channel;       // channel it arrived on
-  std::int64_t recv_utime;   // [us] receive time (CLOCK_REALTIME) stamped by the transport
+  const char* channel;      // channel it arrived on
+  std::int64_t recv_utime;  // [us] receive time (CLOCK_REALTIME) stamped by the transport
 };
 
 // What the subscriptions refused, for logging outside the real-time path.
@@ -40,7 +40,7 @@ struct subscription_base {
   explicit subscription_base(std::string c) : channel(std::move(c)) {}
   virtual ~subscription_base() = default;
   virtual decode_status deliver(const void* data, std::size_t size, const message_info& info) = 0;
-  std::string channel;                  // as given: a name, or a regex for lcm_bus::subscribe_matching
+  std::string channel;                   // as given: a name, or a regex for lcm_bus::subscribe_matching
   message_dispatch* dispatch = nullptr;  // the owner
   void* transport_handle = nullptr;      // the transport's own handle of it (liblcm's subscription)
 };
@@ -62,7 +62,8 @@ class message_dispatch {
   // Keeps the subscription (allocated here, at set-up, never on the real-time path).
   template <class Msg, class Handler>
   subscription_base& add(std::string channel, Handler on_message) {
-    subscriptions_.push_back(std::make_unique<typed_subscription<Msg, Handler>>(std::move(channel), std::move(on_message)));
+    subscriptions_.push_back(
+        std::make_unique<typed_subscription<Msg, Handler>>(std::move(channel), std::move(on_message)));
     subscriptions_.back()->dispatch = this;
     return *subscriptions_.back();
   }

@@ -49,7 +49,8 @@ class lockstep_plant_link {
   lockstep_plant_link(Bus& bus, std::string sensors_channel, std::string actuation_channel,
                       lockstep_config config = {})
       : bus_(bus), sensors_channel_(std::move(sensors_channel)), config_(config) {
-    bus_.template subscribe<Actuation>(actuation_channel, [this](const Actuation& a, const message_info&) { on_answer(a); });
+    bus_.template subscribe<Actuation>(actuation_channel,
+                                       [this](const Actuation& a, const message_info&) { on_answer(a); });
   }
 
   // Publishes the sensors of step s.step (which must be newest_ + 1, or the first

@@ -36,8 +36,8 @@ struct udp_bus_setup {
   int busy_poll_us_asked = 0;      // SO_BUSY_POLL
   bool busy_poll_granted = false;  // (a no-op on loopback, which has no NAPI: the spin is ours)
   int busy_poll_errno = 0;
-  int recv_buffer_asked = 0;       // [bytes] recv_buf_size of the URL (SO_RCVBUF)
-  int recv_buffer_granted = 0;     // [bytes] what the kernel reports (twice the request, capped)
+  int recv_buffer_asked = 0;    // [bytes] recv_buf_size of the URL (SO_RCVBUF)
+  int recv_buffer_granted = 0;  // [bytes] what the kernel reports (twice the request, capped)
 };
 
 class udp_bus {

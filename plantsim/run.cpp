@@ -91,7 +91,8 @@ struct realtime_tally {
   std::vector<std::string> violations(const realtime_contract& k, double p99_us) const {
     std::vector<std::string> v;
     char text[160];
-    const auto allowed_over = lateness_samples - static_cast<std::int64_t>(std::ceil(0.99 * static_cast<double>(lateness_samples)));
+    const auto allowed_over =
+        lateness_samples - static_cast<std::int64_t>(std::ceil(0.99 * static_cast<double>(lateness_samples)));
     if (lateness_over_limit > allowed_over) {
       if (p99_us >= 0)
         std::snprintf(text, sizeof text, "lateness p99 %.0f us > %.0f us", p99_us, k.lateness_p99_us_max);
@@ -634,7 +635,8 @@ struct plant_process::impl {
       const std::vector<std::string> v = r.realtime.violations(o_.contract, r.lateness_p99_us);
       status_.realtime_verdict = v.empty() ? plant_status_t::REALTIME_MET : plant_status_t::REALTIME_BROKEN;
       status_.judged_periods = r.realtime.judged;
-      for (const auto& clause : v) status_.realtime_violations += (status_.realtime_violations.empty() ? "" : "; ") + clause;
+      for (const auto& clause : v)
+        status_.realtime_violations += (status_.realtime_violations.empty() ? "" : "; ") + clause;
     }
     hk_bus_.publish(status_channel_, status_);
   }

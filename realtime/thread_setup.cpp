@@ -24,7 +24,8 @@ thread_grant apply_to_this_thread(const thread_request& r) {
   g.fifo_priority = r.fifo_priority;
   g.cpu = r.cpu;
   g.timer_slack_ns = r.timer_slack_ns;
-  if (r.timer_slack_ns > 0) note(g.timer_slack, prctl(PR_SET_TIMERSLACK, static_cast<unsigned long>(r.timer_slack_ns)) == 0);
+  if (r.timer_slack_ns > 0)
+    note(g.timer_slack, prctl(PR_SET_TIMERSLACK, static_cast<unsigned long>(r.timer_slack_ns)) == 0);
   if (r.lock_memory) note(g.memory, mlockall(MCL_CURRENT | MCL_FUTURE) == 0);
   if (r.cpu >= 0) {
     cpu_set_t set;

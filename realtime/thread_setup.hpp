@@ -12,9 +12,9 @@
 namespace relayrig::realtime {
 
 struct thread_request {
-  int fifo_priority = 0;          // SCHED_FIFO at this priority, 1-99 (0: not asked)
-  bool lock_memory = false;       // mlockall(MCL_CURRENT | MCL_FUTURE) of the whole process
-  int cpu = -1;                   // pin the calling thread to this CPU (-1: not asked)
+  int fifo_priority = 0;               // SCHED_FIFO at this priority, 1-99 (0: not asked)
+  bool lock_memory = false;            // mlockall(MCL_CURRENT | MCL_FUTURE) of the whole process
+  int cpu = -1;                        // pin the calling thread to this CPU (-1: not asked)
   std::int64_t timer_slack_ns = 1000;  // [ns] PR_SET_TIMERSLACK (0: not asked)
 };
 
@@ -26,12 +26,12 @@ struct grant {
 };
 
 struct thread_grant {
-  grant fifo;        // SCHED_FIFO
-  grant memory;      // mlockall
-  grant affinity;    // sched_setaffinity
-  grant timer_slack; // PR_SET_TIMERSLACK
-  int fifo_priority = 0;       // as asked
-  int cpu = -1;                // as asked
+  grant fifo;             // SCHED_FIFO
+  grant memory;           // mlockall
+  grant affinity;         // sched_setaffinity
+  grant timer_slack;      // PR_SET_TIMERSLACK
+  int fifo_priority = 0;  // as asked
+  int cpu = -1;           // as asked
   std::int64_t timer_slack_ns = 0;
   // "SCHED_FIFO priority 10 refused (Operation not permitted): running SCHED_OTHER; ..." for
   // every request refused; empty when all were granted.

@@ -132,8 +132,9 @@ struct udp_bus_transport {
   std::array<std::uint8_t, 512> buf{};
   explicit udp_bus_transport(bool is_pinger) : pinger(is_pinger) {
     if (pinger)
-      bus.subscribe<relayrig::phase_actuation_t>(
-          "FLOOR.ACTUATION", [this](const relayrig::phase_actuation_t& a, const auto&) { got[tail++ % 16] = a.answers_step; });
+      bus.subscribe<relayrig::phase_actuation_t>("FLOOR.ACTUATION", [this](const auto& a, const auto&) {
+        got[tail++ % 16] = a.answers_step;
+      });
     else
       bus.subscribe<relayrig::phase_sensors_t>(
           "FLOOR.SENSORS", [this](const relayrig::phase_sensors_t& s, const auto&) { got[tail++ % 16] = s.step; });

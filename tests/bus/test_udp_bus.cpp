@@ -49,13 +49,14 @@ TEST(UdpBus, LiblcmHearsItsDatagramsAndItHearsLiblcms) {
     ++lcm_heard;
   });
   int udp_heard = 0;
-  udp.subscribe<phase_actuation_t>("RIG.udp1.ACTUATION", [&](const phase_actuation_t& a, const bus::message_info& info) {
-    EXPECT_STREQ(info.channel, "RIG.udp1.ACTUATION");
-    EXPECT_EQ(a.answers_step, actuation.answers_step);
-    EXPECT_EQ(a.duty[1], actuation.duty[1]);
-    EXPECT_GT(info.recv_utime, 0);
-    ++udp_heard;
-  });
+  udp.subscribe<phase_actuation_t>("RIG.udp1.ACTUATION",
+                                   [&](const phase_actuation_t& a, const bus::message_info& info) {
+                                     EXPECT_STREQ(info.channel, "RIG.udp1.ACTUATION");
+                                     EXPECT_EQ(a.answers_step, actuation.answers_step);
+                                     EXPECT_EQ(a.duty[1], actuation.duty[1]);
+                                     EXPECT_GT(info.recv_utime, 0);
+                                     ++udp_heard;
+                                   });
 
   std::array<std::uint8_t, 512> buf{};
   const int n = bus::encode(sensors, buf);
@@ -75,9 +76,12 @@ TEST(UdpBus, BadDatagramsAreCountedByKindAndNeverReachAHandler) {
   const std::string url = "udpm://239.255.76.67:7685?ttl=0";
   bus::udp_bus udp(url);
   int heard = 0;
-  udp.subscribe<phase_sensors_t>("RIG.udp2.SENSORS", [&](const phase_sensors_t&, const bus::message_info&) { ++heard; });
+  udp.subscribe<phase_sensors_t>("RIG.udp2.SENSORS",
+                                 [&](const phase_sensors_t&, const bus::message_info&) { ++heard; });
   fwlink::udpm_socket junk(fwlink::parse_udpm_url(url));
-  auto send = [&](const std::vector<std::uint8_t>& d) { ASSERT_EQ(fwlink::udpm_socket::write(&junk, d.data(), d.size()), 0); };
+  auto send = [&](const std::vector<std::uint8_t>& d) {
+    ASSERT_EQ(fwlink::udpm_socket::write(&junk, d.data(), d.size()), 0);
+  };
   auto datagram = [](std::uint32_t magic, const std::string& channel, const std::vector<std::uint8_t>& payload) {
     // magic, sequence 1, channel, NUL, payload
     std::vector<std::uint8_t> d(8 + channel.size() + 1 + payload.size(), 0);
@@ -88,16 +92,17 @@ TEST(UdpBus, BadDatagramsAreCountedByKindAndNeverReachAHandler) {
     return d;
   };
   const auto good = testing::bytes_of(testing::sample<phase_sensors_t>());
-  send({0x4c, 0x43, 0x30});                                          // truncated header
-  send(datagram(0x12345678u, "RIG.udp2.SENSORS", good));             // bad magic
-  send(datagram(0x4c433033u, "RIG.udp2.SENSORS", good));             // a fragment ("LC03")
-  send(datagram(0x4c433032u, std::string(70, 'A'), good));           // channel longer than 63 characters
+  send({0x4c, 0x43, 0x30});                                 // truncated header
+  send(datagram(0x12345678u, "RIG.udp2.SENSORS", good));    // bad magic
+  send(datagram(0x4c433033u, "RIG.udp2.SENSORS", good));    // a fragment ("LC03")
+  send(datagram(0x4c433032u, std::string(70, 'A'), good));  // channel longer than 63 characters
   auto unterminated = datagram(0x4c433032u, "RIG.udp2.SENSORS", {});
-  unterminated.pop_back();                                           // ends inside the channel name
+  unterminated.pop_back();  // ends inside the channel name
   send(unterminated);
   send(datagram(0x4c433032u, "RIG.udp2.SENSORS", testing::bytes_of(testing::sample<phase_actuation_t>())));  // foreign
-  send(datagram(0x4c433032u, "RIG.udp2.SENSORS", std::vector<std::uint8_t>(good.begin(), good.end() - 3)));  // cut short
-  send(datagram(0x4c433032u, "RIG.udp2.SENSORS", good));             // and one good one
+  send(
+      datagram(0x4c433032u, "RIG.udp2.SENSORS", std::vector<std::uint8_t>(good.begin(), good.end() - 3)));  // cut short
+  send(datagram(0x4c433032u, "RIG.udp2.SENSORS", good));  // and one good one
   const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(2);
   while (heard == 0 && std::chrono::steady_clock::now() < give_up) udp.wait(std::chrono::milliseconds(1));
   EXPECT_EQ(heard, 1);
@@ -114,7 +119,8 @@ TEST(UdpBus, BadDatagramsAreCountedByKindAndNeverReachAHandler) {
 TEST(UdpBus, SpinAndWaitReturnNothingWhenNothingComes) {
   bus::udp_bus udp("udpm://239.255.76.67:7686?ttl=0");
   int heard = 0;
-  udp.subscribe<phase_sensors_t>("RIG.udp3.SENSORS", [&](const phase_sensors_t&, const bus::message_info&) { ++heard; });
+  udp.subscribe<phase_sensors_t>("RIG.udp3.SENSORS",
+                                 [&](const phase_sensors_t&, const bus::message_info&) { ++heard; });
   EXPECT_EQ(udp.spin(std::chrono::microseconds(500)), 0);
   EXPECT_EQ(udp.wait(std::chrono::microseconds(500)), 0);
   EXPECT_EQ(udp.poll(), 0);

@@ -52,9 +52,9 @@ class plant_thread {
       : thread_([this, rig] {
           namespace ch = bus::channel_name;
           bus::lcm_bus lcm(kUrl);
-          bus::lockstep_plant_link<phase_sensors_t, phase_actuation_t> link(
-              lcm, bus::channel(rig, ch::kSensors), bus::channel(rig, ch::kActuation),
-              {std::chrono::milliseconds(20), 50});
+          bus::lockstep_plant_link<phase_sensors_t, phase_actuation_t> link(lcm, bus::channel(rig, ch::kSensors),
+                                                                            bus::channel(rig, ch::kActuation),
+                                                                            {std::chrono::milliseconds(20), 50});
           phase_sensors_t s{};
           s.dc_link_v = 270.0;
           phase_actuation_t a{};
