@@ -7,6 +7,8 @@
 #include <optional>
 #include <thread>
 
+#include <spdlog/spdlog.h>
+
 #include "bus/contract.hpp"
 #include "bus/heartbeat.hpp"
 #include "bus/lcm_bus.hpp"
@@ -101,8 +103,7 @@ struct controller_service::impl {
     }
     if (!ack.accepted) {
       ++hk_refused;
-      std::fprintf(stderr, "rig ctrl: refused command %lld: %s\n", static_cast<long long>(cmd.request_id),
-                   ack.reason.c_str());
+      spdlog::warn("refused command {}: {}", cmd.request_id, ack.reason);
     }
     ack.utime = realtime::wall_utime();
     hk_lcm.publish(ack_channel, ack);
@@ -120,7 +121,7 @@ struct controller_service::impl {
         const std::string reason = "lease: not renewed within its lease; the controller disarmed (MODE_DISABLED) at "
                                    "plant step " + std::to_string(e.plant_step);
         state = "disarmed: request " + std::to_string(e.request_id) + " " + reason;
-        std::fprintf(stderr, "rig ctrl: request %lld: %s\n", static_cast<long long>(e.request_id), reason.c_str());
+        spdlog::warn("request {}: {}", e.request_id, reason);
         if (!gate.lapsed(e.request_id, e.effective_step, reason, ack)) continue;
       }
       ack.utime = realtime::wall_utime();
@@ -149,8 +150,7 @@ struct controller_service::impl {
         std::string channel, kind;
         const auto rejected = hk_lcm.take_rejections(&channel, &kind);
         reported_rejections += rejected.total();
-        std::fprintf(stderr, "rig ctrl: rejected %lld message(s), last on %s: %s\n",
-                     static_cast<long long>(rejected.total()), channel.c_str(), kind.c_str());
+        spdlog::warn("rejected {} message(s), last on {}: {}", rejected.total(), channel, kind);
       }
     }
   }
@@ -267,7 +267,7 @@ struct controller_service::impl {
 
   service_summary run() {
     if (opt.realtime_plant) summary_.rt = realtime::apply_to_this_thread(opt.rt);
-    if (const auto w = summary_.rt.warnings(); !w.empty()) std::fprintf(stderr, "rig ctrl: %s\n", w.c_str());
+    if (const auto w = summary_.rt.warnings(); !w.empty()) spdlog::warn("{}", w);
     start_housekeeping();
     last_sensor_ns = realtime::monotonic_ns();
     while (loop_body()) {

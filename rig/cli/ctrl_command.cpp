@@ -48,8 +48,7 @@ void add_ctrl_command(CLI::App& app, const std::atomic<bool>& stop) {
   cmd->add_flag("--mlockall", ctrl->rt.lock_memory, "realtime: lock the process's memory");
   cmd->callback([ctrl, &stop] {
     if (!bus::valid_rig_id(ctrl->rig_id))
-      throw relayrig::cli::usage_error("--rig-id",
-                                       "expected 1-32 characters of [A-Za-z0-9_-], got '" + ctrl->rig_id + "'");
+      throw relayrig::cli::usage_error("--rig-id", bus::rig_id_expectation(ctrl->rig_id));
     const auto s = firmware::run_service(*ctrl, stop);
     // What the real-time thread asked for and got (all false unless --realtime asked).
     auto grant = [](const realtime::grant& g) {
