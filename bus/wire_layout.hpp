@@ -141,7 +141,10 @@ struct layout<plant_status_t> {
            && r.i8()      // num_faults
            && r.i64(16)   // fault_active_step[16]
            && r.f64(16)   // fault_active_time_s[16]
-           && r.string(); // injected_faults
+           && r.string()  // injected_faults
+           && r.i8()      // realtime_verdict
+           && r.i64()     // judged_periods
+           && r.string(); // realtime_violations
   }
 };
 

@@ -192,6 +192,9 @@ inline plant_status_t sample<plant_status_t>() {
   m.fault_active_step[0] = 1100;
   m.fault_active_time_s[0] = 0.088;
   m.injected_faults = "fault 0 sensor_gain currents 0.5 at step 1100 (t = 0.088000 s)";
+  m.realtime_verdict = plant_status_t::REALTIME_BROKEN;
+  m.judged_periods = 747500;
+  m.realtime_violations = "late commands 24.236 % > 1.000 %";
   return m;
 }
 template <>
