@@ -10,7 +10,9 @@
 //  - a controller that receives a step it already answered re-sends its cached
 //    answer without stepping again; it steps strictly in order.
 // Both ends are templates over the message pair, so the phase and the
-// single-channel forms share one implementation. Nothing here allocates after
+// single-channel forms share one implementation, and over the transport:
+// liblcm (lcm_bus) or the real-time channels' own UDP socket (udp_bus), which
+// offer the same subscribe / publish_raw / wait. Nothing here allocates after
 // construction.
 #include <array>
 #include <chrono>
@@ -38,16 +40,31 @@ struct lockstep_plant_stats {
 
 enum class wait_status { answered, watchdog };
 
+// Injected message faults on the plant's side of the link (docs/lcm-contract.md,
+// "Injected faults"): how many copies of each sensor message the plant sends
+// (retransmits included) and how many times it takes in each answer that
+// arrives. The plant's executive implements it; called on the thread that
+// publishes and waits, real-time safe.
+class link_tap {
+ public:
+  virtual int sensor_copies() = 0;  // 0: dropped, 1, 2: duplicated
+  virtual int answer_copies() = 0;  // 0: ignored (dropped, or a silent controller), 1, 2: seen twice
+
+ protected:
+  ~link_tap() = default;
+};
+
 // Ring of the last few steps, indexed by step modulo its size.
 inline constexpr int kLockstepWindow = 8;
 
-template <class Sensors, class Actuation>
+template <class Sensors, class Actuation, class Bus = lcm_bus>
 class lockstep_plant_link {
  public:
-  lockstep_plant_link(lcm_bus& bus, std::string sensors_channel, std::string actuation_channel,
+  lockstep_plant_link(Bus& bus, std::string sensors_channel, std::string actuation_channel,
                       lockstep_config config = {})
       : bus_(bus), sensors_channel_(std::move(sensors_channel)), config_(config) {
-    bus_.subscribe<Actuation>(actuation_channel, [this](const Actuation& a, const message_info&) { on_answer(a); });
+    bus_.template subscribe<Actuation>(actuation_channel,
+                                       [this](const Actuation& a, const message_info&) { on_answer(a); });
   }
 
   // Publishes the sensors of step s.step (which must be newest_ + 1, or the first
@@ -60,7 +77,7 @@ class lockstep_plant_link {
     const int n = encode(s, sl.encoded);
     if (n < 0) return false;
     sl.encoded_size = n;
-    return bus_.publish_raw(sensors_channel_.c_str(), sl.encoded.data(), n);
+    return send(sl.encoded.data(), n);
   }
 
   // Blocks until the answer to `step` is held (copied into `out`) or the
@@ -91,6 +108,8 @@ class lockstep_plant_link {
   // watchdog_timeouts, applied at a step boundary).
   void set_config(lockstep_config config) { config_ = config; }
   const lockstep_config& config() const { return config_; }
+  // Message faults from now on (nullptr: none). The tap must outlive the link.
+  void set_tap(link_tap* tap) { tap_ = tap; }
 
  private:
   struct slot {
@@ -102,7 +121,18 @@ class lockstep_plant_link {
   };
   static int index(std::int64_t step) { return static_cast<int>(step % kLockstepWindow); }
 
+  // The copies the tap asks for (one without a tap); true when each was sent.
+  bool send(const std::uint8_t* data, int n) {
+    bool ok = true;
+    for (int c = tap_ ? tap_->sensor_copies() : 1; c > 0; --c) ok &= bus_.publish_raw(sensors_channel_.c_str(), data, n);
+    return ok;
+  }
+
   void on_answer(const Actuation& a) {
+    for (int c = tap_ ? tap_->answer_copies() : 1; c > 0; --c) take_answer(a);
+  }
+
+  void take_answer(const Actuation& a) {
     const std::int64_t k = a.answers_step;
     if (k > newest_ || k < 0) {
       ++stats_.unexpected;
@@ -136,16 +166,17 @@ class lockstep_plant_link {
       s.retransmit = 1;
       std::array<std::uint8_t, 512> buf{};
       const int n = encode(s, buf);
-      if (n > 0 && bus_.publish_raw(sensors_channel_.c_str(), buf.data(), n)) ++stats_.retransmits;
+      if (n > 0 && send(buf.data(), n)) ++stats_.retransmits;
     }
   }
 
-  lcm_bus& bus_;
+  Bus& bus_;
   std::string sensors_channel_;
   lockstep_config config_;
   std::array<slot, kLockstepWindow> ring_{};
   std::int64_t newest_ = -1;
   lockstep_plant_stats stats_{};
+  link_tap* tap_ = nullptr;
 };
 
 // What the controller does with sensors beyond the next expected step (a gap):
@@ -165,13 +196,13 @@ struct lockstep_controller_stats {
 // Controller end: `step(const Sensors&, Actuation&)` is called exactly once per
 // step, in order; its answer is cached and published. Real-time safe when the
 // step function is.
-template <class Sensors, class Actuation, class StepFunction>
+template <class Sensors, class Actuation, class StepFunction, class Bus = lcm_bus>
 class lockstep_controller_link {
  public:
-  lockstep_controller_link(lcm_bus& bus, const std::string& sensors_channel, std::string actuation_channel,
+  lockstep_controller_link(Bus& bus, const std::string& sensors_channel, std::string actuation_channel,
                            StepFunction step)
       : bus_(bus), actuation_channel_(std::move(actuation_channel)), step_(std::move(step)) {
-    bus_.subscribe<Sensors>(sensors_channel, [this](const Sensors& s, const message_info&) { on_sensors(s); });
+    bus_.template subscribe<Sensors>(sensors_channel, [this](const Sensors& s, const message_info&) { on_sensors(s); });
   }
 
   const lockstep_controller_stats& stats() const { return stats_; }
@@ -226,7 +257,7 @@ class lockstep_controller_link {
     ++stats_.ahead;  // k > next_: wait for the plant to retransmit the missing step
   }
 
-  lcm_bus& bus_;
+  Bus& bus_;
   std::string actuation_channel_;
   StepFunction step_;
   std::array<slot, kLockstepWindow> cache_{};
