@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <random>
 
 #include "bus/contract.hpp"
 #include "bus/heartbeat.hpp"
@@ -10,6 +11,7 @@
 #include "relayrig/ctrl_command_t.hpp"
 #include "relayrig/ground_truth_t.hpp"
 #include "relayrig/plant_status_t.hpp"
+#include "relayrig/scenario_t.hpp"
 #include "relayrig/test_record_t.hpp"
 #include "relayrig/tuning_event_t.hpp"
 #include "rig/experiment_checks.hpp"
@@ -29,6 +31,19 @@ std::int64_t wall_utime() { return duration_cast<microseconds>(system_clock::now
 
 constexpr const char* kVersion = "relayrig 0.1.0";
 
+// A query's limit=N in [1, max] (default `otherwise`); nothing for a bad one.
+std::optional<int> limit_of(const web::http_request& r, int otherwise, int max) {
+  const auto it = r.query.find("limit");
+  if (it == r.query.end()) return otherwise;
+  try {
+    std::size_t used = 0;
+    const int limit = std::stoi(it->second, &used);
+    if (used == it->second.size() && limit >= 1 && limit <= max) return limit;
+  } catch (const std::exception&) {
+  }
+  return std::nullopt;
+}
+
 }  // namespace
 
 backend::backend(backend_options options, store::run_store& store) : options_(std::move(options)), store_(store) {
@@ -36,27 +51,51 @@ backend::backend(backend_options options, store::run_store& store) : options_(st
   so.address = options_.address;
   so.port = options_.port;
   so.static_dir = options_.static_dir.empty() ? web::default_static_dir() : options_.static_dir;
-  server_ = std::make_unique<web::server>(so);
+  so.auth = options_.auth;
+  so.allowed_hosts = options_.allowed_hosts;
+  so.tls_cert_file = options_.tls_cert_file;
+  so.tls_key_file = options_.tls_key_file;
+  server_ = std::make_unique<web::server>(so);  // throws for a bad tokens file, TLS key, or an open non-loopback bind
+  publisher_ = std::make_unique<bus::lcm_bus>(options_.lcm_url);
+  std::random_device rd;
+  next_disarm_request_ = (static_cast<std::int64_t>(rd()) << 20) & 0x7fffffffffffLL;
 
+  // Who did what, in the store beside the runs (never a token: the server hands over its id).
+  server_->on_audit([this](const web::audit_record& a) {
+    try {
+      store_.add_audit({a.utc, a.token_id, web::role_name(a.level), a.client_address, a.method, a.path, a.status});
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "rig: audit log: %s\n", e.what());
+    }
+  });
   server_->route("GET", "/api/health", [](const web::http_request&) {
     return reply(200, frames::health(kVersion, bus::kContractVersion));
-  });
+  }, web::role::none);  // for monitors: it tells nothing but the version
+  server_->route("GET", "/api/audit", [this](const web::http_request& r) {
+    const auto limit = limit_of(r, 100, 10000);
+    if (!limit) return error_reply(400, "limit: expected an integer in [1, 10000], got '" + r.query.at("limit") + "'");
+    return reply(200, frames::audit_reply(store_.list_audit(*limit)));
+  }, web::role::admin);
+  // POST /api/rigs/<id>/disarm: anyone signed in may stop a rig.
+  server_->route("POST", "/api/rigs/", [this](const web::http_request& r) {
+    const std::string rest = r.path.substr(std::string("/api/rigs/").size());
+    const auto slash = rest.find('/');
+    if (slash == std::string::npos || rest.substr(slash) != "/disarm")
+      return error_reply(404, "path: expected POST /api/rigs/<rig_id>/disarm, got POST " + r.path);
+    const std::string rig_id = rest.substr(0, slash);
+    if (!bus::valid_rig_id(rig_id))
+      return error_reply(400, "rig_id: expected 1-32 characters of [A-Za-z0-9_-], got '" + rig_id + "'");
+    const disarm_outcome d = disarm(rig_id, r.who.token_id.empty() ? r.client_address : r.who.token_id);
+    return reply(d.acknowledged ? 200 : 202, frames::disarm_reply(d));
+  }, web::role::viewer);
   server_->route("GET", "/api/rigs", [this](const web::http_request&) {
     std::lock_guard lock(mutex_);
     return reply(200, frames::rigs_reply(rigs_));
   });
   server_->route("GET", "/api/runs", [this](const web::http_request& r) {
-    int limit = 100;
-    if (auto it = r.query.find("limit"); it != r.query.end()) {
-      try {
-        std::size_t used = 0;
-        limit = std::stoi(it->second, &used);
-        if (used != it->second.size() || limit < 1 || limit > 1000) throw std::invalid_argument("range");
-      } catch (const std::exception&) {
-        return error_reply(400, "limit: expected an integer in [1, 1000], got '" + it->second + "'");
-      }
-    }
-    return reply(200, frames::runs_reply(store_.list_runs(limit)));
+    const auto limit = limit_of(r, 100, 1000);
+    if (!limit) return error_reply(400, "limit: expected an integer in [1, 1000], got '" + r.query.at("limit") + "'");
+    return reply(200, frames::runs_reply(store_.list_runs(*limit)));
   });
   server_->route("GET", "/api/runs/", [this](const web::http_request& r) {
     const std::string id_text = r.path.substr(std::string("/api/runs/").size());
@@ -74,14 +113,14 @@ backend::backend(backend_options options, store::run_store& store) : options_(st
   });
   server_->route("POST", "/api/campaigns", [this](const web::http_request& r) {
     const json body = json::parse(r.body, nullptr, false);
-    if (body.is_discarded()) return error_reply(400, "body: expected a JSON object");
+    if (body.is_discarded() || !body.is_object()) return error_reply(400, "body: expected a JSON object");
     try {
       const rig::campaign_request req = rig::campaign_request::from_json(body);
       // A request that cannot work on the plant as the bus describes it is bad
       // input (the campaign checks again before anything moves, for a rig not heard yet).
       if (const std::string why = rig::refusal_on_plant(req, plant_facts(req.rig_id)); !why.empty())
         return error_reply(400, why);
-      return reply(202, frames::campaign_accepted(start_campaign(req), req.rig_id));
+      return reply(202, frames::campaign_accepted(start_campaign(req, /*by_user=*/true), req.rig_id));
     } catch (const std::invalid_argument& e) {
       return error_reply(400, e.what());
     } catch (const std::runtime_error& e) {
@@ -107,6 +146,10 @@ unsigned short backend::port() const { return server_->port(); }
 
 void backend::stop() {
   if (stop_.exchange(true)) return;
+  {
+    std::lock_guard lock(mutex_);
+    for (auto& [rig, control] : controls_) control->stop.store(true);
+  }
   join_campaigns();
   if (bus_thread_.joinable()) bus_thread_.join();
   server_->stop();
@@ -114,23 +157,130 @@ void backend::stop() {
 
 void backend::broadcast(const json& frame) { server_->broadcast(frame.dump()); }
 
-std::string backend::start_campaign(const rig::campaign_request& request) {
+std::string backend::start_campaign(const rig::campaign_request& request, bool by_user) {
   std::lock_guard lock(mutex_);
   if (stop_.load()) throw std::runtime_error("server: stopping");
   if (running_[request.rig_id])
     throw std::runtime_error("rig_id: a campaign is already running on rig '" + request.rig_id + "'");
+  if (estopped_[request.rig_id] && !by_user)
+    throw std::runtime_error("rig_id: rig '" + request.rig_id +
+                             "' was stopped by the emergency stop; a campaign started from the page releases it");
+  estopped_[request.rig_id] = false;
+  disarms_.erase(request.rig_id);  // its re-sends would disarm this campaign's test
   if (auto it = campaigns_.find(request.rig_id); it != campaigns_.end() && it->second.joinable()) it->second.join();
   const std::string id = rig::new_campaign_id();
+  auto control = std::make_shared<campaign_control>();
+  control->campaign_id = id;
+  controls_[request.rig_id] = control;
   running_[request.rig_id] = true;
-  campaigns_[request.rig_id] = std::thread([this, request, id] {
+  campaigns_[request.rig_id] = std::thread([this, request, id, control] {
     rig::campaign_observer obs;  // events and scope reach the browsers through the bus listener
-    const auto out = rig::run_campaign(request, options_.lcm_url, &store_, obs, stop_, id);
+    obs.stop_reason = [control] { return control->emergency.load() ? std::string("emergency stop") : std::string(); };
+    const auto out = rig::run_campaign(request, options_.lcm_url, &store_, obs, control->stop, id);
     std::fprintf(stderr, "rig: campaign %s on %s %s%s%s\n", id.c_str(), request.rig_id.c_str(), out.status.c_str(),
                  out.error.empty() ? "" : ": ", out.error.c_str());
     std::lock_guard l(mutex_);
     running_[request.rig_id] = false;
+    if (controls_[request.rig_id] == control) controls_.erase(request.rig_id);
   });
   return id;
+}
+
+void backend::publish_command(const std::string& rig_id, const ctrl_command_t& c) {
+  std::lock_guard lock(publish_mutex_);
+  publisher_->publish(bus::channel(rig_id, bus::channel_name::kCtrlCommand), c);
+}
+
+disarm_outcome backend::disarm(const std::string& rig_id, const std::string& by) {
+  using std::chrono::steady_clock;
+  disarm_outcome out;
+  out.rig_id = rig_id;
+  // The controller first, at once: MODE_DISABLED at its next step boundary. Valid
+  // limits (the controller refuses a command with none, even to disable).
+  ctrl_command_t off{};
+  off.mode = ctrl_command_t::MODE_DISABLED;
+  off.current_limit_a = 1.0;
+  off.voltage_limit_v = 1.0;
+  off.utime = wall_utime();
+  {
+    std::lock_guard lock(mutex_);
+    off.request_id = ++next_disarm_request_;
+    // The campaign stops renewing its lease within its 10 ms poll; a renewal
+    // already on its way could re-arm the controller (a renewal of a superseded
+    // command is a new command to it), so the MODE_DISABLED is re-sent for a
+    // while (resend_disarms(), from the bus thread) and disarms it again.
+    disarms_[rig_id] = {off, steady_clock::now() + duration_cast<steady_clock::duration>(duration<double>(kDisarmResendS)),
+                        false, 0};
+    estopped_[rig_id] = true;
+    if (const auto it = controls_.find(rig_id); it != controls_.end()) {
+      it->second->emergency.store(true);
+      it->second->stop.store(true);
+      out.campaign_id = it->second->campaign_id;
+    }
+  }
+  publish_command(rig_id, off);
+  out.request_id = off.request_id;
+  std::fprintf(stderr, "rig: emergency stop of rig %s by %s%s%s\n", rig_id.c_str(), by.c_str(),
+               out.campaign_id.empty() ? "" : ", ending campaign ", out.campaign_id.c_str());
+  plant_seen plant;
+  {
+    std::unique_lock lock(mutex_);
+    disarm_acked_.wait_for(lock, duration<double>(kDisarmAckWaitS), [&] {
+      const auto it = disarms_.find(rig_id);
+      return it == disarms_.end() || it->second.command.request_id != off.request_id || it->second.acknowledged;
+    });
+    if (const auto it = disarms_.find(rig_id); it != disarms_.end() && it->second.command.request_id == off.request_id &&
+                                                it->second.acknowledged) {
+      out.acknowledged = true;
+      out.effective_step = it->second.effective_step;
+    }
+    plant = plant_status_[rig_id];
+  }
+  // Then the plant, back to rest with its load off and its shaft held, after the
+  // controller has disarmed: a reset clears latched faults, so a plant that holds
+  // one (its inverter already off by itself) keeps it. A plant never heard gets
+  // it too (it may be starting).
+  if (plant.fault_flags == 0) {
+    scenario_t s{};
+    s.utime = wall_utime();
+    s.request_id = off.request_id;
+    s.reset = 1;
+    s.load_connected = 0;
+    s.load_resistance_ohm = 10.0;
+    s.rotor_locked = 1;
+    s.mode = plant.heard ? plant.mode : scenario_t::MODE_LOCKSTEP;
+    s.lockstep_timeout_us = 20000;  // as every campaign sets it (rig/campaign.cpp)
+    s.watchdog_timeouts = 25;
+    std::lock_guard lock(publish_mutex_);
+    publisher_->publish(bus::channel(rig_id, bus::channel_name::kScenario), s);
+    out.plant_reset = true;
+  }
+  return out;
+}
+
+void backend::resend_disarms() {
+  std::vector<std::pair<std::string, ctrl_command_t>> due;
+  {
+    std::lock_guard lock(mutex_);
+    const auto now = std::chrono::steady_clock::now();
+    for (auto it = disarms_.begin(); it != disarms_.end();) {
+      if (now > it->second.until) {
+        it = disarms_.erase(it);
+        continue;
+      }
+      due.emplace_back(it->first, it->second.command);
+      ++it;
+    }
+  }
+  // The same request_id: answered from the controller's cache while it is in
+  // force, applied again if a stray renewal superseded it.
+  for (const auto& [rig, command] : due) publish_command(rig, command);
+}
+
+bool backend::emergency_stopped(const std::string& rig_id) const {
+  std::lock_guard lock(mutex_);
+  const auto it = estopped_.find(rig_id);
+  return it != estopped_.end() && it->second;
 }
 
 rig::plant_facts backend::plant_facts(const std::string& rig_id) const {
@@ -192,14 +342,27 @@ void backend::listen_bus() {
         remember_loop(info.channel, c.request_id, c.loop);
       });
   lcm.subscribe_matching<ctrl_ack_t>(
-      "RIG\\.[A-Za-z0-9_-]+\\.CTRL_ACK", [remember_loop](const ctrl_ack_t& a, const bus::message_info& info) {
+      "RIG\\.[A-Za-z0-9_-]+\\.CTRL_ACK", [this, remember_loop](const ctrl_ack_t& a, const bus::message_info& info) {
         if (a.accepted) remember_loop(info.channel, a.request_id, a.applied.loop);
+        // The acknowledgement of an emergency stop.
+        std::lock_guard lock(mutex_);
+        const auto it = disarms_.find(std::string(bus::rig_id_of_channel(info.channel)));
+        if (it != disarms_.end() && it->second.command.request_id == a.request_id && a.accepted &&
+            !it->second.acknowledged) {
+          it->second.acknowledged = true;
+          it->second.effective_step = a.effective_step;
+          disarm_acked_.notify_all();
+        }
       });
   lcm.subscribe_matching<tuning_event_t>("RIG\\.[A-Za-z0-9_-]+\\.EVENTS", [this](const tuning_event_t& e, const bus::message_info&) {
     broadcast(frames::event(e, run_of_campaign(e.campaign_id)));
   });
   lcm.subscribe_matching<plant_status_t>(
       "RIG\\.[A-Za-z0-9_-]+\\.PLANT_STATUS", [this](const plant_status_t& s, const bus::message_info& info) {
+        {
+          std::lock_guard lock(mutex_);
+          plant_status_[std::string(bus::rig_id_of_channel(info.channel))] = {true, s.mode, s.fault_flags};
+        }
         broadcast(frames::status(bus::rig_id_of_channel(info.channel), s));
       });
   lcm.subscribe_matching<test_record_t>(
@@ -221,10 +384,15 @@ void backend::listen_bus() {
         f.dc_link_v = g.dc_link_v;
       });
   auto last_rigs = steady_clock::now() - seconds(2);
+  auto last_resend = steady_clock::now();
   std::size_t problems_reported = 0;
   while (!stop_.load()) {
-    lcm.wait(milliseconds(50));
+    lcm.wait(milliseconds(20));
     const auto now = steady_clock::now();
+    if (now - last_resend >= milliseconds(50)) {
+      last_resend = now;
+      resend_disarms();
+    }
     if (now - last_rigs < seconds(1)) continue;
     last_rigs = now;
     std::vector<rig_seen> rigs;

@@ -4,7 +4,14 @@
 // status, tuning events and test records of every rig, relayed to the browsers
 // over /ws) and the run store (history, details). Campaigns asked for through
 // POST /api/campaigns run in a worker thread, one at a time per rig.
+//
+// Accounts and roles are the web server's (web/auth.hpp); the back end says
+// which role each route needs and keeps the audit log in the store. The
+// emergency stop (POST /api/rigs/<id>/disarm, disarm()) is open to anyone
+// signed in: docs/web.md, "Emergency stop".
 #include <atomic>
+#include <chrono>
+#include <condition_variable>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -14,12 +21,17 @@
 #include <vector>
 
 #include "dashboard/frames.hpp"
+#include "relayrig/ctrl_command_t.hpp"
 #include "rig/campaign.hpp"
 #include "rig/experiment_checks.hpp"
 #include "store/run_store.hpp"
+#include "web/auth.hpp"
 
 namespace relayrig::web {
 class server;
+}
+namespace relayrig::bus {
+class lcm_bus;
 }
 
 namespace relayrig::dashboard {
@@ -29,6 +41,10 @@ struct backend_options {
   std::string address = "127.0.0.1";
   unsigned short port = 8080;  // 0 = any free port
   std::string static_dir;      // "" = the dashboard staged in the build tree
+  web::auth_options auth = {};  // tokens file ("" = open: loopback only), sessions, failed sign-ins
+  std::vector<std::string> allowed_hosts = {};  // Host names accepted; empty = the address, localhost, 127.0.0.1
+  std::string tls_cert_file = {};  // PEM; with tls_key_file the dashboard is served over TLS only
+  std::string tls_key_file = {};
 };
 
 class backend {
@@ -43,16 +59,50 @@ class backend {
   unsigned short port() const;
 
   // Starts a campaign in the background; returns its id. Throws
-  // std::invalid_argument for a bad request, std::runtime_error if the rig is busy.
-  std::string start_campaign(const rig::campaign_request& request);
+  // std::invalid_argument for a bad request, std::runtime_error if the rig is busy
+  // or, unless `by_user`, held by an emergency stop (a user's campaign releases it).
+  std::string start_campaign(const rig::campaign_request& request, bool by_user = false);
   bool campaign_running(const std::string& rig_id) const;
+  // The emergency stop: MODE_DISABLED to the rig's controller at once (re-sent for
+  // kDisarmResendS), the campaign this back end runs on the rig stopped with the
+  // reason "emergency stop", and, once the controller acknowledged (or after
+  // kDisarmAckWaitS), a reset scenario to the plant unless it holds a latched
+  // fault. Waits at most kDisarmAckWaitS for the acknowledgement. Thread-safe.
+  // `by` names who pressed it, for the log.
+  disarm_outcome disarm(const std::string& rig_id, const std::string& by);
+  // Since disarm(), until a user's campaign: campaigns not started by a user are refused.
+  bool emergency_stopped(const std::string& rig_id) const;
+  static constexpr double kDisarmAckWaitS = 0.5;
+  static constexpr double kDisarmResendS = 1.0;
   // The rig's plant as the bus has described it so far (ground truth, heartbeats).
   rig::plant_facts plant_facts(const std::string& rig_id) const;
   // Waits (bounded) for every running campaign to end.
   void join_campaigns();
 
  private:
+  // What stops one running campaign: the back end stopping, or an emergency stop.
+  struct campaign_control {
+    std::atomic<bool> stop{false};
+    std::atomic<bool> emergency{false};
+    std::string campaign_id;
+  };
+  // A MODE_DISABLED sent by disarm(): re-sent until `until`, its acknowledgement awaited.
+  struct pending_disarm {
+    ctrl_command_t command{};
+    std::chrono::steady_clock::time_point until{};
+    bool acknowledged = false;
+    std::int64_t effective_step = 0;
+  };
+  // What the back end last heard of a rig's plant, for the emergency stop's scenario.
+  struct plant_seen {
+    bool heard = false;
+    std::int8_t mode = 0;
+    std::int32_t fault_flags = 0;
+  };
+
   void listen_bus();
+  void resend_disarms();
+  void publish_command(const std::string& rig_id, const ctrl_command_t& c);
   void broadcast(const nlohmann::json& frame);
   // The id of the run in this back end's store that a campaign is (events carry
   // only the campaign id; a campaign of `rig tune --store other.sqlite` has none here).
@@ -68,7 +118,15 @@ class backend {
   std::map<std::string, std::int64_t> run_ids_;   // by campaign id (bus thread only)
   std::map<std::string, std::thread> campaigns_;  // by rig id
   std::map<std::string, bool> running_;           // by rig id
+  std::map<std::string, std::shared_ptr<campaign_control>> controls_;  // by rig id, of the running campaign
   std::map<std::string, rig::plant_facts> plants_;  // by rig id
+  std::map<std::string, plant_seen> plant_status_;  // by rig id
+  std::map<std::string, pending_disarm> disarms_;   // by rig id
+  std::map<std::string, bool> estopped_;            // by rig id: disarmed, no user campaign since
+  std::condition_variable disarm_acked_;
+  std::mutex publish_mutex_;                        // the publisher is not for concurrent use
+  std::unique_ptr<bus::lcm_bus> publisher_;         // the emergency stop's, apart from the listener's
+  std::int64_t next_disarm_request_ = 0;
 };
 
 }  // namespace relayrig::dashboard

@@ -64,7 +64,8 @@ json status(std::string_view rig_id, const plant_status_t& s) {
           {"trip_cause", s.trip_cause},
           {"lockstep_timeouts", s.lockstep_timeouts},
           {"retransmits", s.retransmits},
-          {"speed_rad_s", s.speed_rad_s}};
+          {"speed_rad_s", s.speed_rad_s},
+          {"inverter_enabled", s.inverter_enabled != 0}};
 }
 
 json scope(std::string_view rig_id, const test_record_t& r, std::string_view loop) {
@@ -141,6 +142,17 @@ json run_reply(json d) {
 json campaign_accepted(std::string_view campaign_id, std::string_view rig_id) {
   return {{"campaign_id", campaign_id}, {"rig_id", rig_id}};
 }
+
+json disarm_reply(const disarm_outcome& d) {
+  return {{"rig_id", d.rig_id},
+          {"request_id", d.request_id},
+          {"acknowledged", d.acknowledged},
+          {"effective_step", d.effective_step ? json(*d.effective_step) : json(nullptr)},
+          {"campaign_id", d.campaign_id.empty() ? json(nullptr) : json(d.campaign_id)},
+          {"plant_reset", d.plant_reset}};
+}
+
+json audit_reply(json store_audit) { return {{"audit", std::move(store_audit)}}; }
 
 }  // namespace frames
 }  // namespace relayrig::dashboard

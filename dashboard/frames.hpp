@@ -56,6 +56,16 @@ struct rig_seen {
   std::optional<plant_facts> plant;
 };
 
+// What POST /api/rigs/<id>/disarm did (dashboard::backend::disarm).
+struct disarm_outcome {
+  std::string rig_id;
+  std::int64_t request_id = 0;                 // of the MODE_DISABLED command
+  bool acknowledged = false;                   // the controller acknowledged it within the wait
+  std::optional<std::int64_t> effective_step;  // the plant step from which it acts, when acknowledged
+  std::string campaign_id;                     // the campaign it ended, "" for none
+  bool plant_reset = false;                    // a reset scenario went to the plant (not to one holding a fault)
+};
+
 namespace frames {
 
 // ---- /ws frames (server → browser)
@@ -82,6 +92,9 @@ nlohmann::json runs_reply(nlohmann::json store_runs);
 // top (they are plots of the run), and the units of the run's loop.
 nlohmann::json run_reply(nlohmann::json store_details);
 nlohmann::json campaign_accepted(std::string_view campaign_id, std::string_view rig_id);
+nlohmann::json disarm_reply(const disarm_outcome& d);
+// The store's list_audit() as GET /api/audit returns it.
+nlohmann::json audit_reply(nlohmann::json store_audit);
 
 }  // namespace frames
 }  // namespace relayrig::dashboard

@@ -6,6 +6,6 @@ target_include_directories(relayrig_rig PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(relayrig_rig PUBLIC relayrig_bus relayrig_tuner relayrig_store nlohmann_json::nlohmann_json)
 
 add_executable(rig cli/main.cpp cli/ctrl_command.cpp cli/tune_command.cpp cli/dashboard_commands.cpp cli/runs_command.cpp
-                   cli/bridge_command.cpp)
-target_link_libraries(rig PRIVATE relayrig_rig relayrig_dashboard relayrig_firmware_service relayrig_fwlink_host
-                                  relayrig_cli)
+                   cli/bridge_command.cpp cli/token_command.cpp)
+target_link_libraries(rig PRIVATE relayrig_rig relayrig_dashboard relayrig_web relayrig_firmware_service
+                                  relayrig_fwlink_host relayrig_cli)

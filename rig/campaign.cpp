@@ -876,6 +876,7 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
     out.status = "finished";
   } catch (const campaign_stopped&) {
     out.status = "stopped";
+    if (observer.stop_reason) out.error = observer.stop_reason();
   } catch (const campaign_refused& e) {
     out.status = "refused";
     out.error = e.what();

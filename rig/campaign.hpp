@@ -49,6 +49,9 @@ struct campaign_observer {
   std::function<void(const std::string& kind, int point_index, const nlohmann::json& payload)> on_event;
   // A block of a test record as it arrives (for live scopes).
   std::function<void(const nlohmann::json& scope)> on_scope;
+  // Why the stop flag was raised, read once it was: the outcome's error ("emergency
+  // stop"); none or "" leaves a stopped campaign without one (a signal).
+  std::function<std::string()> stop_reason;
 };
 
 struct campaign_outcome {

@@ -155,6 +155,9 @@ run_store::run_store(const std::string& path) : path_(path) {
            run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,
            idx INTEGER NOT NULL, kind TEXT NOT NULL, record_json TEXT NOT NULL,
            PRIMARY KEY(run_id, idx, kind)))");
+  exec(R"(CREATE TABLE IF NOT EXISTS audit(
+           id INTEGER PRIMARY KEY AUTOINCREMENT, utc TEXT NOT NULL, token_id TEXT, role TEXT NOT NULL,
+           client TEXT NOT NULL, method TEXT NOT NULL, path TEXT NOT NULL, status INTEGER NOT NULL))");
   mark_interrupted_runs();
 }
 
@@ -283,6 +286,32 @@ std::optional<nlohmann::json> run_store::record(std::int64_t run_id, int index, 
   st.bind(1, run_id).bind(2, std::int64_t{index}).bind(3, kind);
   if (!st.step()) return std::nullopt;
   return parse_or_null(st.text(0));
+}
+
+void run_store::add_audit(const audit_entry& e) {
+  std::lock_guard lock(mutex_);
+  statement st(db_, "INSERT INTO audit(utc, token_id, role, client, method, path, status) VALUES (?, ?, ?, ?, ?, ?, ?)");
+  st.bind(1, e.utc).bind(3, e.role).bind(4, e.client_address).bind(5, e.method).bind(6, e.path);
+  if (!e.token_id.empty()) st.bind(2, e.token_id);  // else NULL
+  st.bind(7, std::int64_t{e.status});
+  st.step();
+}
+
+nlohmann::json run_store::list_audit(int limit) const {
+  std::lock_guard lock(mutex_);
+  statement st(db_, "SELECT id, utc, token_id, role, client, method, path, status FROM audit ORDER BY id DESC LIMIT ?");
+  st.bind(1, std::int64_t{limit});
+  nlohmann::json out = nlohmann::json::array();
+  while (st.step())
+    out.push_back({{"id", st.integer(0)},
+                   {"utc", st.text(1)},
+                   {"token_id", st.text(2).empty() ? nlohmann::json(nullptr) : nlohmann::json(st.text(2))},
+                   {"role", st.text(3)},
+                   {"client", st.text(4)},
+                   {"method", st.text(5)},
+                   {"path", st.text(6)},
+                   {"status", st.integer(7)}});
+  return out;
 }
 
 }  // namespace relayrig::store

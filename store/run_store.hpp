@@ -36,6 +36,17 @@ struct run_info {
   nlohmann::json request;  // the campaign request as given
 };
 
+// One line of the dashboard's audit log (web::audit_record, stored): who did what, and the answer.
+struct audit_entry {
+  std::string utc;             // ISO 8601
+  std::string token_id;        // "" when not signed in or on an open server
+  std::string role;            // "none", "viewer", "operator", "admin"
+  std::string client_address;
+  std::string method;          // "POST", ...; "WS" for a WebSocket sign-in
+  std::string path;
+  int status = 0;
+};
+
 class run_store {
  public:
   // Opens (creating if needed) the store at `path`; ":memory:" for tests.
@@ -63,6 +74,11 @@ class run_store {
   // {"run":{...},"points":[...],"summary":{...}} or empty if there is no such run.
   std::optional<nlohmann::json> run_details(std::int64_t id) const;
   std::optional<nlohmann::json> record(std::int64_t run_id, int index, const std::string& kind) const;
+
+  // The audit log (table `audit`), newest first: [{"id","utc","token_id","role","client","method","path","status"}]
+  // with token_id null when there was none.
+  void add_audit(const audit_entry& entry);
+  nlohmann::json list_audit(int limit = 100) const;
 
  private:
   void exec(const char* sql);

@@ -3,11 +3,13 @@
 # Boost.Beast is included by server.cpp alone (one translation unit costs ~40 s
 # and ~0.9 GB to compile here); everything else sees web/server.hpp, which does
 # not include it.
-add_library(relayrig_web STATIC server.cpp dispatch.cpp request_target.cpp static_files.cpp)
+# TLS, token hashes and random tokens come from OpenSSL (libssl-dev).
+find_package(OpenSSL 3 REQUIRED)
+add_library(relayrig_web STATIC server.cpp dispatch.cpp request_target.cpp static_files.cpp auth.cpp tokens.cpp)
 target_include_directories(relayrig_web PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(relayrig_web
   PUBLIC Threads::Threads
-  PRIVATE Boost::headers nlohmann_json::nlohmann_json)
+  PRIVATE Boost::headers nlohmann_json::nlohmann_json OpenSSL::SSL OpenSSL::Crypto)
 
 # The dashboard is staged into the build tree: web/static plus the npm packages'
 # dist files (web/node_modules, installed by `npm ci` from web/package-lock.json)

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <map>
+#include <optional>
 #include <string>
 #include <string_view>
 
@@ -19,15 +20,26 @@ struct dispatched_reply {
 
 class route_table {
  public:
-  void add(std::string method, std::string path, route_handler handler);
+  // `required` as server::route (default: viewer for GET and HEAD, operator otherwise).
+  void add(std::string method, std::string path, route_handler handler, std::optional<role> required = {});
   void set_static_dir(std::string dir) { static_dir_ = std::move(dir); }
+  // POST /api/login, POST /api/logout and GET /api/session, answered by `auth`
+  // (which must outlive the table).
+  void add_session_routes(authenticator& auth);
 
-  // Never throws: handler exceptions become 500 replies.
-  dispatched_reply dispatch(const std::string& method, std::string_view target, std::string body) const;
+  // Never throws: handler exceptions become 500 replies. `client_address` and
+  // `who` are handed to the handler; a caller below the route's role gets 401
+  // (not signed in) or 403. Static files are open to anyone.
+  dispatched_reply dispatch(const std::string& method, std::string_view target, std::string body,
+                            const std::string& client_address = {}, const caller& who = {role::admin, {}, {}}) const;
 
  private:
-  // path → method → handler
-  using by_method = std::map<std::string, route_handler, std::less<>>;
+  struct route {
+    route_handler handler;
+    role required = role::none;
+  };
+  // path → method → route
+  using by_method = std::map<std::string, route, std::less<>>;
   const by_method* find(const std::string& path) const;
   dispatched_reply serve_static(const std::string& method, const std::string& path) const;
 

@@ -9,6 +9,11 @@
 // alive through shared_from_this(); a session has at most one write in flight; a
 // broadcast is one immutable shared buffer queued to each client, with the list of
 // clients copied under the lock and the sends made outside it.
+//
+// The sessions are templates over their stream, a plain tcp_stream or an
+// ssl_stream over one (TLS, after Beast's advanced_server_flex example): one
+// server serves either, never both. Who is calling is web/auth.hpp's business;
+// this file asks it and answers.
 #include "web/server.hpp"
 
 #include <algorithm>
@@ -16,10 +21,12 @@
 #include <deque>
 #include <map>
 #include <mutex>
+#include <ctime>
 #include <optional>
 #include <shared_mutex>
 #include <stdexcept>
 #include <thread>
+#include <type_traits>
 #include <unordered_map>
 #include <utility>
 #include <vector>
@@ -28,11 +35,14 @@
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/post.hpp>
+#include <boost/asio/ssl.hpp>
 #include <boost/asio/steady_timer.hpp>
 #include <boost/asio/strand.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
+#include <boost/beast/ssl.hpp>
 #include <boost/beast/websocket.hpp>
+#include <boost/beast/websocket/ssl.hpp>
 #include <nlohmann/json.hpp>
 
 #include "web/dispatch.hpp"
@@ -46,6 +56,10 @@ namespace websocket = beast::websocket;
 namespace net = boost::asio;
 using tcp = net::ip::tcp;
 using error_code = beast::error_code;
+using plain_stream = beast::tcp_stream;
+using tls_stream = beast::ssl_stream<beast::tcp_stream>;
+template <class Stream>
+constexpr bool is_tls = std::is_same_v<Stream, tls_stream>;
 
 constexpr const char* server_name = "relayrig-web";
 constexpr std::string_view ws_path = "/ws";
@@ -55,8 +69,27 @@ std::string error_frame(const std::string& what) {
                                                                   nlohmann::json::error_handler_t::replace);
 }
 
-class websocket_session;
-class http_session;
+// What the connection pool and the broadcast need of a session, whatever its stream.
+class pooled_http_session {
+ public:
+  virtual ~pooled_http_session() = default;
+  virtual void evict() = 0;  // any thread: close this (waiting) connection, which the pool has let go
+};
+class ws_subscriber {
+ public:
+  virtual ~ws_subscriber() = default;
+  virtual void send(std::shared_ptr<const std::string> frame) = 0;  // any thread
+  virtual void close() = 0;                                         // any thread: 1001 after what is queued
+};
+
+std::string utc_now() {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
 
 // The admission rule of server.hpp ("Limits") and the connections it counts. The
 // HTTP pool is at most max_http_connections entries, so the linear scans below
@@ -68,10 +101,10 @@ class connection_pool {
   struct admission {
     std::uint64_t id = 0;                 // 0: refused
     std::string refusal;                  // why, for the 503
-    std::weak_ptr<http_session> evicted;  // to be closed by the caller (outside the lock)
+    std::weak_ptr<pooled_http_session> evicted;  // to be closed by the caller (outside the lock)
   };
 
-  admission admit_http(const net::ip::address& peer, std::weak_ptr<http_session> session) {
+  admission admit_http(const net::ip::address& peer, std::weak_ptr<pooled_http_session> session) {
     std::lock_guard lock(mutex_);
     admission out;
     std::size_t from_peer = 0;
@@ -161,7 +194,7 @@ class connection_pool {
 
  private:
   struct http_connection {
-    std::weak_ptr<http_session> session;
+    std::weak_ptr<pooled_http_session> session;
     net::ip::address peer;
     std::uint64_t waiting_since = 0;  // a stamp, larger = newer
     bool waiting = true;              // no complete request header yet
@@ -195,13 +228,24 @@ class connection_pool {
 // connection pool and the list of WebSocket subscribers.
 class shared_state {
  public:
-  explicit shared_state(server_options o) : options(std::move(o)), pool(options) {}
+  explicit shared_state(server_options o)
+      : options(std::move(o)),
+        pool(options),
+        auth(auth_with_cookie_security(options)),
+        allowed_hosts(options.allowed_hosts.empty() ? default_allowed_hosts(options.address) : options.allowed_hosts) {
+    if (!options.tls_cert_file.empty()) tls.emplace(load_tls(options));
+  }
 
   const server_options options;
   route_table routes;
   std::function<std::string(const std::string&)> on_message;
   std::function<std::string()> on_connect;
+  std::function<void(const audit_record&)> on_audit;
   connection_pool pool;
+  authenticator auth;
+  const std::vector<std::string> allowed_hosts;
+  std::optional<net::ssl::context> tls;
+  std::atomic<unsigned short> port{0};  // bound, for the Host check
 
   std::atomic<std::uint64_t> http_requests{0};
   std::atomic<std::uint64_t> http_errors{0};
@@ -212,19 +256,28 @@ class shared_state {
   std::atomic<std::uint64_t> ws_bad_frames{0};
   std::atomic<bool> stopping{false};
 
-  void join(websocket_session* session, std::weak_ptr<websocket_session> handle) {
+  void audit(std::string method, std::string path, int status, const caller& who, const std::string& peer) {
+    if (!on_audit) return;
+    try {
+      on_audit({utc_now(), who.token_id, who.level, peer, std::move(method), std::move(path), status});
+    } catch (const std::exception&) {
+      // A full disk must not take the answer with it; the sink reports its own failures.
+    }
+  }
+
+  void join(ws_subscriber* session, std::weak_ptr<ws_subscriber> handle) {
     std::lock_guard lock(mutex_);
     sessions_.emplace(session, std::move(handle));
     ws_clients.fetch_add(1);
   }
-  void leave(websocket_session* session) {
+  void leave(ws_subscriber* session) {
     std::lock_guard lock(mutex_);
     if (sessions_.erase(session) != 0) ws_clients.fetch_sub(1);
   }
   // A copy, so that sending happens outside the lock.
-  std::vector<std::weak_ptr<websocket_session>> subscribers() const {
+  std::vector<std::weak_ptr<ws_subscriber>> subscribers() const {
     std::lock_guard lock(mutex_);
-    std::vector<std::weak_ptr<websocket_session>> out;
+    std::vector<std::weak_ptr<ws_subscriber>> out;
     out.reserve(sessions_.size());
     for (const auto& [key, handle] : sessions_) out.push_back(handle);
     return out;
@@ -236,8 +289,33 @@ class shared_state {
   }
 
  private:
+  static auth_options auth_with_cookie_security(const server_options& o) {
+    auth_options a = o.auth;
+    a.secure_cookie = a.secure_cookie || !o.tls_cert_file.empty();  // a TLS server's cookie never travels in clear
+    return a;
+  }
+  static net::ssl::context load_tls(const server_options& o) {
+    net::ssl::context ctx(net::ssl::context::tls_server);
+    ctx.set_options(net::ssl::context::default_workarounds | net::ssl::context::no_sslv2 |
+                    net::ssl::context::no_sslv3 | net::ssl::context::no_tlsv1 | net::ssl::context::no_tlsv1_1 |
+                    net::ssl::context::single_dh_use);
+    error_code ec;
+    ctx.use_certificate_chain_file(o.tls_cert_file, ec);
+    if (ec)
+      throw std::invalid_argument("web server: tls_cert_file: cannot load a PEM certificate chain from '" +
+                                  o.tls_cert_file + "': " + ec.message());
+    ctx.use_private_key_file(o.tls_key_file, net::ssl::context::pem, ec);
+    if (ec)
+      throw std::invalid_argument("web server: tls_key_file: cannot load a PEM private key from '" + o.tls_key_file +
+                                  "': " + ec.message());
+    if (SSL_CTX_check_private_key(ctx.native_handle()) != 1)
+      throw std::invalid_argument("web server: tls_key_file: the key in '" + o.tls_key_file +
+                                  "' is not the key of the certificate in '" + o.tls_cert_file + "'");
+    return ctx;
+  }
+
   mutable std::mutex mutex_;
-  std::unordered_map<websocket_session*, std::weak_ptr<websocket_session>> sessions_;
+  std::unordered_map<ws_subscriber*, std::weak_ptr<ws_subscriber>> sessions_;
 };
 
 // A WebSocket client's place in the pool, reserved by connection_pool::reserve_ws
@@ -260,12 +338,25 @@ class ws_place {
 
 // ---------------------------------------------------------------------------
 // websocket_session: one /ws client.
-class websocket_session : public std::enable_shared_from_this<websocket_session> {
+//
+// A client not signed in by the upgrade's cookie is sent nothing, not even the
+// greeting, until its first message {"auth": "<token>"} signs it in; anything
+// else first, a refused token or header_timeout without a message closes it with
+// 1008 (policy violation). A signed-in client whose token is revoked (or whose
+// session ends) is closed with 1008 at the next broadcast, checked at most once a second.
+template <class Stream>
+class websocket_session : public ws_subscriber, public std::enable_shared_from_this<websocket_session<Stream>> {
  public:
-  websocket_session(tcp::socket&& socket, std::shared_ptr<shared_state> state, ws_place place)
-      : ws_(std::move(socket)), state_(std::move(state)), place_(std::move(place)) {}
+  websocket_session(Stream&& stream, std::shared_ptr<shared_state> state, ws_place place, caller who,
+                    std::string peer)
+      : ws_(std::move(stream)),
+        state_(std::move(state)),
+        place_(std::move(place)),
+        who_(std::move(who)),
+        peer_(std::move(peer)),
+        auth_deadline_(ws_.get_executor()) {}
 
-  ~websocket_session() { state_->leave(this); }
+  ~websocket_session() override { state_->leave(this); }
 
   void run(http::request<http::string_body> upgrade) {
     const server_options& o = state_->options;
@@ -279,21 +370,44 @@ class websocket_session : public std::enable_shared_from_this<websocket_session>
         [](websocket::response_type& res) { res.set(http::field::server, server_name); }));
     ws_.read_message_max(o.max_ws_frame_bytes);
     ws_.auto_fragment(false);  // one message, one frame: simplest for every client
-    ws_.async_accept(upgrade, beast::bind_front_handler(&websocket_session::on_accept, shared_from_this()));
+    ws_.async_accept(upgrade, beast::bind_front_handler(&websocket_session::on_accept, this->shared_from_this()));
   }
 
-  // Any thread: queue a frame to this client (on its strand).
-  void send(std::shared_ptr<const std::string> frame) {
+  // Any thread: queue a broadcast frame to this client (on its strand).
+  void send(std::shared_ptr<const std::string> frame) override {
     net::post(ws_.get_executor(),
-              beast::bind_front_handler(&websocket_session::enqueue, shared_from_this(), std::move(frame)));
+              beast::bind_front_handler(&websocket_session::deliver, this->shared_from_this(), std::move(frame)));
   }
 
   // Any thread: send what is queued ahead, then close with 1001 (going away).
-  void close() { net::post(ws_.get_executor(), beast::bind_front_handler(&websocket_session::begin_close, shared_from_this())); }
+  void close() override {
+    net::post(ws_.get_executor(), [self = this->shared_from_this()] {
+      self->begin_close(websocket::close_code::going_away, "server stopping");
+    });
+  }
 
  private:
+  bool signed_in() const { return who_.level != role::none; }
+
   void on_accept(error_code ec) {
     if (ec) return;  // handshake failed or timed out: the session ends here
+    if (signed_in()) {
+      begin_session();
+    } else {
+      auth_deadline_.expires_after(state_->options.header_timeout);
+      auth_deadline_.async_wait([self = this->shared_from_this()](error_code wait_ec) {
+        if (wait_ec || self->signed_in()) return;
+        self->refuse_sign_in(401, "auth: expected {\"auth\": \"<token>\"} as the first message within " +
+                                      std::to_string(self->state_->options.header_timeout.count()) + " ms");
+      });
+    }
+    do_read();
+  }
+
+  // Greeting, then broadcasts.
+  void begin_session() {
+    auth_deadline_.cancel();
+    last_checked_ = std::chrono::steady_clock::now();
     if (state_->on_connect) {
       std::string greeting;
       try {
@@ -304,12 +418,34 @@ class websocket_session : public std::enable_shared_from_this<websocket_session>
       if (!greeting.empty()) enqueue(std::make_shared<const std::string>(std::move(greeting)));
     }
     // Joined on the strand after the greeting is queued: any broadcast comes after it.
-    state_->join(this, weak_from_this());
-    if (state_->stopping.load()) begin_close();
-    do_read();
+    state_->join(this, this->weak_from_this());
+    if (state_->stopping.load()) begin_close(websocket::close_code::going_away, "server stopping");
   }
 
-  void do_read() { ws_.async_read(buffer_, beast::bind_front_handler(&websocket_session::on_read, shared_from_this())); }
+  void refuse_sign_in(int status, const std::string& why) {
+    state_->audit("WS", std::string(ws_path), status, who_, peer_);
+    enqueue(std::make_shared<const std::string>(error_frame(why)));
+    begin_close(websocket::close_code::policy_error, status == 429 ? "too many failed sign-ins" : "not signed in");
+  }
+
+  // The first message of a client not signed in: {"auth": "<token>"} or nothing.
+  void sign_in(const std::string& text) {
+    const nlohmann::json message = nlohmann::json::parse(text, nullptr, false);
+    const auto token = message.is_object() ? message.find("auth") : message.end();
+    if (!message.is_object() || token == message.end() || !token->is_string())
+      return refuse_sign_in(401, "auth: expected {\"auth\": \"<token>\"} as the first message (or the session cookie "
+                                 "of POST /api/login on the upgrade), got another message");
+    const auto v = state_->auth.sign_in(token->get<std::string>(), peer_, false);
+    if (v.status != 0) return refuse_sign_in(v.status, v.error);
+    who_ = v.who;
+    enqueue(std::make_shared<const std::string>(
+        nlohmann::json{{"type", "auth"}, {"role", role_name(who_.level)}, {"token_id", who_.token_id}}.dump()));
+    begin_session();
+  }
+
+  void do_read() {
+    ws_.async_read(buffer_, beast::bind_front_handler(&websocket_session::on_read, this->shared_from_this()));
+  }
 
   void on_read(error_code ec, std::size_t bytes) {
     if (ec) {
@@ -320,16 +456,22 @@ class websocket_session : public std::enable_shared_from_this<websocket_session>
       }
       return;
     }
-    if (!ws_.got_text()) {
+    if (close_requested_) return;  // refused or stopping: nothing more is read
+    const std::string text = beast::buffers_to_string(buffer_.data());
+    buffer_.consume(buffer_.size());
+    if (!signed_in()) {
+      if (!ws_.got_text()) return refuse_sign_in(401, "auth: expected {\"auth\": \"<token>\"} as the first message, "
+                                                      "got a binary frame");
+      sign_in(text);
+    } else if (!ws_.got_text()) {
       state_->ws_bad_frames.fetch_add(1);
       enqueue(std::make_shared<const std::string>(
           error_frame("frame: expected a UTF-8 text frame holding a JSON object, got a binary frame of " +
                       std::to_string(bytes) + " bytes")));
     } else {
-      std::string reply = answer(beast::buffers_to_string(buffer_.data()));
+      std::string reply = answer(text);
       if (!reply.empty()) enqueue(std::make_shared<const std::string>(std::move(reply)));
     }
-    buffer_.consume(buffer_.size());
     do_read();
   }
 
@@ -355,6 +497,20 @@ class websocket_session : public std::enable_shared_from_this<websocket_session>
     }
   }
 
+  // A broadcast frame: first, once a second, whether the client is still signed in.
+  void deliver(std::shared_ptr<const std::string> frame) {
+    const auto now = std::chrono::steady_clock::now();
+    if (!state_->auth.open() && now - last_checked_ >= std::chrono::seconds(1)) {
+      last_checked_ = now;
+      if (!state_->auth.still_valid(who_)) {
+        enqueue(std::make_shared<const std::string>(error_frame("auth: token " + who_.token_id +
+                                                                " was revoked or its session ended; sign in again")));
+        return begin_close(websocket::close_code::policy_error, "signed out");
+      }
+    }
+    enqueue(std::move(frame));
+  }
+
   void enqueue(std::shared_ptr<const std::string> frame) {
     if (close_requested_ || closing_) return;  // closing: what is queued is sent, nothing new
     const std::size_t limit = std::max<std::size_t>(state_->options.max_ws_queue, 1);
@@ -374,7 +530,7 @@ class websocket_session : public std::enable_shared_from_this<websocket_session>
     writing_ = true;
     ws_.text(true);
     ws_.async_write(net::buffer(*queue_.front()),
-                    beast::bind_front_handler(&websocket_session::on_write, shared_from_this()));
+                    beast::bind_front_handler(&websocket_session::on_write, this->shared_from_this()));
   }
 
   void on_write(error_code ec, std::size_t) {
@@ -392,26 +548,35 @@ class websocket_session : public std::enable_shared_from_this<websocket_session>
     }
   }
 
-  void begin_close() {
+  void begin_close(websocket::close_code code, const char* reason) {
     if (close_requested_) return;
     close_requested_ = true;
-    if (!writing_) do_close();
+    close_reason_ = websocket::close_reason(code, reason);
+    auth_deadline_.cancel();
+    if (!writing_) {
+      if (queue_.empty()) do_close();
+      else do_write();
+    }
   }
 
   void do_close() {
     closing_ = true;
     queue_.clear();
-    ws_.async_close(websocket::close_reason(websocket::close_code::going_away, "server stopping"),
-                    beast::bind_front_handler(&websocket_session::on_close, shared_from_this()));
+    ws_.async_close(close_reason_, beast::bind_front_handler(&websocket_session::on_close, this->shared_from_this()));
   }
 
   void on_close(error_code) {}
 
-  websocket::stream<beast::tcp_stream> ws_;
+  websocket::stream<Stream> ws_;
   beast::flat_buffer buffer_;
   std::shared_ptr<shared_state> state_;
   ws_place place_;
+  caller who_;
+  std::string peer_;
+  net::steady_timer auth_deadline_;
+  std::chrono::steady_clock::time_point last_checked_{};
   std::deque<std::shared_ptr<const std::string>> queue_;  // front is in flight while writing_
+  websocket::close_reason close_reason_;
   bool writing_ = false;
   bool close_requested_ = false;
   bool closing_ = false;
@@ -428,30 +593,58 @@ std::string_view origin_authority(std::string_view origin) {
   return origin.substr(0, slash);
 }
 
-class http_session : public std::enable_shared_from_this<http_session> {
+std::string joined(const std::vector<std::string>& names) {
+  std::string out;
+  for (const auto& n : names) out += (out.empty() ? "" : ", ") + n;
+  return out;
+}
+
+using header_list = std::vector<std::pair<std::string, std::string>>;
+
+template <class Stream>
+class http_session : public pooled_http_session, public std::enable_shared_from_this<http_session<Stream>> {
  public:
   http_session(tcp::socket&& socket, std::shared_ptr<shared_state> state, net::ip::address peer)
-      : stream_(std::move(socket)), state_(std::move(state)), peer_(std::move(peer)) {}
+      : stream_(make_stream(std::move(socket), *state)), state_(std::move(state)), peer_(std::move(peer)),
+        peer_text_(peer_.to_string()) {}
 
   // Leaves the pool, unless it was evicted or upgraded.
-  ~http_session() {
+  ~http_session() override {
     if (id_ != 0) state_->pool.leave_http(id_);
   }
 
   // `admission` from connection_pool::admit_http: serve it, or answer its refusal.
   void run(connection_pool::admission admission) {
     id_ = admission.id;
-    net::dispatch(stream_.get_executor(),
-                  beast::bind_front_handler(&http_session::start, shared_from_this(), std::move(admission.refusal)));
+    net::dispatch(stream_.get_executor(), beast::bind_front_handler(&http_session::start, this->shared_from_this(),
+                                                                    std::move(admission.refusal)));
   }
 
-  // Any thread: close this (waiting) connection, which the pool has already let go.
-  void evict() {
-    net::post(stream_.get_executor(), [self = shared_from_this()] { self->stream_.close(); });
+  void evict() override {
+    net::post(stream_.get_executor(), [self = this->shared_from_this()] { beast::get_lowest_layer(self->stream_).close(); });
   }
 
  private:
+  static Stream make_stream(tcp::socket&& socket, shared_state& state) {
+    if constexpr (is_tls<Stream>) return Stream(std::move(socket), *state.tls);
+    else return Stream(std::move(socket));
+  }
+
   void start(const std::string& refusal) {
+    if constexpr (is_tls<Stream>) {
+      // The handshake is part of the wait for a request header: header_timeout bounds it.
+      beast::get_lowest_layer(stream_).expires_after(state_->options.header_timeout);
+      stream_.async_handshake(net::ssl::stream_base::server,
+                              [self = this->shared_from_this(), refusal](error_code ec) {
+                                if (ec) return;  // not TLS, or too slow: closed without an answer
+                                self->serve(refusal);
+                              });
+    } else {
+      serve(refusal);
+    }
+  }
+
+  void serve(const std::string& refusal) {
     if (id_ == 0) return send_error(http::status::service_unavailable, 11, refusal, false);
     do_read();
   }
@@ -461,9 +654,10 @@ class http_session : public std::enable_shared_from_this<http_session> {
     parser_.emplace();
     parser_->body_limit(state_->options.max_body_bytes);
     parser_->header_limit(16 * 1024);
-    stream_.expires_after(state_->options.header_timeout);  // the whole header, however slowly it trickles in
+    // The whole header, however slowly it trickles in.
+    beast::get_lowest_layer(stream_).expires_after(state_->options.header_timeout);
     http::async_read_header(stream_, buffer_, *parser_,
-                            beast::bind_front_handler(&http_session::on_header, shared_from_this()));
+                            beast::bind_front_handler(&http_session::on_header, this->shared_from_this()));
   }
 
   // The header alone first, so that a body over the limit is refused before it is
@@ -474,13 +668,13 @@ class http_session : public std::enable_shared_from_this<http_session> {
       state_->http_header_timeouts.fetch_add(1);
     }
     if (!ec && !state_->pool.mark_busy(id_)) return;  // evicted while its header arrived
-    stream_.expires_after(state_->options.request_timeout);
+    beast::get_lowest_layer(stream_).expires_after(state_->options.request_timeout);
     if (ec || parser_->is_done()) return on_read(ec, bytes);
     const auto& req = parser_->get();
     const auto expect = req.find(http::field::expect);
     if (expect != req.end() && beast::iequals(expect->value(), "100-continue")) {
       auto go_on = std::make_shared<http::response<http::empty_body>>(http::status::continue_, req.version());
-      http::async_write(stream_, *go_on, [self = shared_from_this(), go_on](error_code write_ec, std::size_t) {
+      http::async_write(stream_, *go_on, [self = this->shared_from_this(), go_on](error_code write_ec, std::size_t) {
         if (write_ec) return;
         self->read_body();
       });
@@ -490,7 +684,13 @@ class http_session : public std::enable_shared_from_this<http_session> {
   }
 
   void read_body() {
-    http::async_read(stream_, buffer_, *parser_, beast::bind_front_handler(&http_session::on_read, shared_from_this()));
+    http::async_read(stream_, buffer_, *parser_,
+                     beast::bind_front_handler(&http_session::on_read, this->shared_from_this()));
+  }
+
+  static std::string_view header(const http::request<http::string_body>& req, http::field f) {
+    const auto it = req.find(f);
+    return it == req.end() ? std::string_view{} : std::string_view{it->value().data(), it->value().size()};
   }
 
   void on_read(error_code ec, std::size_t) {
@@ -513,21 +713,41 @@ class http_session : public std::enable_shared_from_this<http_session> {
     const std::string_view target(req.target().data(), req.target().size());
     const std::string_view path = target.substr(0, target.find('?'));
     const bool to_ws = path == ws_path;
+    const std::string method(req.method_string());
+    const caller nobody{};
+
+    // DNS rebinding: a page of another name that resolves to this server names
+    // that name in its Host, which no entry of the allowlist matches.
+    const std::string_view host = header(req, http::field::host);
+    if (!host_allowed(host, state_->allowed_hosts, state_->port.load())) {
+      state_->audit(method, std::string(path), 421, nobody, peer_text_);
+      return send_error(http::status::misdirected_request, req.version(),
+                        "host: expected one of " + joined(state_->allowed_hosts) + " (port " +
+                            std::to_string(state_->port.load()) + "; --allowed-host adds names), got '" +
+                            std::string(host) + "'",
+                        false);
+    }
 
     if (state_->options.same_origin_only && (websocket::is_upgrade(req) || !is_safe_method(req.method()))) {
-      const auto origin = req.find(http::field::origin);
-      const auto host = req.find(http::field::host);
-      if (origin != req.end()) {
-        const std::string_view authority = origin_authority({origin->value().data(), origin->value().size()});
-        const std::string_view host_value =
-            host == req.end() ? std::string_view{} : std::string_view{host->value().data(), host->value().size()};
-        if (authority != host_value) {
-          return send_error(http::status::forbidden, req.version(),
-                            "origin: expected the server's own origin (" + std::string(host_value) + "), got '" +
-                                std::string(origin->value().data(), origin->value().size()) + "'",
-                            false);
-        }
+      const std::string_view origin = header(req, http::field::origin);
+      if (!origin.empty() && origin_authority(origin) != host) {
+        state_->audit(method, std::string(path), 403, nobody, peer_text_);
+        return send_error(http::status::forbidden, req.version(),
+                          "origin: expected the server's own origin (" + std::string(host) + "), got '" +
+                              std::string(origin) + "'",
+                          false);
       }
+    }
+
+    const auto identified =
+        state_->auth.identify(header(req, http::field::authorization), header(req, http::field::cookie), peer_text_);
+    if (identified.status != 0) {
+      state_->audit(method, std::string(path), identified.status, nobody, peer_text_);
+      header_list extra;
+      if (identified.status == 401) extra.emplace_back("WWW-Authenticate", "Bearer realm=\"relayrig\"");
+      if (identified.retry_after_s > 0) extra.emplace_back("Retry-After", std::to_string(identified.retry_after_s));
+      return send_error(static_cast<http::status>(identified.status), req.version(), identified.error,
+                        req.keep_alive(), extra);
     }
 
     if (websocket::is_upgrade(req)) {
@@ -539,8 +759,10 @@ class http_session : public std::enable_shared_from_this<http_session> {
       if (!refusal.empty()) return send_error(http::status::service_unavailable, req.version(), refusal, false);
       ws_place place(state_, peer_);
       state_->pool.leave_http(std::exchange(id_, 0));  // never counts against HTTP capacity again
-      stream_.expires_never();
-      std::make_shared<websocket_session>(stream_.release_socket(), state_, std::move(place))->run(parser_->release());
+      beast::get_lowest_layer(stream_).expires_never();
+      std::make_shared<websocket_session<Stream>>(std::move(stream_), state_, std::move(place), identified.who,
+                                                  peer_text_)
+          ->run(parser_->release());
       return;
     }
     if (to_ws) {
@@ -548,14 +770,17 @@ class http_session : public std::enable_shared_from_this<http_session> {
                         "upgrade: expected a WebSocket upgrade request at /ws", req.keep_alive());
     }
 
-    dispatched_reply out = state_->routes.dispatch(std::string(req.method_string()), target, std::move(req.body()));
-    auto res = std::make_shared<http::response<http::string_body>>(static_cast<http::status>(out.reply.status),
-                                                                   req.version());
+    dispatched_reply out = state_->routes.dispatch(method, target, std::move(req.body()), peer_text_, identified.who);
+    const int status = out.reply.status;
+    if (!is_safe_method(req.method()) || status == 401 || status == 403 || status == 429)
+      state_->audit(method, std::string(path), status, identified.who, peer_text_);
+    auto res = std::make_shared<http::response<http::string_body>>(static_cast<http::status>(status), req.version());
     res->set(http::field::server, server_name);
     res->set(http::field::content_type, out.reply.content_type);
     res->set("X-Content-Type-Options", "nosniff");
     if (!out.allow.empty()) res->set(http::field::allow, out.allow);
     if (out.no_cache) res->set(http::field::cache_control, "no-cache");
+    for (const auto& [name, value] : out.reply.headers) res->insert(name, value);
     res->keep_alive(req.keep_alive());
     if (out.head_only) {
       res->content_length(out.reply.body.size());
@@ -570,10 +795,12 @@ class http_session : public std::enable_shared_from_this<http_session> {
     return method == http::verb::get || method == http::verb::head || method == http::verb::options;
   }
 
-  void send_error(http::status status, unsigned version, const std::string& what, bool keep_alive) {
+  void send_error(http::status status, unsigned version, const std::string& what, bool keep_alive,
+                  const header_list& extra = {}) {
     auto res = std::make_shared<http::response<http::string_body>>(status, version);
     res->set(http::field::server, server_name);
     res->set(http::field::content_type, "application/json");
+    for (const auto& [name, value] : extra) res->insert(name, value);
     res->keep_alive(keep_alive);
     res->body() = json_error(what);
     res->prepare_payload();
@@ -584,9 +811,10 @@ class http_session : public std::enable_shared_from_this<http_session> {
     if (id_ != 0 && !state_->pool.mark_busy(id_)) return;  // evicted before it could answer (e.g. a 400)
     state_->count_reply(res->result_int());
     response_ = std::move(res);  // kept alive until the write completes
-    stream_.expires_after(state_->options.request_timeout);
+    beast::get_lowest_layer(stream_).expires_after(state_->options.request_timeout);
     http::async_write(stream_, *response_,
-                      beast::bind_front_handler(&http_session::on_write, shared_from_this(), response_->keep_alive()));
+                      beast::bind_front_handler(&http_session::on_write, this->shared_from_this(),
+                                                response_->keep_alive()));
   }
 
   void on_write(bool keep_alive, error_code ec, std::size_t) {
@@ -597,14 +825,20 @@ class http_session : public std::enable_shared_from_this<http_session> {
   }
 
   void do_close() {
-    error_code ignored;
-    stream_.socket().shutdown(tcp::socket::shutdown_send, ignored);
+    if constexpr (is_tls<Stream>) {
+      beast::get_lowest_layer(stream_).expires_after(state_->options.header_timeout);
+      stream_.async_shutdown([self = this->shared_from_this()](error_code) {});  // then the socket closes
+    } else {
+      error_code ignored;
+      stream_.socket().shutdown(tcp::socket::shutdown_send, ignored);
+    }
   }
 
-  beast::tcp_stream stream_;
+  Stream stream_;
   beast::flat_buffer buffer_;
   std::shared_ptr<shared_state> state_;
   net::ip::address peer_;
+  std::string peer_text_;
   std::uint64_t id_ = 0;  // in connection_pool; 0 = refused, or no longer HTTP (upgraded)
   std::optional<http::request_parser<http::string_body>> parser_;
   std::shared_ptr<http::response<http::string_body>> response_;
@@ -666,12 +900,18 @@ class listener : public std::enable_shared_from_this<listener> {
     error_code peer_ec;
     const tcp::endpoint peer = socket.remote_endpoint(peer_ec);
     if (!peer_ec) {  // else the peer is already gone: the socket closes here
-      auto session = std::make_shared<http_session>(std::move(socket), state_, peer.address());
-      auto admission = state_->pool.admit_http(peer.address(), session);
-      if (auto evicted = admission.evicted.lock()) evicted->evict();
-      session->run(std::move(admission));
+      if (state_->tls) admit<http_session<tls_stream>>(std::move(socket), peer.address());
+      else admit<http_session<plain_stream>>(std::move(socket), peer.address());
     }
     do_accept();
+  }
+
+  template <class Session>
+  void admit(tcp::socket&& socket, const net::ip::address& peer) {
+    auto session = std::make_shared<Session>(std::move(socket), state_, peer);
+    auto admission = state_->pool.admit_http(peer, session);
+    if (auto evicted = admission.evicted.lock()) evicted->evict();
+    session->run(std::move(admission));
   }
 
   net::io_context& ioc_;
@@ -696,6 +936,15 @@ const server_options& checked(const server_options& o) {
   require(o.max_ws_per_address > 0, "max_ws_per_address", std::to_string(o.max_ws_per_address));
   require(o.header_timeout.count() > 0, "header_timeout [ms]", std::to_string(o.header_timeout.count()));
   require(o.request_timeout.count() > 0, "request_timeout [s]", std::to_string(o.request_timeout.count()));
+  require(o.auth.max_failed_logins > 0, "auth.max_failed_logins", std::to_string(o.auth.max_failed_logins));
+  require(o.auth.max_sessions > 0, "auth.max_sessions", std::to_string(o.auth.max_sessions));
+  // Anyone who reaches an open server may start a relay test on the rig: only loopback may be open.
+  if (o.auth.tokens_file.empty() && !is_loopback_address(o.address))
+    throw std::invalid_argument("web server: address: expected a loopback address (127.0.0.1 or ::1) without a "
+                                "tokens file, got '" + o.address + "'");
+  if (o.tls_cert_file.empty() != o.tls_key_file.empty())
+    throw std::invalid_argument(std::string("web server: ") + (o.tls_cert_file.empty() ? "tls_cert_file" : "tls_key_file") +
+                                ": expected a certificate and its key together");
   return o;
 }
 
@@ -704,6 +953,7 @@ const server_options& checked(const server_options& o) {
 struct server::impl {
   explicit impl(server_options o) : state(std::make_shared<shared_state>(checked(o))) {
     state->routes.set_static_dir(state->options.static_dir);
+    state->routes.add_session_routes(state->auth);
   }
   std::shared_ptr<shared_state> state;
   std::unique_ptr<net::io_context> ioc;
@@ -722,10 +972,16 @@ server::server(server_options options) : impl_(std::make_unique<impl>(std::move(
 
 server::~server() { stop(); }
 
-void server::route(std::string method, std::string path, route_handler handler) {
+void server::route(std::string method, std::string path, route_handler handler, std::optional<role> required) {
   std::lock_guard lock(impl_->lifecycle);
   if (impl_->started) throw std::logic_error("web server: route(" + method + " " + path + ") after start()");
-  impl_->state->routes.add(std::move(method), std::move(path), std::move(handler));
+  impl_->state->routes.add(std::move(method), std::move(path), std::move(handler), required);
+}
+
+void server::on_audit(std::function<void(const audit_record&)> sink) {
+  std::lock_guard lock(impl_->lifecycle);
+  if (impl_->started) throw std::logic_error("web server: on_audit() after start()");
+  impl_->state->on_audit = std::move(sink);
 }
 
 void server::on_ws_message(std::function<std::string(const std::string&)> handler) {
@@ -747,6 +1003,7 @@ void server::start() {
   impl_->ioc = std::make_unique<net::io_context>(static_cast<int>(threads));
   impl_->acceptor = std::make_shared<listener>(*impl_->ioc, impl_->state);  // throws naming address:port
   impl_->port = impl_->acceptor->port();
+  impl_->state->port.store(impl_->port);
   impl_->acceptor->run();
   impl_->started = true;
   for (std::size_t i = 0; i < threads; ++i) {

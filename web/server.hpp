@@ -18,7 +18,12 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
+#include <utility>
+#include <vector>
+
+#include "web/auth.hpp"
 
 namespace relayrig::web {
 
@@ -27,15 +32,29 @@ struct http_request {
   std::string path;                         // percent-decoded, without the query, e.g. "/api/runs/17"
   std::map<std::string, std::string> query; // percent-decoded; "a=1&b" → {a:"1", b:""}
   std::string body;
+  std::string client_address = {};          // the peer's IP address
+  caller who = {};                             // who is calling (an admin without a token on an open server)
 };
 
 struct http_reply {
   int status = 200;
   std::string body;
   std::string content_type = "application/json";
+  std::vector<std::pair<std::string, std::string>> headers = {};  // more headers (Set-Cookie, Retry-After, ...)
 };
 
 using route_handler = std::function<http_reply(const http_request&)>;
+
+// One line of the audit log (server::on_audit): who did what, and the answer.
+struct audit_record {
+  std::string utc;             // ISO 8601, when the answer was sent
+  std::string token_id;        // "" when not signed in (or on an open server)
+  role level = role::none;
+  std::string client_address;
+  std::string method;          // "POST", ...; "WS" for a WebSocket's sign-in
+  std::string path;            // without the query
+  int status = 0;              // the HTTP status; a WebSocket's refused sign-in is 401 or 429
+};
 
 // Limits — what clients can hold, and what happens at each limit.
 //
@@ -66,6 +85,14 @@ using route_handler = std::function<http_reply(const http_request&)>;
 // The server binds to loopback by default, where every client is 127.0.0.1: there the
 // per-address limits are the effective ones (16 HTTP connections and 8 WebSocket
 // clients: a browser with a few dashboard tabs).
+//
+// Accounts and roles (docs/web.md, "Accounts and roles"): with auth.tokens_file,
+// every route needs a caller of its role (route()), signed in with
+// "Authorization: Bearer <token>" or the session cookie of POST /api/login; /ws
+// sends nothing until its client has signed in (the cookie on the upgrade, or a
+// first message {"auth": "<token>"}). Without it the server is open, and may only
+// bind a loopback address. Every request's Host must be in allowed_hosts (DNS
+// rebinding), else 421. With tls_cert_file and tls_key_file every connection is TLS.
 struct server_options {
   std::string address = "127.0.0.1";
   unsigned short port = 8080;                    // 0 = pick a free port (tests)
@@ -85,14 +112,24 @@ struct server_options {
   std::chrono::seconds ws_idle_timeout{60};      // nothing (not even a pong) from a client for this long → close
   bool same_origin_only = true;                  // refuse (403) a browser's cross-site POST/PUT/DELETE or /ws
                                                  // upgrade: its Origin header must name this Host
+  auth_options auth = {};                        // tokens file ("" = open), sessions, failed-login limit
+  std::vector<std::string> allowed_hosts = {};   // Host names accepted ("name" or "name:port"); empty = the
+                                                 // bound address, localhost and 127.0.0.1; beyond → 421
+  std::string tls_cert_file = {};                // PEM certificate chain; with tls_key_file: TLS only
+  std::string tls_key_file = {};                 // PEM private key
 };
+
+// True for 127.0.0.0/8 and ::1: the addresses an open server may bind.
+bool is_loopback_address(const std::string& address);
 
 // Builds {"error":"<what>"} with `what` escaped as a JSON string.
 std::string json_error(const std::string& what);
 
 class server {
  public:
-  // Throws std::invalid_argument naming the option for a limit or timeout of 0.
+  // Throws std::invalid_argument naming the option for a limit or timeout of 0, an
+  // address beyond loopback without a tokens file, a bad tokens file, or a TLS
+  // certificate or key that cannot be loaded.
   explicit server(server_options options);
   ~server();  // stop()s
   server(const server&) = delete;
@@ -101,7 +138,16 @@ class server {
   // Exact path, or every path below it if `path` ends with '/' (the longest
   // matching prefix wins; exact routes win over prefixes). Call before start().
   // A path that matches a route of another method gives 405 with an Allow header.
-  void route(std::string method, std::string path, route_handler handler);
+  // `required`: the role a caller needs (role::none: anyone); by default viewer for
+  // GET and HEAD, operator for every other method. A caller not signed in gets 401,
+  // one of a lower role 403. The server's own routes are POST /api/login,
+  // POST /api/logout and GET /api/session (open).
+  void route(std::string method, std::string path, route_handler handler, std::optional<role> required = {});
+
+  // Called for every request that is not a GET or HEAD, and for every request
+  // refused for its caller or Host (401, 403, 421, 429), with the answer's status;
+  // and for each refused WebSocket sign-in. Never with a token. Call before start().
+  void on_audit(std::function<void(const audit_record&)> sink);
 
   // Called for each incoming text frame that is a JSON object whose "type" is not
   // "ping" (the server answers {"type":"ping"} with {"type":"pong"} itself). The

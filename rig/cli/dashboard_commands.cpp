@@ -5,11 +5,14 @@
 #include <thread>
 
 #include "bus/contract.hpp"
+#include "cli/entry.hpp"
 #include "dashboard/backend.hpp"
 #include "rig/campaign.hpp"
 #include "rig/child_process.hpp"
 #include "rig/cli/commands.hpp"
 #include "store/run_store.hpp"
+#include "web/server.hpp"
+#include "web/tokens.hpp"
 
 namespace relayrig::rig::cli {
 namespace {
@@ -20,14 +23,60 @@ struct server_flags {
   std::string address = "127.0.0.1";
   unsigned short port = 8080;
   std::string static_dir;
+  std::string tokens_file;
+  std::vector<std::string> allowed_hosts;
+  std::string tls_cert, tls_key;
+
+  // The back end's options, after the checks that name a flag (exit 2).
+  dashboard::backend_options backend() const {
+    if (tokens_file.empty() && !web::is_loopback_address(address))
+      throw relayrig::cli::usage_error(
+          "--address", "expected a loopback address (127.0.0.1, ::1) without --tokens FILE, got '" + address +
+                           "': beyond loopback anyone who reaches the port could start a relay test (rig token add "
+                           "makes tokens; docs/deploy.md)");
+    if (!tokens_file.empty()) {
+      try {
+        web::read_tokens_file(tokens_file);
+      } catch (const std::invalid_argument& e) {
+        throw relayrig::cli::usage_error("--tokens", std::string("expected a tokens file of rig token add: ") + e.what());
+      }
+    }
+    if (tls_cert.empty() != tls_key.empty())
+      throw relayrig::cli::usage_error(tls_cert.empty() ? "--tls-cert" : "--tls-key",
+                                       "expected --tls-cert and --tls-key together");
+    dashboard::backend_options o;
+    o.lcm_url = lcm_url;
+    o.address = address;
+    o.port = port;
+    o.static_dir = static_dir;
+    o.auth.tokens_file = tokens_file;
+    o.allowed_hosts = allowed_hosts;
+    o.tls_cert_file = tls_cert;
+    o.tls_key_file = tls_key;
+    return o;
+  }
+  std::string url(unsigned short bound) const {
+    const std::string host = address.find(':') != std::string::npos ? "[" + address + "]" : address;
+    return (tls_cert.empty() ? "http://" : "https://") + host + ":" + std::to_string(bound);
+  }
+  std::string access() const {
+    return tokens_file.empty() ? "open (loopback, no tokens)" : "tokens of " + tokens_file;
+  }
 };
 
 void add_server_flags(CLI::App* cmd, server_flags& f) {
   cmd->add_option("--lcm-url", f.lcm_url, "LCM provider URL")->capture_default_str();
   cmd->add_option("--store", f.store_path, "SQLite file of the runs")->capture_default_str();
-  cmd->add_option("--address", f.address, "address the dashboard listens on")->capture_default_str();
+  cmd->add_option("--address", f.address, "address the dashboard listens on (beyond loopback: --tokens)")
+      ->capture_default_str();
   cmd->add_option("--port", f.port, "dashboard port (0 = any free port)")->capture_default_str();
   cmd->add_option("--static-dir", f.static_dir, "dashboard files (default: the ones staged in the build tree)");
+  cmd->add_option("--tokens", f.tokens_file, "tokens file of rig token add: every request signs in with a role");
+  cmd->add_option("--allowed-host", f.allowed_hosts,
+                  "a Host name (or name:port) the dashboard answers to, repeatable (default: the address, "
+                  "localhost, 127.0.0.1)");
+  cmd->add_option("--tls-cert", f.tls_cert, "PEM certificate chain: serve HTTPS and WSS only");
+  cmd->add_option("--tls-key", f.tls_key, "PEM private key of --tls-cert");
 }
 
 void wait_until_stopped(const std::atomic<bool>& stop, std::chrono::milliseconds d) {
@@ -43,11 +92,12 @@ void add_dashboard_commands(CLI::App& app, const std::atomic<bool>& stop) {
   auto* serve = app.add_subcommand("serve", "Serve the dashboard for the rigs on the bus (Ctrl-C stops)");
   add_server_flags(serve, *serve_flags);
   serve->callback([serve_flags, &stop] {
+    const dashboard::backend_options options = serve_flags->backend();
     store::run_store store(serve_flags->store_path);
-    dashboard::backend board({serve_flags->lcm_url, serve_flags->address, serve_flags->port, serve_flags->static_dir}, store);
+    dashboard::backend board(options, store);
     board.start();
-    std::fprintf(stderr, "rig serve: dashboard on http://%s:%u, bus %s, runs in %s\n", serve_flags->address.c_str(),
-                 board.port(), serve_flags->lcm_url.c_str(), serve_flags->store_path.c_str());
+    std::fprintf(stderr, "rig serve: dashboard on %s, %s, bus %s, runs in %s\n", serve_flags->url(board.port()).c_str(),
+                 serve_flags->access().c_str(), serve_flags->lcm_url.c_str(), serve_flags->store_path.c_str());
     while (!stop.load()) std::this_thread::sleep_for(std::chrono::milliseconds(100));
     board.stop();
   });
@@ -67,13 +117,13 @@ void add_dashboard_commands(CLI::App& app, const std::atomic<bool>& stop) {
     if (!bus::valid_rig_id(*rig_id)) throw CLI::ValidationError("--rig-id", "expected 1-32 characters of [A-Za-z0-9_-]");
     const auto started = std::chrono::steady_clock::now();
     const std::string bin = executable_dir();
+    const dashboard::backend_options options = f->backend();
     store::run_store store(f->store_path);
-    dashboard::backend board({f->lcm_url, f->address, f->port, f->static_dir}, store);
+    dashboard::backend board(options, store);
     board.start();
-    std::fprintf(stderr,
-                 "rig demo: dashboard on http://%s:%u — rig '%s' (%s) on %s; runs kept in %s; Ctrl-C stops\n",
-                 f->address.c_str(), board.port(), rig_id->c_str(), preset->c_str(), f->lcm_url.c_str(),
-                 f->store_path.c_str());
+    std::fprintf(stderr, "rig demo: dashboard on %s (%s) — rig '%s' (%s) on %s; runs kept in %s; Ctrl-C stops\n",
+                 f->url(board.port()).c_str(), f->access().c_str(), rig_id->c_str(), preset->c_str(),
+                 f->lcm_url.c_str(), f->store_path.c_str());
     child_process plant({bin + "/plantsim", "run", "--preset", *preset, "--rig-id", *rig_id, "--mode", "lockstep",
                          "--lcm-url", f->lcm_url});
     child_process ctrl({bin + "/rig", "ctrl", "--rig-id", *rig_id, "--lcm-url", f->lcm_url});
@@ -83,8 +133,15 @@ void add_dashboard_commands(CLI::App& app, const std::atomic<bool>& stop) {
     req.phase_margins_deg = {60.0, 45.0, 30.0};
     for (int n = 0; !stop.load() && (*campaigns == 0 || n < *campaigns); ++n) {
       if (!plant.running() || !ctrl.running()) throw std::runtime_error("rig demo: a rig process exited; see its messages above");
-      // A browser may have started one through the dashboard: wait for it.
-      while (!stop.load() && board.campaign_running(*rig_id)) wait_until_stopped(stop, std::chrono::milliseconds(200));
+      // A browser may have started one through the dashboard: wait for it. After an
+      // emergency stop the demo starts nothing until a user's campaign releases the rig.
+      bool told = false;
+      while (!stop.load() && (board.campaign_running(*rig_id) || board.emergency_stopped(*rig_id))) {
+        if (!told && board.emergency_stopped(*rig_id))
+          std::fprintf(stderr, "rig demo: emergency stop: the demo's campaigns wait for one started from the page\n");
+        told = told || board.emergency_stopped(*rig_id);
+        wait_until_stopped(stop, std::chrono::milliseconds(200));
+      }
       try {
         const std::string id = board.start_campaign(req);
         std::fprintf(stderr, "rig demo: campaign %s started\n", id.c_str());

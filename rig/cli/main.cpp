@@ -5,6 +5,7 @@
 //   rig demo   plant simulator + controller + tuning campaigns + dashboard
 //   rig runs   the runs kept in a store, with their status
 //   rig bridge a board on a serial line relayed to the bus
+//   rig token  the dashboard's access tokens (add, list, revoke)
 // Signal handling belongs to the executable, not to the libraries: SIGINT and
 // SIGTERM only raise the stop flag that every command polls. Parsing, exit codes
 // and the error line are the shared entry's (cli/entry.hpp).
@@ -32,5 +33,6 @@ int main(int argc, char** argv) {
   cli::add_dashboard_commands(app, g_stop);
   cli::add_runs_command(app);
   cli::add_bridge_command(app, g_stop);
+  cli::add_token_command(app);
   return relayrig::cli::run(app, argc, argv);
 }

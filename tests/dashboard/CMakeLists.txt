@@ -15,3 +15,24 @@ target_compile_definitions(test_web_contract_over_bus PRIVATE RELAYRIG_WEB_DOC="
                                                               RELAYRIG_RIG="$<TARGET_FILE:rig>")
 add_dependencies(test_web_contract_over_bus plantsim rig)
 gtest_discover_tests(test_web_contract_over_bus PROPERTIES TIMEOUT 90)
+
+# Accounts and roles: every route of the back end x every kind of caller, the
+# WebSocket's sign-in, bad input (the back end's bus listener on udpm: ./rig.sh
+# test runs it in a private network namespace).
+add_executable(test_auth_matrix test_auth_matrix.cpp)
+target_link_libraries(test_auth_matrix PRIVATE relayrig_dashboard relayrig_web GTest::gtest_main)
+target_include_directories(test_auth_matrix PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+target_compile_definitions(test_auth_matrix PRIVATE RELAYRIG_WEB_DOC="${CMAKE_SOURCE_DIR}/docs/web.md")
+gtest_discover_tests(test_auth_matrix PROPERTIES TIMEOUT 60)
+
+# rig token and rig serve --tokens as processes; the emergency stop during a relay
+# test with plantsim, rig ctrl and rig serve over udpm (about 5 s: the stop's
+# figures are printed and kept as test properties).
+foreach(name test_serve_auth test_emergency_stop)
+  add_executable(${name} ${name}.cpp)
+  target_link_libraries(${name} PRIVATE relayrig_bus relayrig_web nlohmann_json::nlohmann_json GTest::gtest_main)
+  target_include_directories(${name} PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+  target_compile_definitions(${name} PRIVATE RELAYRIG_PLANTSIM="$<TARGET_FILE:plantsim>" RELAYRIG_RIG="$<TARGET_FILE:rig>")
+  add_dependencies(${name} plantsim rig)
+  gtest_discover_tests(${name} PROPERTIES TIMEOUT 90)
+endforeach()

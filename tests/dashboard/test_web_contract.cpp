@@ -104,7 +104,8 @@ TEST(WebContract, TheDocumentsTablesAreWellFormed) {
   const auto& c = contract();
   for (const char* shape : {"rest/health", "rest/error", "rest/rigs", "rest/runs", "rest/run", "rest/campaign_accepted",
                             "ws/hello", "ws/rigs", "ws/status", "ws/scope", "ws/event", "ws/pong", "ws/error", "rig",
-                            "run", "point", "design", "nyquist_point", "step_figures"})
+                            "run", "point", "design", "nyquist_point", "step_figures", "rest/session", "rest/disarm",
+                            "rest/audit", "audit_entry", "ws/auth"})
     EXPECT_TRUE(c.shapes.count(shape)) << shape;
   EXPECT_EQ(joined(c.doc_problems()), "");
 }
@@ -231,6 +232,8 @@ TEST(WebContract, EveryRestReplyOfTheProducerConforms) {
   EXPECT_CONFORMS(frames::health("relayrig 0.1.0", 1), "rest/health");
   EXPECT_CONFORMS(frames::rigs_reply({{"bench-1", "ctrl", 1, true, "hil-01", 4215, "disabled", 0.2, {}}}), "rest/rigs");
   EXPECT_CONFORMS(frames::campaign_accepted("c-1a2b", "bench-1"), "rest/campaign_accepted");
+  EXPECT_CONFORMS(frames::disarm_reply({"bench-1", 77, true, 123456, "c-1a2b", true}), "rest/disarm");
+  EXPECT_CONFORMS(frames::disarm_reply({"bench-1", 78, false, std::nullopt, "", false}), "rest/disarm");
   EXPECT_CONFORMS(json::parse(web::json_error("limit: expected an integer in [1, 1000], got '0'")), "rest/error");
 
   // Through a real store: a running run without points, a finished one with an
@@ -247,6 +250,13 @@ TEST(WebContract, EveryRestReplyOfTheProducerConforms) {
   const auto failed = store.begin_run({"c-3", "bench-1", "speed", "ema-pmsm-10pp", request});
   store.finish_run(failed, "failed", {{"status", "failed"}, {"error", "plant: no answer"}, {"truth_nyquist", nullptr}});
   EXPECT_CONFORMS(frames::runs_reply(store.list_runs()), "rest/runs");
+  store.add_audit({"2025-01-01T00:00:00Z", "t-1a2b3c4d", "viewer", "127.0.0.1", "POST", "/api/rigs/bench-1/disarm", 200});
+  store.add_audit({"2025-01-01T00:00:01Z", "", "none", "10.0.0.9", "WS", "/ws", 401});
+  const json audit = frames::audit_reply(store.list_audit());
+  EXPECT_CONFORMS(audit, "rest/audit");
+  ASSERT_EQ(audit["audit"].size(), 2u);
+  EXPECT_TRUE(audit["audit"][0]["token_id"].is_null());  // newest first
+  EXPECT_EQ(audit["audit"][1]["token_id"], "t-1a2b3c4d");
   for (const auto id : {running, finished, failed}) EXPECT_CONFORMS(frames::run_reply(*store.run_details(id)), "rest/run");
 }
 

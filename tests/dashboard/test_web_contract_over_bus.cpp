@@ -21,6 +21,13 @@ using json = nlohmann::json;
 using namespace std::chrono_literals;
 using test::web_contract;
 
+backend_options loopback_options(const std::string& lcm_url) {
+  backend_options o;
+  o.lcm_url = lcm_url;
+  o.port = 0;
+  return o;
+}
+
 class RunningBackEnd : public ::testing::Test {
  protected:
   const web_contract contract = web_contract::parse_file(RELAYRIG_WEB_DOC);
@@ -30,7 +37,7 @@ class RunningBackEnd : public ::testing::Test {
                                           "--mode", "lockstep", "--lcm-url", url}};
   relayrig::testing::child_process ctrl{{RELAYRIG_RIG, "ctrl", "--rig-id", rig, "--lcm-url", url}};
   store::run_store store{":memory:"};
-  backend board{{url, "127.0.0.1", 0, ""}, store};
+  backend board{loopback_options(url), store};
 
   // Problems of a reply or frame against its table, at most a few per shape reported.
   std::map<std::string, int> checked;

@@ -304,6 +304,13 @@ int main(int argc, char** argv) {
             .dump());
     return http_reply{202, frames::campaign_accepted(id, rig).dump()};
   });
+  // The emergency stop, as the back end answers it when the controller acknowledged it.
+  server.route("POST", "/api/rigs/", [&](const http_request& r) {
+    const std::string rest = r.path.substr(std::string("/api/rigs/").size());
+    const std::string rig = rest.substr(0, rest.find('/'));
+    if (rest != rig + "/disarm") return http_reply{404, relayrig::web::json_error("path: expected POST /api/rigs/<rig_id>/disarm")};
+    return http_reply{200, frames::disarm_reply({rig, 1, true, 4242, "", true}).dump()};
+  }, relayrig::web::role::viewer);
   server.on_ws_connect([&] { return frames::hello(version).dump(); });
 
   try {

@@ -103,6 +103,7 @@ class tcp_client {
     return out;
   }
   std::string& buffer() { return buffer_; }
+  int fd() const { return fd_; }
 
  private:
   int fd_ = -1;

@@ -145,7 +145,7 @@ TEST_F(http_server_test, BodyOverTheLimitIs413WithJsonError) {
 
 TEST_F(http_server_test, ExpectContinueIsAnsweredBeforeTheBodyIsSent) {
   test::tcp_client client(port_);
-  client.send_all("POST /api/echo HTTP/1.1\r\nHost: x\r\nExpect: 100-continue\r\nContent-Length: 4\r\n\r\n");
+  client.send_all("POST /api/echo HTTP/1.1\r\nHost: 127.0.0.1\r\nExpect: 100-continue\r\nContent-Length: 4\r\n\r\n");
   ASSERT_TRUE(client.fill_until("\r\n\r\n", std::chrono::milliseconds(2000)));
   EXPECT_EQ(client.buffer().rfind("HTTP/1.1 100 Continue", 0), 0u) << client.buffer();
   client.take(client.buffer().find("\r\n\r\n") + 4);
@@ -157,7 +157,7 @@ TEST_F(http_server_test, ExpectContinueIsAnsweredBeforeTheBodyIsSent) {
 
 TEST_F(http_server_test, DeclaredBodyOverTheLimitIs413BeforeTheBodyIsSent) {
   test::tcp_client client(port_);
-  client.send_all("POST /api/echo HTTP/1.1\r\nHost: x\r\nExpect: 100-continue\r\nContent-Length: 999999\r\n\r\n");
+  client.send_all("POST /api/echo HTTP/1.1\r\nHost: 127.0.0.1\r\nExpect: 100-continue\r\nContent-Length: 999999\r\n\r\n");
   const auto r = test::read_response(client);
   EXPECT_EQ(r.status, 413);
   EXPECT_NE(json::parse(r.body)["error"].get<std::string>().find("1024 bytes"), std::string::npos);
@@ -209,7 +209,7 @@ TEST_F(http_server_test, StaticFilesAreServedWithTheirMimeTypes) {
 
 TEST_F(http_server_test, HeadOfAStaticFileSendsItsLengthWithoutTheBody) {
   test::tcp_client client(port_);
-  client.send_all("HEAD /app.js HTTP/1.1\r\nHost: x\r\n\r\nGET /api/runs/7 HTTP/1.1\r\nHost: x\r\n\r\n");
+  client.send_all("HEAD /app.js HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\nGET /api/runs/7 HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n");
   ASSERT_TRUE(client.fill_until("\r\n\r\n", std::chrono::milliseconds(5000)));
   const std::size_t end = client.buffer().find("\r\n\r\n");
   const std::string head = client.take(end + 4);

@@ -67,7 +67,7 @@ std::unique_ptr<tcp_client> half_open(unsigned short port) {
 // The 100 Continue shows that the server has read the header.
 std::unique_ptr<tcp_client> busy(unsigned short port) {
   auto client = std::make_unique<tcp_client>(port);
-  client->send_all("POST /x HTTP/1.1\r\nHost: x\r\nExpect: 100-continue\r\nContent-Length: 2\r\n\r\n");
+  client->send_all("POST /x HTTP/1.1\r\nHost: 127.0.0.1\r\nExpect: 100-continue\r\nContent-Length: 2\r\n\r\n");
   EXPECT_TRUE(client->fill_until("\r\n\r\n", 5000ms));
   EXPECT_EQ(client->buffer().rfind("HTTP/1.1 100", 0), 0u) << client->buffer();
   client->take(client->buffer().find("\r\n\r\n") + 4);
@@ -158,7 +158,7 @@ TEST(server_limits, IdleKeepAliveConnectionIsClosedAfterTheHeaderTimeoutAndNotCo
   o.header_timeout = 300ms;
   auto s = start_server(o);
   tcp_client client(s->port());
-  client.send_all("GET /x HTTP/1.1\r\nHost: x\r\n\r\n");
+  client.send_all("GET /x HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n");
   EXPECT_EQ(test::read_response(client).status, 200);
   EXPECT_TRUE(client.closed_within(5000ms));  // not the 30 s request timeout
   EXPECT_EQ(s->stats().http_header_timeouts, 0u);
@@ -201,7 +201,7 @@ TEST(server_limits, FullPoolOfWaitingConnectionsMakesRoomByClosingTheOldest) {
 TEST(server_limits, IdleKeepAliveConnectionMakesRoomForANewOne) {
   auto s = start_server(pool_limits(1, 1));
   tcp_client idle(s->port());
-  idle.send_all("GET /x HTTP/1.1\r\nHost: x\r\n\r\n");
+  idle.send_all("GET /x HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n");
   EXPECT_EQ(test::read_response(idle).status, 200);
   ASSERT_TRUE(eventually([&] { return s->stats().http_in_flight == 0; }));  // it waits for its next request
   EXPECT_EQ(http_exchange(s->port(), "GET", "/x").status, 200);
@@ -250,7 +250,7 @@ TEST(server_limits, WebSocketClientsBeyondThePerAddressLimitGet503AndHttpIsStill
     EXPECT_TRUE(clients.back()->upgraded()) << clients.back()->handshake();
   }
   tcp_client refused(s->port());
-  refused.send_all("GET /ws HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+  refused.send_all("GET /ws HTTP/1.1\r\nHost: 127.0.0.1\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
                    "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n");
   const auto r = test::read_response(refused);
   EXPECT_EQ(r.status, 503);

@@ -239,7 +239,7 @@ TEST_F(websocket_test, UpgradeFromAnotherSiteIsRefused) {
 TEST_F(websocket_test, UpgradeElsewhereThanWsIs404) {
   start();
   test::tcp_client client(server_->port());
-  client.send_all("GET /other HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+  client.send_all("GET /other HTTP/1.1\r\nHost: 127.0.0.1\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
                   "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n");
   EXPECT_EQ(test::read_response(client).status, 404);
 }

@@ -559,6 +559,54 @@
   // Keeps proxies and the server's idle timeout from closing a quiet connection.
   setInterval(() => { if (socket && socket.readyState === WebSocket.OPEN) socket.send('{"type":"ping"}'); }, 20000);
 
+  // ---------------------------------------------------------------- accounts, emergency stop
+  // docs/web.md, "Accounts and roles": a server started with --tokens answers only
+  // a signed-in page; the session is an HttpOnly cookie the page never sees.
+  function showSession(session) {
+    const signedIn = session.auth === 'tokens' && session.signed_in;
+    $('session-state').textContent = session.auth === 'open' ? 'open (loopback)'
+      : signedIn ? `${session.role} ${session.token_id}` : 'not signed in';
+    $('sign-out').hidden = !signedIn;
+  }
+  async function signIn(event) {
+    event.preventDefault();
+    const message = $('sign-in-message');
+    const response = await fetch('/api/login', {
+      method: 'POST', headers: { 'Content-Type': 'application/json' },
+      body: JSON.stringify({ token: $('sign-in-token').value.trim() }),
+    });
+    const body = await response.json().catch(() => ({}));
+    if (!response.ok) { message.textContent = fromServer('rest/error', body).error || `HTTP ${response.status}`; return; }
+    $('sign-in-token').value = '';
+    $('sign-in').hidden = true;
+    showSession(fromServer('rest/session', body));
+    start();
+  }
+  async function signOut() {
+    await fetch('/api/logout', { method: 'POST' });
+    location.reload();
+  }
+  async function emergencyStop() {
+    const box = $('estop-result');
+    const ids = [...new Set(state.rigs.map((r) => r.rig_id))];
+    if (ids.length === 0 && $('campaign-rig').value) ids.push($('campaign-rig').value);
+    box.hidden = false;
+    box.className = 'status-strip fault';
+    if (ids.length === 0) { box.textContent = 'Emergency stop: no rig heard on the bus'; return; }
+    const lines = await Promise.all(ids.map(async (id) => {
+      try {
+        const response = await fetch(`/api/rigs/${encodeURIComponent(id)}/disarm`, { method: 'POST' });
+        const body = await response.json().catch(() => ({}));
+        if (!response.ok) return `${id}: ${fromServer('rest/error', body).error || `HTTP ${response.status}`}`;
+        const d = fromServer('rest/disarm', body);
+        const ended = d.campaign_id ? `, campaign ${d.campaign_id} ended` : '';
+        return d.acknowledged ? `${id}: controller disarmed from step ${d.effective_step}${ended}`
+          : `${id}: MODE_DISABLED sent, not acknowledged yet${ended}`;
+      } catch (e) { return `${id}: ${e.message}`; }
+    }));
+    box.textContent = `Emergency stop — ${lines.join('; ')}`;
+  }
+
   // ---------------------------------------------------------------- start
   function redrawAll() {
     if (state.scopePlot) state.scopePlot.setSize({ width: widthOf($('scope-plot')), height: 260 });
@@ -579,6 +627,24 @@
     updateGridHint();
     let resizeTimer = null;
     window.addEventListener('resize', () => { clearTimeout(resizeTimer); resizeTimer = setTimeout(redrawAll, 150); });
+    $('estop').addEventListener('click', emergencyStop);
+    $('sign-in').addEventListener('submit', signIn);
+    $('sign-out').addEventListener('click', signOut);
+    let session;
+    try {
+      session = await getJson('/api/session', 'rest/session');
+    } catch (e) {
+      showFatal(`The server did not answer as expected: ${e.message}`);
+      return;
+    }
+    showSession(session);
+    if (session.auth === 'tokens' && !session.signed_in) {
+      $('sign-in').hidden = false;
+      return;
+    }
+    start();
+  }
+  async function start() {
     connect();
     try {
       const health = await getJson('/api/health', 'rest/health');
