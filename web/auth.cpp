@@ -3,9 +3,9 @@
 #include <arpa/inet.h>
 
 #include <algorithm>
-#include <ctime>
 
 #include "web/server.hpp"
+#include "web/utc.hpp"
 
 namespace relayrig::web {
 namespace {
@@ -35,15 +35,6 @@ std::pair<std::string, std::string> split_host(std::string_view host) {
   }
   if (colon == std::string_view::npos) return {lower(host), ""};
   return {lower(host.substr(0, colon)), std::string(host.substr(colon + 1))};
-}
-
-std::string utc_of(std::chrono::system_clock::time_point t) {
-  const std::time_t s = std::chrono::system_clock::to_time_t(t);
-  std::tm tm{};
-  gmtime_r(&s, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
 }
 
 constexpr std::size_t kMaxTrackedAddresses = 4096;  // failed-login history kept for at most this many clients
@@ -189,7 +180,7 @@ std::string authenticator::cleared_cookie() const {
 std::string authenticator::session_expiry_utc(const std::string& session_id) {
   std::lock_guard lock(mutex_);
   const auto it = sessions_.find(session_id);
-  return it == sessions_.end() ? "" : utc_of(it->second.expires_wall);
+  return it == sessions_.end() ? "" : utc_text(it->second.expires_wall);
 }
 
 bool host_allowed(std::string_view host_header, const std::vector<std::string>& allowed, unsigned short bound_port) {

@@ -21,7 +21,6 @@
 #include <deque>
 #include <map>
 #include <mutex>
-#include <ctime>
 #include <optional>
 #include <shared_mutex>
 #include <stdexcept>
@@ -46,6 +45,7 @@
 #include <nlohmann/json.hpp>
 
 #include "web/dispatch.hpp"
+#include "web/utc.hpp"
 
 namespace relayrig::web {
 namespace {
@@ -82,14 +82,6 @@ class ws_subscriber {
   virtual void close() = 0;                                         // any thread: 1001 after what is queued
 };
 
-std::string utc_now() {
-  const std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
-}
 
 // The admission rule of server.hpp ("Limits") and the connections it counts. The
 // HTTP pool is at most max_http_connections entries, so the linear scans below
@@ -259,7 +251,7 @@ class shared_state {
   void audit(std::string method, std::string path, int status, const caller& who, const std::string& peer) {
     if (!on_audit) return;
     try {
-      on_audit({utc_now(), who.token_id, who.level, peer, std::move(method), std::move(path), status});
+      on_audit({utc_text(), who.token_id, who.level, peer, std::move(method), std::move(path), status});
     } catch (const std::exception&) {
       // A full disk must not take the answer with it; the sink reports its own failures.
     }
@@ -939,7 +931,10 @@ const server_options& checked(const server_options& o) {
   require(o.auth.max_failed_logins > 0, "auth.max_failed_logins", std::to_string(o.auth.max_failed_logins));
   require(o.auth.max_sessions > 0, "auth.max_sessions", std::to_string(o.auth.max_sessions));
   // Anyone who reaches an open server may start a relay test on the rig: only loopback may be open.
-  if (o.auth.tokens_file.empty() && !is_loopback_address(o.address))
+  // (What is no IP address at all, start() refuses naming address:port.)
+  error_code not_ip;
+  net::ip::make_address(o.address, not_ip);
+  if (o.auth.tokens_file.empty() && !not_ip && !is_loopback_address(o.address))
     throw std::invalid_argument("web server: address: expected a loopback address (127.0.0.1 or ::1) without a "
                                 "tokens file, got '" + o.address + "'");
   if (o.tls_cert_file.empty() != o.tls_key_file.empty())

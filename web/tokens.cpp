@@ -17,6 +17,8 @@
 #include <openssl/evp.h>
 #include <openssl/rand.h>
 
+#include "web/utc.hpp"
+
 namespace relayrig::web {
 namespace {
 
@@ -25,15 +27,6 @@ constexpr const char* kFormat = "relayrig-tokens 1";
 
 std::invalid_argument file_error(const std::string& path, const std::string& what) {
   return std::invalid_argument("tokens file '" + path + "': " + what);
-}
-
-std::string utc_now() {
-  const std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
 }
 
 std::string hex(const unsigned char* bytes, std::size_t n) {
@@ -161,6 +154,15 @@ bool file_exists(const std::string& path) {
 
 }  // namespace
 
+std::string utc_text(std::chrono::system_clock::time_point t) {
+  const std::time_t s = std::chrono::system_clock::to_time_t(t);
+  std::tm tm{};
+  gmtime_r(&s, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
 const char* role_name(role r) {
   switch (r) {
     case role::none: return "none";
@@ -219,7 +221,7 @@ added_token add_token(const std::string& path, role level) {
     for (const auto& r : records) unique = unique && r.id != out.id;
   }
   out.token = random_base64url(32);
-  records.push_back({out.id, level, utc_now(), sha256_hex(out.token), ""});
+  records.push_back({out.id, level, utc_text(), sha256_hex(out.token), ""});
   write_private_file(path, serialise(records));
   return out;
 }
@@ -231,7 +233,7 @@ bool revoke_token(const std::string& path, const std::string& id) {
   for (auto& r : records) {
     if (r.id != id) continue;
     found = true;
-    if (r.revoked_utc.empty()) r.revoked_utc = utc_now();
+    if (r.revoked_utc.empty()) r.revoked_utc = utc_text();
   }
   if (found) write_private_file(path, serialise(records));
   return found;
