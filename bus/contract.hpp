@@ -8,7 +8,10 @@
 namespace relayrig::bus {
 
 // Bumped on any change of a type, a channel or a rule of docs/lcm-contract.md.
-inline constexpr std::int32_t kContractVersion = 2;  // 2: ctrl_command_t.lease_s, the lease rule
+// 2: ctrl_command_t.lease_s, the lease rule.
+// 3: scenario faults (scenario_t.faults, scenario_fault_t, plant_status_t's scenario_refusal and fault
+//    record); plant_status_t.realtime_verdict, judged_periods, realtime_violations (the realtime verdict).
+inline constexpr std::int32_t kContractVersion = 3;
 
 // UDP multicast on the host only: ttl=0 keeps every datagram on this machine.
 // recv_buf_size asks the kernel for a 2 MiB socket receive buffer (Linux grants
@@ -49,6 +52,16 @@ inline constexpr std::string_view kHeartbeat = "HEARTBEAT";          // heartbea
 // A rig id is 1-32 characters of [A-Za-z0-9_-], so that it is safe inside a
 // channel name (LCM channels are at most 63 characters) and a URL path.
 bool valid_rig_id(std::string_view rig_id);
+
+// What a bad rig id is told: "expected 1-32 characters of [A-Za-z0-9_-], got '<id>'".
+// Inline, so that the firmware link's host side (no liblcm) words it the same way.
+inline std::string rig_id_expectation(std::string_view rig_id) {
+  return "expected 1-32 characters of [A-Za-z0-9_-], got '" + std::string(rig_id) + "'";
+}
+
+// The regular expression of channel `name` on every rig ("RIG\\.[A-Za-z0-9_-]+\\.<name>"),
+// for subscribe_matching.
+std::string any_rig_channel(std::string_view name);
 
 // "RIG.<rig_id>.<name>"; throws std::invalid_argument naming the rig id if invalid.
 std::string channel(std::string_view rig_id, std::string_view name);

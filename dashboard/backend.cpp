@@ -4,9 +4,12 @@
 #include <cstdio>
 #include <random>
 
+#include <spdlog/spdlog.h>
+
 #include "bus/contract.hpp"
 #include "bus/heartbeat.hpp"
 #include "bus/lcm_bus.hpp"
+#include "realtime/clock.hpp"
 #include "relayrig/ctrl_ack_t.hpp"
 #include "relayrig/ctrl_command_t.hpp"
 #include "relayrig/ground_truth_t.hpp"
@@ -23,11 +26,11 @@ namespace {
 
 using json = nlohmann::json;
 using namespace std::chrono;
+namespace ch = bus::channel_name;
+std::string every_rig(std::string_view name) { return bus::any_rig_channel(name); }
 
 web::http_reply reply(int status, const json& body) { return {status, body.dump(), "application/json"}; }
 web::http_reply error_reply(int status, const std::string& what) { return {status, web::json_error(what), "application/json"}; }
-
-std::int64_t wall_utime() { return duration_cast<microseconds>(system_clock::now().time_since_epoch()).count(); }
 
 constexpr const char* kVersion = "relayrig 0.1.0";
 
@@ -65,7 +68,7 @@ backend::backend(backend_options options, store::run_store& store) : options_(st
     try {
       store_.add_audit({a.utc, a.token_id, web::role_name(a.level), a.client_address, a.method, a.path, a.status});
     } catch (const std::exception& e) {
-      std::fprintf(stderr, "rig: audit log: %s\n", e.what());
+      spdlog::error("audit log: {}", e.what());
     }
   });
   server_->route("GET", "/api/health", [](const web::http_request&) {
@@ -177,8 +180,10 @@ std::string backend::start_campaign(const rig::campaign_request& request, bool b
     rig::campaign_observer obs;  // events and scope reach the browsers through the bus listener
     obs.stop_reason = [control] { return control->emergency.load() ? std::string("emergency stop") : std::string(); };
     const auto out = rig::run_campaign(request, options_.lcm_url, &store_, obs, control->stop, id);
-    std::fprintf(stderr, "rig: campaign %s on %s %s%s%s\n", id.c_str(), request.rig_id.c_str(), out.status.c_str(),
-                 out.error.empty() ? "" : ": ", out.error.c_str());
+    if (out.error.empty())
+      spdlog::info("campaign {} on {} {}", id, request.rig_id, out.status);
+    else
+      spdlog::warn("campaign {} on {} {}: {}", id, request.rig_id, out.status, out.error);
     std::lock_guard l(mutex_);
     running_[request.rig_id] = false;
     if (controls_[request.rig_id] == control) controls_.erase(request.rig_id);
@@ -220,8 +225,8 @@ disarm_outcome backend::disarm(const std::string& rig_id, const std::string& by)
   }
   publish_command(rig_id, off);
   out.request_id = off.request_id;
-  std::fprintf(stderr, "rig: emergency stop of rig %s by %s%s%s\n", rig_id.c_str(), by.c_str(),
-               out.campaign_id.empty() ? "" : ", ending campaign ", out.campaign_id.c_str());
+  spdlog::warn("emergency stop of rig {} by {}{}{}", rig_id, by, out.campaign_id.empty() ? "" : ", ending campaign ",
+               out.campaign_id);
   plant_seen plant;
   {
     std::unique_lock lock(mutex_);
@@ -329,7 +334,10 @@ void backend::listen_bus() {
   bus::heartbeat_monitor monitor(lcm);
   auto remember_loop = [&loops_by_request](const char* channel, std::int64_t request_id, std::int8_t loop) {
     auto& recent = loops_by_request[std::string(bus::rig_id_of_channel(channel))];
-    if (!recent.empty() && recent.back().first == request_id) return;  // a repeat (lease renewal, acknowledgement)
+    // A repeat (a lease renewal, an acknowledgement) is not a new entry, wherever it is in the list: late
+    // acknowledgements of one command alternating with the next command's must not push the newest out.
+    for (const auto& [request, code] : recent)
+      if (request == request_id) return;
     if (recent.size() >= 8) recent.erase(recent.begin());
     recent.emplace_back(request_id, loop);
   };
@@ -338,11 +346,11 @@ void backend::listen_bus() {
   // thread, so the first record block may arrive before the acknowledgement; the
   // command always comes before both.
   lcm.subscribe_matching<ctrl_command_t>(
-      "RIG\\.[A-Za-z0-9_-]+\\.CTRL_CMD", [remember_loop](const ctrl_command_t& c, const bus::message_info& info) {
+      every_rig(ch::kCtrlCommand), [remember_loop](const ctrl_command_t& c, const bus::message_info& info) {
         remember_loop(info.channel, c.request_id, c.loop);
       });
   lcm.subscribe_matching<ctrl_ack_t>(
-      "RIG\\.[A-Za-z0-9_-]+\\.CTRL_ACK", [this, remember_loop](const ctrl_ack_t& a, const bus::message_info& info) {
+      every_rig(ch::kCtrlAck), [this, remember_loop](const ctrl_ack_t& a, const bus::message_info& info) {
         if (a.accepted) remember_loop(info.channel, a.request_id, a.applied.loop);
         // The acknowledgement of an emergency stop.
         std::lock_guard lock(mutex_);
@@ -354,11 +362,12 @@ void backend::listen_bus() {
           disarm_acked_.notify_all();
         }
       });
-  lcm.subscribe_matching<tuning_event_t>("RIG\\.[A-Za-z0-9_-]+\\.EVENTS", [this](const tuning_event_t& e, const bus::message_info&) {
-    broadcast(frames::event(e, run_of_campaign(e.campaign_id)));
-  });
+  lcm.subscribe_matching<tuning_event_t>(
+      every_rig(ch::kEvents), [this](const tuning_event_t& e, const bus::message_info&) {
+        broadcast(frames::event(e, run_of_campaign(e.campaign_id)));
+      });
   lcm.subscribe_matching<plant_status_t>(
-      "RIG\\.[A-Za-z0-9_-]+\\.PLANT_STATUS", [this](const plant_status_t& s, const bus::message_info& info) {
+      every_rig(ch::kPlantStatus), [this](const plant_status_t& s, const bus::message_info& info) {
         {
           std::lock_guard lock(mutex_);
           plant_status_[std::string(bus::rig_id_of_channel(info.channel))] = {true, s.mode, s.fault_flags};
@@ -366,7 +375,7 @@ void backend::listen_bus() {
         broadcast(frames::status(bus::rig_id_of_channel(info.channel), s));
       });
   lcm.subscribe_matching<test_record_t>(
-      "RIG\\.[A-Za-z0-9_-]+\\.RECORD", [this, &loops_by_request](const test_record_t& r, const bus::message_info& info) {
+      every_rig(ch::kTestRecord), [this, &loops_by_request](const test_record_t& r, const bus::message_info& info) {
         if (r.count < 1 || r.count > 64) return;
         const std::string_view rig_id = bus::rig_id_of_channel(info.channel);
         std::string_view loop;
@@ -376,7 +385,7 @@ void backend::listen_bus() {
         broadcast(frames::scope(rig_id, r, loop));
       });
   lcm.subscribe_matching<ground_truth_t>(
-      "RIG\\.[A-Za-z0-9_-]+\\.GROUND_TRUTH", [this](const ground_truth_t& g, const bus::message_info& info) {
+      every_rig(ch::kGroundTruth), [this](const ground_truth_t& g, const bus::message_info& info) {
         std::lock_guard lock(mutex_);
         auto& f = plants_[std::string(bus::rig_id_of_channel(info.channel))];
         f.preset = g.preset;
@@ -396,7 +405,7 @@ void backend::listen_bus() {
     if (now - last_rigs < seconds(1)) continue;
     last_rigs = now;
     std::vector<rig_seen> rigs;
-    const std::int64_t t = wall_utime();
+    const std::int64_t t = realtime::wall_utime();
     {
       std::lock_guard lock(mutex_);
       for (const auto& [key, p] : monitor.peers()) {
@@ -410,7 +419,7 @@ void backend::listen_bus() {
         rigs.push_back(std::move(seen));
       }
       for (; problems_reported < monitor.problems().size(); ++problems_reported)
-        std::fprintf(stderr, "rig: %s\n", monitor.problems()[problems_reported].c_str());
+        spdlog::warn("{}", monitor.problems()[problems_reported]);
       rigs_ = rigs;
       // What each rig's controller says it steps (a real bench has no ground truth).
       for (const auto& [key, p] : monitor.peers())
