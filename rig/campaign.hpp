@@ -64,6 +64,9 @@ struct campaign_observer {
   std::function<void(const std::string& kind, int point_index, const nlohmann::json& payload)> on_event;
   // (Live scopes come from the bus: the dashboard's listener turns RECORD blocks into scope frames,
   // dashboard/frames.hpp.)
+  // Why the stop flag was raised, read once it was: the outcome's error ("emergency
+  // stop"); none or "" leaves a stopped campaign without one (a signal).
+  std::function<std::string()> stop_reason;
 };
 
 struct campaign_outcome {
