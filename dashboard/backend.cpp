@@ -206,7 +206,7 @@ disarm_outcome backend::disarm(const std::string& rig_id, const std::string& by)
   off.mode = ctrl_command_t::MODE_DISABLED;
   off.current_limit_a = 1.0;
   off.voltage_limit_v = 1.0;
-  off.utime = wall_utime();
+  off.utime = realtime::wall_utime();
   {
     std::lock_guard lock(mutex_);
     off.request_id = ++next_disarm_request_;
@@ -247,7 +247,7 @@ disarm_outcome backend::disarm(const std::string& rig_id, const std::string& by)
   // it too (it may be starting).
   if (plant.fault_flags == 0) {
     scenario_t s{};
-    s.utime = wall_utime();
+    s.utime = realtime::wall_utime();
     s.request_id = off.request_id;
     s.reset = 1;
     s.load_connected = 0;
