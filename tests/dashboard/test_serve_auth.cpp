@@ -166,7 +166,7 @@ TEST_F(ServeAuth, ServesBeyondLoopbackWithTokensRefusesRebindingAndNeverWritesAT
   // Nowhere in plain text: the file, the store (audit log, WAL included), stdout, stderr.
   const std::string everywhere = file_bytes(tokens) + file_bytes(store) + file_bytes(store + "-wal") + serve.output() +
                                  file_bytes(log);
-  EXPECT_NE(file_bytes(log).find("rig serve: dashboard on http://0.0.0.0:"), std::string::npos) << file_bytes(log);
+  EXPECT_NE(file_bytes(log).find("rig serve: [info] dashboard on http://0.0.0.0:"), std::string::npos) << file_bytes(log);
   for (const auto& t : {viewer, admin}) EXPECT_EQ(everywhere.find(t), std::string::npos) << "a token in clear";
 }
 
