@@ -10,7 +10,8 @@ namespace relayrig::bus {
 // Bumped on any change of a type, a channel or a rule of docs/lcm-contract.md.
 // 2: ctrl_command_t.lease_s, the lease rule.
 // 3: scenario faults (scenario_t.faults, scenario_fault_t, plant_status_t's scenario_refusal and fault
-//    record); plant_status_t.realtime_verdict, judged_periods, realtime_violations (the realtime verdict).
+//    record); plant_status_t.realtime_verdict, judged_periods, realtime_violations (the realtime verdict);
+//    a command whose request_id a later one replaced is refused (never re-arms).
 inline constexpr std::int32_t kContractVersion = 3;
 
 // UDP multicast on the host only: ttl=0 keeps every datagram on this machine.

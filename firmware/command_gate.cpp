@@ -19,6 +19,16 @@ command_gate::verdict command_gate::take(const ctrl_command_t& cmd, ctrl_ack_t& 
     return verdict::repeat;
   }
   if (have_in_flight_ && cmd.request_id == in_flight_) return verdict::in_flight;
+  if (superseded(cmd.request_id)) {
+    // Refused, and not cached: the answer to the command in force stays the one its renewals get.
+    fill_common(cmd, ack);
+    ack.accepted = 0;
+    ack.reason = "request_id: " + std::to_string(cmd.request_id) + " was replaced by request " +
+                 std::to_string(last_ack_.request_id) + "; a replaced command never re-arms (send a new request_id)";
+    ack.effective_step = 0;
+    ack.applied = in_force_;
+    return verdict::answer;
+  }
   const std::string reason = validate(cmd);
   if (reason.empty()) {
     in_flight_ = cmd.request_id;
@@ -30,8 +40,7 @@ command_gate::verdict command_gate::take(const ctrl_command_t& cmd, ctrl_ack_t& 
   ack.reason = reason;
   ack.effective_step = 0;
   ack.applied = in_force_;
-  last_ack_ = ack;
-  have_last_ack_ = true;
+  replace_last_ack(ack);
   return verdict::answer;
 }
 
@@ -42,8 +51,7 @@ void command_gate::accepted(const ctrl_command_t& cmd, std::int64_t effective_st
   ack.effective_step = effective_step;
   ack.applied = cmd;
   in_force_ = cmd;
-  last_ack_ = ack;
-  have_last_ack_ = true;
+  replace_last_ack(ack);
   if (have_in_flight_ && in_flight_ == cmd.request_id) have_in_flight_ = false;
 }
 
@@ -59,6 +67,22 @@ bool command_gate::lapsed(std::int64_t request_id, std::int64_t effective_step, 
   ack.applied = in_force_;
   last_ack_ = ack;
   return true;
+}
+
+void command_gate::replace_last_ack(const ctrl_ack_t& ack) {
+  if (have_last_ack_ && last_ack_.request_id != ack.request_id) {
+    superseded_[superseded_count_ % kSuperseded] = last_ack_.request_id;
+    ++superseded_count_;
+  }
+  last_ack_ = ack;
+  have_last_ack_ = true;
+}
+
+bool command_gate::superseded(std::int64_t request_id) const {
+  const std::size_t n = superseded_count_ < kSuperseded ? superseded_count_ : kSuperseded;
+  for (std::size_t i = 0; i < n; ++i)
+    if (superseded_[i] == request_id) return true;
+  return false;
 }
 
 }  // namespace relayrig::firmware

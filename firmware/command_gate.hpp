@@ -1,12 +1,15 @@
 #pragma once
 // The controller's answer to ctrl_command_t, outside the real-time step
 // (docs/lcm-contract.md, "Commands"): a repeated request_id gets the cached
-// acknowledgement again and is applied only once; an invalid command is refused
+// acknowledgement again and is applied only once; a request_id that another
+// command has replaced (a late lease renewal of a stopped test, from this
+// orchestrator or another) is refused and never re-arms; an invalid command is refused
 // with "<field>: <what was expected>"; a valid one is handed to
 // controller::accept() (real-time safe, at a step boundary), and its
 // acknowledgement is composed once the controller has taken it. Not real-time
 // safe (validation builds strings): the controller service runs it on its
 // housekeeping thread.
+#include <array>
 #include <cstdint>
 #include <string>
 
@@ -46,6 +49,14 @@ class command_gate {
   bool have_last_ack_ = false;
   std::int64_t in_flight_ = 0;  // request_id handed on and not yet accepted (0 = none)
   bool have_in_flight_ = false;
+  // Request ids whose answer was replaced by a later command's, newest kSuperseded
+  // of them (a ring). Request ids are random per campaign (rig/campaign.cpp), so a
+  // new command does not collide with them.
+  static constexpr std::size_t kSuperseded = 32;
+  std::array<std::int64_t, kSuperseded> superseded_{};
+  std::size_t superseded_count_ = 0;
+  void replace_last_ack(const ctrl_ack_t& ack);
+  bool superseded(std::int64_t request_id) const;
 };
 
 }  // namespace relayrig::firmware

@@ -22,6 +22,7 @@
 #include "relayrig/plant_status_t.hpp"
 #include "relayrig/test_record_t.hpp"
 #include "relayrig/tuning_event_t.hpp"
+#include "support/bus_wait.hpp"
 #include "support/child_process.hpp"
 #include "web/socket_client.hpp"
 #include "web/tokens.hpp"
@@ -62,12 +63,7 @@ class rig_listener {
   }
   template <class Pred>
   bool wait_for(Pred pred, std::chrono::milliseconds timeout) {
-    const auto deadline = clock_type::now() + timeout;
-    while (!pred()) {
-      if (clock_type::now() > deadline) return false;
-      lcm_.wait(5ms);
-    }
-    return true;
+    return testing::listen_until(lcm_, pred, timeout);
   }
   void drain() {
     for (int i = 0; i < 100000 && lcm_.wait(0ms) > 0; ++i) {
@@ -215,6 +211,33 @@ TEST_F(EmergencyStop, DisarmDuringARelayTestTurnsTheInverterOffAndEndsTheCampaig
   EXPECT_TRUE(json::parse(again.body)["campaign_id"].is_null());
   serve.terminate();
   EXPECT_EQ(serve.wait(10s), 0);
+}
+
+// A `rig tune` in another process: the back end does not run it, so only the controller can stop it.
+// It keeps renewing its relay test's lease after the stop; the controller refuses a renewal of the
+// command the stop replaced (docs/lcm-contract.md, "Commands"), so the test is never re-armed and
+// `rig tune` ends at once with that reason. (Before, the next renewal re-armed the inverter.)
+TEST_F(EmergencyStop, ARigTuneInAnotherProcessIsStoppedAndNeverReArmed) {
+  child_process tune({RELAYRIG_RIG, "tune", "--rig-id", rig, "--lcm-url", url, "--loop", "current_d", "--delays", "5",
+                      "--relay-amplitude", "20", "--record-samples", "1000000", "--no-validate", "--log-level", "off"});
+  ASSERT_TRUE(bus.wait_for([&] { return bus.record_blocks > 0 && bus.status.inverter_enabled && bus.last_enabled > 0; }, 20s))
+      << "no relay test under way within 20 s";
+  const auto stopped = request("POST", "/api/rigs/" + rig + "/disarm", viewer);
+  ASSERT_EQ(stopped.status, 200) << stopped.body;
+  const std::int64_t effective = json::parse(stopped.body)["effective_step"].get<std::int64_t>();
+
+  // rig tune renews at 10 Hz: its next renewal is refused and ends the campaign (bounded: 10 s).
+  EXPECT_EQ(tune.wait(10s), 1) << tune.output();
+  const json out = json::parse(tune.output(), nullptr, false);
+  ASSERT_TRUE(out.is_object()) << tune.output();
+  EXPECT_EQ(out.value("status", ""), "failed") << out.dump();
+  EXPECT_NE(out.value("error", "").find("was replaced by request"), std::string::npos) << out.dump();
+
+  // Half a second more on the bus (several renewal periods): no actuation enabled after the stop acted.
+  bus.wait_for([] { return false; }, 500ms);
+  EXPECT_LE(bus.last_enabled, effective + 1);
+  EXPECT_FALSE(bus.status.inverter_enabled);
+  EXPECT_TRUE(bus.lease_lapse.empty()) << "the lease, not the stop, disarmed it: " << bus.lease_lapse;
 }
 
 }  // namespace

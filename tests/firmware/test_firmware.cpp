@@ -332,6 +332,32 @@ TEST(CommandGate, ALapsedLeaseBecomesTheAnswerToEveryLateRenewal) {
   EXPECT_EQ(late.effective_step, 20);
 }
 
+// An emergency stop (or the campaign's own MODE_DISABLED) replaces the armed test; a lease renewal
+// of that test still on its way, from this orchestrator or another, must not re-arm the controller.
+TEST(CommandGate, ARenewalOfAReplacedCommandIsRefusedAndNeverReArms) {
+  command_gate gate({});
+  const auto relay = scalar_relay_command(7);
+  ctrl_ack_t ack{};
+  ASSERT_EQ(gate.take(relay, ack), command_gate::verdict::hand_on);
+  gate.accepted(relay, 10, ack);
+  auto stop = valid_command();
+  stop.request_id = 9;
+  stop.mode = ctrl_command_t::MODE_DISABLED;
+  ASSERT_EQ(gate.take(stop, ack), command_gate::verdict::hand_on);
+  gate.accepted(stop, 12, ack);
+  ctrl_ack_t late{};
+  ASSERT_EQ(gate.take(relay, late), command_gate::verdict::answer);  // before the fix: hand_on, re-armed
+  EXPECT_FALSE(late.accepted);
+  EXPECT_EQ(late.request_id, 7);
+  EXPECT_EQ(late.reason.rfind("request_id: 7 was replaced by request 9", 0), 0u) << late.reason;
+  EXPECT_EQ(late.applied.mode, +ctrl_command_t::MODE_DISABLED);
+  // The stop's own re-sends still get its cached answer, and a new command is taken.
+  ASSERT_EQ(gate.take(stop, ack), command_gate::verdict::repeat);
+  EXPECT_TRUE(ack.accepted);
+  EXPECT_EQ(ack.request_id, 9);
+  ASSERT_EQ(gate.take(scalar_relay_command(11), ack), command_gate::verdict::hand_on);
+}
+
 TEST(CommandGate, LeaseOutsideZeroToSixtySecondsIsRefusedNamingTheField) {
   auto c = valid_command();
   for (double bad : {-1.0, 61.0, std::nan("")}) {

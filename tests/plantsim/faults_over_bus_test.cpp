@@ -18,6 +18,7 @@
 #include "relayrig/ctrl_command_t.hpp"
 #include "relayrig/plant_status_t.hpp"
 #include "relayrig/scenario_t.hpp"
+#include "support/bus_wait.hpp"
 #include "support/child_process.hpp"
 
 #include <nlohmann/json.hpp>
@@ -56,12 +57,7 @@ class rig_under_test {
   // Listens until pred() holds, at most `timeout`; true if it held.
   template <class Pred>
   bool wait_for(Pred pred, std::chrono::milliseconds timeout) {
-    const auto deadline = clock_type::now() + timeout;
-    while (!pred()) {
-      if (clock_type::now() > deadline) return false;
-      lcm_.wait(5ms);
-    }
-    return true;
+    return testing::listen_until(lcm_, pred, timeout);
   }
 
   // Publishes a scenario (again every 250 ms, for a plant still starting) until

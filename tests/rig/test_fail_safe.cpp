@@ -20,6 +20,7 @@
 #include "relayrig/plant_status_t.hpp"
 #include "relayrig/test_record_t.hpp"
 #include "relayrig/tuning_event_t.hpp"
+#include "support/bus_wait.hpp"
 #include "support/child_process.hpp"
 #include "web/socket_client.hpp"
 
@@ -56,12 +57,7 @@ class rig_observer {
   // Listens until pred() holds, at most `timeout`; true if it held.
   template <class Pred>
   bool wait_for(Pred pred, std::chrono::milliseconds timeout) {
-    const auto deadline = clock_type::now() + timeout;
-    while (!pred()) {
-      if (clock_type::now() > deadline) return false;
-      lcm_.wait(5ms);
-    }
-    return true;
+    return testing::listen_until(lcm_, pred, timeout);
   }
 
   plant_status_t status{};
