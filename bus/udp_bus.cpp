@@ -31,9 +31,13 @@ int recv_buf_size_of(std::string_view url) {
 
 bool udp_bus::supports(const std::string& url) { return url.rfind("udpm://", 0) == 0; }
 
-udp_bus::udp_bus(const std::string& url, int busy_poll_us) : url_(url) {
+udp_bus::udp_bus(const std::string& url, int busy_poll_us, int port_offset) : url_(url) {
   try {
-    socket_ = std::make_unique<fwlink::udpm_socket>(fwlink::parse_udpm_url(url));
+    fwlink::udpm_address address = fwlink::parse_udpm_url(url);
+    bus_port_ = address.port;
+    address.port += port_offset;
+    if (address.port > 65535) throw std::invalid_argument("--lcm-url: expected a port below 65535, got '" + url + "'");
+    socket_ = std::make_unique<fwlink::udpm_socket>(address);
   } catch (const std::invalid_argument& e) {
     throw bus_error(e.what());
   } catch (const std::runtime_error& e) {
@@ -61,6 +65,15 @@ bool udp_bus::publish_raw(const char* channel, const void* data, int size) {
   if (n == 0) return false;
   ++sequence_;
   return fwlink::udpm_socket::write(socket_.get(), tx_.data(), n) == 0;
+}
+
+bool udp_bus::publish_raw_on_bus(const char* channel, const void* data, int size) {
+  if (size < 0) return false;
+  const std::size_t n = rrlink_lcm_frame(tx_.data(), tx_.size(), sequence_, channel, std::strlen(channel),
+                                         static_cast<const std::uint8_t*>(data), static_cast<std::size_t>(size));
+  if (n == 0) return false;
+  ++sequence_;
+  return socket_->write_to_port(tx_.data(), n, bus_port_) == 0;
 }
 
 int udp_bus::poll() {

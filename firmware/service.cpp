@@ -58,7 +58,7 @@ struct controller_service::impl {
         ack_channel(bus::channel(o.rig_id, bus::channel_name::kCtrlAck)),
         record_channel(bus::channel(o.rig_id, bus::channel_name::kTestRecord)) {
     if (o.realtime_plant && o.rt_transport == "udp" && bus::udp_bus::supports(o.lcm_url)) {
-      udp.emplace(o.lcm_url);
+      udp.emplace(o.lcm_url, 50, bus::kRealtimePortOffset);
       udp_links.emplace(*udp, *this);
     } else {
       lcm.emplace(o.lcm_url);
@@ -173,7 +173,9 @@ struct controller_service::impl {
     // Real-time safe: fixed buffer, fixed-size type.
     if (!ctrl.record_ready()) return;
     const int n = bus::encode(ctrl.record_block(), record_buffer);
-    if (n > 0) udp ? udp->publish_raw(record_channel.c_str(), record_buffer.data(), n)
+    // On the bus's own port: the orchestrator reads RECORD there (the realtime
+    // socket's port carries only the plant's channels, udp_bus.hpp).
+    if (n > 0) udp ? udp->publish_raw_on_bus(record_channel.c_str(), record_buffer.data(), n)
                    : lcm->publish_raw(record_channel.c_str(), record_buffer.data(), n);
     ctrl.record_taken();
     ++summary_.record_blocks;
@@ -193,15 +195,34 @@ struct controller_service::impl {
     }
   }
 
+  // The plant sends sensors k at its absolute deadline t0 + k T: the earliest
+  // arrival relative to k (min over steps of arrival - k T) tracks t0 plus the
+  // transport's floor, and late arrivals do not move it, so the next wake-up
+  // (next_sensors_due_ns) follows the plant's schedule, not the last arrival's
+  // lateness. It creeps later by 1 ns a step (a clock drift is followed) and
+  // re-anchors when arrivals are later by more than 1 ms (a plant restarted
+  // with a new t0; an arrival on time moves it back at once).
+  void note_arrival(std::int64_t step) {
+    const std::int64_t now = realtime::monotonic_ns();
+    last_step_ns = now;
+    last_sensor_step = step;
+    const std::int64_t offset = now - step * period_ns;
+    if (!have_schedule || offset < schedule_ns || offset - schedule_ns > 1'000'000)
+      schedule_ns = offset, have_schedule = true;
+    else
+      ++schedule_ns;
+  }
+  std::int64_t next_sensors_due_ns() const { return schedule_ns + (last_sensor_step + 1) * period_ns; }
+
   void step(const scalar_sensors_t& s, scalar_actuation_t& a) {
-    last_step_ns = realtime::monotonic_ns();
+    note_arrival(s.step);
     latch_commands();
     sensors_kind.store(1, std::memory_order_relaxed);
     ctrl.step_scalar(s, a);
     publish_record();
   }
   void step(const phase_sensors_t& s, phase_actuation_t& a) {
-    last_step_ns = realtime::monotonic_ns();
+    note_arrival(s.step);
     latch_commands();
     sensors_kind.store(2, std::memory_order_relaxed);
     ctrl.step_phase(s, a);
@@ -243,10 +264,10 @@ struct controller_service::impl {
       const bool stepping = ctrl.steps() > 0 && realtime::monotonic_ns() - last_sensor_ns < kBusyPollIdleNs;
       if (stepping) {
         // The plant sends at absolute deadlines, one period apart: sleep to a
-        // guard before the next sensors are due (the core is free meanwhile,
-        // and a thread that sleeps is scheduled at once when it wakes), then
-        // busy-poll. Sensors that came early wait at most until the wake-up.
-        realtime::sleep_until(last_step_ns + period_ns - kBusyPollGuardNs);
+        // guard before the next sensors are due on its schedule (the core is
+        // free meanwhile, and a thread that sleeps is scheduled at once when it
+        // wakes), then busy-poll.
+        realtime::sleep_until(next_sensors_due_ns() - kBusyPollGuardNs);
         udp->spin(milliseconds(5));
       } else {
         udp->wait(milliseconds(5));
@@ -322,6 +343,9 @@ struct controller_service::impl {
   std::array<std::uint8_t, 4096> record_buffer{};
   std::int64_t last_sensor_ns = 0, last_steps = 0;
   std::int64_t last_step_ns = 0;  // [ns, monotonic] when the last sensors were stepped
+  std::int64_t last_sensor_step = 0;  // their step index k
+  std::int64_t schedule_ns = 0;       // [ns, monotonic] the plant's t0 plus the transport's floor (note_arrival)
+  bool have_schedule = false;
   std::int64_t period_ns = static_cast<std::int64_t>(opt.firmware.current_sample_time_s * 1e9);
   std::optional<links<bus::lcm_bus>> lcm_links;
   std::optional<links<bus::udp_bus>> udp_links;

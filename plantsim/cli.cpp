@@ -15,6 +15,7 @@
 #include "plantsim/offline_runs.hpp"
 #include "plantsim/presets.hpp"
 #include "plantsim/run.hpp"
+#include "realtime/thread_setup.hpp"
 
 namespace relayrig::plantsim {
 namespace {
@@ -130,11 +131,15 @@ int run_cli(int argc, const char* const* argv, std::ostream& out, std::ostream& 
   run->add_option("--watchdog-timeouts", o.watchdog_timeouts, "lockstep: consecutive timeouts before the watchdog")
       ->check(whole_number(1, 1000000))
       ->capture_default_str();
-  run->add_option("--rt-priority", o.rt_priority, "realtime: ask for SCHED_FIFO at this priority (1-99)")
+  o.rt_priority = realtime::kDefaultFifoPriority;
+  o.rt_cpu = realtime::default_cpu(realtime::realtime_role::plant);
+  run->add_option("--rt-priority", o.rt_priority,
+                  "realtime: ask for SCHED_FIFO at this priority (0 = do not; SCHED_OTHER where refused)")
       ->check(whole_number(0, 99))
       ->capture_default_str();
   run->add_flag("--mlockall", o.lock_memory, "realtime: lock the process's memory");
-  run->add_option("--rt-cpu", o.rt_cpu, "realtime: pin the real-time thread to this CPU (-1 = do not ask)")
+  run->add_option("--rt-cpu", o.rt_cpu,
+                  "realtime: pin the real-time thread to this CPU (-1 = do not; default the last CPU)")
       ->check(whole_number(-1, 1023))
       ->capture_default_str();
   run->add_option("--rt-transport", o.rt_transport,
@@ -143,6 +148,11 @@ int run_cli(int argc, const char* const* argv, std::ostream& out, std::ostream& 
       ->capture_default_str();
   run->add_option("--spin-us", o.spin_us, "realtime: spin this long before each deadline [us]")
       ->check(whole_number(0, 10000))
+      ->capture_default_str();
+  run->add_option("--rt-watchdog-s", o.rt_watchdog_s,
+                  "realtime: trip the watchdog (inverter off) after this long without an answer [s]")
+      ->check(finite_number("a time in [0.001, 60] s", [](double s) { return s >= 1e-3 && s <= 60.0; },
+                           "in [0.001, 60]"))
       ->capture_default_str();
   run->add_option("--rt-allowance-s", k.allowance_s, "realtime contract: start-up time not judged [s]")
       ->check(non_negative_number())

@@ -184,7 +184,7 @@ struct plant_process::impl {
     // The real-time channels: in realtime mode on a udpm bus, a socket of the
     // loop's own (bus/udp_bus.hpp); otherwise (lockstep, memq://) liblcm.
     if (o.realtime && o.rt_transport == "udp" && bus::udp_bus::supports(o.lcm_url))
-      udp_.emplace(o.lcm_url);
+      udp_.emplace(o.lcm_url, 50, bus::kRealtimePortOffset);
     else
       bus_.emplace(o.lcm_url);
   }
@@ -432,6 +432,7 @@ struct plant_process::impl {
     period_ns_ = std::llround(o_.config.sample_time_s * 1e9);
     spin_ns_ = static_cast<std::int64_t>(o_.spin_us) * 1000;
     allowance_periods_ = std::llround(o_.contract.allowance_s / o_.config.sample_time_s);
+    watchdog_periods_ = std::max<std::int64_t>(1, std::llround(o_.rt_watchdog_s / o_.config.sample_time_s));
     // The lateness clause is judged by counting period starts later than the
     // limit (the histogram's 1 us bins): p99 <= limit exactly when at most
     // 1 % of them are (realtime_tally::violations).
@@ -517,6 +518,7 @@ struct plant_process::impl {
     // which had one period to arrive), publish its sensors.
     ex_.advance();
     ++steps_done_;
+    watch_controller();
     between_steps();
     // The first judged period's command is latched next: late ones count from here.
     if (steps_done_ == allowance_periods_) late_commands_at_allowance_ = ex_.counters().late_commands;
@@ -546,6 +548,23 @@ struct plant_process::impl {
       }
       rt.deadline_ns += skipped * period_ns_;
     }
+  }
+
+  /// The realtime watchdog: a controller none of whose answers was taken in for
+  /// watchdog_periods_ (dead, or silenced by a controller_silent fault) trips
+  /// it, as the lockstep watchdog does after its timeouts; counted each time
+  /// the silence lasts another such span. Real-time safe.
+  void watch_controller() {
+    const std::int64_t accepted = ex_.counters().accepted;
+    if (accepted != accepted_at_watch_) {
+      accepted_at_watch_ = accepted;
+      silent_periods_ = 0;
+      return;
+    }
+    if (++silent_periods_ < watchdog_periods_) return;
+    silent_periods_ = 0;
+    ++watchdog_trips_;
+    ex_.watchdog();
   }
 
   /// The counts the verdict judges, now. Real-time safe.
@@ -783,6 +802,7 @@ struct plant_process::impl {
       j["sched_fifo"] = rt_grant_.fifo.granted;
       j["stale_answers"] = c.stale;
       j["duplicate_answers"] = c.duplicates;
+      j["watchdog_trips"] = watchdog_trips_;
     } else {
       j["duplicate_answers"] = link_duplicates_;
       j["reordered_answers"] = link_stale_ + link_unexpected_ + c.stale;
@@ -829,6 +849,7 @@ struct plant_process::impl {
   std::int64_t lateness_over_limit_ = 0;  // judged period starts later than the p99 limit
   std::int64_t lateness_limit_bin_ = 0;   // [us] the limit, floored to the histogram's bins
   std::int64_t period_ns_ = 0, spin_ns_ = 0, allowance_periods_ = 0;
+  std::int64_t watchdog_periods_ = 1, silent_periods_ = 0, accepted_at_watch_ = 0;  // realtime watchdog
   realtime::thread_grant rt_grant_{};
   std::int64_t consecutive_overruns_ = 0, max_consecutive_overruns_ = 0;
   bool halted_ = false;

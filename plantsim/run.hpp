@@ -46,6 +46,9 @@ struct run_options {
   // udpm:// bus; docs/realtime.md) or on liblcm ("lcm", and always on memq://).
   std::string rt_transport = "udp";
   int spin_us = 50;               // realtime: spin this long before each deadline
+  // realtime: the watchdog trips (inverter off, kFaultWatchdog latched) when no
+  // answer was taken in for this long: a dead or silent controller.
+  double rt_watchdog_s = 0.1;
   realtime_contract contract{};   // realtime: what the verdict judges
 };
 

@@ -1,7 +1,8 @@
 #pragma once
 // What a real-time thread asks of the kernel before its loop, and what it got
 // (docs/realtime.md, "Threads"): SCHED_FIFO, mlockall and CPU affinity are
-// opt-in and may be refused (no CAP_SYS_NICE, a container's limits); a refusal
+// asked for by the request (the command lines ask for SCHED_FIFO and a CPU by
+// default, below) and may be refused (no CAP_SYS_NICE, a container's limits); a refusal
 // is reported, never fatal, and the run's summary says what was asked and what
 // was granted. Timer slack of 1 us is always asked: the default 50 us makes a
 // clock_nanosleep to an absolute deadline wake ~50-76 us late on this VM.
@@ -37,6 +38,16 @@ struct thread_grant {
   // every request refused; empty when all were granted.
   std::string warnings() const;
 };
+
+// The defaults of a realtime run's command line (docs/realtime.md, "Defaults"):
+// SCHED_FIFO at kDefaultFifoPriority, asked and reported, running SCHED_OTHER
+// where refused; and the plant's and the controller's real-time threads each on
+// a CPU of its own, so that neither time-shares a core with the other: the
+// plant on the last CPU the process may use, the controller on the one before.
+inline constexpr int kDefaultFifoPriority = 80;
+enum class realtime_role { plant, controller };
+// -1 (not pinned) when the process may use fewer than two CPUs.
+int default_cpu(realtime_role role);
 
 // Applies `r` to the calling thread (and, for mlockall, the process).
 thread_grant apply_to_this_thread(const thread_request& r);

@@ -42,7 +42,7 @@ nlohmann::json run_board(const board_options& opt, const std::atomic<bool>& stop
     throw std::invalid_argument("--rig-id: " + bus::rig_id_expectation(opt.rig_id));
 
   // The board's two possible transports; exactly one is opened.
-  std::optional<udpm_socket> udp;
+  std::optional<udpm_socket> udp, udp_realtime;  // the bus's port; in realtime mode also its port + 1
   std::optional<serial_port> serial;
   auto udp_tx = std::make_unique<rrlink_udp_tx>();
   auto serial_tx = std::make_unique<rrlink_serial_tx>();
@@ -50,8 +50,15 @@ nlohmann::json run_board(const board_options& opt, const std::atomic<bool>& stop
   rrlink_transmit_fn transmit = nullptr;
   void* transport = nullptr;
   if (opt.serial_device.empty()) {
-    udp.emplace(parse_udpm_url(opt.lcm_url));
+    udpm_address address = parse_udpm_url(opt.lcm_url);
+    udp.emplace(address);
     rrlink_udp_tx_init(udp_tx.get(), &channels, &udpm_socket::write, &*udp);
+    if (opt.realtime_plant) {
+      // A realtime plant's sensors and actuation travel on the bus's port + 1 (lcm_udp.h).
+      address.port += RRLINK_REALTIME_PORT_OFFSET;
+      udp_realtime.emplace(address);
+      rrlink_udp_tx_set_realtime(udp_tx.get(), &udpm_socket::write, &*udp_realtime);
+    }
     transmit = &rrlink_udp_transmit;
     transport = udp_tx.get();
   } else {
@@ -75,14 +82,15 @@ nlohmann::json run_board(const board_options& opt, const std::atomic<bool>& stop
   bool line_lost = false;
   for (;;) {
     // The one wait of the loop, bounded, as rig ctrl's.
-    pollfd p{fd, POLLIN, 0};
-    poll(&p, 1, 5);
+    pollfd p[2] = {{fd, POLLIN, 0}, {udp_realtime ? udp_realtime->fd() : -1, POLLIN, 0}};
+    poll(p, udp_realtime ? 2 : 1, 5);
     // A serial line whose other end is gone (a pseudo-terminal's master closed) reports a hang-up.
-    if (serial && (p.revents & (POLLHUP | POLLERR))) line_lost = true;
+    if (serial && (p[0].revents & (POLLHUP | POLLERR))) line_lost = true;
     if (udp) {
       long n;
-      while ((n = udp->receive(buffer.data(), buffer.size())) >= 0)
-        rrlink_fw_receive_datagram(&link, &channels, buffer.data(), static_cast<std::size_t>(n));
+      for (udpm_socket* socket : {&*udp, udp_realtime ? &*udp_realtime : nullptr})
+        while (socket && (n = socket->receive(buffer.data(), buffer.size())) >= 0)
+          rrlink_fw_receive_datagram(&link, &channels, buffer.data(), static_cast<std::size_t>(n));
     } else {
       long n;
       while ((n = serial->read(buffer.data(), buffer.size())) > 0)

@@ -75,7 +75,19 @@ void rrlink_udp_tx_init(rrlink_udp_tx* tx, const rrlink_channels* channels, rrli
   tx->channels = channels;
   tx->write = write;
   tx->device = device;
+  tx->realtime_write = NULL;
+  tx->realtime_device = NULL;
   tx->sequence = 0;
+}
+
+void rrlink_udp_tx_set_realtime(rrlink_udp_tx* tx, rrlink_write_fn write, void* device) {
+  tx->realtime_write = write;
+  tx->realtime_device = device;
+}
+
+int rrlink_port_is_realtime(rrlink_port port) {
+  return port == RRLINK_PORT_SENSORS || port == RRLINK_PORT_ACTUATION || port == RRLINK_PORT_SENSORS1 ||
+         port == RRLINK_PORT_ACTUATION1;
 }
 
 int rrlink_udp_transmit(void* transport, rrlink_port port, const uint8_t* payload, size_t size) {
@@ -86,5 +98,6 @@ int rrlink_udp_transmit(void* transport, rrlink_port port, const uint8_t* payloa
                        tx->channels->length[port], payload, size);
   if (n == 0) return -1;
   ++tx->sequence;
+  if (tx->realtime_write && rrlink_port_is_realtime(port)) return tx->realtime_write(tx->realtime_device, tx->datagram, n);
   return tx->write(tx->device, tx->datagram, n);
 }

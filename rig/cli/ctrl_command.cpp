@@ -6,6 +6,7 @@
 #include "bus/contract.hpp"
 #include "cli/entry.hpp"
 #include "firmware/service.hpp"
+#include "realtime/thread_setup.hpp"
 #include "rig/cli/commands.hpp"
 
 namespace relayrig::rig::cli {
@@ -39,10 +40,14 @@ void add_ctrl_command(CLI::App& app, const std::atomic<bool>& stop) {
                   "realtime: sensors and actuation on a busy-polled socket of its own (udp, on a udpm bus) or liblcm")
       ->check(CLI::IsMember({"udp", "lcm"}))
       ->capture_default_str();
-  cmd->add_option("--rt-priority", ctrl->rt.fifo_priority, "realtime: ask for SCHED_FIFO at this priority (0 = do not)")
+  ctrl->rt.fifo_priority = realtime::kDefaultFifoPriority;
+  ctrl->rt.cpu = realtime::default_cpu(realtime::realtime_role::controller);
+  cmd->add_option("--rt-priority", ctrl->rt.fifo_priority,
+                  "realtime: ask for SCHED_FIFO at this priority (0 = do not; SCHED_OTHER where refused)")
       ->check(CLI::Range(0, 99))
       ->capture_default_str();
-  cmd->add_option("--rt-cpu", ctrl->rt.cpu, "realtime: pin the real-time thread to this CPU (-1 = do not ask)")
+  cmd->add_option("--rt-cpu", ctrl->rt.cpu,
+                  "realtime: pin the real-time thread to this CPU (-1 = do not; default the CPU before the last)")
       ->check(CLI::Range(-1, 1023))
       ->capture_default_str();
   cmd->add_flag("--mlockall", ctrl->rt.lock_memory, "realtime: lock the process's memory");

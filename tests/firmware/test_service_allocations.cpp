@@ -21,6 +21,7 @@
 #include "bus/contract.hpp"
 #include "bus/lcm_bus.hpp"
 #include "bus/lockstep.hpp"
+#include "bus/udp_bus.hpp"
 #include "firmware/service.hpp"
 #include "relayrig/ctrl_ack_t.hpp"
 #include "relayrig/phase_actuation_t.hpp"
@@ -32,6 +33,9 @@ namespace relayrig::firmware {
 namespace {
 
 constexpr const char* kUrl = "udpm://239.255.76.67:7667?ttl=0";
+// A realtime plant's sensors and actuation: the bus's port + 1 (bus::kRealtimePortOffset).
+constexpr const char* kRealtimeChannelsUrl = "udpm://239.255.76.67:7668?ttl=0";
+static_assert(bus::kRealtimePortOffset == 1);
 constexpr int kWarmupBodies = 500;
 constexpr int kMeasuredBodies = 5000;
 
@@ -48,10 +52,10 @@ struct loop_outcome {
 // (bounded), until told to stop or the controller stays silent.
 class plant_thread {
  public:
-  explicit plant_thread(const std::string& rig)
-      : thread_([this, rig] {
+  plant_thread(const std::string& rig, const char* url)
+      : thread_([this, rig, url] {
           namespace ch = bus::channel_name;
-          bus::lcm_bus lcm(kUrl);
+          bus::lcm_bus lcm(url);
           bus::lockstep_plant_link<phase_sensors_t, phase_actuation_t> link(lcm, bus::channel(rig, ch::kSensors),
                                                                             bus::channel(rig, ch::kActuation),
                                                                             {std::chrono::milliseconds(20), 50});
@@ -90,7 +94,7 @@ loop_outcome run_loop_bodies(bool realtime_plant, const std::string& rig) {
   service.start_housekeeping();
   loop_outcome out;
   {
-    plant_thread plant(rig);
+    plant_thread plant(rig, realtime_plant ? kRealtimeChannelsUrl : kUrl);
     for (int i = 0; i < kWarmupBodies; ++i) service.loop_body();
 
     // A relay test with its record crosses into the loop while it is measured:

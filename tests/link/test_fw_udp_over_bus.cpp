@@ -37,6 +37,27 @@ TEST(FwUdpOverBus, PlantsimRunsTwentyThousandLockstepStepsAgainstItWithNothingLo
   EXPECT_EQ(b.value("transport", ""), "udp");
 }
 
+// A realtime plant's sensors and actuation travel on the bus's port + 1; fw-udp
+// --realtime opens that socket beside the bus's. Without it the plant takes no
+// answer in and its realtime watchdog trips. Timing is the benchmark's business
+// (scripts/bench-realtime.sh): here only that the link answers in realtime mode
+// (every answer reaches the plant, on time or late: at least half on a loaded host).
+TEST(FwUdpOverBus, ARealtimePlantTakesItsAnswersOnTheRealtimePort) {
+  const std::string rig = testing::unique_rig_id("fwrt");
+  const std::string url = testing::isolated_lcm_url();
+  testing::child_process board({RELAYRIG_FW_UDP, "--rig-id", rig, "--lcm-url", url, "--realtime", "--idle-exit", "1"});
+  std::this_thread::sleep_for(300ms);
+  testing::child_process plant({RELAYRIG_PLANTSIM, "run", "--preset", "ema-pmsm-10pp", "--rig-id", rig, "--mode",
+                                "realtime", "--lcm-url", url, "--steps", "12500"});
+  ASSERT_EQ(plant.wait(60s), 0) << plant.output();
+  ASSERT_EQ(board.wait(10s), 0);
+  const json p = parse(plant), b = parse(board);
+  EXPECT_EQ(p.value("watchdog_trips", -1), 0) << p.dump();
+  EXPECT_EQ(p.value("faults", -1), 0) << p.dump();
+  EXPECT_GT(p.value("answers_accepted", 0), 12500 / 2) << p.dump();
+  EXPECT_GT(b.value("steps", 0), 12500 / 2) << b.dump();
+}
+
 TEST(FwUdpOverBus, BadDatagramsAreCountedByTheBoardAndTheLockstepGoesOn) {
   const std::string rig = testing::unique_rig_id("fwbad");
   const std::string url = testing::isolated_lcm_url();

@@ -338,6 +338,28 @@ TEST(RunCommand, RealtimeWithoutControllerHoldsTheLastCommandAndCountsLateComman
   EXPECT_GT(j["elapsed_s"].get<double>(), 199 * 80e-6);  // paced by the wall clock
 }
 
+// No controller: no answer is ever taken in, so the realtime watchdog trips
+// every --rt-watchdog-s (4 ms = 50 periods): at periods 50, 100, 150 and 200.
+TEST(RunCommand, RealtimeWithoutControllerTripsTheWatchdogEveryWatchdogTime) {
+  const auto r = cli({"run", "--preset", "ema-pmsm-10pp", "--rig-id", "t5", "--mode", "realtime", "--lcm-url",
+                      "memq://", "--steps", "200", "--rt-watchdog-s", "0.004"});
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["steps"], 200);
+  EXPECT_EQ(j["watchdog_trips"], 4);
+  EXPECT_EQ(j["faults"].get<int>() & bus::kFaultWatchdog, bus::kFaultWatchdog);
+}
+
+TEST(RunCommand, RealtimeWatchdogTimeIsCheckedNamingTheFlag) {
+  for (const char* bad : {"0", "nan", "61", "1x"}) {
+    const auto r = cli({"run", "--preset", "ema-pmsm-10pp", "--rig-id", "t6", "--mode", "realtime", "--lcm-url",
+                        "memq://", "--steps", "10", "--rt-watchdog-s", bad});
+    EXPECT_EQ(r.code, 2) << bad;
+    EXPECT_NE(r.err.find("--rt-watchdog-s"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find(bad), std::string::npos) << r.err;
+  }
+}
+
 TEST(RunCommand, RealtimeVerdictJudgesThePeriodsAfterTheAllowanceAgainstTheContract) {
   // 300 periods, the first 100 (8 ms) not judged; every command is late (no
   // controller), whatever the machine's load: the contract cannot be met, and

@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "bus/contract.hpp"
 #include "bus/lcm_bus.hpp"
@@ -29,15 +30,21 @@ namespace {
 using namespace std::chrono_literals;
 using clock_type = std::chrono::steady_clock;
 
-// plantsim (ema-pmsm-10pp, lockstep) and rig ctrl for one rig id, and the
-// orchestrator's end of the bus.
+// plantsim (ema-pmsm-10pp, lockstep or realtime) and rig ctrl for one rig id,
+// and the orchestrator's end of the bus.
+std::vector<std::string> ctrl_args(const std::string& rig, const std::string& url, bool realtime) {
+  std::vector<std::string> a{RELAYRIG_RIG, "ctrl", "--rig-id", rig, "--lcm-url", url, "--idle-exit", "5"};
+  if (realtime) a.push_back("--realtime");
+  return a;
+}
+
 class rig_under_test {
  public:
-  explicit rig_under_test(const std::string& name)
+  explicit rig_under_test(const std::string& name, const std::string& mode = "lockstep")
       : rig_(testing::unique_rig_id(name)),
         url_(testing::test_lcm_url()),
-        ctrl_({RELAYRIG_RIG, "ctrl", "--rig-id", rig_, "--lcm-url", url_, "--idle-exit", "5"}),
-        plant_({RELAYRIG_PLANTSIM, "run", "--preset", "ema-pmsm-10pp", "--rig-id", rig_, "--mode", "lockstep",
+        ctrl_(ctrl_args(rig_, url_, mode == "realtime")),
+        plant_({RELAYRIG_PLANTSIM, "run", "--preset", "ema-pmsm-10pp", "--rig-id", rig_, "--mode", mode,
                 "--lcm-url", url_}),
         lcm_(url_) {
     namespace ch = bus::channel_name;
@@ -182,6 +189,29 @@ TEST(FaultsOverBus, ASilentControllerTripsTheWatchdog) {
             std::string::npos)
       << rig.status.injected_faults;
   EXPECT_GE(rig.status.lockstep_timeouts, 10);
+  std::printf("%s; %s\n", rig.status.injected_faults.c_str(), rig.status.trip_cause.c_str());
+}
+
+// In realtime the plant does not wait for answers: its watchdog counts the
+// periods in which none was taken in, and trips after --rt-watchdog-s (default
+// 0.1 s = 1250 periods of 80 us). Counted in plant periods, so the trip step is
+// exact whatever the host's load (a stalled period is skipped, never stepped).
+TEST(FaultsOverBus, ASilentControllerTripsTheRealtimeWatchdogAfterItsTime) {
+  rig_under_test rig("fault-silent-rt", "realtime");
+  scenario_t s = at_rest(nlohmann::json::parse(R"([{"kind": "controller_silent", "at_s": 0.01}])"));
+  s.mode = scenario_t::MODE_REALTIME;
+  ASSERT_TRUE(rig.scenario(s));
+  ASSERT_TRUE(rig.wait_for([&] { return (rig.status.fault_flags & bus::kFaultWatchdog) != 0; }, 10s))
+      << "step " << rig.status.step;
+  EXPECT_EQ(rig.status.trip_cause.rfind("watchdog: controller silent", 0), 0u) << rig.status.trip_cause;
+  EXPECT_FALSE(rig.status.inverter_enabled);
+  const std::int64_t silent_from = rig.status.fault_active_step[0];
+  ASSERT_GE(silent_from, 0);
+  // The last answer taken in may be the one to the sensors just before the
+  // silence (published a period earlier): 1250 periods after it, +-2.
+  const std::int64_t tripped = trip_step(rig.status.trip_cause);
+  EXPECT_GE(tripped, silent_from + 1250 - 2) << rig.status.trip_cause;
+  EXPECT_LE(tripped, silent_from + 1250 + 2) << rig.status.trip_cause;
   std::printf("%s; %s\n", rig.status.injected_faults.c_str(), rig.status.trip_cause.c_str());
 }
 

@@ -99,5 +99,36 @@ TEST_F(CampaignOverBus, MissingControllerIsReportedNotHung) {
   EXPECT_LT(std::chrono::steady_clock::now() - t0, 30s);
 }
 
+// A realtime plant (paced by the wall clock) and `rig ctrl --realtime`: the
+// sensors and actuation travel on the bus's port + 1, the controller's test
+// record on the bus's own port, where the campaign reads it. One delay of the
+// PMSM's d-axis current loop: identified, designed, validated; the design's
+// margin on the exact sampled loop is the Fourier design's (the point is exact
+// for the sampled plant; Tustin's warping at 28 samples per period is 0.08 deg).
+TEST(CampaignOverBusRealtime, TunesTheCurrentLoopOfARealtimePlantAgainstARealtimeController) {
+  const std::string rig = testing::unique_rig_id("campaign-rt");
+  const std::string url = testing::test_lcm_url();
+  testing::child_process ctrl{{RELAYRIG_RIG, "ctrl", "--rig-id", rig, "--lcm-url", url, "--realtime"}};
+  testing::child_process plant{{RELAYRIG_PLANTSIM, "run", "--preset", "ema-pmsm-10pp", "--rig-id", rig, "--mode",
+                                "realtime", "--lcm-url", url}};
+  std::atomic<bool> stop{false};
+  campaign_request req;
+  req.rig_id = rig;
+  req.loop = "current_d";
+  req.delays_samples = {3};
+  req.phase_margins_deg = {60.0};
+  req.relay_amplitude = 10.0;
+  const auto out = run_campaign(req, url, nullptr, {}, stop);
+  ASSERT_EQ(out.status, "finished") << out.error;
+  ASSERT_EQ(out.points.size(), 1u);
+  const auto& p = out.points[0];
+  ASSERT_EQ(p["status"], "identified") << p.dump();
+  ASSERT_EQ(p["designs"].size(), 1u);
+  const auto& d = p["designs"][0];
+  EXPECT_NEAR(d["achieved_phase_margin_deg"].get<double>(), 60.0, 0.5) << d.dump();
+  ASSERT_TRUE(d.contains("validation")) << d.dump();
+  EXPECT_EQ(out.de_energised.value("inverter_off", false), true) << out.de_energised.dump();
+}
+
 }  // namespace
 }  // namespace relayrig::rig
