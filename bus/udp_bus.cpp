@@ -58,22 +58,22 @@ udp_bus::udp_bus(const std::string& url, int busy_poll_us, int port_offset) : ur
 
 udp_bus::~udp_bus() = default;
 
-bool udp_bus::publish_raw(const char* channel, const void* data, int size) {
-  if (size < 0) return false;
+std::size_t udp_bus::frame(const char* channel, const void* data, int size) {
+  if (size < 0) return 0;
   const std::size_t n = rrlink_lcm_frame(tx_.data(), tx_.size(), sequence_, channel, std::strlen(channel),
                                          static_cast<const std::uint8_t*>(data), static_cast<std::size_t>(size));
-  if (n == 0) return false;
-  ++sequence_;
-  return fwlink::udpm_socket::write(socket_.get(), tx_.data(), n) == 0;
+  if (n > 0) ++sequence_;
+  return n;
+}
+
+bool udp_bus::publish_raw(const char* channel, const void* data, int size) {
+  const std::size_t n = frame(channel, data, size);
+  return n > 0 && fwlink::udpm_socket::write(socket_.get(), tx_.data(), n) == 0;
 }
 
 bool udp_bus::publish_raw_on_bus(const char* channel, const void* data, int size) {
-  if (size < 0) return false;
-  const std::size_t n = rrlink_lcm_frame(tx_.data(), tx_.size(), sequence_, channel, std::strlen(channel),
-                                         static_cast<const std::uint8_t*>(data), static_cast<std::size_t>(size));
-  if (n == 0) return false;
-  ++sequence_;
-  return socket_->write_to_port(tx_.data(), n, bus_port_) == 0;
+  const std::size_t n = frame(channel, data, size);
+  return n > 0 && socket_->write_to_port(tx_.data(), n, bus_port_) == 0;
 }
 
 int udp_bus::poll() {

@@ -104,6 +104,8 @@ class udp_bus {
   std::int64_t datagrams_sent() const { return sequence_; }
 
  private:
+  // Frames an LCM small message into tx_ (numbered); its size, 0 if it does not fit.
+  std::size_t frame(const char* channel, const void* data, int size);
   std::string url_;
   std::unique_ptr<fwlink::udpm_socket> socket_;
   udp_bus_setup setup_{};
