@@ -1,6 +1,8 @@
 #include "rig/campaign.hpp"
 
+#include <algorithm>
 #include <chrono>
+#include <memory>
 #include <cstdio>
 #include <cmath>
 #include <numbers>
@@ -19,6 +21,8 @@
 #include "relayrig/scenario_t.hpp"
 #include "relayrig/test_record_t.hpp"
 #include "relayrig/tuning_event_t.hpp"
+#include "rig/campaign_json.hpp"
+#include "rig/campaign_results.hpp"
 #include "rig/experiment_checks.hpp"
 #include "rig/step_metrics.hpp"
 #include "tuner/closed_loop.hpp"
@@ -47,11 +51,6 @@ std::string seconds_text(double s) {
   std::snprintf(buf, sizeof buf, "%.2f s", s);
   return buf;
 }
-
-json number_or_null(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
-json number_or_null(const std::optional<double>& x) { return x ? number_or_null(*x) : json(nullptr); }
-
-json point_json(const tuner::nyquist_point& p) { return {{"magnitude", p.magnitude}, {"phase", p.phase_rad}}; }
 
 std::int8_t loop_code(const std::string& loop) {
   if (loop == "scalar") return ctrl_command_t::LOOP_SCALAR;
@@ -685,6 +684,204 @@ std::string new_campaign_id() {
   return id.str();
 }
 
+namespace {
+
+// The campaign engine's runner on the bus (tuner/campaign.hpp, "experiment-
+// runner seam"): each relay test and each validation step is a test on the
+// rig from rest; the truth comes from the plant's ground truth and the
+// controller's acknowledged settings.
+class bus_relay_runner {
+ public:
+  using point = bus_relay_point;
+  using validation = step_validation;
+
+  struct context {
+    const campaign_request& request;
+    rig_link& link;
+    store::run_store* store;
+    std::int64_t run_id;
+    double sample_time_s;      // of the tested loop
+    double current_sample_time_s;
+    double filter_tc_s;
+    // Runs one test from rest and returns its record (see run_campaign).
+    std::function<tuner::relay_record(const ctrl_command_t&, int index, int& retries, const ctrl_command_t* settle,
+                                      std::int64_t settle_steps)>
+        run_test;
+    std::function<ctrl_command_t()> base_command;
+    const ctrl_ack_t& test_ack;  // the acknowledgement of the last test: the settings it ran with
+  };
+
+  explicit bus_relay_runner(context c) : c_(std::move(c)) {}
+
+  bus_relay_point identify(int delay) {
+    const campaign_request& req = c_.request;
+    const bool speed_loop = req.loop == "speed";
+    bus_relay_point p;
+    p.index = next_index_++;
+    p.delay_samples = delay;
+    p.filter_tc_s = c_.filter_tc_s;
+    p.estimator = req.estimator == "df" ? tuner::nyquist_estimator::describing_function : tuner::nyquist_estimator::fourier;
+    validations_ = 0;
+    ctrl_command_t relay = c_.base_command();
+    relay.mode = ctrl_command_t::MODE_RELAY;
+    relay.relay_amplitude = req.relay_amplitude;
+    relay.relay_bias = req.relay_bias;
+    relay.relay_delay_samples = delay;
+    relay.record_samples = req.record_samples;
+    relay.relay_filter_tc_s = c_.filter_tc_s;
+    // The speed loop's relay runs about w_0: i_q* = i_q0 +- U (firmware/controller.cpp).
+    if (speed_loop) relay.reference = req.speed_rad_s;
+    c_.link.event(campaign_id_, "experiment_started", p.index,
+                  {{"delay_samples", delay}, {"filter_tc_s", c_.filter_tc_s}, {"relay_amplitude", req.relay_amplitude},
+                   {"sample_time_s", c_.sample_time_s}});
+    const tuner::relay_record rec = c_.run_test(relay, p.index, p.experiment_retries, nullptr, 0);
+    p.sample_time_s = c_.link.record_sample_time_s() > 0 ? c_.link.record_sample_time_s() : c_.sample_time_s;
+    if (c_.store)
+      c_.store->add_record(c_.run_id, p.index, "relay",
+                           {{"sample_time_s", p.sample_time_s}, {"relay_output", rec.relay_output},
+                            {"relay_input", rec.relay_input}, {"loop_input", rec.plant_input},
+                            {"loop_output", rec.plant_output}});
+    tuner::relay_analysis_options opt;
+    opt.sample_time_s = p.sample_time_s;
+    opt.loop_delay_s = delay * p.sample_time_s;
+    opt.filter_tc_s = c_.filter_tc_s;
+    p.analysis = tuner::analyze_relay_record(rec, opt);
+    if (!p.identified()) return p;
+    const tuner::nyquist_point& chosen = *p.chosen();
+    // Ground truth (never used to tune): the plant's exact sampled response
+    // (the speed loop's: the sampled loop as the firmware runs it, built from
+    // the ground truth and the settings the relay test was acknowledged with).
+    if (const auto& g = c_.link.truth()) {
+      if (speed_loop) {
+        if (auto m = true_speed_loop(*g, c_.link.status(), c_.test_ack)) {
+          const auto& t = m->truth();
+          speed_operating_point op{req.speed_rad_s, t.operating_current_a(), t.inertia_kgm2,
+                                   t.equivalent_damping_nms(), t.load_connected, std::nullopt};
+          if (!rec.relay_output.empty()) {
+            const auto [lo, hi] = std::minmax_element(rec.relay_output.begin(), rec.relay_output.end());
+            op.iq0_a_measured = 0.5 * (*lo + *hi);
+          }
+          p.operating_point = op;
+          p.truth_loop = std::make_shared<tuner::sampled_speed_loop>(std::move(*m));
+        }
+      } else if (const auto plant = true_loop_plant(*g, req.loop)) {
+        p.truth_loop = std::make_shared<tuner::sampled_plant_loop>(*plant, p.sample_time_s);
+      }
+    }
+    if (p.truth_loop)
+      p.truth = tuner::to_nyquist_point(chosen.omega_rad_s, p.truth_loop->response(chosen.omega_rad_s));
+    // A relay that saturated in practice identifies a point of the clipped
+    // loop, not of the plant: flagged, and nothing designed on it. The speed
+    // loop's relay runs about (i_q0, w_0): symmetric about them.
+    tuner::relay_record about_operating_point;
+    if (speed_loop) {
+      about_operating_point = rec;
+      for (double& y : about_operating_point.plant_output) y -= req.speed_rad_s;
+    }
+    p.saturation =
+        check_relay_saturation(speed_loop ? about_operating_point : rec, p.analysis, speed_loop ? 0.0 : req.relay_bias);
+    if (p.usable()) {
+      omega_min_ = std::min(omega_min_, chosen.omega_rad_s);
+      omega_max_ = std::max(omega_max_, chosen.omega_rad_s);
+      last_truth_ = p.truth_loop;
+    }
+    return p;
+  }
+
+  const tuner::true_loop* truth(const bus_relay_point& p) const { return p.truth_loop.get(); }
+  bool predict_step() const { return true; }
+
+  std::optional<step_validation> validate(const bus_relay_point& p, const bus_design& d) {
+    const campaign_request& req = c_.request;
+    ctrl_command_t step = c_.base_command();
+    step.mode = ctrl_command_t::MODE_STEP;
+    step.current_kp = d.design.gains.kp;
+    step.current_ki = d.design.gains.ki;
+    if (req.loop == "speed") {
+      step.speed_kp = d.design.gains.kp;
+      step.speed_ki = d.design.gains.ki;
+      step.current_kp = req.inner_kp;
+      step.current_ki = req.inner_ki;
+    }
+    step.step_amplitude = req.step_amplitude;
+    step.record_samples = req.validation_samples;
+    int retries = 0;
+    tuner::relay_record srec;
+    if (req.loop == "speed") {
+      // The step runs about w_0: the designed loop first holds w_0 (from rest,
+      // for five periods of the identified point, about its crossover), then
+      // the reference steps by dw, bumpless. dw keeps the proportional kick
+      // within kSpeedStepKickShare of the relay amplitude.
+      const double dw_max = kSpeedStepKickShare * req.relay_amplitude / d.design.gains.kp;
+      step.reference = req.speed_rad_s;
+      step.step_amplitude = std::copysign(std::min(std::abs(req.step_amplitude), dw_max), req.step_amplitude);
+      ctrl_command_t hold = step;
+      hold.mode = ctrl_command_t::MODE_CLOSED_LOOP;
+      hold.step_amplitude = 0.0;
+      hold.record_samples = 0;
+      const double settle_s = std::max(0.3, 5.0 * 2.0 * std::numbers::pi / p.chosen()->omega_rad_s);
+      const auto settle_steps = static_cast<std::int64_t>(std::ceil(settle_s / c_.current_sample_time_s));
+      srec = c_.run_test(step, p.index, retries, &hold, settle_steps);
+      for (double& y : srec.plant_output) y -= req.speed_rad_s;  // the step about w_0
+    } else {
+      srec = c_.run_test(step, p.index, retries, nullptr, 0);
+    }
+    step_validation v;
+    v.measured = measure_step(srec.plant_output, step.step_amplitude, p.sample_time_s);
+    v.step_amplitude = step.step_amplitude;
+    if (req.loop == "speed" && !srec.plant_input.empty()) {
+      double peak = 0.0;
+      for (const double i : srec.plant_input) peak = std::max(peak, std::abs(i - srec.plant_input.front()));
+      v.peak_current_step_a = peak;
+      if (d.scored && d.scored->peak_input_per_unit_step)
+        v.predicted_peak_current_step_a = *d.scored->peak_input_per_unit_step * std::abs(step.step_amplitude);
+    }
+    if (c_.store)
+      c_.store->add_record(c_.run_id, p.index * 100 + validations_, "step",
+                           {{"sample_time_s", p.sample_time_s}, {"loop_output", srec.plant_output},
+                            {"loop_input", srec.plant_input}});
+    ++validations_;
+    return v;
+  }
+
+  void set_campaign_id(const std::string& id) { campaign_id_ = id; }
+  // The identified band and the last usable point's truth (the Nyquist plot's true curve).
+  double omega_min() const { return omega_min_; }
+  double omega_max() const { return omega_max_; }
+  const std::shared_ptr<const tuner::true_loop>& last_truth() const { return last_truth_; }
+
+ private:
+  context c_;
+  std::string campaign_id_;
+  int next_index_ = 0;
+  int validations_ = 0;  // of the current point (its step records' ids)
+  double omega_min_ = 1e300, omega_max_ = 0.0;
+  std::shared_ptr<const tuner::true_loop> last_truth_;
+};
+
+// The campaign's events and stored points, as the engine reports them.
+struct bus_campaign_observer {
+  rig_link& link;
+  const std::string& campaign_id;
+  store::run_store* store;
+  std::int64_t run_id;
+  json& points;
+  void identified(const bus_relay_point& p) { link.event(campaign_id, "point_identified", p.index, point_json(p)); }
+  void designed(const bus_relay_point& p, const bus_design& d) {
+    link.event(campaign_id, "gains_designed", p.index, design_json(d, p));
+  }
+  void validated(const bus_relay_point& p, const bus_design& d) {
+    link.event(campaign_id, "validation_result", p.index, design_json(d, p));
+  }
+  void finished(const bus_campaign_point& pt) {
+    json point = finished_point_json(pt);
+    if (store) store->add_point(run_id, pt.identification.index, point);
+    points.push_back(std::move(point));
+  }
+};
+
+}  // namespace
+
 campaign_outcome run_campaign(const campaign_request& req, const std::string& lcm_url, store::run_store* store,
                               const campaign_observer& observer, const std::atomic<bool>& stop,
                               const std::string& campaign_id) {
@@ -744,8 +941,8 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
   // `settle` (optional): a closed loop run first, for `settle_steps` plant
   // steps, from which `command` continues bumpless (a speed step from w_0).
   ctrl_ack_t test_ack{};  // the acknowledgement of the last test: the settings it ran with
-  auto run_test = [&](const ctrl_command_t& command, int index, int& retries, const ctrl_command_t* settle = nullptr,
-                      std::int64_t settle_steps = 0) {
+  auto run_test = [&](const ctrl_command_t& command, int index, int& retries, const ctrl_command_t* settle,
+                      std::int64_t settle_steps) {
     for (retries = 0;; ++retries) {
       plant_at_rest();
       if (settle) {
@@ -775,7 +972,6 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
     const double ts = req.loop == "speed" ? first.speed_sample_time_s : first.current_sample_time_s;
     link.set_sample_times(first.current_sample_time_s, ts);
     const double tf = req.filter_tc_s.value_or(ts / 0.3);
-    const bool speed_loop = req.loop == "speed";
     if (const std::string why = speed_request_refusal(req); !why.empty()) throw campaign_refused(why);
     const plant_facts facts = link.learn_plant(2.5);  // two periods of the ground truth and the heartbeat
     const std::string plant_name = !facts.preset.empty() ? facts.preset : "unknown";
@@ -783,253 +979,17 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
     if (const std::string why = refusal_on_plant(req, facts); !why.empty()) throw campaign_refused(why);
     link.event(out.campaign_id, "campaign_started", -1, {{"request", req.to_json()}, {"run_id", out.run_id}, {"plant", plant_name}});
 
-    int index = 0;
-    double omega_min = 1e300, omega_max = 0.0;
-    for (const int delay : req.delays_samples) {
-      ctrl_command_t relay = base_command();
-      relay.mode = ctrl_command_t::MODE_RELAY;
-      relay.relay_amplitude = req.relay_amplitude;
-      relay.relay_bias = req.relay_bias;
-      relay.relay_delay_samples = delay;
-      relay.record_samples = req.record_samples;
-      relay.relay_filter_tc_s = tf;
-      // The speed loop's relay runs about w_0: i_q* = i_q0 +- U (firmware/controller.cpp).
-      if (speed_loop) relay.reference = req.speed_rad_s;
-      link.event(out.campaign_id, "experiment_started", index,
-                 {{"delay_samples", delay}, {"filter_tc_s", tf}, {"relay_amplitude", req.relay_amplitude}, {"sample_time_s", ts}});
-      int retries = 0;
-      const tuner::relay_record rec = run_test(relay, index, retries);
-      const double record_ts = link.record_sample_time_s() > 0 ? link.record_sample_time_s() : ts;
-      if (store)
-        store->add_record(out.run_id, index, "relay",
-                          {{"sample_time_s", record_ts}, {"relay_output", rec.relay_output}, {"relay_input", rec.relay_input},
-                           {"loop_input", rec.plant_input}, {"loop_output", rec.plant_output}});
-
-      tuner::relay_analysis_options opt;
-      opt.sample_time_s = record_ts;
-      opt.loop_delay_s = delay * record_ts;
-      opt.filter_tc_s = tf;
-      const tuner::relay_analysis an = tuner::analyze_relay_record(rec, opt);
-      json point{{"index", index},         {"delay_samples", delay},     {"filter_tc_s", tf},
-                 {"sample_time_s", record_ts}, {"experiment_retries", retries}};
-      if (!an.ok()) {
-        point["status"] = "not identified: " + an.failure_reason;
-        link.event(out.campaign_id, "point_identified", index, point);
-        out.points.push_back(point);
-        if (store) store->add_point(out.run_id, index, point);
-        ++index;
-        continue;
-      }
-      const tuner::nyquist_point& chosen = req.estimator == "df" ? *an.describing_function : *an.fourier;
-      omega_min = std::min(omega_min, chosen.omega_rad_s);
-      omega_max = std::max(omega_max, chosen.omega_rad_s);
-      point["omega_rad_s"] = chosen.omega_rad_s;
-      point["period_samples"] = an.period_samples;
-      point["amplitude"] = an.amplitude;
-      point["df"] = point_json(*an.describing_function);
-      point["fourier"] = point_json(*an.fourier);
-      point["quality"] = {{"clean_cycles", an.quality.clean_cycles},
-                          {"period_spread_rel", an.quality.period_spread_rel},
-                          {"fourier_spread_rel", an.quality.fourier_spread_rel},
-                          {"output_first_harmonic_share", an.quality.output_first_harmonic_share}};
-      // Ground truth, labelled as such: the plant's exact sampled response at omega
-      // (the speed loop's: the sampled loop as the firmware runs it, built from
-      // the ground truth and the settings the relay test was acknowledged with).
-      std::optional<tuner::first_order_plant> truth_plant;
-      std::optional<tuner::speed_loop_model> truth_speed;
-      if (link.truth()) truth_plant = true_loop_plant(*link.truth(), req.loop);
-      if (link.truth() && speed_loop) truth_speed = true_speed_loop(*link.truth(), link.status(), test_ack);
-      if (truth_speed) {
-        point["truth"] = point_json(tuner::to_nyquist_point(chosen.omega_rad_s, truth_speed->response(chosen.omega_rad_s)));
-        point["operating_point"] = {{"speed_rad_s", req.speed_rad_s},
-                                    {"iq0_a_true", truth_speed->truth().operating_current_a()},
-                                    {"inertia_kgm2", truth_speed->truth().inertia_kgm2},
-                                    {"b_eq_nms", truth_speed->truth().equivalent_damping_nms()},
-                                    {"load_connected", truth_speed->truth().load_connected}};
-        if (!rec.relay_output.empty()) {
-          // The i_q0 the controller measured: the mean of the relay's two levels.
-          const auto [lo, hi] = std::minmax_element(rec.relay_output.begin(), rec.relay_output.end());
-          point["operating_point"]["iq0_a_measured"] = 0.5 * (*lo + *hi);
-        }
-      } else if (truth_plant) {
-        const auto zoh = tuner::discretize_zoh(*truth_plant, record_ts);
-        point["truth"] = point_json(tuner::to_nyquist_point(chosen.omega_rad_s, tuner::zoh_response(zoh, chosen.omega_rad_s)));
-      } else {
-        point["truth"] = nullptr;
-      }
-      // A relay that saturated in practice identifies a point of the clipped
-      // loop, not of the plant: flagged, and nothing designed on it.
-      // The speed loop's relay runs about (i_q0, w_0): symmetric about them.
-      tuner::relay_record about_operating_point;
-      if (speed_loop) {
-        about_operating_point = rec;
-        for (double& y : about_operating_point.plant_output) y -= req.speed_rad_s;
-      }
-      const saturation_check sat =
-          check_relay_saturation(speed_loop ? about_operating_point : rec, an, speed_loop ? 0.0 : req.relay_bias);
-      point["saturation"] = sat.to_json();
-      if (sat.saturated()) {
-        std::string findings;
-        for (const auto& f : sat.findings) findings += (findings.empty() ? "" : "; ") + f;
-        point["status"] = "not usable: the relay saturated: " + findings;
-        link.event(out.campaign_id, "point_identified", index, point);
-        out.points.push_back(point);
-        if (store) store->add_point(out.run_id, index, point);
-        ++index;
-        continue;
-      }
-      link.event(out.campaign_id, "point_identified", index, point);
-
-      json designs = json::array();
-      for (const double pm : req.phase_margins_deg) {
-        const tuner::pi_design d = tuner::design_pi_from_point(chosen, pm * std::numbers::pi / 180.0);
-        json row{{"phase_margin_deg", pm}};
-        if (!d.reachable) {
-          row["status"] = "margin unreachable: plant phase " + text(chosen.phase_rad) + " rad outside (" +
-                          text(d.phase_min_rad) + ", " + text(d.phase_max_rad) + ")";
-          designs.push_back(row);
-          continue;
-        }
-        row["kp"] = d.gains.kp;
-        row["ki"] = d.gains.ki;
-        row["ti"] = d.gains.ti_s;
-        double peak_current_per_unit_step = 0.0;
-        std::optional<tuner::loop_evaluation> scored;
-        const double horizon_s = 60.0 * 2.0 * std::numbers::pi / chosen.omega_rad_s;
-        if (truth_speed) {
-          // Scored on the true speed loop (never used to tune): the firmware's
-          // Tustin PI at T_v on the sampled loop it closes.
-          auto e = truth_speed->evaluate_pi(d.gains.kp, d.gains.ki, horizon_s, designs.empty());
-          peak_current_per_unit_step = e.peak_current_per_unit_step;
-          scored = std::move(e.loop);
-        }
-        if (truth_plant && !truth_speed) {
-          // Scored on the ground truth (never used to tune): the sampled loop
-          // exactly (ZOH plant, Tustin PI), over 60 periods of the identified point.
-          tuner::evaluation_options eo;
-          eo.sample_time_s = record_ts;
-          eo.horizon_s = horizon_s;
-          eo.curves = designs.empty();
-          scored = tuner::evaluate_pi_loop(*truth_plant, d.gains.kp, d.gains.ki, eo);
-        }
-        if (scored) {
-          const tuner::loop_evaluation& ev = *scored;
-          const bool curves = designs.empty();
-          row["achieved_phase_margin_deg"] = number_or_null(ev.margins.phase_margin_deg);
-          row["bandwidth_hz"] =
-              ev.bandwidth_rad_s ? json(*ev.bandwidth_rad_s / (2.0 * std::numbers::pi)) : json(nullptr);
-          row["predicted"] = {{"stable", ev.stable},
-                              {"overshoot_pct", number_or_null(ev.overshoot_pct)},
-                              {"rise_time_s", number_or_null(ev.rise_time_s)},
-                              {"settling_time_s", number_or_null(ev.settling_time_s)}};
-          if (curves) {
-            json f = json::array(), mag = json::array(), ph = json::array();
-            double unwrap = 0.0, last = 0.0;
-            for (std::size_t i = 0; i < ev.frequency.size(); ++i) {
-              const auto& fp = ev.frequency[i];
-              double a = std::arg(fp.open_loop) * 180.0 / std::numbers::pi;
-              if (i > 0) {
-                while (a + unwrap - last > 180.0) unwrap -= 360.0;
-                while (a + unwrap - last < -180.0) unwrap += 360.0;
-              }
-              last = a + unwrap;
-              f.push_back(fp.omega_rad_s / (2.0 * std::numbers::pi));
-              mag.push_back(20.0 * std::log10(std::abs(fp.open_loop)));
-              ph.push_back(last);
-            }
-            point["bode"] = {{"freq_hz", f}, {"mag_db", mag}, {"phase_deg", ph}, {"of", "open loop C P, ground truth"}};
-            point["step"] = {{"t_s", ev.step.t_s}, {"y", ev.step.y}, {"of", "unit reference step, ground truth"}};
-          }
-        }
-        link.event(out.campaign_id, "gains_designed", index, row);
-        if (req.validate) {
-          ctrl_command_t step = base_command();
-          step.mode = ctrl_command_t::MODE_STEP;
-          step.current_kp = d.gains.kp;
-          step.current_ki = d.gains.ki;
-          if (req.loop == "speed") {
-            step.speed_kp = d.gains.kp;
-            step.speed_ki = d.gains.ki;
-            step.current_kp = req.inner_kp;
-            step.current_ki = req.inner_ki;
-          }
-          step.step_amplitude = req.step_amplitude;
-          step.record_samples = req.validation_samples;
-          int step_retries = 0;
-          tuner::relay_record srec;
-          if (speed_loop) {
-            // The step runs about w_0: the designed loop first holds w_0 (from
-            // rest, for five periods of the identified point, about its
-            // crossover), then the reference steps by dw, bumpless. dw keeps the
-            // proportional kick within kSpeedStepKickShare of the relay amplitude.
-            const double dw_max = kSpeedStepKickShare * req.relay_amplitude / d.gains.kp;
-            step.reference = req.speed_rad_s;
-            step.step_amplitude = std::copysign(std::min(std::abs(req.step_amplitude), dw_max), req.step_amplitude);
-            ctrl_command_t hold = step;
-            hold.mode = ctrl_command_t::MODE_CLOSED_LOOP;
-            hold.step_amplitude = 0.0;
-            hold.record_samples = 0;
-            const double settle_s = std::max(0.3, 5.0 * 2.0 * std::numbers::pi / chosen.omega_rad_s);
-            const auto settle_steps = static_cast<std::int64_t>(std::ceil(settle_s / first.current_sample_time_s));
-            srec = run_test(step, index, step_retries, &hold, settle_steps);
-            for (double& y : srec.plant_output) y -= req.speed_rad_s;  // the step about w_0
-          } else {
-            srec = run_test(step, index, step_retries);
-          }
-          const step_metrics m = measure_step(srec.plant_output, step.step_amplitude, record_ts);
-          row["validation"] = m.to_json();
-          row["validation"]["step_amplitude"] = step.step_amplitude;
-          if (speed_loop && !srec.plant_input.empty()) {
-            double peak = 0.0;
-            for (const double i : srec.plant_input) peak = std::max(peak, std::abs(i - srec.plant_input.front()));
-            row["validation"]["peak_current_step_a"] = peak;
-            if (truth_speed) row["validation"]["predicted_peak_current_step_a"] = peak_current_per_unit_step * std::abs(step.step_amplitude);
-          }
-          if (store)
-            store->add_record(out.run_id, index * 100 + static_cast<int>(designs.size()), "step",
-                              {{"sample_time_s", record_ts}, {"loop_output", srec.plant_output}, {"loop_input", srec.plant_input}});
-          link.event(out.campaign_id, "validation_result", index, row);
-        }
-        designs.push_back(row);
-      }
-      point["designs"] = designs;
-      // The first design's figures at the top level, as the dashboard's table shows them.
-      if (!designs.empty()) {
-        const auto& first = designs[0];
-        for (const char* k : {"phase_margin_deg", "kp", "ki", "ti", "achieved_phase_margin_deg", "bandwidth_hz"})
-          if (first.contains(k)) point[k] = first[k];
-        if (first.contains("validation")) point["overshoot_pct"] = first["validation"]["overshoot_pct"];
-      }
-      point["status"] = "identified";
-      out.points.push_back(point);
-      if (store) store->add_point(out.run_id, index, point);
-      ++index;
-    }
+    bus_relay_runner runner({req, link, store, out.run_id, ts, first.current_sample_time_s, tf, run_test,
+                             base_command, test_ack});
+    runner.set_campaign_id(out.campaign_id);
+    const tuner::campaign_grid grid{req.delays_samples, req.phase_margins_deg,
+                                    req.estimator == "df" ? tuner::nyquist_estimator::describing_function
+                                                          : tuner::nyquist_estimator::fourier,
+                                    req.validate, true};
+    tuner::run_relay_campaign(runner, grid, bus_campaign_observer{link, out.campaign_id, store, out.run_id, out.points});
     // The true Nyquist curve around the identified band, for the plot (ground truth).
-    if (link.truth() && omega_max > 0.0 && speed_loop) {
-      if (auto tm = true_speed_loop(*link.truth(), link.status(), test_ack)) {
-        json curve = json::array();
-        const double lo = omega_min / 20.0, hi = std::min(omega_max * 5.0, 0.99 * std::numbers::pi / tm->sample_time_s());
-        for (int i = 0; i <= 200; ++i) {
-          const auto g = tm->response(lo * std::pow(hi / lo, i / 200.0));
-          curve.push_back({g.real(), g.imag()});
-        }
-        out.truth_nyquist = curve;
-      }
-    } else if (link.truth() && omega_max > 0.0) {
-      if (auto tp = true_loop_plant(*link.truth(), req.loop)) {
-        const auto zoh = tuner::discretize_zoh(*tp, link.truth()->sample_time_s);
-        const double nyquist_rad_s = std::numbers::pi / link.truth()->sample_time_s;
-        json curve = json::array();
-        const double lo = omega_min / 20.0, hi = std::min(omega_max * 5.0, 0.99 * nyquist_rad_s);
-        for (int i = 0; i <= 200; ++i) {
-          const double w = lo * std::pow(hi / lo, i / 200.0);
-          const auto g = tuner::zoh_response(zoh, w);
-          curve.push_back({g.real(), g.imag()});
-        }
-        out.truth_nyquist = curve;
-      }
-    }
+    if (runner.last_truth() && runner.omega_max() > 0.0)
+      out.truth_nyquist = truth_curve_json(*runner.last_truth(), runner.omega_min(), runner.omega_max());
     out.status = "finished";
   } catch (const campaign_stopped&) {
     out.status = "stopped";

@@ -6,10 +6,6 @@
 #include <stdexcept>
 
 namespace relayrig::tuner {
-namespace {
-constexpr double deg = std::numbers::pi / 180.0;
-}
-
 relay_identification identify_by_relay(const first_order_plant& plant, const relay_experiment_config& config,
                                        const relay_settle_rule& rule) {
   relay_identification id;
@@ -20,45 +16,34 @@ relay_identification identify_by_relay(const first_order_plant& plant, const rel
   id.describing_function = describing_function_point(w, id.experiment.amplitude, config.relay_amplitude,
                                                      config.loop_delay_s(), config.effective_filter_tc_s());
   id.fourier = to_nyquist_point(w, id.experiment.fourier_response);
-  id.truth = to_nyquist_point(w, zoh_response(discretize_zoh(plant, config.sample_time_s), w));
+  id.truth = to_nyquist_point(w, sampled_plant_loop(plant, config.sample_time_s).response(w));
   return id;
+}
+
+relay_identification simulated_relay_runner::identify(int loop_delay_samples) const {
+  relay_experiment_config cfg = base_;
+  cfg.loop_delay_samples = loop_delay_samples;
+  return identify_by_relay(plant_, cfg, rule_);
 }
 
 relay_design_row design_and_verify(const relay_identification& id, nyquist_estimator estimator,
                                    double phase_margin_deg, const first_order_plant& plant) {
-  relay_design_row row;
-  row.phase_margin_deg = phase_margin_deg;
-  row.design = design_pi_from_point(id.point(estimator), phase_margin_deg * deg);
-  if (row.design.reachable) {
-    const double ts = id.config.sample_time_s, w = id.experiment.omega_rad_s;
-    row.achieved_phase_margin_deg = achieved_phase_margin_deg(row.design.gains, plant, ts, w);
-    row.achieved_bandwidth_rad_s = achieved_bandwidth_rad_s(row.design.gains, plant, ts, w);
-  }
-  return row;
+  const sampled_plant_loop truth(plant, id.config.sample_time_s);
+  return design_on_point(id.point(estimator), phase_margin_deg, &truth, false, false);
+}
+
+std::optional<model_fit_result> fit_campaign_model(const std::vector<nyquist_point>& points) {
+  bool distinct = false;
+  for (const auto& p : points) distinct |= p.omega_rad_s != points.front().omega_rad_s;
+  if (points.size() < 2 || !distinct) return std::nullopt;
+  return fit_first_order_model(points);
 }
 
 campaign_table run_campaign(const first_order_plant& plant, const relay_experiment_config& base,
                             const std::vector<int>& delays, const std::vector<double>& pms,
                             nyquist_estimator estimator, const relay_settle_rule& rule) {
-  campaign_table table;
-  std::vector<nyquist_point> fourier_points;
-  for (const int m : delays) {
-    relay_experiment_config cfg = base;
-    cfg.loop_delay_samples = m;
-    campaign_point pt;
-    pt.loop_delay_samples = m;
-    pt.identification = identify_by_relay(plant, cfg, rule);
-    if (pt.identification.experiment.settled) {
-      fourier_points.push_back(pt.identification.fourier);
-      for (const double pm : pms) pt.designs.push_back(design_and_verify(pt.identification, estimator, pm, plant));
-    }
-    table.points.push_back(std::move(pt));
-  }
-  // Distinct frequencies are needed for a fit (equal periods give equal points).
-  bool distinct = false;
-  for (const auto& p : fourier_points) distinct |= p.omega_rad_s != fourier_points.front().omega_rad_s;
-  if (fourier_points.size() >= 2 && distinct) table.model = fit_first_order_model(fourier_points);
-  return table;
+  simulated_relay_runner runner(plant, base, rule);
+  return run_relay_campaign(runner, {delays, pms, estimator, false, false});
 }
 
 target_search_result search_delay_for_bandwidth(const first_order_plant& plant, const relay_experiment_config& base,
@@ -66,12 +51,11 @@ target_search_result search_delay_for_bandwidth(const first_order_plant& plant, 
                                                 int m_max, const relay_settle_rule& rule) {
   if (m_min < 0 || m_max < m_min) throw std::invalid_argument("delay range: expected 0 <= m_min <= m_max");
   target_search_result out;
+  const simulated_relay_runner runner(plant, base, rule);
   std::map<int, std::pair<relay_identification, relay_design_row>> runs;
   auto probe = [&](int m) -> std::optional<double> {
     if (!runs.count(m)) {
-      relay_experiment_config cfg = base;
-      cfg.loop_delay_samples = m;
-      auto id = identify_by_relay(plant, cfg, rule);
+      auto id = runner.identify(m);
       relay_design_row row;
       if (id.experiment.settled) row = design_and_verify(id, estimator, pm, plant);
       runs.emplace(m, std::make_pair(std::move(id), row));

@@ -395,15 +395,20 @@ loop_evaluation evaluate_pi_loop(const first_order_plant& pl, double kp, double 
   w_hi = std::max(w_hi, 10.0 * w_lo);
   // Sampled: the phase of z^{-(d+1)} moves by (d + 1) pi across the last decade.
   const int ppd = sampled ? std::max(100, static_cast<int>(std::ceil(40.0 * (h / ts + 2.0)))) : 100;
-  const open_loop_response loop = [&](double w) { return pi_open_loop(pl, kp, ki, w, opt.sample_time_s); };
+  // Sampled: the ZOH plant and the Tustin PI discretised once, not per frequency.
+  const std::optional<zoh_plant> zoh = sampled ? std::optional<zoh_plant>(discretize_zoh(pl, ts)) : std::nullopt;
+  const std::optional<control::tustin_pi> pi = sampled ? std::optional<control::tustin_pi>(tustin(kp, ki, ts)) : std::nullopt;
+  const open_loop_response loop = [&](double w) {
+    return sampled ? pi->response(std::polar(1.0, w * ts)) * zoh_response(*zoh, w) : pi_open_loop(pl, kp, ki, w);
+  };
   // The reference-to-output map, written as T = L_eq / (1 + L_eq) so that
   // closed_loop_bandwidth applies to the Smith predictor too (|T| without the delay).
   const open_loop_response loop_eq = [&](double w) -> complex_d {
     if (!opt.smith_predictor) return loop(w);
     complex_d t;
     if (sampled) {
-      const complex_d c = tustin_response(kp, ki, ts, w);
-      t = c * zoh_response(discretize_zoh(pl, ts), w) / (1.0 + c * zoh_response_delay_free(pl, ts, w));
+      const complex_d c = pi->response(std::polar(1.0, w * ts));
+      t = c * zoh_response(*zoh, w) / (1.0 + c * zoh_response_delay_free(pl, ts, w));
     } else {
       first_order_plant free = pl;
       free.dead_time_s = 0.0;
@@ -464,6 +469,7 @@ loop_evaluation evaluate_pi_loop(const first_order_plant& pl, double kp, double 
     }
   }
   if (ev.stable) ev.bandwidth_rad_s = closed_loop_bandwidth(loop_eq, w_lo, w_hi, ppd);
+  if (!opt.step_response && !opt.curves) return ev;
 
   // ---- time grid: follows the fastest of plant, delay and loop ----
   double scale = 1e300;

@@ -23,6 +23,7 @@ struct evaluation_options {
   bool smith_predictor = false;          // Smith predictor with a perfect model
   double horizon_s = 30.0;               // [s] T of IAE/ISE and of the step response
   bool curves = false;                   // fill the arrays below for plotting
+  bool step_response = true;             // false (and no curves): stability, margins and bandwidth only
   double disturbance_amplitude = 10.0;   // step at the plant input (before the delay), seed 2 Figs. 5-6
   std::optional<double> disturbance_time_s;  // [s] default: horizon_s (seed 2: t = 30 s)
   int max_curve_points = 2000;           // time series are decimated to about this many samples

@@ -47,14 +47,14 @@ std::complex<double> pi_loop_response(const pi_gains& g, const first_order_plant
   return pi_controller * plant.k / (s + plant.p) * std::exp(-s * (plant.dead_time_s + 0.5 * ts));
 }
 
-std::optional<double> achieved_phase_margin_deg(const pi_gains& g, const first_order_plant& plant, double ts,
+std::optional<double> equivalent_phase_margin_deg(const pi_gains& g, const first_order_plant& plant, double ts,
                                                 double omega_ref) {
   const auto m = compute_margins([&](double w) { return pi_loop_response(g, plant, ts, w); }, omega_ref * 1e-4,
                                  omega_ref * 1e3);
   return m.phase_margin_deg;
 }
 
-std::optional<double> achieved_bandwidth_rad_s(const pi_gains& g, const first_order_plant& plant, double ts,
+std::optional<double> equivalent_bandwidth_rad_s(const pi_gains& g, const first_order_plant& plant, double ts,
                                                double omega_ref) {
   return closed_loop_bandwidth([&](double w) { return pi_loop_response(g, plant, ts, w); }, omega_ref * 1e-4,
                                omega_ref * 1e3);

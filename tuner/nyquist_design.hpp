@@ -39,17 +39,20 @@ struct second_order_prediction {
 second_order_prediction predict_second_order(const pi_gains& gains, double k, double p);
 
 // The sampled-data loop seen as continuous: C(s) k/(s+p) e^{-s(H + T_s/2)}, the
-// ZOH's half-sample delay added to the plant's dead time H (CLI contract's
-// "achieved" loop). sample_time_s = 0 gives the continuous loop.
+// ZOH's half-sample delay added to the plant's dead time H: the figure `tuner
+// relay-sim` prints as "achieved" by its CLI contract (docs/tuner.md), and seed
+// 1's own reading of its tables. sample_time_s = 0 gives the continuous loop.
+// A campaign's "achieved" is the exact sampled loop instead (tuner/true_loop.hpp);
+// the two differ by O((omega T_s)^2), below 0.2 deg at 16 samples per period.
 std::complex<double> pi_loop_response(const pi_gains& gains, const first_order_plant& plant, double sample_time_s,
                                       double omega_rad_s);
 
 // Phase margin [deg] of that loop (the smallest if several crossings) searched
 // over [omega_ref/1e4, omega_ref*1e3]; empty if |L| never crosses 1.
-std::optional<double> achieved_phase_margin_deg(const pi_gains& gains, const first_order_plant& plant,
+std::optional<double> equivalent_phase_margin_deg(const pi_gains& gains, const first_order_plant& plant,
                                                 double sample_time_s, double omega_ref_rad_s);
 // -3 dB bandwidth [rad/s] of the same loop closed with unity feedback.
-std::optional<double> achieved_bandwidth_rad_s(const pi_gains& gains, const first_order_plant& plant,
+std::optional<double> equivalent_bandwidth_rad_s(const pi_gains& gains, const first_order_plant& plant,
                                                double sample_time_s, double omega_ref_rad_s);
 
 }  // namespace relayrig::tuner

@@ -61,9 +61,22 @@ nlohmann::json identification_json(const relay_identification& id) {
           {"fourier_error", estimator_error_json(id.fourier, id.truth)}};
 }
 
-nlohmann::json achieved_json(const relay_design_row& row) {
-  return {{"phase_margin_deg", number_or_null(row.achieved_phase_margin_deg)},
-          {"bandwidth", number_or_null(row.achieved_bandwidth_rad_s)}};
+// "achieved" as the CLI contract defines it (docs/tuner-cli.md): the loop seen
+// as continuous with the ZOH's T_s/2 (equivalent_phase_margin_deg); beside it
+// the campaign's meaning, the exact sampled loop of the firmware's Tustin PI
+// (tuner/true_loop.hpp), which the design row carries.
+nlohmann::json achieved_json(const relay_design_row& row, const relay_identification& id,
+                             const first_order_plant& plant) {
+  const double ts = id.config.sample_time_s, w = id.experiment.omega_rad_s;
+  return {{"phase_margin_deg", number_or_null(equivalent_phase_margin_deg(row.design.gains, plant, ts, w))},
+          {"bandwidth", number_or_null(equivalent_bandwidth_rad_s(row.design.gains, plant, ts, w))},
+          {"sampled_phase_margin_deg", number_or_null(row.achieved_phase_margin_deg)},
+          {"sampled_bandwidth", number_or_null(row.achieved_bandwidth_rad_s)}};
+}
+
+// A baseline's phase margin on the exact sampled loop, as a campaign's designs are scored.
+std::optional<double> sampled_phase_margin_deg(const pi_gains& g, const first_order_plant& plant, double ts) {
+  return sampled_plant_loop(plant, ts).score(g, 1.0, false, false).achieved_phase_margin_deg();
 }
 
 void add_phase_margin_flag(CLI::App& cmd, std::optional<double>& pm, bool required = true) {
@@ -142,7 +155,7 @@ void add_relay_sim(CLI::App& app) {
     out["estimator"] = estimator_name(est);
     out["nyquist"] = point_json(id.point(est));
     out.update(gains_json(row.design.gains));
-    out["achieved"] = achieved_json(row);
+    out["achieved"] = achieved_json(row, id, plant);
     out["predicted"] = prediction_json(row.design.gains, plant, "plant (eq. 6 ignores the dead time and sampling)");
     print_json(out);
   });
@@ -184,7 +197,7 @@ void add_grid(CLI::App& app) {
         row["reachable"] = d.design.reachable;
         if (d.design.reachable) {
           row.update(gains_json(d.design.gains));
-          row["achieved"] = achieved_json(d);
+          row["achieved"] = achieved_json(d, pt.identification, plant);
           if (table.model) row["predicted"] = prediction_json(d.design.gains, table.model->model, "fitted");
         } else {
           row["reason"] = unreachable_reason(pt.identification.point(est), d.design, d.phase_margin_deg);
@@ -238,7 +251,7 @@ void add_target(CLI::App& app) {
     out["estimator"] = estimator_name(est);
     out["nyquist"] = point_json(r.identification.point(est));
     out.update(gains_json(r.design.design.gains));
-    out["achieved"] = achieved_json(r.design);
+    out["achieved"] = achieved_json(r.design, r.identification, plant);
     out["probes"] = probes;
     out["monotone"] = r.monotone;
     print_json(out);
@@ -301,7 +314,7 @@ void add_fit(CLI::App& app) {
         out["ziegler_nichols"] = gains_json(zn);
         out["ziegler_nichols"]["critical_point"] = point_json(crit.point(est));
         out["ziegler_nichols"]["achieved_phase_margin_deg"] =
-            number_or_null(achieved_phase_margin_deg(zn, *plant, ts, crit.experiment.omega_rad_s));
+            number_or_null(sampled_phase_margin_deg(zn, *plant, ts));
       }
     }
     std::vector<double> omegas;
@@ -319,7 +332,7 @@ void add_fit(CLI::App& app) {
       out["simc"] = gains_json(simc);
       if (plant)
         out["simc"]["achieved_phase_margin_deg"] =
-            number_or_null(achieved_phase_margin_deg(simc, *plant, ts, omegas.front()));
+            number_or_null(sampled_phase_margin_deg(simc, *plant, ts));
     } else {
       out["simc"] = nullptr;
     }

@@ -63,14 +63,14 @@ double hz(const std::optional<double>& w) { return w ? *w / (2.0 * pi) : std::na
 // the Fourier design from the same experiment.
 void add_design_columns(nlohmann::json& row, const pi_gains& design, const pi_gains& fourier, double omega,
                         double omega_n_hz, double zeta, double ki_printed, double kp) {
-  row["omega_n_hz"] = cell(omega_n_hz, hz(achieved_bandwidth_rad_s(design, seed_plant, ts_s, omega)));
+  row["omega_n_hz"] = cell(omega_n_hz, hz(equivalent_bandwidth_rad_s(design, seed_plant, ts_s, omega)));
   row["zeta"] = cell(zeta, paper_zeta(design));
   row["Ki_printed"] = cell(ki_printed, 1.0 / design.ti_s);
   row["Kp"] = cell(kp, design.kp);
-  row["achieved_pm_deg"] = cell(nullptr, achieved_phase_margin_deg(design, seed_plant, ts_s, omega));
+  row["achieved_pm_deg"] = cell(nullptr, equivalent_phase_margin_deg(design, seed_plant, ts_s, omega));
   row["Kp_fourier"] = cell(nullptr, fourier.kp);
   row["Ki_fourier"] = cell(nullptr, fourier.ki);
-  row["achieved_pm_deg_fourier"] = cell(nullptr, achieved_phase_margin_deg(fourier, seed_plant, ts_s, omega));
+  row["achieved_pm_deg_fourier"] = cell(nullptr, equivalent_phase_margin_deg(fourier, seed_plant, ts_s, omega));
 }
 
 std::vector<std::string> common_errata() {

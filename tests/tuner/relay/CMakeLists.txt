@@ -6,6 +6,7 @@ add_executable(test_tuner_relay
   design_test.cpp
   analysis_test.cpp
   fit_campaign_test.cpp
+  campaign_engine_test.cpp
   cli_relay_test.cpp)
 target_link_libraries(test_tuner_relay PRIVATE relayrig_tuner GTest::gtest_main)
 # The CLI tests run the real executable (exit codes 2 and 3 of the contract).

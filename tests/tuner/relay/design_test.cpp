@@ -67,13 +67,16 @@ std::vector<grid_plant> property_plants() {
 }
 
 // For every reachable (M, phi_m) with M >= 1 the Fourier design achieves the
-// margin within 0.5 deg. Why it is not exact: the design is exact for the sampled
-// loop, the check uses the continuous loop with e^{-s T_s/2} for the ZOH, which
-// differs by O((w T_s)^2) in gain (<= 0.7 % at 16 samples per period) and by
-// O(p T_s w T_s) in phase; measured worst below 0.2 deg.
-TEST(AchievedMargin, FourierDesignsMeetTheRequestedMarginWithinHalfADegree) {
+// margin on the exact sampled loop (tuner/true_loop.hpp) to within the Tustin
+// integrator's warping: the design (eqs. 16-17) is exact for a continuous PI on
+// the sampled plant's point, which the Fourier estimate gives exactly; the
+// firmware's Tustin PI has K_i/(j w') at w' = (2/T_s) tan(w T_s/2) > w, so its
+// phase lags less by delta = atan(K_i/(K_p w)) - atan(K_i/(K_p w')). What is left
+// once delta is accounted for is the crossover's shift with |C| (measured
+// 0.084 deg over these 543 pairs); delta itself reaches 0.66 deg.
+TEST(AchievedMargin, FourierDesignsMeetTheRequestedMarginUpToTheTustinWarping) {
   int reachable = 0, unreachable = 0;
-  double worst = 0.0, worst_df = 0.0;
+  double worst = 0.0, worst_df = 0.0, worst_warp = 0.0;
   for (const auto& gp : property_plants()) {
     for (int m = 1; m <= 12; ++m) {
       relay_experiment_config cfg;
@@ -91,16 +94,21 @@ TEST(AchievedMargin, FourierDesignsMeetTheRequestedMarginWithinHalfADegree) {
         }
         ++reachable;
         ASSERT_TRUE(row.achieved_phase_margin_deg.has_value());
-        const double err = std::abs(*row.achieved_phase_margin_deg - pm);
-        EXPECT_LT(err, 0.5) << "k " << gp.plant.k << " p " << gp.plant.p << " M " << m << " pm " << pm;
+        const double w = id.experiment.omega_rad_s, kp = row.design.gains.kp, ki = row.design.gains.ki;
+        const double w_tustin = 2.0 / gp.ts * std::tan(w * gp.ts / 2.0);
+        const double delta = (std::atan(ki / (kp * w)) - std::atan(ki / (kp * w_tustin))) * 180.0 / pi;
+        const double err = std::abs(*row.achieved_phase_margin_deg - pm - delta);
+        EXPECT_LT(err, 0.15) << "k " << gp.plant.k << " p " << gp.plant.p << " M " << m << " pm " << pm;
         worst = std::max(worst, err);
+        worst_warp = std::max(worst_warp, std::abs(delta));
         const auto df = design_and_verify(id, nyquist_estimator::describing_function, pm, gp.plant);
         if (df.achieved_phase_margin_deg) worst_df = std::max(worst_df, std::abs(*df.achieved_phase_margin_deg - pm));
       }
     }
   }
-  std::printf("achieved margin: %d reachable pairs, worst Fourier error %.3f deg, worst DF error %.2f deg; %d unreachable\n",
-              reachable, worst, worst_df, unreachable);
+  std::printf("achieved margin: %d reachable pairs, worst Fourier error %.3f deg beyond the Tustin warping (at most "
+              "%.3f deg), worst DF error %.2f deg; %d unreachable\n",
+              reachable, worst, worst_warp, worst_df, unreachable);
   RecordProperty("worst_fourier_margin_error_deg", std::to_string(worst));
   RecordProperty("worst_df_margin_error_deg", std::to_string(worst_df));
   EXPECT_GT(reachable, 100);

@@ -102,7 +102,7 @@ TEST(Seed1Tables, ZetaFromEq6WithPrintedKiMatchesWithin0002) {
 // Simulink Bode read-off); bound 1 % (issue).
 TEST(Seed1Table1, OmegaNIsTheMinus3dBBandwidthWithinOnePercent) {
   for (const auto& r : seed1::table1) {
-    const auto bw = achieved_bandwidth_rad_s(printed_gains(r.kp, r.ki_printed), seed_plant, ts, 2 * pi * r.omega_hz);
+    const auto bw = equivalent_bandwidth_rad_s(printed_gains(r.kp, r.ki_printed), seed_plant, ts, 2 * pi * r.omega_hz);
     ASSERT_TRUE(bw.has_value());
     EXPECT_NEAR(*bw / (2 * pi), r.omega_n_hz, 0.01 * r.omega_n_hz) << "tau " << r.tau_us;
   }
@@ -115,7 +115,7 @@ TEST(Seed1Table2, OmegaNDeviationFromMinus3dBBandwidthIsReported) {
   double worst = 0.0;
   for (const auto& r : seed1::table2) {
     const auto bw =
-        achieved_bandwidth_rad_s(printed_gains(r.kp, r.ki_printed), seed_plant, ts, 2 * pi * table2_point.omega_hz);
+        equivalent_bandwidth_rad_s(printed_gains(r.kp, r.ki_printed), seed_plant, ts, 2 * pi * table2_point.omega_hz);
     ASSERT_TRUE(bw.has_value());
     const double dev = *bw / (2 * pi) / r.omega_n_hz - 1.0;
     RecordProperty("omega_n_deviation_pct_pm_" + std::to_string(static_cast<int>(r.phase_margin_deg * 10)),

@@ -1,0 +1,153 @@
+#include "rig/campaign_json.hpp"
+
+#include <cmath>
+#include <complex>
+#include <numbers>
+
+#include <fmt/format.h>
+
+namespace relayrig::rig {
+namespace {
+
+using json = nlohmann::json;
+
+json number_or_null(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
+json number_or_null(const std::optional<double>& x) { return x ? number_or_null(*x) : json(nullptr); }
+
+json nyquist_json(const tuner::nyquist_point& p) { return {{"magnitude", p.magnitude}, {"phase", p.phase_rad}}; }
+
+// The open loop's Bode curves of a scored design (phase unwrapped).
+json bode_json(const tuner::loop_evaluation& ev) {
+  json f = json::array(), mag = json::array(), ph = json::array();
+  double unwrap = 0.0, last = 0.0;
+  for (std::size_t i = 0; i < ev.frequency.size(); ++i) {
+    const auto& fp = ev.frequency[i];
+    double a = std::arg(fp.open_loop) * 180.0 / std::numbers::pi;
+    if (i > 0) {
+      while (a + unwrap - last > 180.0) unwrap -= 360.0;
+      while (a + unwrap - last < -180.0) unwrap += 360.0;
+    }
+    last = a + unwrap;
+    f.push_back(fp.omega_rad_s / (2.0 * std::numbers::pi));
+    mag.push_back(20.0 * std::log10(std::abs(fp.open_loop)));
+    ph.push_back(last);
+  }
+  return {{"freq_hz", f}, {"mag_db", mag}, {"phase_deg", ph}, {"of", "open loop C P, ground truth"}};
+}
+
+}  // namespace
+
+std::string bus_relay_point::status() const {
+  if (!identified()) return "not identified: " + analysis.failure_reason;
+  if (saturation && saturation->saturated()) {
+    std::string findings;
+    for (const auto& f : saturation->findings) findings += (findings.empty() ? "" : "; ") + f;
+    return "not usable: the relay saturated: " + findings;
+  }
+  return "identified";
+}
+
+json point_json(const bus_relay_point& p) {
+  json point{{"index", p.index},
+             {"delay_samples", p.delay_samples},
+             {"filter_tc_s", p.filter_tc_s},
+             {"sample_time_s", p.sample_time_s},
+             {"experiment_retries", p.experiment_retries}};
+  if (!p.identified()) {
+    point["status"] = p.status();
+    return point;
+  }
+  const auto& an = p.analysis;
+  point["omega_rad_s"] = p.chosen()->omega_rad_s;
+  point["period_samples"] = an.period_samples;
+  point["amplitude"] = an.amplitude;
+  point["df"] = nyquist_json(*an.describing_function);
+  point["fourier"] = nyquist_json(*an.fourier);
+  point["quality"] = {{"clean_cycles", an.quality.clean_cycles},
+                      {"period_spread_rel", an.quality.period_spread_rel},
+                      {"fourier_spread_rel", an.quality.fourier_spread_rel},
+                      {"output_first_harmonic_share", an.quality.output_first_harmonic_share}};
+  // Ground truth, labelled as such: the true loop's sampled response at omega.
+  point["truth"] = p.truth ? nyquist_json(*p.truth) : json(nullptr);
+  if (const auto& op = p.operating_point) {
+    point["operating_point"] = {{"speed_rad_s", op->speed_rad_s},
+                                {"iq0_a_true", op->iq0_a_true},
+                                {"inertia_kgm2", op->inertia_kgm2},
+                                {"b_eq_nms", op->b_eq_nms},
+                                {"load_connected", op->load_connected}};
+    if (op->iq0_a_measured) point["operating_point"]["iq0_a_measured"] = *op->iq0_a_measured;
+  }
+  if (p.saturation) point["saturation"] = p.saturation->to_json();
+  if (!p.usable()) point["status"] = p.status();
+  return point;
+}
+
+json design_json(const bus_design& d, const bus_relay_point& p) {
+  json row{{"phase_margin_deg", d.phase_margin_deg}};
+  if (!d.design.reachable) {
+    row["status"] = fmt::format("margin unreachable: plant phase {} rad outside ({}, {})", p.chosen()->phase_rad,
+                                d.design.phase_min_rad, d.design.phase_max_rad);
+    return row;
+  }
+  row["kp"] = d.design.gains.kp;
+  row["ki"] = d.design.gains.ki;
+  row["ti"] = d.design.gains.ti_s;
+  if (d.scored) {
+    // Scored on the true loop (never used to tune): the firmware's Tustin PI on the sampled loop.
+    const tuner::loop_evaluation& ev = d.scored->loop;
+    row["achieved_phase_margin_deg"] = number_or_null(d.achieved_phase_margin_deg);
+    row["bandwidth_hz"] =
+        d.achieved_bandwidth_rad_s ? json(*d.achieved_bandwidth_rad_s / (2.0 * std::numbers::pi)) : json(nullptr);
+    row["predicted"] = {{"stable", ev.stable},
+                        {"overshoot_pct", number_or_null(ev.overshoot_pct)},
+                        {"rise_time_s", number_or_null(ev.rise_time_s)},
+                        {"settling_time_s", number_or_null(ev.settling_time_s)}};
+  }
+  if (const auto& v = d.validation) {
+    row["validation"] = v->measured.to_json();
+    row["validation"]["step_amplitude"] = v->step_amplitude;
+    if (v->peak_current_step_a) row["validation"]["peak_current_step_a"] = *v->peak_current_step_a;
+    if (v->predicted_peak_current_step_a)
+      row["validation"]["predicted_peak_current_step_a"] = *v->predicted_peak_current_step_a;
+  }
+  return row;
+}
+
+json finished_point_json(const bus_campaign_point& pt) {
+  const bus_relay_point& p = pt.identification;
+  json point = point_json(p);
+  if (!p.usable()) return point;
+  json designs = json::array();
+  for (const auto& d : pt.designs) {
+    designs.push_back(design_json(d, p));
+    // The first scored design's curves (the engine keeps them for one design per point).
+    if (d.scored && !d.scored->loop.frequency.empty() && !point.contains("bode")) {
+      point["bode"] = bode_json(d.scored->loop);
+      point["step"] = {{"t_s", d.scored->loop.step.t_s},
+                       {"y", d.scored->loop.step.y},
+                       {"of", "unit reference step, ground truth"}};
+    }
+  }
+  point["designs"] = designs;
+  // The first design's figures at the top level, as the dashboard's table shows them.
+  if (!designs.empty()) {
+    const auto& first = designs[0];
+    for (const char* k : {"phase_margin_deg", "kp", "ki", "ti", "achieved_phase_margin_deg", "bandwidth_hz"})
+      if (first.contains(k)) point[k] = first[k];
+    if (first.contains("validation")) point["overshoot_pct"] = first["validation"]["overshoot_pct"];
+  }
+  point["status"] = "identified";
+  return point;
+}
+
+json truth_curve_json(const tuner::true_loop& truth, double omega_min, double omega_max) {
+  json curve = json::array();
+  const double lo = omega_min / 20.0, hi = std::min(omega_max * 5.0, 0.99 * std::numbers::pi / truth.sample_time_s());
+  for (int i = 0; i <= 200; ++i) {
+    const auto g = truth.response(lo * std::pow(hi / lo, i / 200.0));
+    curve.push_back({g.real(), g.imag()});
+  }
+  return curve;
+}
+
+}  // namespace relayrig::rig

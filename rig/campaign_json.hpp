@@ -1,0 +1,29 @@
+#pragma once
+// The one place where a campaign's typed results become JSON: the events on the
+// bus (tuning_event_t payloads), the points the store keeps and `rig tune`
+// prints, and the dashboard's tables and plots read (docs/web.md, "Points").
+#include <nlohmann/json.hpp>
+
+#include "rig/campaign_results.hpp"
+
+namespace relayrig::rig {
+
+// A point as identified (event point_identified): the delay, the estimates, the
+// truth, quality and saturation, the speed loop's operating point.
+nlohmann::json point_json(const bus_relay_point& p);
+
+// A design row (events gains_designed and validation_result): the gains, the
+// achieved margin and bandwidth and the predicted step on the true loop, and the
+// rig's step test when there was one; an unreachable margin says why.
+nlohmann::json design_json(const bus_design& d, const bus_relay_point& p);
+
+// A point when done: point_json, its design rows, the first design's figures at
+// the top level (the dashboard's table) and the first scored design's Bode and
+// step curves (the dashboard's plots).
+nlohmann::json finished_point_json(const bus_campaign_point& pt);
+
+// [[re, im], ...] of the true loop's response, 201 points log-spaced over
+// [omega_min / 20, min(5 omega_max, 0.99 pi / T_s)] (the Nyquist plot's truth).
+nlohmann::json truth_curve_json(const tuner::true_loop& truth, double omega_min_rad_s, double omega_max_rad_s);
+
+}  // namespace relayrig::rig
