@@ -34,7 +34,15 @@ using clock_type = std::chrono::steady_clock;
 // and the orchestrator's end of the bus.
 std::vector<std::string> ctrl_args(const std::string& rig, const std::string& url, bool realtime) {
   std::vector<std::string> a{RELAYRIG_RIG, "ctrl", "--rig-id", rig, "--lcm-url", url, "--idle-exit", "5"};
-  if (realtime) a.push_back("--realtime");
+  // SCHED_OTHER and no pinning: a test must not take its neighbours' CPUs (docs/realtime.md, "Defaults").
+  if (realtime) a.insert(a.end(), {"--realtime", "--rt-priority", "0", "--rt-cpu", "-1"});
+  return a;
+}
+
+std::vector<std::string> plant_args(const std::string& rig, const std::string& url, const std::string& mode) {
+  std::vector<std::string> a{RELAYRIG_PLANTSIM, "run", "--preset", "ema-pmsm-10pp", "--rig-id", rig, "--mode", mode,
+                             "--lcm-url", url};
+  if (mode == "realtime") a.insert(a.end(), {"--rt-priority", "0", "--rt-cpu", "-1"});
   return a;
 }
 
@@ -44,8 +52,7 @@ class rig_under_test {
       : rig_(testing::unique_rig_id(name)),
         url_(testing::test_lcm_url()),
         ctrl_(ctrl_args(rig_, url_, mode == "realtime")),
-        plant_({RELAYRIG_PLANTSIM, "run", "--preset", "ema-pmsm-10pp", "--rig-id", rig_, "--mode", mode,
-                "--lcm-url", url_}),
+        plant_(plant_args(rig_, url_, mode)),
         lcm_(url_) {
     namespace ch = bus::channel_name;
     lcm_.subscribe<plant_status_t>(bus::channel(rig_, ch::kPlantStatus),
