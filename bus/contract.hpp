@@ -24,6 +24,19 @@ inline constexpr std::int32_t kContractVersion = 3;
 // --lcm-url "udpm://239.255.76.67:7667?ttl=1&recv_buf_size=2097152".
 inline constexpr const char* kDefaultLcmUrl = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=2097152";
 
+// The real-time channels (SENSORS, ACTUATION, SENSORS1, ACTUATION1: 12,500
+// datagrams a second each way at 80 us) travel on the bus's group at the bus's
+// port + 1, in lockstep and in realtime (docs/lcm-contract.md, "Bus"; the C
+// link's RRLINK_REALTIME_PORT_OFFSET): on the bus's own port every liblcm
+// instance (each process's housekeeping thread, rig tune, the dashboard) would
+// wake for and discard each of them.
+inline constexpr int kRealtimePortOffset = 1;
+// The URL of the real-time channels for a bus URL: a udpm:// URL with its port
+// (LCM's default 7667 if none) + kRealtimePortOffset, its options kept; any
+// other provider (memq://) unchanged. Throws std::invalid_argument naming the
+// URL for a udpm:// URL whose port is not a number in 1-65534.
+std::string realtime_channels_url(const std::string& lcm_url);
+
 // Bits of phase_sensors_t.fault_flags, scalar_sensors_t.fault_flags and
 // plant_status_t.fault_flags. Latched by the plant until a scenario reset.
 inline constexpr std::int32_t kFaultOverCurrent = 1 << 0;   // phase current above the trip level

@@ -34,7 +34,6 @@ bool udp_bus::supports(const std::string& url) { return url.rfind("udpm://", 0) 
 udp_bus::udp_bus(const std::string& url, int busy_poll_us, int port_offset) : url_(url) {
   try {
     fwlink::udpm_address address = fwlink::parse_udpm_url(url);
-    bus_port_ = address.port;
     address.port += port_offset;
     if (address.port > 65535) throw std::invalid_argument("--lcm-url: expected a port below 65535, got '" + url + "'");
     socket_ = std::make_unique<fwlink::udpm_socket>(address);
@@ -69,11 +68,6 @@ std::size_t udp_bus::frame(const char* channel, const void* data, int size) {
 bool udp_bus::publish_raw(const char* channel, const void* data, int size) {
   const std::size_t n = frame(channel, data, size);
   return n > 0 && fwlink::udpm_socket::write(socket_.get(), tx_.data(), n) == 0;
-}
-
-bool udp_bus::publish_raw_on_bus(const char* channel, const void* data, int size) {
-  const std::size_t n = frame(channel, data, size);
-  return n > 0 && socket_->write_to_port(tx_.data(), n, bus_port_) == 0;
 }
 
 int udp_bus::poll() {

@@ -21,6 +21,7 @@
 #include <memory>
 #include <string>
 
+#include "bus/contract.hpp"
 #include "bus/dispatch.hpp"
 #include "firmware/link/lcm_udp.h"
 
@@ -40,14 +41,7 @@ struct udp_bus_setup {
   int recv_buffer_granted = 0;  // [bytes] what the kernel reports (twice the request, capped)
 };
 
-// In realtime mode the real-time channels (sensors and actuation, 12,500
-// datagrams a second each way at 80 us) travel on the bus's group at the bus's
-// port + 1 (docs/lcm-contract.md, "Transport"; the C link's
-// RRLINK_REALTIME_PORT_OFFSET): every liblcm udpm instance on the bus's own
-// port would otherwise receive, wake for and discard each of them (measured:
-// 17-22 % of a core per process, which a 2-core host does not have beside two
-// real-time threads).
-inline constexpr int kRealtimePortOffset = RRLINK_REALTIME_PORT_OFFSET;
+static_assert(kRealtimePortOffset == RRLINK_REALTIME_PORT_OFFSET, "one rule for the C link and the bus");
 
 class udp_bus {
  public:
@@ -69,10 +63,6 @@ class udp_bus {
   // One small-message datagram to the group; false if it does not fit one or
   // sendto refused it. Real-time safe.
   bool publish_raw(const char* channel, const void* data, int size);
-  // The same to the bus's own port (the URL's, without port_offset): for a
-  // channel the liblcm processes on the bus read, e.g. the controller's RECORD
-  // from a realtime controller's real-time thread. Real-time safe.
-  bool publish_raw_on_bus(const char* channel, const void* data, int size);
 
   // Calls `on_message(msg, info)` for every message on `channel` (an exact
   // name: no regular expressions on the real-time path) that decodes as Msg;
@@ -112,7 +102,6 @@ class udp_bus {
   message_dispatch dispatch_;
   rrlink_counters counters_{};
   std::uint32_t sequence_ = 0;
-  int bus_port_ = 0;  // the URL's port (the socket's is bus_port_ + port_offset)
   std::array<std::uint8_t, RRLINK_LCM_MAX_DATAGRAM> tx_{};
   std::array<std::uint8_t, 65536> rx_{};  // the largest UDP datagram: anything on the group fits
 };

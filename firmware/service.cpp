@@ -61,7 +61,7 @@ struct controller_service::impl {
       udp.emplace(o.lcm_url, 50, bus::kRealtimePortOffset);
       udp_links.emplace(*udp, *this);
     } else {
-      lcm.emplace(o.lcm_url);
+      lcm.emplace(bus::realtime_channels_url(o.lcm_url));
       lcm_links.emplace(*lcm, *this);
     }
     summary_.transport = udp ? "udp" : "lcm";
@@ -143,6 +143,7 @@ struct controller_service::impl {
     while (!rt_done.load(std::memory_order_acquire)) {
       hk_lcm.wait(milliseconds(2));
       acknowledge_taken();
+      publish_records();
       heartbeat.poll(heartbeat_state());
       const auto now = steady_clock::now();
       if (now - last_log > seconds(1) && hk_lcm.total_rejections().total() != reported_rejections) {
@@ -165,20 +166,31 @@ struct controller_service::impl {
     rt_done.store(true, std::memory_order_release);
     housekeeping.join();
     acknowledge_taken();  // what was taken after the housekeeping thread's last look
+    publish_records();
   }
 
   // ---- real-time thread ----------------------------------------------------
 
+  // The test record goes to the orchestrator on the bus's own port, which the
+  // real-time thread's transport does not send to (it carries the plant's
+  // channels on port + 1): encoded here, published by the housekeeping thread.
+  // Real-time safe: fixed buffers, a wait-free queue; a full queue drops the
+  // block (counted; the campaign sees the gap and repeats the test).
   void publish_record() {
-    // Real-time safe: fixed buffer, fixed-size type.
     if (!ctrl.record_ready()) return;
-    const int n = bus::encode(ctrl.record_block(), record_buffer);
-    // On the bus's own port: the orchestrator reads RECORD there (the realtime
-    // socket's port carries only the plant's channels, udp_bus.hpp).
-    if (n > 0) udp ? udp->publish_raw_on_bus(record_channel.c_str(), record_buffer.data(), n)
-                   : lcm->publish_raw(record_channel.c_str(), record_buffer.data(), n);
+    record_packet_.size = bus::encode(ctrl.record_block(), record_packet_.bytes);
+    if (record_packet_.size > 0) {
+      if (records_out.push(record_packet_))
+        ++summary_.record_blocks;
+      else
+        ++summary_.record_blocks_dropped;
+    }
     ctrl.record_taken();
-    ++summary_.record_blocks;
+  }
+
+  // Housekeeping: publishes the record blocks the real-time thread encoded.
+  void publish_records() {
+    while (records_out.pop(record_out_)) hk_lcm.publish_raw(record_channel.c_str(), record_out_.bytes.data(), record_out_.size);
   }
 
   // Commands are latched at a step boundary: before every step, and after every
@@ -340,7 +352,12 @@ struct controller_service::impl {
 
   // Real-time thread only.
   std::string record_channel;
-  std::array<std::uint8_t, 4096> record_buffer{};
+  struct record_packet {
+    int size = 0;
+    std::array<std::uint8_t, 4096> bytes{};
+  };
+  record_packet record_packet_{}, record_out_{};         // real-time side, housekeeping side
+  realtime::spsc_queue<record_packet, 32> records_out;  // encoded blocks, real-time -> housekeeping
   std::int64_t last_sensor_ns = 0, last_steps = 0;
   std::int64_t last_step_ns = 0;  // [ns, monotonic] when the last sensors were stepped
   std::int64_t last_sensor_step = 0;  // their step index k

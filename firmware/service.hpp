@@ -56,6 +56,7 @@ struct service_summary {
   std::int64_t commands = 0;     // ctrl_command_t received
   std::int64_t refused = 0;      // of which refused
   std::int64_t record_blocks = 0;
+  std::int64_t record_blocks_dropped = 0;  // the queue to the housekeeping thread was full
   std::int64_t lease_lapses = 0;       // armed modes ended because their lease was not renewed
   std::int64_t rejected_messages = 0;  // malformed or foreign-fingerprint messages
   std::string transport;               // of the real-time channels: "udp" or "lcm"

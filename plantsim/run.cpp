@@ -186,7 +186,7 @@ struct plant_process::impl {
     if (o.realtime && o.rt_transport == "udp" && bus::udp_bus::supports(o.lcm_url))
       udp_.emplace(o.lcm_url, 50, bus::kRealtimePortOffset);
     else
-      bus_.emplace(o.lcm_url);
+      bus_.emplace(bus::realtime_channels_url(o.lcm_url));
   }
 
   void start_housekeeping() {

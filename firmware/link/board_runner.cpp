@@ -42,7 +42,7 @@ nlohmann::json run_board(const board_options& opt, const std::atomic<bool>& stop
     throw std::invalid_argument("--rig-id: " + bus::rig_id_expectation(opt.rig_id));
 
   // The board's two possible transports; exactly one is opened.
-  std::optional<udpm_socket> udp, udp_realtime;  // the bus's port; in realtime mode also its port + 1
+  std::optional<udpm_socket> udp, udp_realtime;  // the bus's port, and its port + 1 for the real-time channels
   std::optional<serial_port> serial;
   auto udp_tx = std::make_unique<rrlink_udp_tx>();
   auto serial_tx = std::make_unique<rrlink_serial_tx>();
@@ -53,12 +53,10 @@ nlohmann::json run_board(const board_options& opt, const std::atomic<bool>& stop
     udpm_address address = parse_udpm_url(opt.lcm_url);
     udp.emplace(address);
     rrlink_udp_tx_init(udp_tx.get(), &channels, &udpm_socket::write, &*udp);
-    if (opt.realtime_plant) {
-      // A realtime plant's sensors and actuation travel on the bus's port + 1 (lcm_udp.h).
-      address.port += RRLINK_REALTIME_PORT_OFFSET;
-      udp_realtime.emplace(address);
-      rrlink_udp_tx_set_realtime(udp_tx.get(), &udpm_socket::write, &*udp_realtime);
-    }
+    // The plant's sensors and actuation travel on the bus's port + 1 (lcm_udp.h).
+    address.port += RRLINK_REALTIME_PORT_OFFSET;
+    udp_realtime.emplace(address);
+    rrlink_udp_tx_set_realtime(udp_tx.get(), &udpm_socket::write, &*udp_realtime);
     transmit = &rrlink_udp_transmit;
     transport = udp_tx.get();
   } else {

@@ -31,10 +31,15 @@ nlohmann::json run_bridge(const bridge_options& opt, const std::atomic<bool>& st
   if (!rrlink_valid_rig_id(opt.rig_id.c_str()))
     throw std::invalid_argument("--rig-id: " + bus::rig_id_expectation(opt.rig_id));
   if (opt.serial_device.empty()) throw std::invalid_argument("--serial: expected a serial device, got ''");
-  udpm_socket udp(parse_udpm_url(opt.lcm_url));
+  udpm_address address = parse_udpm_url(opt.lcm_url);
+  udpm_socket udp(address);
+  // The plant's sensors and actuation travel on the bus's port + 1 (lcm_udp.h).
+  address.port += RRLINK_REALTIME_PORT_OFFSET;
+  udpm_socket udp_realtime(address);
   serial_port line(opt.serial_device, opt.baud);
   auto bridge = std::make_unique<rrlink_bridge>();
   rrlink_bridge_init(bridge.get(), opt.rig_id.c_str(), &udpm_socket::write, &udp, &serial_port::write, &line);
+  rrlink_udp_tx_set_realtime(&bridge->bus, &udpm_socket::write, &udp_realtime);
 
   char host[64] = "";
   gethostname(host, sizeof host - 1);
@@ -46,12 +51,13 @@ nlohmann::json run_bridge(const bridge_options& opt, const std::atomic<bool>& st
   std::uint32_t last_frames = 0;
   bool line_lost = false;
   for (;;) {
-    pollfd p[2] = {{udp.fd(), POLLIN, 0}, {line.fd(), POLLIN, 0}};
-    poll(p, 2, 5);
+    pollfd p[3] = {{udp.fd(), POLLIN, 0}, {line.fd(), POLLIN, 0}, {udp_realtime.fd(), POLLIN, 0}};
+    poll(p, 3, 5);
     if (p[1].revents & (POLLHUP | POLLERR)) line_lost = true;
     long n;
-    while ((n = udp.receive(buffer.data(), buffer.size())) >= 0)
-      rrlink_bridge_from_bus(bridge.get(), buffer.data(), static_cast<std::size_t>(n));
+    for (udpm_socket* socket : {&udp, &udp_realtime})
+      while ((n = socket->receive(buffer.data(), buffer.size())) >= 0)
+        rrlink_bridge_from_bus(bridge.get(), buffer.data(), static_cast<std::size_t>(n));
     while ((n = line.read(buffer.data(), buffer.size())) > 0)
       rrlink_bridge_from_line(bridge.get(), buffer.data(), static_cast<std::size_t>(n));
     if (n < 0) line_lost = true;

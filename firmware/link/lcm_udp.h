@@ -56,8 +56,9 @@ size_t rrlink_lcm_frame(uint8_t* out, size_t capacity, uint32_t sequence, const 
 
 /* A UDP transport for rrlink_transmit_fn: frames each message with this rig's channel name and a
  * rolling sequence number, and hands the datagram to `write` (a socket's sendto to the group). */
-/* In realtime mode the real-time channels (SENSORS, ACTUATION, SENSORS1, ACTUATION1) travel on the
- * bus's group at the bus's port + RRLINK_REALTIME_PORT_OFFSET (docs/lcm-contract.md, "Transport"). */
+/* The real-time channels (SENSORS, ACTUATION, SENSORS1, ACTUATION1) travel on the bus's group at the
+ * bus's port + RRLINK_REALTIME_PORT_OFFSET, in lockstep and in realtime (docs/lcm-contract.md, "Bus");
+ * every other channel on the bus's port. */
 #define RRLINK_REALTIME_PORT_OFFSET 1
 /* Nonzero for the ports of the real-time channels. */
 int rrlink_port_is_realtime(rrlink_port port);
@@ -66,7 +67,7 @@ typedef struct rrlink_udp_tx {
   const rrlink_channels* channels;
   rrlink_write_fn write;
   void* device;
-  /* The real-time channels' socket (realtime mode), or NULL: they go to `device` too. */
+  /* The real-time channels' socket, or NULL: they go to `device` too. */
   rrlink_write_fn realtime_write;
   void* realtime_device;
   uint32_t sequence;
@@ -74,7 +75,7 @@ typedef struct rrlink_udp_tx {
 } rrlink_udp_tx;
 
 void rrlink_udp_tx_init(rrlink_udp_tx* tx, const rrlink_channels* channels, rrlink_write_fn write, void* device);
-/* Sends the real-time channels through `write(device, ...)` from now on (realtime mode). */
+/* Sends the real-time channels through `write(device, ...)` from now on. */
 void rrlink_udp_tx_set_realtime(rrlink_udp_tx* tx, rrlink_write_fn write, void* device);
 /* rrlink_transmit_fn: `transport` is an rrlink_udp_tx. Real-time safe. */
 int rrlink_udp_transmit(void* transport, rrlink_port port, const uint8_t* payload, size_t size);

@@ -118,14 +118,6 @@ int udpm_socket::write(void* device, const std::uint8_t* data, std::size_t size)
   return n == static_cast<ssize_t>(size) ? 0 : -1;
 }
 
-int udpm_socket::write_to_port(const std::uint8_t* data, std::size_t size, int port) {
-  sockaddr_in to{};
-  std::memcpy(&to, group_address_, sizeof to);
-  to.sin_port = htons(static_cast<std::uint16_t>(port));
-  const ssize_t n = sendto(fd_, data, size, 0, reinterpret_cast<const sockaddr*>(&to), sizeof to);
-  return n == static_cast<ssize_t>(size) ? 0 : -1;
-}
-
 namespace {
 
 struct baud_entry {

@@ -32,9 +32,6 @@ class udpm_socket {
   long receive(std::uint8_t* buffer, std::size_t capacity);
   // rrlink_write_fn: `device` is a udpm_socket.
   static int write(void* device, const std::uint8_t* data, std::size_t size);
-  // One datagram to the group at another port (the bus's own, from the real-time
-  // channels' socket); 0 on success, -1 otherwise. Real-time safe.
-  int write_to_port(const std::uint8_t* data, std::size_t size, int port);
 
  private:
   int fd_ = -1;

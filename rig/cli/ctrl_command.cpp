@@ -60,10 +60,10 @@ void add_ctrl_command(CLI::App& app, const std::atomic<bool>& stop) {
       return fmt::format("{{\"asked\":{},\"granted\":{}}}", g.asked, g.granted);
     };
     fmt::print(
-        "{{\"steps\":{},\"resent\":{},\"ahead\":{},\"commands\":{},\"refused\":{},\"record_blocks\":{},"
+        "{{\"steps\":{},\"resent\":{},\"ahead\":{},\"commands\":{},\"refused\":{},\"record_blocks\":{},\"record_blocks_dropped\":{},"
         "\"rejected_messages\":{},\"lease_lapses\":{},\"transport\":\"{}\",\"realtime_setup\":{{\"sched_fifo\":{},"
         "\"mlockall\":{},\"cpu_affinity\":{}}}}}\n",
-        s.steps, s.resent, s.ahead, s.commands, s.refused, s.record_blocks, s.rejected_messages, s.lease_lapses,
+        s.steps, s.resent, s.ahead, s.commands, s.refused, s.record_blocks, s.record_blocks_dropped, s.rejected_messages, s.lease_lapses,
         s.transport, grant(s.rt.fifo), grant(s.rt.memory), grant(s.rt.affinity));
   });
 }

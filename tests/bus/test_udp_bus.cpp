@@ -8,6 +8,8 @@
 #include <chrono>
 #include <cstdint>
 #include <cstring>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "bus/codec.hpp"
@@ -147,6 +149,26 @@ TEST(UdpBus, AMessageLargerThanOneDatagramIsRefusedNotSent) {
   // An empty or too long channel is refused too.
   EXPECT_FALSE(udp.publish_raw("", big.data(), 16));
   EXPECT_FALSE(udp.publish_raw(std::string(64, 'C').c_str(), big.data(), 16));
+}
+
+// The plant's channels' URL: the same group and options at the port + 1;
+// LCM's default port when none is given; other providers unchanged; a port
+// with no room above it, or not a number, is refused naming the URL.
+TEST(RealtimeChannelsUrl, IsTheBusUrlAtThePortAboveIt) {
+  EXPECT_EQ(bus::realtime_channels_url("udpm://239.255.76.67:7667?ttl=0&recv_buf_size=2097152"),
+            "udpm://239.255.76.67:7668?ttl=0&recv_buf_size=2097152");
+  EXPECT_EQ(bus::realtime_channels_url("udpm://239.1.2.3:17001"), "udpm://239.1.2.3:17002");
+  EXPECT_EQ(bus::realtime_channels_url("udpm://239.1.2.3?ttl=1"), "udpm://239.1.2.3:7668?ttl=1");
+  EXPECT_EQ(bus::realtime_channels_url("udpm://"), "udpm://239.255.76.67:7668");
+  EXPECT_EQ(bus::realtime_channels_url("memq://"), "memq://");
+  for (const char* bad : {"udpm://239.1.2.3:65535", "udpm://239.1.2.3:0", "udpm://239.1.2.3:77x", "udpm://239.1.2.3:"}) {
+    try {
+      bus::realtime_channels_url(bad);
+      ADD_FAILURE() << bad << " was accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(bad), std::string::npos) << e.what();
+    }
+  }
 }
 
 }  // namespace

@@ -38,9 +38,10 @@ using clock_type = std::chrono::steady_clock;
 // What the test hears of the rig, period by period where the bus carries it.
 class rig_listener {
  public:
-  rig_listener(const std::string& url, const std::string& rig) : lcm_(url) {
+  // The plant's channels travel on the bus's port + 1 (bus::realtime_channels_url).
+  rig_listener(const std::string& url, const std::string& rig) : lcm_(url), rt_lcm_(bus::realtime_channels_url(url)) {
     namespace ch = bus::channel_name;
-    lcm_.subscribe<phase_actuation_t>(bus::channel(rig, ch::kActuation), [this](const phase_actuation_t& a, const bus::message_info&) {
+    rt_lcm_.subscribe<phase_actuation_t>(bus::channel(rig, ch::kActuation), [this](const phase_actuation_t& a, const bus::message_info&) {
       newest_answered = std::max(newest_answered, a.answers_step);
       if (a.inverter_enable) last_enabled = std::max(last_enabled, a.answers_step);
     });
@@ -63,11 +64,12 @@ class rig_listener {
   }
   template <class Pred>
   bool wait_for(Pred pred, std::chrono::milliseconds timeout) {
-    return testing::listen_until(lcm_, pred, timeout);
+    return testing::listen_until(lcm_, [&] { return drain_realtime(), pred(); }, timeout);
   }
   void drain() {
     for (int i = 0; i < 100000 && lcm_.wait(0ms) > 0; ++i) {
     }
+    drain_realtime();
   }
 
   std::int64_t newest_answered = -1, last_enabled = -1;
@@ -79,7 +81,11 @@ class rig_listener {
   std::optional<json> finished;
 
  private:
-  bus::lcm_bus lcm_;
+  void drain_realtime() {
+    for (int i = 0; i < 100000 && rt_lcm_.wait(0ms) > 0; ++i) {
+    }
+  }
+  bus::lcm_bus lcm_, rt_lcm_;
 };
 
 std::string temp_path(const std::string& name) {

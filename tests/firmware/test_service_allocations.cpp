@@ -33,9 +33,8 @@ namespace relayrig::firmware {
 namespace {
 
 constexpr const char* kUrl = "udpm://239.255.76.67:7667?ttl=0";
-// A realtime plant's sensors and actuation: the bus's port + 1 (bus::kRealtimePortOffset).
+// The plant's sensors and actuation: the bus's port + 1 (bus::realtime_channels_url).
 constexpr const char* kRealtimeChannelsUrl = "udpm://239.255.76.67:7668?ttl=0";
-static_assert(bus::kRealtimePortOffset == 1);
 constexpr int kWarmupBodies = 500;
 constexpr int kMeasuredBodies = 5000;
 
@@ -94,7 +93,8 @@ loop_outcome run_loop_bodies(bool realtime_plant, const std::string& rig) {
   service.start_housekeeping();
   loop_outcome out;
   {
-    plant_thread plant(rig, realtime_plant ? kRealtimeChannelsUrl : kUrl);
+    EXPECT_EQ(bus::realtime_channels_url(kUrl), kRealtimeChannelsUrl);
+    plant_thread plant(rig, kRealtimeChannelsUrl);
     for (int i = 0; i < kWarmupBodies; ++i) service.loop_body();
 
     // A relay test with its record crosses into the loop while it is measured:

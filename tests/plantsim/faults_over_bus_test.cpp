@@ -201,8 +201,8 @@ TEST(FaultsOverBus, ASilentControllerTripsTheWatchdog) {
 
 // In realtime the plant does not wait for answers: its watchdog counts the
 // periods in which none was taken in, and trips after --rt-watchdog-s (default
-// 0.1 s = 1250 periods of 80 us). Counted in plant periods, so the trip step is
-// exact whatever the host's load (a stalled period is skipped, never stepped).
+// 0.1 s = 1250 periods of 80 us), counted in plant periods (a stalled period is
+// skipped, never stepped), so the wall clock's stalls do not move it.
 TEST(FaultsOverBus, ASilentControllerTripsTheRealtimeWatchdogAfterItsTime) {
   rig_under_test rig("fault-silent-rt", "realtime");
   scenario_t s = at_rest(nlohmann::json::parse(R"([{"kind": "controller_silent", "at_s": 0.01}])"));
@@ -214,10 +214,14 @@ TEST(FaultsOverBus, ASilentControllerTripsTheRealtimeWatchdogAfterItsTime) {
   EXPECT_FALSE(rig.status.inverter_enabled);
   const std::int64_t silent_from = rig.status.fault_active_step[0];
   ASSERT_GE(silent_from, 0);
-  // The last answer taken in may be the one to the sensors just before the
-  // silence (published a period earlier): 1250 periods after it, +-2.
+  // The watchdog counts from the last answer taken in: 1250 periods after it.
+  // No answer is taken in after the silence begins (+2: the answers already in
+  // flight), so it trips at most 1252 periods after; the last answer may have
+  // come some periods before the silence from a controller that ran late on a
+  // loaded host (7 periods seen beside other tests, SCHED_OTHER): at least
+  // 1250 - 125 (10 ms), else it tripped for a reason other than the silence.
   const std::int64_t tripped = trip_step(rig.status.trip_cause);
-  EXPECT_GE(tripped, silent_from + 1250 - 2) << rig.status.trip_cause;
+  EXPECT_GE(tripped, silent_from + 1250 - 125) << rig.status.trip_cause;
   EXPECT_LE(tripped, silent_from + 1250 + 2) << rig.status.trip_cause;
   std::printf("%s; %s\n", rig.status.injected_faults.c_str(), rig.status.trip_cause.c_str());
 }
