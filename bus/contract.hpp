@@ -12,7 +12,9 @@ namespace relayrig::bus {
 // 3: scenario faults (scenario_t.faults, scenario_fault_t, plant_status_t's scenario_refusal and fault
 //    record); plant_status_t.realtime_verdict, judged_periods, realtime_violations (the realtime verdict);
 //    a command whose request_id a later one replaced is refused (never re-arms).
-inline constexpr std::int32_t kContractVersion = 3;
+// 4: heartbeat_t.firmware_id; a controller ends its test record at the first sensors that carry a
+//    plant fault (the record of a tripped test holds the samples up to the trip).
+inline constexpr std::int32_t kContractVersion = 4;
 
 // UDP multicast on the host only: ttl=0 keeps every datagram on this machine.
 // recv_buf_size asks the kernel for a 2 MiB socket receive buffer (Linux grants

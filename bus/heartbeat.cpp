@@ -52,6 +52,7 @@ void heartbeat_monitor::on_heartbeat(const heartbeat_t& hb, const message_info& 
   p.pid = hb.pid;
   p.host = hb.host;
   p.state = hb.state;
+  p.firmware_id = hb.firmware_id;
   p.last_seen_utime = info.recv_utime;
   ++p.heartbeats;
   const bool version_ok = hb.contract_version == kContractVersion;

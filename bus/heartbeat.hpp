@@ -22,6 +22,8 @@ class heartbeat_publisher {
   void poll(const std::string& state);
   // Publishes now.
   void publish(const std::string& state);
+  // heartbeat_t.firmware_id from now on (role "ctrl": the firmware's version or build hash).
+  void set_firmware_id(std::string firmware_id) { msg_.firmware_id = std::move(firmware_id); }
 
  private:
   lcm_bus& bus_;
@@ -40,6 +42,7 @@ struct peer_info {
   std::int32_t pid = 0;
   std::string host;
   std::string state;
+  std::string firmware_id;           // heartbeat_t.firmware_id ("" for roles without firmware)
   std::int64_t last_seen_utime = 0;  // [us] receive time of the last heartbeat
   std::int64_t heartbeats = 0;
 };

@@ -198,7 +198,7 @@ struct layout<heartbeat_t> {
     return r.i64()          // utime
            && r.string(2)   // rig_id, role
            && r.i32(2)      // contract_version, pid
-           && r.string(2);  // host, state
+           && r.string(3);  // host, state, firmware_id
   }
 };
 

@@ -37,6 +37,10 @@ class pi_controller {
     ts_ = sample_time_s;
     limit_ = output_limit;
   }
+  // Off only in a deliberately broken firmware (firmware_defect::no_anti_windup):
+  // the integrator then runs through the limit and the output stays saturated
+  // long after the error reversed.
+  void set_anti_windup(bool on) { anti_windup_ = on; }
   void reset() {
     integral_ = 0.0;
     previous_error_ = 0.0;
@@ -46,6 +50,10 @@ class pi_controller {
     previous_error_ = error;
     const double proportional = gains_.kp * error;
     double next = candidate;
+    if (!anti_windup_) {
+      integral_ = candidate;
+      return std::clamp(proportional + integral_, -limit_, limit_);
+    }
     // Pushing out: integrate only up to the value that puts the output at the
     // limit (never beyond, never back against the error), so that the output
     // reaches the limit and holds there.
@@ -64,6 +72,7 @@ class pi_controller {
   double limit_ = std::numeric_limits<double>::infinity();
   double integral_ = 0.0;
   double previous_error_ = 0.0;
+  bool anti_windup_ = true;
 };
 
 }  // namespace relayrig::control

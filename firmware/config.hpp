@@ -2,6 +2,7 @@
 // What the emulated firmware is built for, and what it accepts as a command.
 #include <string>
 
+#include "firmware/firmware_id.hpp"
 #include "relayrig/ctrl_command_t.hpp"
 
 namespace relayrig::firmware {
@@ -14,6 +15,8 @@ struct controller_config {
   // current loop: 1.5 compensates the one-period converter delay plus half a
   // period of the PWM average.
   double angle_advance_periods = 1.5;
+  // A deliberate defect (rig ctrl --defect; firmware/firmware_id.hpp), none in a correct build.
+  firmware_defect defect = firmware_defect::none;
 };
 
 // The speed loop's relay test first brings the shaft to its operating speed and

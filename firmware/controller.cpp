@@ -113,6 +113,10 @@ void controller::apply_pending(std::int64_t step) {
   const auto speed = control::pi_gains::from_kp_ki(active_.speed_kp, active_.speed_ki);
   current_d_.configure(current, ts, active_.voltage_limit_v);
   current_q_.configure(current, ts, active_.voltage_limit_v);
+  const bool anti_windup = cfg_.defect != firmware_defect::no_anti_windup;
+  current_d_.set_anti_windup(anti_windup);
+  current_q_.set_anti_windup(anti_windup);
+  scalar_.set_anti_windup(anti_windup);
   scalar_.configure(current, ts, active_.voltage_limit_v);
   speed_.configure(speed, ts_speed, active_.current_limit_a);
   if (!keep_states) {
@@ -207,6 +211,17 @@ void controller::record(double relay_output, double relay_input, double loop_inp
   if (block_.count == 64 || record_remaining_ == 0) record_ready_ = true;
 }
 
+void controller::end_record() {
+  // A full block not yet taken keeps its samples (the service takes it after
+  // every step); an empty block is not sent: the record's blocks then stop at
+  // a block boundary, which says the same.
+  if (record_remaining_ <= 0 || record_ready_) return;
+  record_remaining_ = 0;
+  if (block_.count == 0) return;
+  block_.last_block = 1;
+  record_ready_ = true;
+}
+
 void controller::record_taken() {
   record_ready_ = false;
   const auto request = block_.request_id;
@@ -224,9 +239,11 @@ void controller::step_scalar(const scalar_sensors_t& s, scalar_actuation_t& a) {
   double u = 0.0;
   double relay_in = 0.0;
   if (!std::isfinite(y) || s.fault_flags != 0) {
-    // A non-finite measurement or a plant fault: disarm (one disarm path).
+    // A non-finite measurement or a plant fault: disarm (one disarm path), and
+    // the test record ends with the samples before it (contract 4).
     a.u = 0.0;
     a.enable = 0;
+    end_record();
     return;
   }
   const double e = tested_reference(s.step) - y;
@@ -259,7 +276,9 @@ void controller::step_phase(const phase_sensors_t& s, phase_actuation_t& a) {
   a.answers_step = s.step;
   a.command_kind = 1;
   a.active_short = 0;
-  const double ia = s.phase_current_a[0], ib = s.phase_current_a[1], ic = s.phase_current_a[2];
+  const double ia = s.phase_current_a[0], ic = s.phase_current_a[2];
+  // A deliberately broken build reads phase b's sensor with the wrong sign.
+  const double ib = cfg_.defect == firmware_defect::current_sensor_sign ? -s.phase_current_a[1] : s.phase_current_a[1];
   const double theta = s.rotor_angle_rad;
   const bool bad = !std::isfinite(ia) || !std::isfinite(ib) || !std::isfinite(ic) || !std::isfinite(theta) ||
                    !std::isfinite(s.dc_link_v) || s.fault_flags != 0;
@@ -268,6 +287,9 @@ void controller::step_phase(const phase_sensors_t& s, phase_actuation_t& a) {
     for (int i = 0; i < 3; ++i) a.phase_voltage_v[i] = a.duty[i] = 0.0;
     have_theta_ = false;
     have_speed_period_ = false;
+    // A plant fault (or bad sensors) ends the test record with the samples
+    // before it (contract 4): the orchestrator reads the trip's time from it.
+    if (bad) end_record();
     return;
   }
   // Amplitude-invariant Clarke and Park transforms.

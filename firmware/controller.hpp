@@ -53,6 +53,9 @@ class controller {
   bool record_ready() const { return record_ready_; }
   const test_record_t& record_block() const { return block_; }
   void record_taken();
+  // Ends the test record in progress at the samples taken so far (the last
+  // block flagged), at a plant fault. Real-time safe.
+  void end_record();
 
   const ctrl_command_t& active() const { return active_; }
   std::int64_t steps() const { return steps_; }

@@ -138,6 +138,7 @@ struct controller_service::impl {
   void housekeeping_loop() {
     using namespace std::chrono;
     bus::heartbeat_publisher heartbeat(hk_lcm, opt.rig_id, "ctrl");
+    heartbeat.set_firmware_id(announced_firmware_id(opt));
     std::int64_t reported_rejections = 0;
     auto last_log = steady_clock::now();
     while (!rt_done.load(std::memory_order_acquire)) {
@@ -336,6 +337,12 @@ void controller_service::stop_housekeeping() { impl_->stop_housekeeping(); }
 bool controller_service::loop_body() { return impl_->loop_body(); }
 service_summary controller_service::summary() const { return impl_->summary(); }
 bool controller_service::on_udp() const { return impl_->udp.has_value(); }
+
+std::string announced_firmware_id(const service_options& options) {
+  if (!options.firmware_id.empty()) return options.firmware_id;
+  const firmware_defect d = options.firmware.defect;
+  return default_firmware_id() + (d == firmware_defect::none ? "" : "+defect-" + firmware_defect_name(d));
+}
 
 service_summary run_service(const service_options& options, const std::atomic<bool>& stop) {
   controller_service service(options, stop);

@@ -47,7 +47,13 @@ struct service_options {
   // realtime_plant: what the real-time thread asks for (SCHED_FIFO, mlockall,
   // CPU affinity; all opt-in), reported in the summary.
   realtime::thread_request rt{};
+  // heartbeat_t.firmware_id (contract 4); empty: default_firmware_id(), with
+  // "+defect-<name>" for a deliberately broken build (firmware.defect).
+  std::string firmware_id;
 };
+
+// The firmware id a service with these options announces.
+std::string announced_firmware_id(const service_options& options);
 
 struct service_summary {
   std::int64_t steps = 0;

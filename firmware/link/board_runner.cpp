@@ -9,6 +9,7 @@
 #include <optional>
 
 #include "bus/contract.hpp"
+#include "firmware/firmware_id.hpp"
 #include "firmware/link/emulated_board.hpp"
 #include "firmware/link/lcm_udp.h"
 #include "firmware/link/posix_io.hpp"
@@ -67,6 +68,8 @@ nlohmann::json run_board(const board_options& opt, const std::atomic<bool>& stop
   char host[64] = "";
   gethostname(host, sizeof host - 1);
   const auto pid = static_cast<std::int32_t>(getpid());
+  // The emulated firmware's own id (heartbeat_t.firmware_id, contract 4); a real board passes its build's.
+  const std::string firmware_id = firmware::default_firmware_id();
   std::array<std::uint8_t, 65536> buffer{};  // the largest UDP datagram
   const int fd = udp ? udp->fd() : serial->fd();
   auto last_heartbeat = steady_clock::now() - seconds(2);
@@ -96,7 +99,7 @@ nlohmann::json run_board(const board_options& opt, const std::atomic<bool>& stop
     if (now - last_heartbeat >= seconds(1)) {
       last_heartbeat = now;
       rrlink_fw_send_heartbeat(&link, realtime::wall_utime(), "ctrl", pid, host,
-                               steps == 0 ? "waiting for sensors" : "stepping");
+                               steps == 0 ? "waiting for sensors" : "stepping", firmware_id.c_str());
     }
     if (stop.load(std::memory_order_relaxed) || line_lost) break;
     if (opt.max_steps > 0 && steps >= opt.max_steps) break;

@@ -61,7 +61,7 @@ nlohmann::json run_bridge(const bridge_options& opt, const std::atomic<bool>& st
       last_heartbeat = now;
       const int size = rrlink_encode_heartbeat(heartbeat.data(), heartbeat.size(), opt.rig_id.c_str(),
                                                realtime::wall_utime(), "bridge", pid, host,
-                                               ("serial " + opt.serial_device).c_str());
+                                               ("serial " + opt.serial_device).c_str(), "");
       if (size > 0) rrlink_udp_transmit(&bridge->bus, RRLINK_PORT_HEARTBEAT, heartbeat.data(), static_cast<std::size_t>(size));
     }
     if (stop.load(std::memory_order_relaxed) || line_lost) break;

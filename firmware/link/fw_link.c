@@ -185,7 +185,7 @@ int rrlink_fw_send_record(rrlink_fw* link, const relayrig_test_record_t* record)
 }
 
 int rrlink_encode_heartbeat(uint8_t* out, size_t capacity, const char* rig_id, int64_t utime_us, const char* role,
-                            int32_t pid, const char* host, const char* state) {
+                            int32_t pid, const char* host, const char* state, const char* firmware_id) {
   /* heartbeat_t's strings are pointers: encoding only reads them. */
   relayrig_heartbeat_t hb;
   hb.utime = utime_us;
@@ -195,12 +195,13 @@ int rrlink_encode_heartbeat(uint8_t* out, size_t capacity, const char* rig_id, i
   hb.pid = pid;
   hb.host = (char*)host;
   hb.state = (char*)state;
+  hb.firmware_id = (char*)firmware_id;
   return relayrig_heartbeat_t_encode(out, 0, capacity > RRLINK_MAX_PAYLOAD ? RRLINK_MAX_PAYLOAD : (int)capacity, &hb);
 }
 
 int rrlink_fw_send_heartbeat(rrlink_fw* link, int64_t utime_us, const char* role, int32_t pid, const char* host,
-                             const char* state) {
-  return transmit_message(
-      link, RRLINK_PORT_HEARTBEAT, link->scratch,
-      rrlink_encode_heartbeat(link->scratch, sizeof link->scratch, link->rig_id, utime_us, role, pid, host, state));
+                             const char* state, const char* firmware_id) {
+  return transmit_message(link, RRLINK_PORT_HEARTBEAT, link->scratch,
+                          rrlink_encode_heartbeat(link->scratch, sizeof link->scratch, link->rig_id, utime_us, role,
+                                                  pid, host, state, firmware_id));
 }

@@ -96,12 +96,13 @@ int rrlink_fw_send_ack(rrlink_fw* link, const relayrig_ctrl_ack_t* ack);
 /* Sends one block of the full-rate test record. */
 int rrlink_fw_send_record(rrlink_fw* link, const relayrig_test_record_t* record);
 /* Encodes a heartbeat_t (role "ctrl" for a board, "bridge" for a bridge) with RRLINK_CONTRACT_VERSION
- * into `out`; returns its length, or -1 if it does not fit. */
+ * into `out`; returns its length, or -1 if it does not fit. `firmware_id`: the board firmware's version
+ * or build hash (contract 4; "" for a bridge), kept with every acceptance result. */
 int rrlink_encode_heartbeat(uint8_t* out, size_t capacity, const char* rig_id, int64_t utime_us, const char* role,
-                            int32_t pid, const char* host, const char* state);
+                            int32_t pid, const char* host, const char* state, const char* firmware_id);
 /* Sends a heartbeat_t with this link's rig id, `role` (e.g. "ctrl") and RRLINK_CONTRACT_VERSION. */
 int rrlink_fw_send_heartbeat(rrlink_fw* link, int64_t utime_us, const char* role, int32_t pid, const char* host,
-                             const char* state);
+                             const char* state, const char* firmware_id);
 
 #ifdef __cplusplus
 }

@@ -104,7 +104,7 @@ TEST(LinkContract, EncodedSizesFitTheLinksBuffers) {
 TEST(LinkContract, HeartbeatCarriesRigRoleAndVersion) {
   bytes buf(512);
   const int n = rrlink_encode_heartbeat(buf.data(), buf.size(), "bench-7", 1700000000000001, "ctrl", 4242, "dsp",
-                                        "stepping");
+                                        "stepping", "fw-1.2.3");
   ASSERT_GT(n, 0);
   heartbeat_t hb;
   ASSERT_EQ(hb.decode(buf.data(), 0, n), n);
@@ -113,7 +113,8 @@ TEST(LinkContract, HeartbeatCarriesRigRoleAndVersion) {
   EXPECT_EQ(hb.contract_version, bus::kContractVersion);
   EXPECT_EQ(hb.pid, 4242);
   EXPECT_EQ(hb.state, "stepping");
-  EXPECT_EQ(rrlink_encode_heartbeat(buf.data(), 20, "bench-7", 1, "ctrl", 1, "dsp", "x"), -1);  // does not fit
+  EXPECT_EQ(hb.firmware_id, "fw-1.2.3");
+  EXPECT_EQ(rrlink_encode_heartbeat(buf.data(), 20, "bench-7", 1, "ctrl", 1, "dsp", "x", ""), -1);  // does not fit
 }
 
 }  // namespace

@@ -38,6 +38,7 @@ inline heartbeat_t sample<heartbeat_t>() {
   m.pid = 4242;
   m.host = "hil-host";
   m.state = "lockstep step 1200";
+  m.firmware_id = "relayrig-0.1.0+0123456789ab";
   return m;
 }
 template <>
