@@ -1,6 +1,7 @@
 #pragma once
-// The processes of a rig started by `rig demo`: each a separate program on the
-// bus (as on a real bench), stopped with SIGTERM and then SIGKILL.
+// The processes of a rig started by `rig demo` and `rig accept --spawn-local`:
+// each a separate program on the bus (as on a real bench), stopped with SIGTERM
+// and then SIGKILL, and sent SIGTERM by the kernel if this process dies first.
 #include <sys/types.h>
 
 #include <chrono>

@@ -158,7 +158,68 @@ run_store::run_store(const std::string& path) : path_(path) {
   exec(R"(CREATE TABLE IF NOT EXISTS audit(
            id INTEGER PRIMARY KEY AUTOINCREMENT, utc TEXT NOT NULL, token_id TEXT, role TEXT NOT NULL,
            client TEXT NOT NULL, method TEXT NOT NULL, path TEXT NOT NULL, status INTEGER NOT NULL))");
+  // Schema 2: acceptance runs and their case results (rig accept, rig history).
+  exec(R"(CREATE TABLE IF NOT EXISTS acceptance_runs(
+           id INTEGER PRIMARY KEY AUTOINCREMENT, suite TEXT NOT NULL, firmware_id TEXT NOT NULL,
+           started_utc TEXT NOT NULL, finished_utc TEXT, status TEXT NOT NULL, info_json TEXT NOT NULL,
+           summary_json TEXT))");
+  exec(R"(CREATE TABLE IF NOT EXISTS acceptance_results(
+           acceptance_id INTEGER NOT NULL REFERENCES acceptance_runs(id) ON DELETE CASCADE,
+           case_index INTEGER NOT NULL, case_name TEXT NOT NULL, loop TEXT NOT NULL, rig_id TEXT NOT NULL,
+           firmware_id TEXT NOT NULL, utc TEXT NOT NULL, status TEXT NOT NULL, reason TEXT NOT NULL,
+           measured_json TEXT NOT NULL, PRIMARY KEY(acceptance_id, case_index)))");
+  exec(R"(CREATE INDEX IF NOT EXISTS acceptance_runs_by_suite ON acceptance_runs(suite))");
+  exec(("PRAGMA user_version = " + std::to_string(kSchemaVersion)).c_str());
   mark_interrupted_runs();
+}
+
+int run_store::schema_version() const {
+  std::lock_guard lock(mutex_);
+  statement st(db_, "PRAGMA user_version");
+  return st.step() ? static_cast<int>(st.integer(0)) : 0;
+}
+
+std::int64_t run_store::begin_acceptance(const std::string& suite, const std::string& firmware_id,
+                                         const nlohmann::json& info) {
+  std::lock_guard lock(mutex_);
+  statement st(db_, "INSERT INTO acceptance_runs(suite, firmware_id, started_utc, status, info_json) VALUES(?,?,?,'running',?)");
+  st.bind(1, suite).bind(2, firmware_id).bind(3, utc_now()).bind(4, info.dump());
+  st.step();
+  return sqlite3_last_insert_rowid(db_);
+}
+
+void run_store::add_acceptance_result(std::int64_t id, const acceptance_result& r) {
+  std::lock_guard lock(mutex_);
+  statement st(db_,
+               "INSERT OR REPLACE INTO acceptance_results(acceptance_id, case_index, case_name, loop, rig_id, firmware_id, "
+               "utc, status, reason, measured_json) VALUES(?,?,?,?,?,?,?,?,?,?)");
+  st.bind(1, id).bind(2, std::int64_t{r.case_index}).bind(3, r.case_name).bind(4, r.loop).bind(5, r.rig_id);
+  st.bind(6, r.firmware_id).bind(7, r.utc.empty() ? utc_now() : r.utc).bind(8, r.status).bind(9, r.reason);
+  st.bind(10, r.measured.dump());
+  st.step();
+}
+
+void run_store::finish_acceptance(std::int64_t id, const std::string& status, const nlohmann::json& summary) {
+  std::lock_guard lock(mutex_);
+  statement st(db_, "UPDATE acceptance_runs SET status = ?, finished_utc = ?, summary_json = ? WHERE id = ?");
+  st.bind(1, status).bind(2, utc_now()).bind(3, summary.dump()).bind(4, id);
+  st.step();
+}
+
+nlohmann::json run_store::acceptance_results(const std::string& suite) const {
+  std::lock_guard lock(mutex_);
+  statement st(db_,
+               "SELECT r.acceptance_id, r.case_index, r.case_name, r.loop, r.rig_id, r.firmware_id, r.utc, r.status, "
+               "r.reason, r.measured_json FROM acceptance_results r JOIN acceptance_runs a ON a.id = r.acceptance_id "
+               "WHERE a.suite = ? ORDER BY r.acceptance_id, r.case_index");
+  st.bind(1, suite);
+  nlohmann::json out = nlohmann::json::array();
+  while (st.step())
+    out.push_back({{"acceptance_id", st.integer(0)}, {"case_index", st.integer(1)}, {"case", st.text(2)},
+                   {"loop", st.text(3)},          {"rig_id", st.text(4)},     {"firmware_id", st.text(5)},
+                   {"utc", st.text(6)},           {"status", st.text(7)},     {"reason", st.text(8)},
+                   {"measured", parse_or_null(st.text(9))}});
+  return out;
 }
 
 run_store::~run_store() { sqlite3_close(db_); }

@@ -47,6 +47,20 @@ struct audit_entry {
   int status = 0;
 };
 
+// One case of an acceptance run (rig accept), kept for rig history: the
+// firmware it judged, what it measured and the verdict.
+struct acceptance_result {
+  int case_index = 0;
+  std::string case_name;
+  std::string loop;
+  std::string rig_id;
+  std::string firmware_id;   // heartbeat_t.firmware_id of the controller, or rig accept --firmware-id
+  std::string utc;           // when the case ended, ISO 8601
+  std::string status;        // "passed", "failed", "error"
+  std::string reason;        // why it failed ("overshoot 63.2 % > 25 %"), "" when passed
+  nlohmann::json measured;   // rig::accept::measurement::to_json()
+};
+
 class run_store {
  public:
   // Opens (creating if needed) the store at `path`; ":memory:" for tests.
@@ -74,6 +88,20 @@ class run_store {
   // {"run":{...},"points":[...],"summary":{...}} or empty if there is no such run.
   std::optional<nlohmann::json> run_details(std::int64_t id) const;
   std::optional<nlohmann::json> record(std::int64_t run_id, int index, const std::string& kind) const;
+
+  // Acceptance runs (tables `acceptance_runs`, `acceptance_results`): one row
+  // per `rig accept` (suite, firmware ids, shard, rigs, status), one per case,
+  // committed as each case ends.
+  std::int64_t begin_acceptance(const std::string& suite, const std::string& firmware_id, const nlohmann::json& info);
+  void add_acceptance_result(std::int64_t acceptance_id, const acceptance_result& result);
+  void finish_acceptance(std::int64_t acceptance_id, const std::string& status, const nlohmann::json& summary);
+  // Every case result of a suite, oldest first:
+  // [{"acceptance_id","case_index","case","loop","rig_id","firmware_id","utc","status","reason","measured"}].
+  nlohmann::json acceptance_results(const std::string& suite) const;
+  // The schema's version (PRAGMA user_version): 2 since the acceptance tables;
+  // every open migrates an older file (tables and columns added, nothing lost).
+  static constexpr int kSchemaVersion = 2;
+  int schema_version() const;
 
   // The audit log (table `audit`), newest first: [{"id","utc","token_id","role","client","method","path","status"}]
   // with token_id null when there was none.

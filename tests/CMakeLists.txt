@@ -6,7 +6,7 @@ add_subdirectory(support)
 # Folders to build tests for (all by default; a subset speeds up work on one part).
 # -DRELAYRIG_TEST_FOLDERS="bus;rig" builds only those.
 if(NOT DEFINED RELAYRIG_TEST_FOLDERS)
-  set(RELAYRIG_TEST_FOLDERS "cli;bus;control;firmware;link;tuner;plantsim;store;rig;dashboard;web")
+  set(RELAYRIG_TEST_FOLDERS "cli;bus;control;firmware;link;tuner;plantsim;store;rig;accept;dashboard;web")
 endif()
 foreach(dir IN LISTS RELAYRIG_TEST_FOLDERS)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)

@@ -18,6 +18,8 @@ void add_dashboard_commands(CLI::App& app, const std::atomic<bool>& stop);
 void add_runs_command(CLI::App& app);
 // rig bridge: a board on a serial line relayed to the bus (firmware/link/bridge_runner.hpp).
 void add_bridge_command(CLI::App& app, const std::atomic<bool>& stop);
+// rig accept: an acceptance suite on rigs (JUnit, --json, the store); rig history: its results per firmware id.
+void add_accept_commands(CLI::App& app, const std::atomic<bool>& stop);
 // rig token: add, list and revoke the dashboard's access tokens (web/tokens.hpp).
 void add_token_command(CLI::App& app);
 }  // namespace relayrig::rig::cli

@@ -46,9 +46,24 @@ void add_ctrl_command(CLI::App& app, const std::atomic<bool>& stop) {
       ->check(CLI::Range(-1, 1023))
       ->capture_default_str();
   cmd->add_flag("--mlockall", ctrl->rt.lock_memory, "realtime: lock the process's memory");
-  cmd->callback([ctrl, &stop] {
+  cmd->add_option("--firmware-id", ctrl->firmware_id,
+                  "firmware id the heartbeat announces (default: the build's, " + firmware::default_firmware_id() + ")");
+  auto defect = std::make_shared<std::string>("none");
+  cmd->add_option("--defect", *defect,
+                  "run a deliberately broken firmware (none, current-sensor-sign, no-anti-windup) to show that an "
+                  "acceptance suite fails it")
+      ->capture_default_str();
+  cmd->callback([ctrl, defect, &stop] {
     if (!bus::valid_rig_id(ctrl->rig_id))
       throw relayrig::cli::usage_error("--rig-id", bus::rig_id_expectation(ctrl->rig_id));
+    try {
+      ctrl->firmware.defect = firmware::firmware_defect_of(*defect);
+    } catch (const std::invalid_argument& e) {
+      throw relayrig::cli::usage_error("--defect", e.what());
+    }
+    if (ctrl->firmware_id.size() > 64 || ctrl->firmware_id.find_first_of("\n\r\t") != std::string::npos)
+      throw relayrig::cli::usage_error("--firmware-id", "expected at most 64 printable characters, got '" +
+                                                            ctrl->firmware_id + "'");
     const auto s = firmware::run_service(*ctrl, stop);
     // What the real-time thread asked for and got (all false unless --realtime asked).
     auto grant = [](const realtime::grant& g) {

@@ -6,6 +6,8 @@
 //   rig runs   the runs kept in a store, with their status
 //   rig bridge a board on a serial line relayed to the bus
 //   rig token  the dashboard's access tokens (add, list, revoke)
+//   rig accept an acceptance suite on rigs, for a firmware team's CI (JUnit, exit 0/1/2)
+//   rig history a suite's results per firmware id
 // Signal handling belongs to the executable, not to the libraries: SIGINT and
 // SIGTERM only raise the stop flag that every command polls. Parsing, exit codes
 // and the error line are the shared entry's (cli/entry.hpp).
@@ -34,5 +36,6 @@ int main(int argc, char** argv) {
   cli::add_runs_command(app);
   cli::add_bridge_command(app, g_stop);
   cli::add_token_command(app);
+  cli::add_accept_commands(app, g_stop);
   return relayrig::cli::run(app, argc, argv);
 }

@@ -3,12 +3,16 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <sqlite3.h>
+
 #include <filesystem>
 
 #include "store/run_store.hpp"
 
 namespace relayrig::store {
 namespace {
+
+nlohmann::json json_object() { return nlohmann::json::object(); }
 
 TEST(RunStore, RunPointsAndRecordsSurviveReopening) {
   const auto path = std::filesystem::temp_directory_path() / ("relayrig-store-" + std::to_string(::getpid()) + ".sqlite");
@@ -35,6 +39,49 @@ TEST(RunStore, RunPointsAndRecordsSurviveReopening) {
   EXPECT_FALSE(store.run_details(id + 1));
   EXPECT_FALSE(store.record(id, 5, "relay"));
   std::filesystem::remove(path);
+}
+
+TEST(RunStore, AcceptanceResultsAreKeptPerSuiteInTheOrderTheyCame) {
+  run_store store(":memory:");
+  const auto a = store.begin_acceptance("suite-a", "fw-1", {{"rigs", {"r1"}}});
+  store.add_acceptance_result(a, {0, "d", "current_d", "r1", "fw-1", "2026-01-01T00:00:00Z", "passed", "", {{"overshoot_pct", 3.0}}});
+  store.add_acceptance_result(a, {1, "q", "current_q", "r1", "fw-1", "2026-01-01T00:00:01Z", "failed",
+                                  "overshoot 63.2 % > 25 %", {{"overshoot_pct", 63.2}}});
+  store.finish_acceptance(a, "failed", {{"tests", 2}});
+  const auto b = store.begin_acceptance("suite-b", "fw-1", json_object());
+  store.add_acceptance_result(b, {0, "x", "speed", "r1", "fw-1", "2026-01-01T00:00:02Z", "passed", "", {}});
+  const auto rows = store.acceptance_results("suite-a");
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_EQ(rows[0]["case"], "d");
+  EXPECT_EQ(rows[1]["reason"], "overshoot 63.2 % > 25 %");
+  EXPECT_EQ(rows[1]["measured"]["overshoot_pct"], 63.2);
+  EXPECT_EQ(rows[1]["firmware_id"], "fw-1");
+  EXPECT_EQ(store.acceptance_results("suite-b").size(), 1u);
+  EXPECT_TRUE(store.acceptance_results("none").empty());
+}
+
+TEST(RunStore, AStoreOfTheFirstSchemaGainsTheAcceptanceTablesAndKeepsItsRuns) {
+  const auto path = std::filesystem::temp_directory_path() / ("relayrig-store-v1-" + std::to_string(::getpid()) + ".sqlite");
+  std::filesystem::remove(path);
+  {
+    // The schema before acceptance results (user_version 0), written by SQLite directly.
+    sqlite3* db = nullptr;
+    ASSERT_EQ(sqlite3_open(path.string().c_str(), &db), SQLITE_OK);
+    const char* v1 = R"(CREATE TABLE runs(id INTEGER PRIMARY KEY AUTOINCREMENT, campaign_id TEXT NOT NULL,
+        started_utc TEXT NOT NULL, finished_utc TEXT, rig_id TEXT NOT NULL, loop TEXT NOT NULL, plant TEXT NOT NULL,
+        status TEXT NOT NULL, request_json TEXT NOT NULL, summary_json TEXT, owner TEXT, last_seen_us INTEGER);
+      INSERT INTO runs(campaign_id, started_utc, rig_id, loop, plant, status, request_json)
+        VALUES('c-old', '2025-01-01T00:00:00Z', 'bench', 'scalar', 'seed1-first-order', 'finished', '{}');)";
+    ASSERT_EQ(sqlite3_exec(db, v1, nullptr, nullptr, nullptr), SQLITE_OK);
+    sqlite3_close(db);
+  }
+  run_store store(path.string());
+  EXPECT_EQ(store.schema_version(), run_store::kSchemaVersion);
+  ASSERT_EQ(store.list_runs().size(), 1u);
+  EXPECT_EQ(store.list_runs()[0]["campaign_id"], "c-old");
+  const auto a = store.begin_acceptance("s", "fw", json_object());
+  store.add_acceptance_result(a, {0, "d", "current_d", "r", "fw", "", "passed", "", {}});
+  EXPECT_EQ(store.acceptance_results("s").size(), 1u);
 }
 
 TEST(RunStore, UnwritablePathIsAnErrorNamingIt) {
