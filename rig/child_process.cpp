@@ -13,7 +13,7 @@ extern char** environ;
 
 namespace relayrig::rig {
 
-child_process::child_process(std::vector<std::string> argv) : name_(argv.at(0)) {
+child_process::child_process(std::vector<std::string> argv, bool stdout_to_stderr) : name_(argv.at(0)) {
   std::vector<char*> args;
   for (auto& a : argv) args.push_back(a.data());
   args.push_back(nullptr);
@@ -33,6 +33,7 @@ child_process::child_process(std::vector<std::string> argv) : name_(argv.at(0)) 
   if (pid_ == 0) {
     prctl(PR_SET_PDEATHSIG, SIGTERM);
     if (getppid() != parent) _exit(127);  // the parent died before prctl took effect
+    if (stdout_to_stderr) dup2(STDERR_FILENO, STDOUT_FILENO);
     execve(args[0], args.data(), environ);
     const char failed = 1;
     (void)!write(ready[1], &failed, 1);  // exec failed: tell the parent

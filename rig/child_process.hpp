@@ -12,8 +12,10 @@ namespace relayrig::rig {
 
 class child_process {
  public:
-  // Starts argv[0] (a path) with its stdout/stderr inherited; throws naming the program.
-  explicit child_process(std::vector<std::string> argv);
+  // Starts argv[0] (a path) with its stdout/stderr inherited (its stdout onto
+  // this process's stderr with `stdout_to_stderr`, so that a command whose
+  // stdout is its report keeps it clean); throws naming the program.
+  explicit child_process(std::vector<std::string> argv, bool stdout_to_stderr = false);
   ~child_process();  // stop(1 s)
   child_process(const child_process&) = delete;
   child_process& operator=(const child_process&) = delete;

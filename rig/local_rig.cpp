@@ -12,10 +12,11 @@ local_rig::local_rig(local_rig_options o) : options_(std::move(o)) {
   const std::string bin = options_.bin_dir.empty() ? executable_dir() : options_.bin_dir;
   plant_ = std::make_unique<child_process>(std::vector<std::string>{bin + "/plantsim", "run", "--preset", options_.preset,
                                                                     "--rig-id", options_.rig_id, "--mode", "lockstep",
-                                                                    "--lcm-url", options_.lcm_url});
+                                                                    "--lcm-url", options_.lcm_url},
+                                         true);
   std::vector<std::string> ctrl{bin + "/rig", "ctrl", "--rig-id", options_.rig_id, "--lcm-url", options_.lcm_url};
   ctrl.insert(ctrl.end(), options_.ctrl_args.begin(), options_.ctrl_args.end());
-  ctrl_ = std::make_unique<child_process>(ctrl);
+  ctrl_ = std::make_unique<child_process>(ctrl, true);
 }
 
 local_rig::~local_rig() {

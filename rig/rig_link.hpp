@@ -274,6 +274,9 @@ class rig_link {
       wait_until([&] { return record_done_; }, kTripRecordWaitS);
       return record_;
     }
+    // A record ended short by a trip can come before the plant's status that
+    // reports the trip (another process, another socket): wait for it, bounded.
+    if (!record_error_.empty() && wait_until([&] { return plant_tripped(); }, kTripRecordWaitS)) return record_;
     if (!record_error_.empty()) throw record_gap(record_error_);
     return record_;
   }

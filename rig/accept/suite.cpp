@@ -252,8 +252,15 @@ suite parse_suite(const json& j) {
 suite load_suite(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw std::invalid_argument(path + ": expected a readable suite file, got none");
-  json j = json::parse(in, nullptr, false);
-  if (j.is_discarded()) throw std::invalid_argument(path + ": expected a JSON document (docs/accept.md), got invalid JSON");
+  json j;
+  try {
+    j = json::parse(in);
+  } catch (const json::exception& e) {
+    // "[json.exception.parse_error.101] parse error at line 1, column 11: ..." without its tag.
+    std::string why = e.what();
+    if (const auto tag = why.find("] "); why.rfind("[json.exception.", 0) == 0 && tag != std::string::npos) why.erase(0, tag + 2);
+    throw std::invalid_argument(path + ": expected a JSON document (docs/accept.md), got invalid JSON: " + why);
+  }
   try {
     return parse_suite(j);
   } catch (const std::invalid_argument& e) {

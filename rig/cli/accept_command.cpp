@@ -80,13 +80,14 @@ std::string case_line(const accept::case_result& c) {
   auto f = [](const std::optional<double>& x, const char* unit) {
     return x ? fmt::format("{:.4g}{}", *x, unit) : std::string("-");
   };
-  std::string figures = m.trip != accept::trip_kind::none
+  std::string figures = c.status == "error" ? std::string()
+                        : m.trip != accept::trip_kind::none
                             ? fmt::format("trip {} at {}", accept::trip_name(m.trip), f(m.trip_time_s, " s"))
                             : fmt::format("overshoot {}, settling {}, steady error {}", f(m.overshoot_pct, " %"),
                                           f(m.settling_time_s, " s"), f(m.steady_error, ""));
   const char* tag = c.status == "passed" ? "PASS " : c.status == "failed" ? "FAIL " : "ERROR";
   return fmt::format("  {} {:<28} {}{}  [{} {:.2f} s]", tag, c.name, figures,
-                     c.reason.empty() ? "" : " -- " + c.reason, c.rig_id, c.duration_s);
+                     c.reason.empty() ? "" : (figures.empty() ? "" : " -- ") + c.reason, c.rig_id, c.duration_s);
 }
 
 void run_accept(const accept_flags& f, const std::atomic<bool>& stop) {

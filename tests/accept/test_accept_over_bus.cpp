@@ -150,10 +150,12 @@ TEST(AcceptOverBus, TheBrokenFirmwareFailsTheShippedSuiteTheCorrectPassesAndHist
   const std::string good_id = good.report["firmware_id"].get<std::string>();
   const std::string bad_id = bad.report["firmware_id"].get<std::string>();
   EXPECT_EQ(bad_id, good_id + "+defect-current-sensor-sign");
-  for (const auto& c : bad.report["cases"]) {
-    EXPECT_EQ(c["status"], "failed") << c.dump(2);
-    EXPECT_EQ(c["measured"]["trip"], "over_current") << c.dump(2);
-  }
+  // The unsaturated steps run away into the over-current protection; the
+  // saturated one (8 V: at most 16 A through 0.5 ohm) cannot reach it and never settles.
+  for (const auto& c : bad.report["cases"]) EXPECT_EQ(c["status"], "failed") << c.dump(2);
+  const auto bad_cases = by_name(bad.report);
+  EXPECT_EQ(bad_cases.at("d-step-5a")["measured"]["trip"], "over_current");
+  EXPECT_EQ(bad_cases.at("q-step-5a")["measured"]["trip"], "over_current");
 
   testing::child_process history({RELAYRIG_RIG, "history", "ema-current-loops", "--store", store, "--json"});
   ASSERT_EQ(history.wait(20s), 0);
@@ -165,11 +167,11 @@ TEST(AcceptOverBus, TheBrokenFirmwareFailsTheShippedSuiteTheCorrectPassesAndHist
   for (const auto& reg : h["regressions"]) {
     EXPECT_EQ(reg["from"], good_id);
     EXPECT_EQ(reg["to"], bad_id);
-    EXPECT_EQ(reg["metrics"]["trip"], json({"none", "over_current"})) << reg.dump(2);
+    if (reg["case"] == "d-step-5a") EXPECT_EQ(reg["metrics"]["trip"], json({"none", "over_current"})) << reg.dump(2);
   }
   testing::child_process table({RELAYRIG_RIG, "history", kShippedSuite, "--store", store});
   ASSERT_EQ(table.wait(20s), 0);
-  EXPECT_NE(table.output().find("d-step-2a: passed on " + good_id + ", failed on " + bad_id), std::string::npos)
+  EXPECT_NE(table.output().find("d-step-5a: passed on " + good_id + ", failed on " + bad_id), std::string::npos)
       << table.output();
 }
 

@@ -55,14 +55,14 @@ TEST(SuiteParser, TheDocsExampleParsesWithEveryKindOfCase) {
   ASSERT_TRUE(s.cases[1].tune.has_value());
   EXPECT_EQ(s.cases[1].tune->loop, "current_q");  // the case's loop, given to its campaign
   EXPECT_EQ(s.cases[2].scenario.num_faults, 1);
-  EXPECT_EQ(s.cases[2].scenario.faults[0].kind, scenario_fault_t::KIND_SENSOR_GAIN);
+  EXPECT_EQ(s.cases[2].scenario.faults[0].kind, int{scenario_fault_t::KIND_SENSOR_GAIN});
   EXPECT_EQ(s.cases[2].expect.trip, trip_kind::over_current);
   EXPECT_EQ(s.cases[2].current_limit_a, 25.0);
   // The speed case: its load-torque step becomes an injected fault after the others.
   const suite_case& speed = s.cases[3];
   EXPECT_EQ(speed.step.speed_rad_s, 50.0);
   ASSERT_EQ(speed.scenario.num_faults, 1);
-  EXPECT_EQ(speed.scenario.faults[0].kind, scenario_fault_t::KIND_LOAD_TORQUE_STEP);
+  EXPECT_EQ(speed.scenario.faults[0].kind, int{scenario_fault_t::KIND_LOAD_TORQUE_STEP});
   EXPECT_DOUBLE_EQ(speed.scenario.faults[0].value, 0.2);
   EXPECT_DOUBLE_EQ(speed.scenario.faults[0].at_s, 0.6);
   EXPECT_EQ(speed.scenario.load_connected, 1);
@@ -86,7 +86,9 @@ TEST(SuiteParser, TheSchemasPropertiesAreExactlyWhatTheParserAccepts) {
   // Every object of the schema with properties is one the parser knows (the
   // fault's are bus/scenario_json.hpp's, checked below by a fault using them all).
   for (const auto& [name, node] : schema.at("$defs").items())
-    if (node.contains("properties") && name != "fault") EXPECT_TRUE(known.count(name)) << name;
+    if (node.contains("properties") && name != "fault") {
+      EXPECT_TRUE(known.count(name)) << name;
+    }
   json c = minimal_case();
   c["faults"] = {{{"kind", "sensor_gain"}, {"signal", "ia"}, {"value", 0.5}, {"at_s", 0.1}, {"when", {{"current_above_a", 5}}}}};
   json j = minimal_suite();
@@ -143,9 +145,16 @@ TEST(SuiteParser, NanLikeValuesAreRefusedNamingTheField) {
   json j = minimal_suite();
   j["cases"][0]["step"]["amplitude"] = "NaN";
   EXPECT_EQ(refusal(j), "cases[0].step.amplitude: expected a number, got \"NaN\"");
-  const json inf = json::parse(R"({"suite":"s","preset":"p","cases":[{"name":"c","loop":"current_d",
-      "gains":{"kp":1e999,"ki":1},"step":{"amplitude":1,"duration_s":0.01},"expect":{}}]})");
-  EXPECT_EQ(refusal(inf).rfind("cases[0].gains.kp: expected a finite number", 0), 0u) << refusal(inf);
+  const std::string path = ::testing::TempDir() + "/overflow.json";
+  std::ofstream(path) << R"({"suite":"s","preset":"p","cases":[{"name":"c","loop":"current_d",
+      "gains":{"kp":1e999,"ki":1},"step":{"amplitude":1,"duration_s":0.01},"expect":{}}]})";
+  try {
+    load_suite(path);
+    FAIL() << "accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_EQ(std::string(e.what()), path + ": expected a JSON document (docs/accept.md), got invalid JSON: number "
+                                            "overflow parsing '1e999'");
+  }
   j = minimal_suite();
   j["cases"][0]["step"]["duration_s"] = nullptr;
   EXPECT_EQ(refusal(j), "cases[0].step.duration_s: expected a number, got null");
@@ -183,7 +192,8 @@ TEST(SuiteParser, AFileThatIsNotJsonIsRefusedNamingIt) {
     load_suite(path);
     FAIL() << "accepted";
   } catch (const std::invalid_argument& e) {
-    EXPECT_EQ(std::string(e.what()), path + ": expected a JSON document (docs/accept.md), got invalid JSON");
+    EXPECT_EQ(std::string(e.what()).rfind(path + ": expected a JSON document (docs/accept.md), got invalid JSON: parse error", 0), 0u)
+        << e.what();
   }
 }
 
