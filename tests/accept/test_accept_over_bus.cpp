@@ -167,7 +167,9 @@ TEST(AcceptOverBus, TheBrokenFirmwareFailsTheShippedSuiteTheCorrectPassesAndHist
   for (const auto& reg : h["regressions"]) {
     EXPECT_EQ(reg["from"], good_id);
     EXPECT_EQ(reg["to"], bad_id);
-    if (reg["case"] == "d-step-5a") EXPECT_EQ(reg["metrics"]["trip"], json({"none", "over_current"})) << reg.dump(2);
+    if (reg["case"] == "d-step-5a") {
+      EXPECT_EQ(reg["metrics"]["trip"], json({"none", "over_current"})) << reg.dump(2);
+    }
   }
   testing::child_process table({RELAYRIG_RIG, "history", kShippedSuite, "--store", store});
   ASSERT_EQ(table.wait(20s), 0);

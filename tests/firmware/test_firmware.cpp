@@ -401,3 +401,91 @@ TEST(Controller, VectorAtTheLimitKeepsEveryLegInsideHalfTheLink) {
 }
 }  // namespace
 }  // namespace relayrig::firmware
+
+namespace relayrig::firmware {
+namespace {
+
+// Contract 4: a plant fault ends the test record with the samples before it.
+TEST(Controller, APlantFaultEndsTheTestRecordWithTheSamplesBeforeIt) {
+  controller ctrl({});
+  ctrl_ack_t ack{};
+  auto c = valid_command();
+  c.mode = ctrl_command_t::MODE_STEP;
+  c.loop = ctrl_command_t::LOOP_CURRENT_D;
+  c.step_amplitude = 1.0;
+  c.current_kp = 4.0;
+  c.record_samples = 250;
+  ctrl.command(c, ack);
+  ASSERT_TRUE(ack.accepted) << ack.reason;
+  std::vector<int> counts;
+  std::vector<int> last;
+  phase_sensors_t s{};
+  s.dc_link_v = 270.0;
+  phase_actuation_t a{};
+  for (int n = 0; n < 100; ++n) {
+    s.step = n;
+    s.fault_flags = n >= 70 ? 1 : 0;  // over-current latched from step 70
+    ctrl.step_phase(s, a);
+    if (n >= 70) {
+      EXPECT_EQ(a.inverter_enable, 0);
+    }
+    if (ctrl.record_ready()) {
+      counts.push_back(ctrl.record_block().count);
+      last.push_back(ctrl.record_block().last_block);
+      ctrl.record_taken();
+    }
+  }
+  // Samples at steps 0..69: one full block, then the 6 before the fault, flagged last.
+  EXPECT_EQ(counts, (std::vector<int>{64, 6}));
+  EXPECT_EQ(last, (std::vector<int>{0, 1}));
+}
+
+TEST(FirmwareDefects, NamesRoundTripAndAnUnknownOneIsRefusedListingTheKnown) {
+  for (const auto& name : firmware_defect_names()) EXPECT_EQ(firmware_defect_name(firmware_defect_of(name)), name);
+  try {
+    firmware_defect_of("bogus");
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_STREQ(e.what(), "expected one of none, current-sensor-sign, no-anti-windup, got 'bogus'");
+  }
+}
+
+TEST(FirmwareDefects, TheSensorSignDefectSeesAnotherCurrentVectorThanTheMachines) {
+  // At theta = 0 a pure d current i_d reads i_a = i_d, i_b = i_c = -i_d/2; with
+  // phase b's sign flipped the controller sees (2/3 i_d, i_d/sqrt 3).
+  for (const bool broken : {false, true}) {
+    controller_config cfg;
+    if (broken) cfg.defect = firmware_defect::current_sensor_sign;
+    controller ctrl(cfg);
+    ctrl_ack_t ack{};
+    auto c = valid_command();
+    c.loop = ctrl_command_t::LOOP_CURRENT_D;
+    ctrl.command(c, ack);
+    phase_sensors_t s{};
+    s.phase_current_a[0] = 3.0;
+    s.phase_current_a[1] = -1.5;
+    s.phase_current_a[2] = -1.5;
+    s.dc_link_v = 270.0;
+    phase_actuation_t a{};
+    ctrl.step_phase(s, a);
+    EXPECT_NEAR(ctrl.id_a(), broken ? 2.0 : 3.0, 1e-12);
+    EXPECT_NEAR(ctrl.iq_a(), broken ? 3.0 / std::numbers::sqrt3 : 0.0, 1e-12);
+  }
+}
+
+TEST(PiController, WithoutAntiWindupTheIntegratorRunsThroughTheLimit) {
+  pi_controller with, without;
+  with.configure(control::pi_gains::from_kp_ki(1.0, 1000.0), kTs, 5.0);
+  without.configure(control::pi_gains::from_kp_ki(1.0, 1000.0), kTs, 5.0);
+  without.set_anti_windup(false);
+  for (int n = 0; n < 500; ++n) with.step(10.0), without.step(10.0);
+  EXPECT_LE(with.integral(), 5.0);
+  // Tustin: K_i T_s e/2 at the first step (e[-1] = 0), K_i T_s e at each one after: unbounded.
+  EXPECT_NEAR(without.integral(), 1000.0 * kTs * 10.0 * 499.5, 1e-9);
+  // The error reverses: the correct PI leaves the limit at once, the wound-up one stays saturated.
+  EXPECT_LT(with.step(-1.0), 5.0);
+  EXPECT_DOUBLE_EQ(without.step(-1.0), 5.0);
+}
+
+}  // namespace
+}  // namespace relayrig::firmware
