@@ -245,7 +245,14 @@ class rig_link {
       throw campaign_failure("controller: test record of command " + std::to_string(record_request_) +
                              " incomplete after " + text(timeout_s) + " s (" +
                              std::to_string(record_.plant_output.size()) + " samples)");
-    if (!record_error_.empty()) throw record_gap(record_error_);
+    if (!record_error_.empty()) {
+      // A record ended short may have been ended by a trip (contract 4: the
+      // controller ends it at the first sensors that carry a fault), whose status
+      // can come after the last block: then the trip ends the experiment, not a gap.
+      wait_until([&] { return plant_tripped(); }, kTripRecordWaitS);
+      if (plant_tripped()) throw campaign_failure(plant_fault_reason(status_));
+      throw record_gap(record_error_);
+    }
     return record_;
   }
 

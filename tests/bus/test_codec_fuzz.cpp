@@ -44,7 +44,7 @@ using testing::string_length_offsets;
 // String fields per type, from lcmtypes/*.lcm (telemetry_t: source and the
 // sample's two channel names and two units).
 template <class Msg> constexpr std::size_t kStringFields = 0;
-template <> constexpr std::size_t kStringFields<heartbeat_t> = 4;
+template <> constexpr std::size_t kStringFields<heartbeat_t> = 5;  // rig_id, role, host, state, firmware_id
 template <> constexpr std::size_t kStringFields<ctrl_ack_t> = 1;
 template <> constexpr std::size_t kStringFields<plant_status_t> = 5;
 template <> constexpr std::size_t kStringFields<ground_truth_t> = 3;
