@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Acceptance cases per second over LCM: rig accept --spawn-local on a suite of
-# CASES copies of a 20 ms d-axis step (scenario reset, step, record, judged,
+# CASES copies of a 5 A, 20 ms d-axis step (scenario reset, step, record, judged,
 # de-energised: what every case costs), on one local rig and on two; prints one
 # JSON object. Must run inside a private network namespace (scripts/bench.sh
 # arranges it). The figure excludes starting the rig's processes (the report's
@@ -14,7 +14,7 @@ python3 - "$CASES" > "$suite" <<'PY'
 import json, sys
 n = int(sys.argv[1])
 case = lambda i: {"name": f"d-step-{i}", "loop": "current_d", "gains": {"kp": 4.0, "ki": 1000.0},
-                  "step": {"amplitude": 2.0, "duration_s": 0.02},
+                  "step": {"amplitude": 5.0, "duration_s": 0.02},
                   "expect": {"overshoot_pct_max": 10, "settling_time_s_max": 0.004, "steady_error_max": 0.05}}
 print(json.dumps({"suite": "bench-accept", "preset": "ema-pmsm-10pp", "cases": [case(i) for i in range(n)]}))
 PY
