@@ -85,12 +85,12 @@ run_tests() {
 
 # The real-time path and everything that parses outside input, again under
 # AddressSanitizer and UBSan (the fuzz tests of the codec run here too).
-SANITIZED_TESTS=(test_bus test_codec_fuzz test_firmware test_link test_store test_rig plantsim_input_test)
+SANITIZED_TESTS=(test_bus test_codec_fuzz test_firmware test_link test_store test_rig test_accept plantsim_input_test)
 sanitize() {
   local dir=$ROOT/build-sanitize
   if [ ! -f "$dir/build.ninja" ]; then
     cmake -S "$ROOT" -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS="-O1" -DRELAYRIG_SANITIZE=ON \
-      -DRELAYRIG_BUILD_BENCHMARKS=OFF -DRELAYRIG_TEST_FOLDERS="bus;firmware;link;store;rig;plantsim" >/dev/null \
+      -DRELAYRIG_BUILD_BENCHMARKS=OFF -DRELAYRIG_TEST_FOLDERS="bus;firmware;link;store;rig;accept;plantsim" >/dev/null \
       || die "cmake configure of the sanitizer build failed"
   fi
   cmake --build "$dir" -j "$JOBS" --target "${SANITIZED_TESTS[@]}" || die "sanitizer build failed"

@@ -177,6 +177,22 @@ TEST(AcceptOverBus, TheBrokenFirmwareFailsTheShippedSuiteTheCorrectPassesAndHist
       << table.output();
 }
 
+TEST(AcceptOverBus, ATunedCaseRunsItsCampaignAndStepsWithTheGainsItChose) {
+  const accept_run r =
+      rig_accept({std::string(RELAYRIG_SOURCE_DIR) + "/rig/suites/ema-tuned-current-loop.json", "--spawn-local"});
+  ASSERT_FALSE(r.report.is_discarded());
+  EXPECT_EQ(r.exit_code, 0) << r.report.dump(2);
+  const json& c = r.report["cases"].at(0);
+  // The design of seed 1's method for 60 deg, scored on the plant's true sampled
+  // loop: the Fourier estimate is exact for a sampled linear plant, so the margin
+  // is met to the sensor noise's effect on the point (measured 60.07 deg).
+  ASSERT_TRUE(c["measured"]["achieved_phase_margin_deg"].is_number()) << c.dump(2);
+  EXPECT_NEAR(c["measured"]["achieved_phase_margin_deg"].get<double>(), 60.0, 1.0);
+  EXPECT_GT(c["gains"]["kp"].get<double>(), 0.0);
+  EXPECT_GT(c["gains"]["ki"].get<double>(), 0.0);
+  EXPECT_TRUE(c["measured"]["bandwidth_hz"].is_number());
+}
+
 // stderr and stdout of a command, and its exit code.
 std::pair<int, std::string> run_merged(const std::string& command) {
   testing::child_process p({"/bin/sh", "-c", command + " 2>&1"});
