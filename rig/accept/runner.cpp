@@ -139,25 +139,20 @@ class case_runner {
       const double record_ts = link_.record_sample_time_s() > 0 ? link_.record_sample_time_s() : ts;
       for (double& y : rec.plant_output) y -= step.reference;  // the step about its start level
       const plant_status_t* st = link_.status();
-      const bool tripped = link_.plant_tripped();
-      if (tripped) {
+      const measurement m = measure(rec.plant_output, c.step.amplitude, record_ts);
+      r.measured.overshoot_pct = m.overshoot_pct;
+      r.measured.rise_time_s = m.rise_time_s;
+      if (link_.plant_tripped()) {
         // The trip's time: the controller ends its record at the first sensors
         // that carry the fault (contract 4), so the record holds the samples
-        // before it; its figures are the loop's until then.
-        measurement m = measure(rec.plant_output, c.step.amplitude, record_ts);
-        r.measured.overshoot_pct = m.overshoot_pct;
-        r.measured.rise_time_s = m.rise_time_s;
-        r.measured.settling_time_s = std::nullopt;
-        r.measured.steady_error = std::nullopt;
+        // before it; its overshoot and rise are the loop's until then, and it
+        // has neither settled nor a steady error.
         const auto kind = trip_of_fault_flags(st->fault_flags);
         if (!kind) throw campaign_failure(plant_fault_reason(*st));
         r.measured.trip = *kind;
         r.measured.trip_cause = st->trip_cause;
         r.measured.trip_time_s = static_cast<double>(rec.plant_output.size()) * record_ts;
       } else {
-        const measurement m = measure(rec.plant_output, c.step.amplitude, record_ts);
-        r.measured.overshoot_pct = m.overshoot_pct;
-        r.measured.rise_time_s = m.rise_time_s;
         r.measured.settling_time_s = m.settling_time_s;
         r.measured.steady_error = m.steady_error;
       }
