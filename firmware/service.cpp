@@ -217,7 +217,6 @@ struct controller_service::impl {
   // with a new t0; an arrival on time moves it back at once).
   void note_arrival(std::int64_t step) {
     const std::int64_t now = realtime::monotonic_ns();
-    last_step_ns = now;
     last_sensor_step = step;
     const std::int64_t offset = now - step * period_ns;
     if (!have_schedule || offset < schedule_ns || offset - schedule_ns > 1'000'000)
@@ -360,7 +359,6 @@ struct controller_service::impl {
   record_packet record_packet_{}, record_out_{};         // real-time side, housekeeping side
   realtime::spsc_queue<record_packet, 32> records_out;  // encoded blocks, real-time -> housekeeping
   std::int64_t last_sensor_ns = 0, last_steps = 0;
-  std::int64_t last_step_ns = 0;  // [ns, monotonic] when the last sensors were stepped
   std::int64_t last_sensor_step = 0;  // their step index k
   std::int64_t schedule_ns = 0;       // [ns, monotonic] the plant's t0 plus the transport's floor (note_arrival)
   bool have_schedule = false;
