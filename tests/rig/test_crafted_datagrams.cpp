@@ -89,15 +89,16 @@ TEST(CraftedDatagrams, EveryProcessOfARigSurvivesThemAndTheCampaignFinishes) {
 
   // One round: every crafted datagram on every channel of the rig. Rounds go
   // on until the campaign ends (bounded by the campaign's own timeouts and by
-  // the cap below); the ones that start after campaign_started have certainly
-  // reached a subscribed rig tune.
+  // the cap below). A channel's burst sent between campaign_started and
+  // campaign_finished has certainly reached a subscribed rig tune mid-campaign
+  // (counted by burst: a campaign can be shorter than one 0.4 s round).
   const auto cap = std::chrono::steady_clock::now() + 60s;
-  int rounds = 0, rounds_during_campaign = 0;
+  int rounds = 0, bursts_during_campaign = 0;
   std::int64_t sent = 0, attempted = 0;
   while (tune.running() && std::chrono::steady_clock::now() < cap) {
-    const bool after_start = started > 0 && finished == 0;
     for (const auto& c : channels) {
       if (!tune.running()) break;
+      const bool during_campaign = started > 0 && finished == 0;
       for (const auto& d : datagrams)
         sent += lcm.publish_raw(c.c_str(), d.bytes.data(), static_cast<int>(d.bytes.size()));
       attempted += static_cast<std::int64_t>(datagrams.size());
@@ -105,17 +106,17 @@ TEST(CraftedDatagrams, EveryProcessOfARigSurvivesThemAndTheCampaignFinishes) {
       // datagrams/s for every process to reject); listening in between.
       const auto next = std::chrono::steady_clock::now() + 30ms;
       while (std::chrono::steady_clock::now() < next) lcm.wait(5ms);
+      if (during_campaign && finished == 0) ++bursts_during_campaign;
     }
     ++rounds;
-    if (after_start && finished == 0) ++rounds_during_campaign;
   }
   const int tune_exit = tune.wait(5s);
   for (int i = 0; i < 20 && finished == 0; ++i) lcm.wait(10ms);
 
   EXPECT_EQ(sent, attempted) << "datagrams LCM refused to send";
-  EXPECT_GT(rounds_during_campaign, 0) << rounds << " rounds, none while the campaign ran";
-  std::printf("%d rounds of %zu datagrams on %zu channels, %d while the campaign ran\n", rounds, datagrams.size(),
-              channels.size(), rounds_during_campaign);
+  EXPECT_GT(bursts_during_campaign, 0) << rounds << " rounds, no burst while the campaign ran";
+  std::printf("%d rounds of %zu datagrams on %zu channels, %d channel bursts while the campaign ran\n", rounds,
+              datagrams.size(), channels.size(), bursts_during_campaign);
   // The other three processes are still up.
   EXPECT_TRUE(plant.running()) << "plantsim exited";
   EXPECT_TRUE(ctrl.running()) << "rig ctrl exited";
