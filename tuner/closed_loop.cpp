@@ -41,6 +41,7 @@ struct simulation_setup {
   double disturbance = 0.0; // amplitude at the plant input
   double t_disturbance = 0.0;
   bool stop_at_rest = true; // end early once the loop is at rest (error and control settled)
+  double expected_s = 0.0;  // [s] time the response is expected to need (0: the whole t_end); sizes the buffers only
 };
 
 // Detects rest: |1 - y| < 1e-13 and a constant control for longer than the
@@ -64,13 +65,20 @@ void push(time_response& r, double t, double y, double u) {
   r.u.push_back(u);
 }
 
-// Responses usually reach rest long before a long horizon: reserve only this much up front.
+// Responses usually reach rest long before a long horizon: the buffers are
+// sized for the time the response is expected to need (plus a quarter), capped,
+// and grow beyond it only if the estimate was short. Reserving the whole cap
+// every time costs more in page faults than the simulation itself.
 constexpr long kReserveLimit = 1L << 15;
-void reserve(time_response& r, long n) {
-  const auto m = static_cast<std::size_t>(std::min(n, kReserveLimit));
-  r.t_s.reserve(m);
-  r.y.reserve(m);
-  r.u.reserve(m);
+long reserved_points(const simulation_setup& s, double dt, long n) {
+  long m = std::min(n, kReserveLimit);
+  if (s.expected_s > 0.0 && dt > 0.0) m = std::min(m, 16L + static_cast<long>(std::ceil(1.25 * s.expected_s / dt)));
+  return m;
+}
+void reserve(time_response& r, long m) {
+  r.t_s.reserve(static_cast<std::size_t>(m));
+  r.y.reserve(static_cast<std::size_t>(m));
+  r.u.reserve(static_cast<std::size_t>(m));
 }
 
 // Appends one sample; true when the simulation should end (diverged, or at rest
@@ -97,7 +105,7 @@ time_response simulate_continuous(const first_order_plant& pl, double kp, double
   const double dt = s.dt;
   const long n_steps = std::max(1L, std::lround(s.t_end / dt));
   const long n_dist = std::lround(s.t_disturbance / dt);
-  reserve(r, n_steps + 1);
+  reserve(r, reserved_points(s, dt, n_steps + 1));
   rest_detector rest{pl.dead_time_s + 3.0 * dt};
   double y = 0.0, z = 0.0;
   push(r, 0.0, 0.0, kp);  // u(0+) = K_p e(0+) = K_p
@@ -180,8 +188,9 @@ time_response simulate_continuous_smith(const first_order_plant& pl, double kp, 
   m(2, 3) = 1.0;
   const Eigen::Matrix<double, 5, 5> phi_m = (m * dt).exp();
   std::vector<double> ym0(1, 0.0);
-  ym0.reserve(std::min<long>(n_steps + 1, kReserveLimit));
-  reserve(r, n_steps + 1);
+  const long points = reserved_points(s, dt, n_steps + 1);
+  ym0.reserve(static_cast<std::size_t>(points));
+  reserve(r, points);
   rest_detector rest{pl.dead_time_s + 3.0 * dt};
   double y_m0 = 0.0, z = 0.0;
   push(r, 0.0, 0.0, kp);
@@ -229,8 +238,9 @@ time_response simulate_sampled(const first_order_plant& pl, double kp, double ki
   const double a_ts = zp.a, b_ts = pl.k * decay_integral(pl.p, ts);
 
   std::vector<double> w, u_only;  // plant inputs u + d, and u, per sample
-  w.reserve(std::min<long>(n_samples + 1, kReserveLimit));
-  u_only.reserve(std::min<long>(n_samples + 1, kReserveLimit));
+  const long samples_reserved = reserved_points(s, ts, n_samples + 1);
+  w.reserve(static_cast<std::size_t>(samples_reserved));
+  u_only.reserve(static_cast<std::size_t>(samples_reserved));
   auto held = [](const std::vector<double>& seq, long j) { return j >= 0 ? seq[j] : 0.0; };
   // Advances one first-order lag over a period with inputs va (first f T) then vb.
   auto advance_period = [&](double y0, double va, double vb, std::vector<double>* out) {
@@ -250,7 +260,7 @@ time_response simulate_sampled(const first_order_plant& pl, double kp, double ki
   double y = 0.0, ym = 0.0, ym0 = 0.0;
   std::vector<double> ys;
   ys.reserve(substeps);
-  reserve(r, n_samples * substeps + 1);
+  reserve(r, reserved_points(s, dts, n_samples * substeps + 1));
   at_rest = false;
   for (long n = 0; n < n_samples; ++n) {
     const double e = 1.0 - y + (smith ? ym - ym0 : 0.0);
@@ -503,6 +513,7 @@ loop_evaluation evaluate_pi_loop(const first_order_plant& pl, double kp, double 
   simulation_setup setup;
   setup.t_end = opt.horizon_s;
   setup.t_disturbance = 2.0 * opt.horizon_s + 1.0;  // none in the metric run
+  setup.expected_s = simulated_s;
   int substeps = 1;
   if (sampled) {
     // Between samples the ZOH response is exact at any substep; the substeps only
@@ -543,6 +554,7 @@ loop_evaluation evaluate_pi_loop(const first_order_plant& pl, double kp, double 
       dist.t_end = t_d + opt.horizon_s;  // a horizon's worth after the disturbance
       dist.disturbance = opt.disturbance_amplitude;
       dist.stop_at_rest = false;
+      dist.expected_s = 0.0;  // runs its whole horizon
       bool unused = false;
       ev.disturbance = decimate(simulate(dist, unused), opt.max_curve_points);
     }
