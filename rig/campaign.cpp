@@ -130,7 +130,8 @@ campaign_request campaign_request::from_json(const json& j) {
   static const char* known[] = {"rig_id", "loop", "delays_samples", "phase_margins_deg", "relay_amplitude",
                                 "relay_bias", "filter_tc_s", "estimator", "record_samples", "current_limit_a",
                                 "voltage_limit_v", "validate", "step_amplitude", "validation_samples",
-                                "experiment_timeout_s", "inner_kp", "inner_ki", "speed_rad_s"};
+                                "experiment_timeout_s", "inner_kp", "inner_ki", "speed_rad_s", "load_connected",
+                                "preset"};
   for (const auto& [key, value] : j.items()) {
     bool ok = false;
     for (const char* k : known) ok = ok || key == k;
@@ -222,6 +223,20 @@ campaign_request campaign_request::from_json(const json& j) {
       throw std::invalid_argument("speed_rad_s: expected an operating speed in (0, 1e5] rad/s, got " + v.dump());
     r.speed_rad_s = v.get<double>();
   }
+  if (j.contains("load_connected")) {
+    if (!j.at("load_connected").is_boolean())
+      throw std::invalid_argument("load_connected: expected true or false, got " + j.at("load_connected").dump());
+    r.load_connected = j.at("load_connected").get<bool>();
+    if (r.load_connected && r.loop != "speed")
+      throw std::invalid_argument("load_connected: the load machine matters to the speed loop only (the current loops "
+                                  "run with the rotor locked): expected false for loop \"" + r.loop + "\", got true");
+  }
+  if (j.contains("preset")) {
+    const auto& v = j.at("preset");
+    if (!v.is_string() || v.get<std::string>().empty() || v.get<std::string>().size() > 64)
+      throw std::invalid_argument("preset: expected a plantsim preset name, got " + v.dump());
+    r.preset = v.get<std::string>();
+  }
   // The speed loop's step is, unless asked for, the largest the limits allow
   // (kSpeedStepKickShare); a step asked for is bounded by them too.
   if (r.loop == "speed" && !j.contains("step_amplitude")) r.step_amplitude = 1e6;
@@ -261,6 +276,8 @@ json campaign_request::to_json() const {
           {"inner_kp", inner_kp},
           {"inner_ki", inner_ki}};
   if (speed_rad_s > 0.0) j["speed_rad_s"] = speed_rad_s;
+  if (loop == "speed") j["load_connected"] = load_connected;
+  if (!preset.empty()) j["preset"] = preset;
   if (filter_tc_s) j["filter_tc_s"] = *filter_tc_s;
   return j;
 }
@@ -467,6 +484,43 @@ struct bus_campaign_observer {
   }
 };
 
+// Whether the plant's ground truth describes a DC load machine (dc-load's Fig. 13a rig).
+bool has_load_machine(const std::optional<ground_truth_t>& g) {
+  if (!g) return false;
+  const json p = json::parse(g->parameters_json, nullptr, false);
+  return p.is_object() && p.contains("load_ke_vs_rad");
+}
+
+// Every reachable design of the table, typed, with what a selection rule may
+// use: the rig's measurements and the identified model's prediction (never the truth).
+std::vector<campaign_design_summary> design_summaries(
+    const tuner::campaign_table_of<bus_relay_point, step_validation>& table) {
+  std::vector<campaign_design_summary> out;
+  for (const auto& pt : table.points)
+    for (const auto& d : pt.designs) {
+      if (!d.design.reachable) continue;
+      campaign_design_summary s;
+      s.point_index = pt.identification.index;
+      s.delay_samples = pt.loop_delay_samples;
+      s.phase_margin_deg = d.phase_margin_deg;
+      s.gains = d.design.gains;
+      if (d.validation) {
+        s.measured_overshoot_pct = d.validation->measured.overshoot_pct;
+        s.measured_rise_time_s = d.validation->measured.rise_time_s;
+      }
+      if (table.model) {
+        // The fitted model is the continuous equivalent of the sampled loop (its
+        // dead time includes the hold's T_s/2): margins and bandwidth only.
+        tuner::evaluation_options opt;
+        opt.step_response = false;
+        s.model_bandwidth_rad_s =
+            tuner::evaluate_pi_loop(table.model->model, d.design.gains.kp, d.design.gains.ki, opt).bandwidth_rad_s;
+      }
+      out.push_back(s);
+    }
+  return out;
+}
+
 }  // namespace
 
 campaign_outcome run_campaign(const campaign_request& req, const std::string& lcm_url, store::run_store* store,
@@ -512,6 +566,7 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
     scenario_t s{};
     s.reset = 1;
     s.rotor_locked = current_loop ? 1 : 0;
+    s.load_connected = req.loop == "speed" && req.load_connected ? 1 : 0;  // seed 1 Fig. 17
     s.load_resistance_ohm = kLoadResistanceOhm;
     s.mode = scenario_t::MODE_LOCKSTEP;
     s.lockstep_timeout_us = 20000;
@@ -564,6 +619,9 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
     const std::string plant_name = !facts.preset.empty() ? facts.preset : "unknown";
     if (store) out.run_id = store->begin_run({out.campaign_id, req.rig_id, req.loop, plant_name, req.to_json()});
     if (const std::string why = refusal_on_plant(req, facts); !why.empty()) throw campaign_refused(why);
+    if (req.load_connected && !has_load_machine(link.truth()))
+      throw campaign_refused("load_connected: rig '" + req.rig_id + "' (" + plant_name +
+                             ") has no DC load machine to clutch in: expected false, got true");
     link.event(out.campaign_id, "campaign_started", -1, {{"request", req.to_json()}, {"run_id", out.run_id}, {"plant", plant_name}});
 
     bus_relay_runner runner({req, link, store, out.run_id, ts, first.current_sample_time_s, tf, run_test,
@@ -573,7 +631,10 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
                                     req.estimator == "df" ? tuner::nyquist_estimator::describing_function
                                                           : tuner::nyquist_estimator::fourier,
                                     req.validate, true};
-    tuner::run_relay_campaign(runner, grid, bus_campaign_observer{link, out.campaign_id, store, out.run_id, out.points});
+    const auto table =
+        tuner::run_relay_campaign(runner, grid, bus_campaign_observer{link, out.campaign_id, store, out.run_id, out.points});
+    out.model = table.model;
+    out.designs = design_summaries(table);
     // The true Nyquist curve around the identified band, for the plot (ground truth).
     if (runner.last_truth() && runner.omega_max() > 0.0)
       out.truth_nyquist = truth_curve_json(*runner.last_truth(), runner.omega_min(), runner.omega_max());

@@ -14,6 +14,8 @@
 #include <vector>
 
 #include "store/run_store.hpp"
+#include "tuner/model_fit.hpp"
+#include "tuner/plant.hpp"
 
 namespace relayrig::rig {
 
@@ -45,6 +47,13 @@ struct campaign_request {
   // validation steps run about [rad/s] (dry friction and the resolver's
   // quantisation make a relay about standstill meaningless).
   double speed_rad_s = 0.0;
+  // Speed loop only: clutch the DC load machine to the shaft for the stage (seed 1
+  // Fig. 17: the load adds its inertia and the braking k_e k_t / (R_a + R_load)).
+  bool load_connected = false;
+  // The plantsim preset the request was written for ("" any): a rig running
+  // another preset is refused before anything moves; `rig tune --spawn-local`
+  // starts this preset.
+  std::string preset;
 
   // Parses and validates a request (POST /api/campaigns, rig tune --request);
   // throws std::invalid_argument "<field>: <what was expected>, got <value>".
@@ -69,6 +78,20 @@ struct campaign_observer {
   std::function<std::string()> stop_reason;
 };
 
+// One reachable design of a campaign, typed, for a selection rule (rig/cascade.hpp).
+struct campaign_design_summary {
+  int point_index = 0;
+  int delay_samples = 0;
+  double phase_margin_deg = 0.0;
+  tuner::pi_gains gains;
+  // The step test on the rig (validation), when run.
+  std::optional<double> measured_overshoot_pct;
+  std::optional<double> measured_rise_time_s;
+  // The -3 dB bandwidth of the design on the first-order model fitted to the
+  // campaign's identified points (what the tuner knows, not the truth).
+  std::optional<double> model_bandwidth_rad_s;
+};
+
 struct campaign_outcome {
   std::string campaign_id;
   std::int64_t run_id = 0;          // in the store, 0 without one
@@ -80,6 +103,8 @@ struct campaign_outcome {
   nlohmann::json losses = nlohmann::json::object();
   // How the campaign left the rig: {"acknowledged", "inverter_off"[, "plant_fault"]}.
   nlohmann::json de_energised = nlohmann::json::object();
+  std::vector<campaign_design_summary> designs;  // every reachable design, in the points' order
+  std::optional<tuner::model_fit_result> model;  // fitted to the identified points (>= 2 distinct)
 };
 
 // A new campaign id ("c-" and 10 hex digits of the wall clock in microseconds).

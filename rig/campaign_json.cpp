@@ -150,4 +150,73 @@ json truth_curve_json(const tuner::true_loop& truth, double omega_min, double om
   return curve;
 }
 
+namespace {
+
+json outcome_fields(const campaign_outcome& out) {
+  return {{"campaign_id", out.campaign_id}, {"run_id", out.run_id},           {"status", out.status},
+          {"error", out.error},             {"points", out.points},           {"truth_nyquist", out.truth_nyquist},
+          {"losses", out.losses},           {"de_energised", out.de_energised}};
+}
+
+json stage_json(const std::string& loop, const campaign_request& request, const campaign_outcome& out) {
+  json s = outcome_fields(out);
+  s["loop"] = loop;
+  if (loop == "speed") {
+    s["load_connected"] = request.load_connected;
+    s["speed_rad_s"] = request.speed_rad_s;
+    s["inner_kp"] = request.inner_kp;
+    s["inner_ki"] = request.inner_ki;
+  }
+  if (out.model)
+    s["model"] = {{"k", out.model->model.k},
+                  {"p", out.model->model.p},
+                  {"dead_time_s", out.model->model.dead_time_s},
+                  {"rms_rel_error", out.model->rms_rel_error},
+                  {"points", out.model->points}};
+  return s;
+}
+
+}  // namespace
+
+json campaign_output_json(const campaign_request& request, const campaign_outcome& out, const selection_rule& rule,
+                          double wall_time_s) {
+  json j = outcome_fields(out);
+  json stage = stage_json(request.loop, request, out);
+  json chosen = json::object(), not_chosen = json::object();
+  if (out.status == "finished") {
+    std::string why;
+    if (const auto c = choose_design(out.designs, rule, why)) {
+      chosen[request.loop] = c->to_json();
+      stage["chosen"] = chosen[request.loop];
+    } else {
+      not_chosen[request.loop] = why;
+    }
+  }
+  j["stages"] = json::array({stage});
+  j["chosen"] = chosen;
+  if (!not_chosen.empty()) j["not_chosen"] = not_chosen;
+  j["select"] = rule.to_json();
+  j["wall_time_s"] = wall_time_s;
+  return j;
+}
+
+json cascade_output_json(const cascade_request& request, const cascade_outcome& out) {
+  json stages = json::array(), chosen = json::object(), not_chosen = json::object();
+  for (const auto& st : out.stages) {
+    json s = stage_json(st.loop, st.request, st.outcome);
+    s["select"] = (st.loop == "speed" ? request.speed_select : request.current_select).to_json();
+    if (st.chosen) {
+      s["chosen"] = st.chosen->to_json();
+      chosen[st.loop] = s["chosen"];
+    } else if (!st.why_none.empty()) {
+      not_chosen[st.loop] = st.why_none;
+    }
+    stages.push_back(std::move(s));
+  }
+  json j{{"loop", "cascade"}, {"status", out.status}, {"error", out.error}, {"request", request.to_json()},
+         {"stages", stages},  {"chosen", chosen},     {"wall_time_s", out.wall_time_s}};
+  if (!not_chosen.empty()) j["not_chosen"] = not_chosen;
+  return j;
+}
+
 }  // namespace relayrig::rig

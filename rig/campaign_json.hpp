@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "rig/campaign_results.hpp"
+#include "rig/cascade.hpp"
 
 namespace relayrig::rig {
 
@@ -25,5 +26,16 @@ nlohmann::json finished_point_json(const bus_campaign_point& pt);
 // [[re, im], ...] of the true loop's response, 201 points log-spaced over
 // [omega_min / 20, min(5 omega_max, 0.99 pi / T_s)] (the Nyquist plot's truth).
 nlohmann::json truth_curve_json(const tuner::true_loop& truth, double omega_min_rad_s, double omega_max_rad_s);
+
+// What `rig tune` prints for a single-loop campaign (docs/cascade.md, "Output"):
+// the outcome's fields with its points at the top level, as before the
+// cascade, and the shape every request prints: "stages" (one), "chosen" (by
+// `rule`, empty with "not_chosen" saying why) and "wall_time_s".
+nlohmann::json campaign_output_json(const campaign_request& request, const campaign_outcome& out,
+                                    const selection_rule& rule, double wall_time_s);
+
+// What `rig tune` prints for a cascade: every stage with its campaign's outcome
+// and chosen design, "chosen" per loop, "wall_time_s".
+nlohmann::json cascade_output_json(const cascade_request& request, const cascade_outcome& out);
 
 }  // namespace relayrig::rig

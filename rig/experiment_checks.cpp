@@ -40,6 +40,9 @@ std::string refusal_on_plant(const campaign_request& r, const plant_facts& p) {
   if (r.loop != "scalar" && p.single_channel())
     return "loop: \"" + r.loop + "\" needs a drive, but " + plant +
            " is a single-channel plant: expected \"scalar\", got \"" + r.loop + "\"";
+  if (!r.preset.empty() && !p.preset.empty() && r.preset != p.preset)
+    return "preset: the request is for \"" + r.preset + "\", but " + plant + " runs another: expected \"" + p.preset +
+           "\", got \"" + r.preset + "\"";
   const bool current_loop = r.loop == "current_d" || r.loop == "current_q";
   if (current_loop && p.dc_link_v > 0.0) {
     const double linear_v = p.dc_link_v / std::numbers::sqrt3;

@@ -1,5 +1,6 @@
 #include "rig/cli/commands.hpp"
 
+#include <chrono>
 #include <cstdio>
 #include <fstream>
 #include <memory>
@@ -9,6 +10,9 @@
 
 #include "bus/contract.hpp"
 #include "rig/campaign.hpp"
+#include "rig/campaign_json.hpp"
+#include "rig/cascade.hpp"
+#include "rig/local_rig.hpp"
 #include "store/run_store.hpp"
 
 namespace relayrig::rig::cli {
@@ -30,7 +34,13 @@ struct tune_flags {
   bool no_validate = false;
   std::optional<double> step_amplitude;
   std::optional<int> record_samples;
+  bool spawn_local = false;
+  std::string preset;
 };
+
+bool flag_set(const std::vector<int>& v) { return !v.empty(); }
+bool flag_set(const std::vector<double>& v) { return !v.empty(); }
+template <class T> bool flag_set(const std::optional<T>& v) { return v.has_value(); }
 
 // Flags become the same JSON request the web server accepts, so that one
 // validation serves both.
@@ -45,7 +55,22 @@ json request_from_flags(const tune_flags& f) {
     j = json::object();
   }
   if (!f.rig_id.empty()) j["rig_id"] = f.rig_id;
-  j["loop"] = j.value("loop", f.loop);
+  if (!f.preset.empty()) j["preset"] = f.preset;
+  if (f.loop != "scalar" || !j.contains("loop")) j["loop"] = f.loop;
+  if (j.value("loop", std::string()) == "cascade") {
+    // A cascade's grids are per stage: a flag would not say which.
+    const std::pair<const char*, bool> per_stage[] = {
+        {"--delays", flag_set(f.delays)},           {"--phase-margins", flag_set(f.margins)},
+        {"--relay-amplitude", flag_set(f.relay_amplitude)}, {"--filter-tc", flag_set(f.filter_tc_s)},
+        {"--step-amplitude", flag_set(f.step_amplitude)},   {"--record-samples", flag_set(f.record_samples)}};
+    for (const auto& [flag, set] : per_stage)
+      if (set)
+        throw std::invalid_argument(std::string(flag) + ": a cascade sets it per stage in the request file "
+                                    "(\"current\": {...}, \"speed\": {...}), not by a flag");
+    if (f.estimator != "fourier") j["estimator"] = f.estimator;
+    if (f.no_validate) j["validate"] = false;
+    return j;
+  }
   if (!f.delays.empty()) j["delays_samples"] = f.delays;
   if (!f.margins.empty()) j["phase_margins_deg"] = f.margins;
   if (f.relay_amplitude) j["relay_amplitude"] = *f.relay_amplitude;
@@ -57,6 +82,83 @@ json request_from_flags(const tune_flags& f) {
   return j;
 }
 
+// The request's status as an exit: a request that does not fit the plant is bad
+// input (exit 2, the field named); a stop by SIGINT/SIGTERM exits 130 once the
+// rig is de-energised.
+void exit_for(const std::string& status, const std::string& error) {
+  if (status == "refused") throw CLI::ValidationError(error);
+  if (status == "stopped") throw CLI::RuntimeError(130);
+  if (status == "failed") throw std::runtime_error("campaign failed: " + error);
+}
+
+void print(const json& j) {
+  std::printf("%s\n", j.dump(2).c_str());
+  std::fflush(stdout);
+}
+
+void run_tune(const tune_flags& f, const std::atomic<bool>& stop) {
+  json j;
+  std::string preset;
+  const bool cascade = [&] {
+    try {
+      j = request_from_flags(f);
+    } catch (const std::invalid_argument& e) {
+      throw CLI::ValidationError(e.what());
+    }
+    return j.value("loop", std::string()) == "cascade";
+  }();
+  if (f.spawn_local) {
+    if (!f.rig_id.empty() || j.contains("rig_id"))
+      throw CLI::ValidationError("--spawn-local: starts a rig of its own: expected no --rig-id and no \"rig_id\" in "
+                                 "the request, got '" + j.value("rig_id", f.rig_id) + "'");
+    if (!j.contains("preset"))
+      throw CLI::ValidationError("--spawn-local: needs the plantsim preset to start: expected --preset NAME or "
+                                 "\"preset\" in the request, got none");
+    j["rig_id"] = "local";  // validated with a stand-in; the local rig's id replaces it
+  }
+  // Everything is validated before anything starts or moves.
+  std::optional<campaign_request> single;
+  std::optional<cascade_request> stages;
+  try {
+    if (cascade) stages = cascade_request::from_json(j);
+    else single = campaign_request::from_json(j);
+  } catch (const std::invalid_argument& e) {
+    throw CLI::ValidationError(e.what());
+  }
+  // Stopped and reaped on every way out (rig/local_rig.hpp).
+  std::unique_ptr<local_rig> local;
+  if (f.spawn_local) {
+    local_rig_options o;
+    o.preset = j.at("preset").get<std::string>();
+    o.lcm_url = f.lcm_url;
+    o.rig_id = unique_local_rig_id(0);
+    local = std::make_unique<local_rig>(o);
+    spdlog::info("started a local rig '{}' ({})", local->rig_id(), o.preset);
+    if (single) single->rig_id = local->rig_id();
+    if (stages) stages->rig_id = stages->current.rig_id = stages->speed.rig_id = local->rig_id();
+  }
+  std::unique_ptr<store::run_store> store;
+  if (!f.store_path.empty()) store = std::make_unique<store::run_store>(f.store_path);
+  campaign_observer obs;
+  obs.on_event = [](const std::string& kind, int point, const json& payload) {
+    spdlog::info("{}{} {}", kind, point >= 0 ? fmt::format(" #{}", point) : "", payload.dump().substr(0, 160));
+  };
+  if (stages) {
+    const cascade_outcome out = run_cascade(*stages, f.lcm_url, store.get(), obs, stop);
+    local.reset();  // the local rig's processes end here, reaped, before the report
+    print(cascade_output_json(*stages, out));
+    exit_for(out.status, out.error);
+    return;
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  const campaign_outcome out = run_campaign(*single, f.lcm_url, store.get(), obs, stop);
+  const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  local.reset();
+  // A single loop's design is chosen by the default rule where its steps were measured.
+  print(campaign_output_json(*single, out, selection_rule{}, wall_s));
+  exit_for(out.status, out.error);
+}
+
 }  // namespace
 
 void add_tune_command(CLI::App& app, const std::atomic<bool>& stop) {
@@ -66,7 +168,7 @@ void add_tune_command(CLI::App& app, const std::atomic<bool>& stop) {
   tune->add_option("--lcm-url", flags->lcm_url, "LCM provider URL")->capture_default_str();
   tune->add_option("--store", flags->store_path, "SQLite file to keep the run in");
   tune->add_option("--request", flags->request_file, "campaign request as a JSON file (flags override it)");
-  tune->add_option("--loop", flags->loop, "loop to tune")->check(CLI::IsMember({"scalar", "current_d", "current_q", "speed"}));
+  tune->add_option("--loop", flags->loop, "loop to tune")->check(CLI::IsMember({"scalar", "current_d", "current_q", "speed", "cascade"}));
   tune->add_option("--delays", flags->delays, "inserted delays in whole samples, e.g. --delays 1,3,5")->delimiter(',');
   tune->add_option("--phase-margins", flags->margins, "phase margins [deg], e.g. --phase-margins 60,45")->delimiter(',');
   tune->add_option("--relay-amplitude", flags->relay_amplitude, "relay output U (plant-input unit)");
@@ -75,31 +177,10 @@ void add_tune_command(CLI::App& app, const std::atomic<bool>& stop) {
   tune->add_flag("--no-validate", flags->no_validate, "skip the step test of each design");
   tune->add_option("--step-amplitude", flags->step_amplitude, "validation step size (loop-output unit)");
   tune->add_option("--record-samples", flags->record_samples, "relay test record length [samples]");
-  tune->callback([flags, &stop] {
-    campaign_request req;
-    try {
-      req = campaign_request::from_json(request_from_flags(*flags));
-    } catch (const std::invalid_argument& e) {
-      throw CLI::ValidationError(e.what());
-    }
-    std::unique_ptr<store::run_store> store;
-    if (!flags->store_path.empty()) store = std::make_unique<store::run_store>(flags->store_path);
-    campaign_observer obs;
-    obs.on_event = [](const std::string& kind, int point, const json& payload) {
-      spdlog::info("{}{} {}", kind, point >= 0 ? fmt::format(" #{}", point) : "", payload.dump().substr(0, 160));
-    };
-    const campaign_outcome out = run_campaign(req, flags->lcm_url, store.get(), obs, stop);
-    const json j{{"campaign_id", out.campaign_id}, {"run_id", out.run_id},     {"status", out.status},
-                 {"error", out.error},             {"points", out.points},     {"truth_nyquist", out.truth_nyquist},
-                 {"losses", out.losses},           {"de_energised", out.de_energised}};
-    std::printf("%s\n", j.dump(2).c_str());
-    std::fflush(stdout);
-    // A request that does not fit the plant is bad input (exit 2, the field named);
-    // a stop by SIGINT/SIGTERM exits 130 once the rig is de-energised.
-    if (out.status == "refused") throw CLI::ValidationError(out.error);
-    if (out.status == "stopped") throw CLI::RuntimeError(130);
-    if (out.status == "failed") throw std::runtime_error("campaign failed: " + out.error);
-  });
+  tune->add_flag("--spawn-local", flags->spawn_local,
+                 "start plantsim (the request's \"preset\") and rig ctrl here under a fresh rig id, and stop them after");
+  tune->add_option("--preset", flags->preset, "plantsim preset the request is for (with --spawn-local: the one started)");
+  tune->callback([flags, &stop] { run_tune(*flags, stop); });
 }
 
 }  // namespace relayrig::rig::cli

@@ -1,0 +1,238 @@
+#include "rig/cascade.hpp"
+
+#include <fmt/core.h>
+
+#include <chrono>
+#include <cmath>
+#include <numbers>
+#include <stdexcept>
+
+#include "rig/rig_link.hpp"
+
+namespace relayrig::rig {
+namespace {
+
+using json = nlohmann::json;
+
+constexpr const char* kStageFields[] = {"current", "speed"};
+
+// A stage's campaign request: the fields common to the stages, then the
+// stage's own (which win), then what the cascade sets. An error names the field
+// as the request spells it ("current.relay_amplitude" for a stage's own field).
+campaign_request stage_request(const json& j, const std::string& stage, const std::string& loop) {
+  json r = json::object();
+  for (const auto& [key, value] : j.items()) {
+    bool skip = key == "loop" || key == "select";
+    for (const char* s : kStageFields) skip = skip || key == s;
+    if (!skip) r[key] = value;
+  }
+  const json own = j.value(stage, json::object());
+  if (!own.is_object()) throw std::invalid_argument(stage + ": expected an object of campaign fields, got " + own.dump());
+  for (const auto& [key, value] : own.items()) {
+    if (key == "select") continue;
+    if (key == "rig_id" || key == "loop" || key == "preset" || key == "inner_kp" || key == "inner_ki")
+      throw std::invalid_argument(stage + "." + key + ": set by the cascade (" +
+                                  (key == "inner_kp" || key == "inner_ki" ? "the chosen current_q design's gains"
+                                                                          : "the request's own field") +
+                                  "), got " + value.dump());
+    r[key] = value;
+  }
+  r["loop"] = loop;
+  if (loop == "speed") {
+    // Placeholders that pass validation: the chosen current gains replace them.
+    r["inner_kp"] = 1.0;
+    r["inner_ki"] = 0.0;
+  }
+  try {
+    return campaign_request::from_json(r);
+  } catch (const std::invalid_argument& e) {
+    const std::string what = e.what();
+    const std::string field = what.substr(0, what.find(':'));
+    throw std::invalid_argument(own.contains(field) ? stage + "." + what : what);
+  }
+}
+
+std::string pct(double x) { return fmt::format("{:.2f} %", x); }
+
+}  // namespace
+
+const char* selection_rule::name(kind k) {
+  return k == kind::target_bandwidth ? "target_bandwidth" : "fastest_within_overshoot";
+}
+
+selection_rule selection_rule::from_json(const json& j, const std::string& field) {
+  selection_rule s;
+  if (!j.is_object()) throw std::invalid_argument(field + ": expected an object {\"rule\": ...}, got " + j.dump());
+  for (const auto& [key, value] : j.items())
+    if (key != "rule" && key != "max_overshoot_pct" && key != "bandwidth_hz")
+      throw std::invalid_argument(field + "." + key + ": unknown field");
+  const std::string rule = j.contains("rule") && j.at("rule").is_string() ? j.at("rule").get<std::string>() : "";
+  if (rule == "fastest_within_overshoot") {
+    s.rule = kind::fastest_within_overshoot;
+  } else if (rule == "target_bandwidth") {
+    s.rule = kind::target_bandwidth;
+  } else {
+    throw std::invalid_argument(field + ".rule: expected \"fastest_within_overshoot\" or \"target_bandwidth\", got " +
+                                (j.contains("rule") ? j.at("rule").dump() : std::string("nothing")));
+  }
+  if (j.contains("max_overshoot_pct")) {
+    const auto& v = j.at("max_overshoot_pct");
+    if (!v.is_number() || !std::isfinite(v.get<double>()) || v.get<double>() < 0.0 || v.get<double>() > 100.0)
+      throw std::invalid_argument(field + ".max_overshoot_pct: expected a percentage in [0, 100], got " + v.dump());
+    s.max_overshoot_pct = v.get<double>();
+  }
+  if (s.rule == kind::target_bandwidth) {
+    const json v = j.value("bandwidth_hz", json());
+    if (!v.is_number() || !std::isfinite(v.get<double>()) || !(v.get<double>() > 0.0) || v.get<double>() > 1e6)
+      throw std::invalid_argument(field + ".bandwidth_hz: the target_bandwidth rule needs a target in (0, 1e6] Hz, got " +
+                                  (v.is_null() ? std::string("nothing") : v.dump()));
+    s.target_bandwidth_hz = v.get<double>();
+  }
+  return s;
+}
+
+json selection_rule::to_json() const {
+  json j{{"rule", name(rule)}};
+  if (rule == kind::fastest_within_overshoot) j["max_overshoot_pct"] = max_overshoot_pct;
+  else j["bandwidth_hz"] = target_bandwidth_hz;
+  return j;
+}
+
+json chosen_design::to_json() const {
+  const auto& d = design;
+  json j{{"kp", d.gains.kp},
+         {"ki", d.gains.ki},
+         {"delay_samples", d.delay_samples},
+         {"phase_margin_deg", d.phase_margin_deg},
+         {"point_index", d.point_index},
+         {"reason", reason}};
+  if (d.measured_overshoot_pct) j["measured_overshoot_pct"] = *d.measured_overshoot_pct;
+  if (d.measured_rise_time_s) j["measured_rise_time_s"] = *d.measured_rise_time_s;
+  if (d.model_bandwidth_rad_s) j["model_bandwidth_hz"] = *d.model_bandwidth_rad_s / (2.0 * std::numbers::pi);
+  return j;
+}
+
+std::optional<chosen_design> choose_design(const std::vector<campaign_design_summary>& designs,
+                                           const selection_rule& rule, std::string& why_none) {
+  const campaign_design_summary* best = nullptr;
+  int qualified = 0;
+  if (rule.rule == selection_rule::kind::fastest_within_overshoot) {
+    int measured = 0;
+    for (const auto& d : designs) {
+      if (!d.measured_overshoot_pct || !d.measured_rise_time_s) continue;
+      ++measured;
+      if (*d.measured_overshoot_pct > rule.max_overshoot_pct) continue;
+      ++qualified;
+      // The shortest rise time; of equal ones, the larger phase margin.
+      if (!best || *d.measured_rise_time_s < *best->measured_rise_time_s ||
+          (*d.measured_rise_time_s == *best->measured_rise_time_s && d.phase_margin_deg > best->phase_margin_deg))
+        best = &d;
+    }
+    if (!best) {
+      why_none = measured == 0 ? "no design has a measured step (the rule needs \"validate\": true)"
+                               : fmt::format("none of the {} measured designs kept its overshoot within {}", measured,
+                                             pct(rule.max_overshoot_pct));
+      return std::nullopt;
+    }
+    return chosen_design{*best, fmt::format("fastest measured step within {} overshoot: rise time {:.4g} s, overshoot "
+                                            "{} ({} of {} designs qualified)",
+                                            pct(rule.max_overshoot_pct), *best->measured_rise_time_s,
+                                            pct(*best->measured_overshoot_pct), qualified, designs.size())};
+  }
+  const double target = 2.0 * std::numbers::pi * rule.target_bandwidth_hz;
+  for (const auto& d : designs) {
+    if (!d.model_bandwidth_rad_s) continue;
+    ++qualified;
+    if (!best || std::abs(*d.model_bandwidth_rad_s - target) < std::abs(*best->model_bandwidth_rad_s - target))
+      best = &d;
+  }
+  if (!best) {
+    why_none = "no design has a bandwidth on the identified model (fewer than 2 points at distinct frequencies)";
+    return std::nullopt;
+  }
+  return chosen_design{*best, fmt::format("bandwidth {:.4g} Hz on the identified model, nearest the target {:.4g} Hz "
+                                          "({} designs)",
+                                          *best->model_bandwidth_rad_s / (2.0 * std::numbers::pi),
+                                          rule.target_bandwidth_hz, qualified)};
+}
+
+cascade_request cascade_request::from_json(const json& j) {
+  if (!j.is_object()) throw std::invalid_argument("request: expected a JSON object");
+  if (j.value("loop", std::string()) != "cascade")
+    throw std::invalid_argument("loop: expected \"cascade\", got " + j.value("loop", json("nothing")).dump());
+  if (!j.contains("speed") || !j.at("speed").is_object() || !j.at("speed").contains("speed_rad_s"))
+    throw std::invalid_argument("speed.speed_rad_s: the speed stage's relay runs about an operating speed: expected a "
+                                "value > 0 [rad/s], got nothing");
+  cascade_request c;
+  c.current = stage_request(j, "current", "current_d");
+  c.speed = stage_request(j, "speed", "speed");
+  c.rig_id = c.current.rig_id;
+  c.preset = c.current.preset;
+  const json common = j.value("select", json());
+  auto select_of = [&](const char* stage) {
+    const json own = j.at(stage).is_object() ? j.at(stage).value("select", json()) : json();
+    if (!own.is_null()) return selection_rule::from_json(own, std::string(stage) + ".select");
+    if (!common.is_null()) return selection_rule::from_json(common, "select");
+    return selection_rule{};
+  };
+  if (!j.contains("current")) throw std::invalid_argument("current: expected an object of campaign fields, got nothing");
+  c.current_select = select_of("current");
+  c.speed_select = select_of("speed");
+  for (const auto& [stage, req, rule] : {std::tuple{"current", &c.current, &c.current_select},
+                                         std::tuple{"speed", &c.speed, &c.speed_select}})
+    if (rule->rule == selection_rule::kind::fastest_within_overshoot && !req->validate)
+      throw std::invalid_argument(std::string(stage) + ".validate: the fastest_within_overshoot rule chooses by the "
+                                  "measured step: expected true, got false");
+  return c;
+}
+
+json cascade_request::to_json() const {
+  json cur = current.to_json(), spd = speed.to_json();
+  for (json* s : {&cur, &spd}) {
+    for (const char* k : {"rig_id", "loop", "preset", "inner_kp", "inner_ki"}) s->erase(k);
+  }
+  cur["select"] = current_select.to_json();
+  spd["select"] = speed_select.to_json();
+  json j{{"rig_id", rig_id}, {"loop", "cascade"}, {"current", cur}, {"speed", spd}};
+  if (!preset.empty()) j["preset"] = preset;
+  return j;
+}
+
+cascade_outcome run_cascade(const cascade_request& request, const std::string& lcm_url, store::run_store* store,
+                            const campaign_observer& observer, const std::atomic<bool>& stop) {
+  const auto t0 = std::chrono::steady_clock::now();
+  cascade_outcome out;
+  out.status = "finished";
+  std::optional<chosen_design> current_q;  // the speed stage's inner loop
+  for (const char* loop : {"current_d", "current_q", "speed"}) {
+    cascade_stage stage;
+    stage.loop = loop;
+    const bool speed = stage.loop == "speed";
+    stage.request = speed ? request.speed : request.current;
+    stage.request.loop = loop;
+    if (speed) {
+      // Seed 1 section 3.2: the speed loop is tuned with the chosen current design closed.
+      stage.request.inner_kp = current_q->design.gains.kp;
+      stage.request.inner_ki = current_q->design.gains.ki;
+    }
+    stage.outcome = run_campaign(stage.request, lcm_url, store, observer, stop);
+    if (stage.outcome.status == "finished") {
+      stage.chosen = choose_design(stage.outcome.designs, speed ? request.speed_select : request.current_select,
+                                   stage.why_none);
+      if (!stage.chosen) {
+        out.status = "failed";
+        out.error = stage.loop + ": no design chosen: " + stage.why_none;
+      }
+    } else {
+      out.status = stage.outcome.status;
+      out.error = stage.loop + ": " + stage.outcome.error;
+    }
+    if (stage.loop == "current_q") current_q = stage.chosen;
+    out.stages.push_back(std::move(stage));
+    if (out.status != "finished") break;
+  }
+  out.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return out;
+}
+
+}  // namespace relayrig::rig

@@ -1,0 +1,90 @@
+#pragma once
+// The PMSM cascade (seed 1 section 3.2, Figs. 13-17, Table 3): tune the d- and
+// q-axis current loops by relay campaigns, choose a design of each by a rule,
+// then tune the speed loop with the chosen current gains closed, about an
+// operating speed, with the DC load machine clutched in or out (Fig. 17).
+// Each stage is an ordinary campaign (rig/campaign.hpp) on the same rig; the
+// cascade chooses between the stages, and only from what the rig measured and
+// what the tuner identified, never from the plant's ground truth.
+#include <nlohmann/json.hpp>
+
+#include <atomic>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "rig/campaign.hpp"
+#include "store/run_store.hpp"
+
+namespace relayrig::rig {
+
+// How a stage's design is chosen among its grid's.
+struct selection_rule {
+  enum class kind {
+    // The fastest design (shortest 10-90 % rise time measured on the rig) whose
+    // measured overshoot is at most max_overshoot_pct; needs the step validation.
+    fastest_within_overshoot,
+    // The design whose -3 dB bandwidth on the identified model is nearest the target.
+    target_bandwidth,
+  };
+  kind rule = kind::fastest_within_overshoot;
+  double max_overshoot_pct = 10.0;
+  double target_bandwidth_hz = 0.0;
+
+  static const char* name(kind k);
+  // Throws std::invalid_argument "<field>.<key>: ..." for a bad rule.
+  static selection_rule from_json(const nlohmann::json& j, const std::string& field);
+  nlohmann::json to_json() const;
+};
+
+// The design a rule chose, and why.
+struct chosen_design {
+  campaign_design_summary design;
+  std::string reason;
+  nlohmann::json to_json() const;
+};
+
+// The chosen design of a stage's designs, or empty with the reason none qualified.
+std::optional<chosen_design> choose_design(const std::vector<campaign_design_summary>& designs,
+                                           const selection_rule& rule, std::string& why_none);
+
+struct cascade_request {
+  std::string rig_id;
+  std::string preset;          // "" any; `rig tune --spawn-local` starts it
+  campaign_request current;    // the current stages' campaign (loop set per stage: current_d, then current_q)
+  campaign_request speed;      // the speed stage's; its inner gains are the chosen current_q design's
+  selection_rule current_select;
+  selection_rule speed_select;
+
+  // {"loop": "cascade", "rig_id", "preset"?, "current": {...}, "speed": {...},
+  //  "select": {...} | "current": {"select": ...}, common campaign fields}: the
+  // stages' objects take any campaign field but rig_id, loop and the inner gains;
+  // the fields beside them apply to both stages. Throws std::invalid_argument
+  // naming the field ("current.relay_amplitude: ...").
+  static cascade_request from_json(const nlohmann::json& j);
+  nlohmann::json to_json() const;
+};
+
+struct cascade_stage {
+  std::string loop;  // current_d, current_q, speed
+  campaign_request request;
+  campaign_outcome outcome;
+  std::optional<chosen_design> chosen;
+  std::string why_none;  // no design chosen: why
+};
+
+struct cascade_outcome {
+  std::string status;  // "finished", "failed", "stopped", "refused"
+  std::string error;
+  std::vector<cascade_stage> stages;
+  double wall_time_s = 0.0;
+};
+
+// Runs the stages in order on the rig; a stage that does not finish, or from
+// which no design is chosen, ends the cascade with its reason (every stage
+// de-energises the rig on its way out: rig/campaign.hpp).
+cascade_outcome run_cascade(const cascade_request& request, const std::string& lcm_url, store::run_store* store,
+                            const campaign_observer& observer, const std::atomic<bool>& stop);
+
+}  // namespace relayrig::rig
