@@ -204,12 +204,13 @@ json cascade_output_json(const cascade_request& request, const cascade_outcome& 
   json stages = json::array(), chosen = json::object(), not_chosen = json::object();
   for (const auto& st : out.stages) {
     json s = stage_json(st.loop, st.request, st.outcome);
-    s["select"] = (st.loop == "speed" ? request.speed_select : request.current_select).to_json();
+    s["select"] = st.select.to_json();
+    const std::string key = st.key(out.stages);
     if (st.chosen) {
       s["chosen"] = st.chosen->to_json();
-      chosen[st.loop] = s["chosen"];
+      chosen[key] = s["chosen"];
     } else if (!st.why_none.empty()) {
-      not_chosen[st.loop] = st.why_none;
+      not_chosen[key] = st.why_none;
     }
     stages.push_back(std::move(s));
   }

@@ -17,16 +17,16 @@ using json = nlohmann::json;
 constexpr const char* kStageFields[] = {"current", "speed"};
 
 // A stage's campaign request: the fields common to the stages, then the
-// stage's own (which win), then what the cascade sets. An error names the field
-// as the request spells it ("current.relay_amplitude" for a stage's own field).
-campaign_request stage_request(const json& j, const std::string& stage, const std::string& loop) {
+// stage's own (`own`, which win), then what the cascade sets. An error names
+// the field as the request spells it ("current.relay_amplitude",
+// "speed[1].speed_rad_s" for a stage's own field).
+campaign_request stage_request(const json& j, const json& own, const std::string& stage, const std::string& loop) {
   json r = json::object();
   for (const auto& [key, value] : j.items()) {
     bool skip = key == "loop" || key == "select";
     for (const char* s : kStageFields) skip = skip || key == s;
     if (!skip) r[key] = value;
   }
-  const json own = j.value(stage, json::object());
   if (!own.is_object()) throw std::invalid_argument(stage + ": expected an object of campaign fields, got " + own.dump());
   for (const auto& [key, value] : own.items()) {
     if (key == "select") continue;
@@ -39,6 +39,9 @@ campaign_request stage_request(const json& j, const std::string& stage, const st
   }
   r["loop"] = loop;
   if (loop == "speed") {
+    if (!own.contains("speed_rad_s"))
+      throw std::invalid_argument(stage + ".speed_rad_s: the speed stage's relay runs about an operating speed: "
+                                  "expected a value > 0 [rad/s], got nothing");
     // Placeholders that pass validation: the chosen current gains replace them.
     r["inner_kp"] = 1.0;
     r["inner_ki"] = 0.0;
@@ -160,42 +163,64 @@ cascade_request cascade_request::from_json(const json& j) {
   if (!j.is_object()) throw std::invalid_argument("request: expected a JSON object");
   if (j.value("loop", std::string()) != "cascade")
     throw std::invalid_argument("loop: expected \"cascade\", got " + j.value("loop", json("nothing")).dump());
-  if (!j.contains("speed") || !j.at("speed").is_object() || !j.at("speed").contains("speed_rad_s"))
-    throw std::invalid_argument("speed.speed_rad_s: the speed stage's relay runs about an operating speed: expected a "
-                                "value > 0 [rad/s], got nothing");
-  cascade_request c;
-  c.current = stage_request(j, "current", "current_d");
-  c.speed = stage_request(j, "speed", "speed");
-  c.rig_id = c.current.rig_id;
-  c.preset = c.current.preset;
-  const json common = j.value("select", json());
-  auto select_of = [&](const char* stage) {
-    const json own = j.at(stage).is_object() ? j.at(stage).value("select", json()) : json();
-    if (!own.is_null()) return selection_rule::from_json(own, std::string(stage) + ".select");
-    if (!common.is_null()) return selection_rule::from_json(common, "select");
+  if (!j.contains("current")) throw std::invalid_argument("current: expected an object of campaign fields, got nothing");
+  if (!j.contains("speed"))
+    throw std::invalid_argument("speed: expected an object of campaign fields (or an array of 1-2, load out and in), "
+                                "got nothing");
+  const json common_select = j.value("select", json());
+  auto select_of = [&](const json& own, const std::string& stage) {
+    const json s = own.is_object() ? own.value("select", json()) : json();
+    if (!s.is_null()) return selection_rule::from_json(s, stage + ".select");
+    if (!common_select.is_null()) return selection_rule::from_json(common_select, "select");
     return selection_rule{};
   };
-  if (!j.contains("current")) throw std::invalid_argument("current: expected an object of campaign fields, got nothing");
-  c.current_select = select_of("current");
-  c.speed_select = select_of("speed");
-  for (const auto& [stage, req, rule] : {std::tuple{"current", &c.current, &c.current_select},
-                                         std::tuple{"speed", &c.speed, &c.speed_select}})
-    if (rule->rule == selection_rule::kind::fastest_within_overshoot && !req->validate)
-      throw std::invalid_argument(std::string(stage) + ".validate: the fastest_within_overshoot rule chooses by the "
-                                  "measured step: expected true, got false");
+  cascade_request c;
+  c.current = stage_request(j, j.at("current"), "current", "current_d");
+  c.current_select = select_of(j.at("current"), "current");
+  c.rig_id = c.current.rig_id;
+  c.preset = c.current.preset;
+  const json& speed = j.at("speed");
+  if (speed.is_array() && (speed.empty() || speed.size() > 2))
+    throw std::invalid_argument("speed: expected 1 or 2 speed stages (seed 1 Fig. 17: load out, load in), got " +
+                                std::to_string(speed.size()));
+  const json stages = speed.is_array() ? speed : json::array({speed});
+  for (std::size_t i = 0; i < stages.size(); ++i) {
+    const std::string name = speed.is_array() ? "speed[" + std::to_string(i) + "]" : "speed";
+    c.speed.push_back({stage_request(j, stages[i], name, "speed"), select_of(stages[i], name)});
+  }
+  if (c.speed.size() == 2 && c.speed[0].request.load_connected == c.speed[1].request.load_connected)
+    throw std::invalid_argument("speed[1].load_connected: two speed stages are load out and load in: expected " +
+                                std::string(c.speed[0].request.load_connected ? "false" : "true") + ", got " +
+                                (c.speed[1].request.load_connected ? "true" : "false"));
+  auto needs_steps = [](const campaign_request& r, const selection_rule& rule, const std::string& stage) {
+    if (rule.rule == selection_rule::kind::fastest_within_overshoot && !r.validate)
+      throw std::invalid_argument(stage + ".validate: the fastest_within_overshoot rule chooses by the measured step: "
+                                  "expected true, got false");
+  };
+  needs_steps(c.current, c.current_select, "current");
+  for (const auto& s : c.speed) needs_steps(s.request, s.select, "speed");
   return c;
 }
 
 json cascade_request::to_json() const {
-  json cur = current.to_json(), spd = speed.to_json();
-  for (json* s : {&cur, &spd}) {
-    for (const char* k : {"rig_id", "loop", "preset", "inner_kp", "inner_ki"}) s->erase(k);
-  }
-  cur["select"] = current_select.to_json();
-  spd["select"] = speed_select.to_json();
-  json j{{"rig_id", rig_id}, {"loop", "cascade"}, {"current", cur}, {"speed", spd}};
+  auto stage = [](const campaign_request& r, const selection_rule& rule) {
+    json s = r.to_json();
+    for (const char* k : {"rig_id", "loop", "preset", "inner_kp", "inner_ki"}) s.erase(k);
+    s["select"] = rule.to_json();
+    return s;
+  };
+  json speeds = json::array();
+  for (const auto& s : speed) speeds.push_back(stage(s.request, s.select));
+  json j{{"rig_id", rig_id}, {"loop", "cascade"}, {"current", stage(current, current_select)}, {"speed", speeds}};
   if (!preset.empty()) j["preset"] = preset;
   return j;
+}
+
+std::string cascade_stage::key(const std::vector<cascade_stage>& stages) const {
+  if (loop != "speed") return loop;
+  int speeds = 0;
+  for (const auto& s : stages) speeds += s.loop == "speed";
+  return speeds == 2 && request.load_connected ? "speed_load_connected" : "speed";
 }
 
 cascade_outcome run_cascade(const cascade_request& request, const std::string& lcm_url, store::run_store* store,
@@ -203,22 +228,26 @@ cascade_outcome run_cascade(const cascade_request& request, const std::string& l
   const auto t0 = std::chrono::steady_clock::now();
   cascade_outcome out;
   out.status = "finished";
-  std::optional<chosen_design> current_q;  // the speed stage's inner loop
-  for (const char* loop : {"current_d", "current_q", "speed"}) {
+  std::vector<std::pair<campaign_request, const selection_rule*>> plan;
+  for (const char* loop : {"current_d", "current_q"}) {
+    plan.emplace_back(request.current, &request.current_select);
+    plan.back().first.loop = loop;
+  }
+  for (const auto& s : request.speed) plan.emplace_back(s.request, &s.select);
+  std::optional<chosen_design> current_q;  // the speed stages' inner loop
+  for (auto& [req, rule] : plan) {
     cascade_stage stage;
-    stage.loop = loop;
-    const bool speed = stage.loop == "speed";
-    stage.request = speed ? request.speed : request.current;
-    stage.request.loop = loop;
-    if (speed) {
+    stage.loop = req.loop;
+    stage.request = req;
+    stage.select = *rule;
+    if (stage.loop == "speed") {
       // Seed 1 section 3.2: the speed loop is tuned with the chosen current design closed.
       stage.request.inner_kp = current_q->design.gains.kp;
       stage.request.inner_ki = current_q->design.gains.ki;
     }
     stage.outcome = run_campaign(stage.request, lcm_url, store, observer, stop);
     if (stage.outcome.status == "finished") {
-      stage.chosen = choose_design(stage.outcome.designs, speed ? request.speed_select : request.current_select,
-                                   stage.why_none);
+      stage.chosen = choose_design(stage.outcome.designs, *rule, stage.why_none);
       if (!stage.chosen) {
         out.status = "failed";
         out.error = stage.loop + ": no design chosen: " + stage.why_none;

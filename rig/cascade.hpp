@@ -49,19 +49,24 @@ struct chosen_design {
 std::optional<chosen_design> choose_design(const std::vector<campaign_design_summary>& designs,
                                            const selection_rule& rule, std::string& why_none);
 
+struct speed_stage {
+  campaign_request request;  // its inner gains are the chosen current_q design's
+  selection_rule select;
+};
+
 struct cascade_request {
   std::string rig_id;
   std::string preset;          // "" any; `rig tune --spawn-local` starts it
   campaign_request current;    // the current stages' campaign (loop set per stage: current_d, then current_q)
-  campaign_request speed;      // the speed stage's; its inner gains are the chosen current_q design's
   selection_rule current_select;
-  selection_rule speed_select;
+  // One speed stage, or two: load out and load in (seed 1 Fig. 17), in the request's order.
+  std::vector<speed_stage> speed;
 
-  // {"loop": "cascade", "rig_id", "preset"?, "current": {...}, "speed": {...},
-  //  "select": {...} | "current": {"select": ...}, common campaign fields}: the
-  // stages' objects take any campaign field but rig_id, loop and the inner gains;
-  // the fields beside them apply to both stages. Throws std::invalid_argument
-  // naming the field ("current.relay_amplitude: ...").
+  // {"loop": "cascade", "rig_id", "preset"?, "current": {...}, "speed": {...} or
+  // [{...}, {...}], "select"?: {...}, common campaign fields}: a stage's object
+  // takes any campaign field but rig_id, loop, preset and the inner gains, and
+  // its own "select"; the fields beside the stages apply to every stage. Throws
+  // std::invalid_argument naming the field ("current.relay_amplitude: ...").
   static cascade_request from_json(const nlohmann::json& j);
   nlohmann::json to_json() const;
 };
@@ -69,9 +74,13 @@ struct cascade_request {
 struct cascade_stage {
   std::string loop;  // current_d, current_q, speed
   campaign_request request;
+  selection_rule select;
   campaign_outcome outcome;
   std::optional<chosen_design> chosen;
   std::string why_none;  // no design chosen: why
+  // Its key in the output's "chosen": the loop; of two speed stages, the one
+  // with the load in is "speed_load_connected".
+  std::string key(const std::vector<cascade_stage>& stages) const;
 };
 
 struct cascade_outcome {

@@ -4,7 +4,8 @@
 // controller (`rig ctrl`) as separate child processes on the bus, under a rig
 // id of their own, stopped and reaped when the local_rig goes (and sent SIGTERM
 // by the kernel if this process dies first: rig/child_process.hpp), so that
-// every exit path leaves neither running. Not real-time.
+// every exit path leaves neither running. The controller is built for the
+// preset's pole pairs. Not real-time.
 #include <memory>
 #include <string>
 #include <vector>
@@ -20,6 +21,11 @@ struct local_rig_options {
   std::vector<std::string> ctrl_args;  // extra `rig ctrl` flags (--defect NAME, --firmware-id ID)
   std::string bin_dir;                 // where plantsim and rig are; "" : this executable's directory
 };
+
+// The pole pairs of a plantsim preset (`plantsim preset NAME`), which the
+// emulated firmware is built for (`rig ctrl --pole-pairs`); 0 for a plant
+// without them. Throws std::invalid_argument naming the preset if plantsim has none.
+int preset_pole_pairs(const std::string& bin_dir, const std::string& preset);
 
 // "local-<pid>-<n>": unique among the rigs of this host's processes.
 std::string unique_local_rig_id(int n);

@@ -9,7 +9,7 @@
 #include "cli/entry.hpp"
 #include "dashboard/backend.hpp"
 #include "rig/campaign.hpp"
-#include "rig/child_process.hpp"
+#include "rig/local_rig.hpp"
 #include "rig/cli/commands.hpp"
 #include "store/run_store.hpp"
 #include "web/server.hpp"
@@ -117,22 +117,23 @@ void add_dashboard_commands(CLI::App& app, const std::atomic<bool>& stop) {
   demo->callback([f, rig_id, preset, campaigns, &stop] {
     if (!bus::valid_rig_id(*rig_id)) throw CLI::ValidationError("--rig-id", bus::rig_id_expectation(*rig_id));
     const auto started = std::chrono::steady_clock::now();
-    const std::string bin = executable_dir();
     const dashboard::backend_options options = f->backend();
     store::run_store store(f->store_path);
     dashboard::backend board(options, store);
     board.start();
     spdlog::info("dashboard on {} ({}) — rig '{}' ({}) on {}; runs kept in {}; Ctrl-C stops", f->url(board.port()),
                  f->access(), *rig_id, *preset, f->lcm_url, f->store_path);
-    child_process plant({bin + "/plantsim", "run", "--preset", *preset, "--rig-id", *rig_id, "--mode", "lockstep",
-                         "--lcm-url", f->lcm_url});
-    child_process ctrl({bin + "/rig", "ctrl", "--rig-id", *rig_id, "--lcm-url", f->lcm_url});
+    local_rig_options o;
+    o.preset = *preset;
+    o.lcm_url = f->lcm_url;
+    o.rig_id = *rig_id;
+    local_rig rig(o);  // plantsim and rig ctrl (built for the preset's pole pairs), stopped on every way out
     campaign_request req;
     req.rig_id = *rig_id;
     req.delays_samples = {1, 3, 5, 7, 9};
     req.phase_margins_deg = {60.0, 45.0, 30.0};
     for (int n = 0; !stop.load() && (*campaigns == 0 || n < *campaigns); ++n) {
-      if (!plant.running() || !ctrl.running()) throw std::runtime_error("rig demo: a rig process exited; see its messages above");
+      if (!rig.running()) throw std::runtime_error("rig demo: a rig process exited; see its messages above");
       // A browser may have started one through the dashboard: wait for it. After an
       // emergency stop the demo starts nothing until a user's campaign releases the rig.
       bool told = false;

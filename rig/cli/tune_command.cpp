@@ -135,7 +135,10 @@ void run_tune(const tune_flags& f, const std::atomic<bool>& stop) {
     local = std::make_unique<local_rig>(o);
     spdlog::info("started a local rig '{}' ({})", local->rig_id(), o.preset);
     if (single) single->rig_id = local->rig_id();
-    if (stages) stages->rig_id = stages->current.rig_id = stages->speed.rig_id = local->rig_id();
+    if (stages) {
+      stages->rig_id = stages->current.rig_id = local->rig_id();
+      for (auto& s : stages->speed) s.request.rig_id = local->rig_id();
+    }
   }
   std::unique_ptr<store::run_store> store;
   if (!f.store_path.empty()) store = std::make_unique<store::run_store>(f.store_path);
