@@ -9,6 +9,8 @@
 #include <random>
 #include <sstream>
 
+#include <fmt/core.h>
+
 #include "bus/contract.hpp"
 #include "control/delay_line.hpp"
 #include "firmware/config.hpp"
@@ -350,6 +352,14 @@ class bus_relay_runner {
     opt.loop_delay_s = delay * p.sample_time_s;
     opt.filter_tc_s = c_.filter_tc_s;
     p.analysis = tuner::analyze_relay_record(rec, opt);
+    if (!p.identified() && speed_loop && !rec.plant_output.empty() && rec.plant_output.back() < req.speed_rad_s &&
+        !rec.relay_output.empty()) {
+      // The relay switches only once the shaft passes w_0: i_q* = bias + U did not get it there.
+      p.analysis.failure_reason += fmt::format(
+          "; the shaft reached only {:.4g} rad/s of w_0 = {:.4g} rad/s with i_q* = relay_bias + U = {:.4g} A: a load "
+          "needs relay_bias near the current that holds w_0", rec.plant_output.back(), req.speed_rad_s,
+          rec.relay_output.back());
+    }
     if (!p.identified()) return p;
     const tuner::nyquist_point& chosen = *p.chosen();
     // Ground truth (never used to tune): the plant's exact sampled response

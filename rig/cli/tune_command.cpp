@@ -132,7 +132,11 @@ void run_tune(const tune_flags& f, const std::atomic<bool>& stop) {
     o.preset = j.at("preset").get<std::string>();
     o.lcm_url = f.lcm_url;
     o.rig_id = unique_local_rig_id(0);
-    local = std::make_unique<local_rig>(o);
+    try {
+      local = std::make_unique<local_rig>(o);
+    } catch (const std::invalid_argument& e) {
+      throw CLI::ValidationError(e.what());  // no such preset: bad input, nothing started
+    }
     spdlog::info("started a local rig '{}' ({})", local->rig_id(), o.preset);
     if (single) single->rig_id = local->rig_id();
     if (stages) {

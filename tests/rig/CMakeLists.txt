@@ -1,4 +1,4 @@
-add_executable(test_rig test_step_metrics_and_request.cpp test_experiment_checks.cpp)
+add_executable(test_rig test_step_metrics_and_request.cpp test_experiment_checks.cpp test_cascade_request.cpp)
 target_link_libraries(test_rig PRIVATE relayrig_rig GTest::gtest_main)
 gtest_discover_tests(test_rig)
 
@@ -37,3 +37,11 @@ target_include_directories(test_fail_safe PRIVATE ${CMAKE_SOURCE_DIR}/tests)
 target_compile_definitions(test_fail_safe PRIVATE RELAYRIG_PLANTSIM="$<TARGET_FILE:plantsim>" RELAYRIG_RIG="$<TARGET_FILE:rig>")
 add_dependencies(test_fail_safe plantsim rig)
 gtest_discover_tests(test_fail_safe PROPERTIES TIMEOUT 60)
+
+# The cascade as a user runs it: rig tune --spawn-local (three processes on the bus).
+add_executable(test_cascade_over_bus test_cascade_over_bus.cpp)
+target_link_libraries(test_cascade_over_bus PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json)
+target_include_directories(test_cascade_over_bus PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+target_compile_definitions(test_cascade_over_bus PRIVATE RELAYRIG_RIG="$<TARGET_FILE:rig>")
+add_dependencies(test_cascade_over_bus plantsim rig)
+gtest_discover_tests(test_cascade_over_bus PROPERTIES TIMEOUT 240)

@@ -1,0 +1,194 @@
+// The cascade as a user runs it (issue 8, items 2-4 and 6): `rig tune --request
+// F --spawn-local` as its own process starts plantsim and the emulated
+// controller as two more, tunes current_d, current_q, then the speed loop with
+// the chosen current_q design closed, prints one JSON document and leaves no
+// process behind. Fig. 17: on dc-load the speed loop is tuned with the DC load
+// machine out and in, and the gains differ by what the load adds (J, B_eq).
+#include <dirent.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "support/child_process.hpp"
+
+namespace relayrig {
+namespace {
+
+using json = nlohmann::json;
+using namespace std::chrono_literals;
+
+std::string write_request(const std::string& name, const json& j) {
+  const std::string path = ::testing::TempDir() + name + "-" + std::to_string(getpid()) + ".json";
+  std::ofstream(path) << j.dump();
+  return path;
+}
+
+// Processes whose command line names the rig (plantsim's and rig ctrl's --rig-id).
+int processes_naming(const std::string& rig_id) {
+  int n = 0;
+  DIR* d = opendir("/proc");
+  while (dirent* e = d ? readdir(d) : nullptr) {
+    if (e->d_name[0] < '0' || e->d_name[0] > '9') continue;
+    std::ifstream f(std::string("/proc/") + e->d_name + "/cmdline");
+    std::string cmd((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    for (char& c : cmd) c = c == '\0' ? ' ' : c;
+    n += cmd.find("--rig-id " + rig_id + " ") != std::string::npos;
+  }
+  if (d) closedir(d);
+  return n;
+}
+
+struct tune_run {
+  int exit_code = 0;
+  json out;
+};
+
+tune_run run_tune(const std::string& request_path, std::chrono::milliseconds timeout) {
+  testing::child_process tune({RELAYRIG_RIG, "tune", "--request", request_path, "--spawn-local", "--lcm-url",
+                               testing::test_lcm_url()});
+  tune_run r;
+  r.exit_code = tune.wait(timeout);
+  r.out = json::parse(tune.output(), nullptr, false);
+  return r;
+}
+
+const json& stage(const json& out, const std::string& loop, bool load_connected = false) {
+  for (const auto& s : out.at("stages"))
+    if (s.at("loop") == loop && (loop != "speed" || s.at("load_connected") == load_connected)) return s;
+  throw std::runtime_error("no stage " + loop);
+}
+
+TEST(CascadeOverBus, TunesThePmsmCurrentLoopsThenItsSpeedLoopWithTheChosenCurrentGainsInOneCommand) {
+  const json request = json::parse(R"({"loop": "cascade", "preset": "ema-pmsm-10pp",
+    "current": {"delays_samples": [1, 3], "phase_margins_deg": [60, 45], "relay_amplitude": 10},
+    "speed": {"delays_samples": [3, 4], "phase_margins_deg": [60, 45], "relay_amplitude": 2, "speed_rad_s": 50,
+              "record_samples": 700, "validation_samples": 250},
+    "select": {"rule": "fastest_within_overshoot", "max_overshoot_pct": 25}})");
+  const tune_run run = run_tune(write_request("pmsm-cascade", request), 200s);
+  ASSERT_FALSE(run.out.is_discarded()) << "rig tune printed no JSON";
+  ASSERT_EQ(run.exit_code, 0) << run.out.value("error", "");
+  const json& out = run.out;
+  ASSERT_EQ(out["status"], "finished") << out["error"];
+  ASSERT_EQ(out["stages"].size(), 3u);
+  EXPECT_GT(out["wall_time_s"].get<double>(), 0.0);
+  // The rig it started is gone: plantsim and rig ctrl were stopped and reaped.
+  const std::string rig = out["request"]["rig_id"];
+  EXPECT_EQ(rig.rfind("local-", 0), 0u) << rig;
+  EXPECT_EQ(processes_naming(rig), 0) << rig;
+
+  for (const char* loop : {"current_d", "current_q", "speed"}) {
+    const json& s = stage(out, loop);
+    ASSERT_EQ(s["status"], "finished") << loop << ": " << s["error"];
+    EXPECT_EQ(s["de_energised"]["inverter_off"], true) << loop;
+    // Every design was validated by a step on the rig, and "achieved" is the
+    // exact sampled loop of the firmware's PI on the truth: within the issue's
+    // 1 degree for the current loops (a 0.3 % point error moves the margin by
+    // about 0.2 degrees) and 2 degrees on the speed loop's true model.
+    int validated = 0;
+    for (const auto& p : s["points"]) {
+      ASSERT_EQ(p["status"], "identified") << loop << ": " << p.dump();
+      if (std::string(loop) == "speed") {
+        EXPECT_NEAR(p["fourier"]["magnitude"].get<double>() / p["truth"]["magnitude"].get<double>(), 1.0, 0.02);
+        EXPECT_NEAR(p["fourier"]["phase"].get<double>(), p["truth"]["phase"].get<double>(), 0.02);
+      }
+      for (const auto& d : p["designs"]) {
+        const double tolerance_deg = std::string(loop) == "speed" ? 2.0 : 1.0;
+        EXPECT_NEAR(d["achieved_phase_margin_deg"].get<double>(), d["phase_margin_deg"].get<double>(), tolerance_deg)
+            << loop << ": " << d.dump();
+        validated += d.contains("validation");
+      }
+    }
+    EXPECT_EQ(validated, 4) << loop;
+    // The chosen design is one of the stage's, by the rule, within its bound.
+    ASSERT_TRUE(out["chosen"].contains(loop)) << out["chosen"].dump();
+    const json& c = out["chosen"][loop];
+    EXPECT_EQ(s["chosen"], c);
+    EXPECT_LE(c["measured_overshoot_pct"].get<double>(), 25.0);
+    bool found = false;
+    for (const auto& p : s["points"])
+      for (const auto& d : p["designs"])
+        found = found || (d["kp"] == c["kp"] && d["ki"] == c["ki"] && p["delay_samples"] == c["delay_samples"]);
+    EXPECT_TRUE(found) << c.dump();
+  }
+  // Seed 1 section 3.2: the speed loop ran with the chosen current_q design closed.
+  const json& speed = stage(out, "speed");
+  EXPECT_EQ(speed["inner_kp"], out["chosen"]["current_q"]["kp"]);
+  EXPECT_EQ(speed["inner_ki"], out["chosen"]["current_q"]["ki"]);
+  // SI units: the current loop's K_p in V/A on a 2 mH, 0.5 ohm machine at 80 us
+  // is of order L / (a few T_s); the speed loop's in A s/rad of order J w_c / k_t.
+  EXPECT_GT(out["chosen"]["current_q"]["kp"].get<double>(), 1.0);
+  EXPECT_LT(out["chosen"]["speed"]["kp"].get<double>(), 1.0);
+}
+
+TEST(CascadeOverBus, Fig17TheDcLoadMachineInAndOutGivesSpeedGainsThatDifferByItsInertiaAndDamping) {
+  const json request = json::parse(R"({"loop": "cascade", "preset": "dc-load",
+    "current": {"delays_samples": [1], "phase_margins_deg": [60], "relay_amplitude": 10},
+    "speed": [
+      {"load_connected": false, "speed_rad_s": 20, "relay_amplitude": 1, "delays_samples": [3], "phase_margins_deg": [60],
+       "record_samples": 700, "validation_samples": 250},
+      {"load_connected": true, "speed_rad_s": 20, "relay_amplitude": 8, "relay_bias": 10, "delays_samples": [3],
+       "phase_margins_deg": [60], "record_samples": 700, "validation_samples": 250}],
+    "select": {"rule": "fastest_within_overshoot", "max_overshoot_pct": 50}})");
+  // (The bound is wide: a speed step of about 1 rad/s carries the resolver-
+  // difference estimate's noise, 0.1 rad/s rms, into its peak sample; measured
+  // 23-30 % against 15 % predicted with the load in. The test is about the gains.)
+  const tune_run run = run_tune(write_request("pmfsm-load", request), 200s);
+  ASSERT_FALSE(run.out.is_discarded()) << "rig tune printed no JSON";
+  ASSERT_EQ(run.exit_code, 0) << run.out.value("error", "");
+  const json& out = run.out;
+  const json& out_stage = stage(out, "speed", false);
+  const json& in_stage = stage(out, "speed", true);
+  const json& p_out = out_stage["points"].at(0);
+  const json& p_in = in_stage["points"].at(0);
+  for (const json* p : {&p_out, &p_in}) {
+    ASSERT_EQ((*p)["status"], "identified") << p->dump();
+    // The firmware is built for the PMFSM's 7 pole pairs: the identified points
+    // are the true loop's (with 10, the speed read 7/10 of the truth).
+    EXPECT_NEAR((*p)["fourier"]["magnitude"].get<double>() / (*p)["truth"]["magnitude"].get<double>(), 1.0, 0.02);
+    EXPECT_NEAR((*p)["fourier"]["phase"].get<double>(), (*p)["truth"]["phase"].get<double>(), 0.02);
+    EXPECT_NEAR((*p)["designs"][0]["achieved_phase_margin_deg"].get<double>(), 60.0, 2.0);
+  }
+  // The reason is in the table: the load adds its inertia and its braking
+  // k_e^2 / (R_a + R_load), and the relay ran about the current that holds w_0.
+  EXPECT_GT(p_in["operating_point"]["inertia_kgm2"].get<double>(),
+            10.0 * p_out["operating_point"]["inertia_kgm2"].get<double>());
+  EXPECT_GT(p_in["operating_point"]["b_eq_nms"].get<double>(), 100.0 * p_out["operating_point"]["b_eq_nms"].get<double>());
+  EXPECT_NEAR(p_in["operating_point"]["iq0_a_measured"].get<double>(), p_in["operating_point"]["iq0_a_true"].get<double>(),
+              0.05 * p_in["operating_point"]["iq0_a_true"].get<double>());
+  // Seed 1 Fig. 17: the same margin takes a far larger K_p with the load in
+  // (the plant's gain at the relay's frequency is about J_in/J_out lower).
+  ASSERT_TRUE(out["chosen"].contains("speed") && out["chosen"].contains("speed_load_connected")) << out["chosen"].dump();
+  EXPECT_GT(out["chosen"]["speed_load_connected"]["kp"].get<double>(), 5.0 * out["chosen"]["speed"]["kp"].get<double>());
+  EXPECT_EQ(processes_naming(out["request"]["rig_id"].get<std::string>()), 0);
+}
+
+TEST(CascadeOverBus, BadFlagsAndRequestsExitTwoNamingTheFieldBeforeAnythingStarts) {
+  const std::string cascade = write_request("bad-cascade", json::parse(R"({"loop": "cascade", "preset": "ema-pmsm-10pp",
+    "current": {}, "speed": {"speed_rad_s": 50}})"));
+  const std::string no_preset = write_request("no-preset", json::parse(R"({"loop": "current_d"})"));
+  const std::string bad_field =
+      write_request("bad-field", json::parse(R"({"loop": "cascade", "current": {"relay_amplitude": -1}, "speed": {}})"));
+  struct bad_case {
+    std::string args;
+    const char* says;
+  };
+  const bad_case cases[] = {
+      {"--request " + cascade + " --spawn-local --delays 1,3", "--delays: a cascade sets it per stage"},
+      {"--request " + cascade + " --spawn-local --rig-id bench1", "--spawn-local: starts a rig of its own"},
+      {"--request " + no_preset + " --spawn-local", "--spawn-local: needs the plantsim preset to start"},
+      {"--request " + bad_field + " --spawn-local --preset ema-pmsm-10pp", "current.relay_amplitude: expected a value"},
+      {"--request " + no_preset + " --spawn-local --preset no-such-preset", "preset: plantsim has no preset"},
+  };
+  for (const auto& c : cases) {
+    testing::child_process tune({"/bin/sh", "-c", std::string(RELAYRIG_RIG) + " tune " + c.args + " 2>&1"});
+    EXPECT_EQ(tune.wait(20s), 2) << c.args << "\n" << tune.output();
+    EXPECT_NE(tune.output().find(c.says), std::string::npos) << c.args << "\n" << tune.output();
+  }
+}
+
+}  // namespace
+}  // namespace relayrig
