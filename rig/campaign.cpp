@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <thread>
 #include <memory>
 #include <cstdio>
 #include <cmath>
@@ -494,6 +495,16 @@ struct bus_campaign_observer {
   }
 };
 
+}  // namespace
+
+std::optional<double> model_bandwidth_rad_s(const tuner::first_order_plant& model, const tuner::pi_gains& gains) {
+  tuner::evaluation_options opt;
+  opt.step_response = false;  // margins and bandwidth only
+  return tuner::evaluate_pi_loop(model, gains.kp, gains.ki, opt).bandwidth_rad_s;
+}
+
+namespace {
+
 // Whether the plant's ground truth describes a DC load machine (dc-load's Fig. 13a rig).
 bool has_load_machine(const std::optional<ground_truth_t>& g) {
   if (!g) return false;
@@ -518,14 +529,7 @@ std::vector<campaign_design_summary> design_summaries(
         s.measured_overshoot_pct = d.validation->measured.overshoot_pct;
         s.measured_rise_time_s = d.validation->measured.rise_time_s;
       }
-      if (table.model) {
-        // The fitted model is the continuous equivalent of the sampled loop (its
-        // dead time includes the hold's T_s/2): margins and bandwidth only.
-        tuner::evaluation_options opt;
-        opt.step_response = false;
-        s.model_bandwidth_rad_s =
-            tuner::evaluate_pi_loop(table.model->model, d.design.gains.kp, d.design.gains.ki, opt).bandwidth_rad_s;
-      }
+      if (table.model) s.model_bandwidth_rad_s = model_bandwidth_rad_s(table.model->model, d.design.gains);
       out.push_back(s);
     }
   return out;
@@ -645,6 +649,8 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
         tuner::run_relay_campaign(runner, grid, bus_campaign_observer{link, out.campaign_id, store, out.run_id, out.points});
     out.model = table.model;
     out.designs = design_summaries(table);
+    for (const auto& pt : table.points)
+      if (const auto f = pt.identification.estimate(tuner::nyquist_estimator::fourier)) out.fourier_points.push_back(*f);
     // The true Nyquist curve around the identified band, for the plot (ground truth).
     if (runner.last_truth() && runner.omega_max() > 0.0)
       out.truth_nyquist = truth_curve_json(*runner.last_truth(), runner.omega_min(), runner.omega_max());
@@ -684,6 +690,99 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
   }
   link.event(out.campaign_id, "campaign_finished", -1,
              {{"status", out.status}, {"error", out.error}, {"run_id", out.run_id}, {"losses", out.losses}});
+  return out;
+}
+
+campaign_outcome run_campaign_on_rigs(const campaign_request& request, const std::vector<std::string>& rig_ids,
+                                      const std::string& lcm_url, store::run_store* store,
+                                      const campaign_observer& observer, const std::atomic<bool>& stop) {
+  if (rig_ids.size() <= 1) {
+    campaign_request one = request;
+    if (!rig_ids.empty()) one.rig_id = rig_ids.front();
+    return run_campaign(one, lcm_url, store, observer, stop);
+  }
+  // Delay i goes to rig i mod N: neighbouring delays (similar test lengths) on different rigs.
+  const std::size_t n = std::min(rig_ids.size(), request.delays_samples.size());
+  std::vector<campaign_request> parts(n, request);
+  for (std::size_t r = 0; r < n; ++r) {
+    parts[r].rig_id = rig_ids[r];
+    parts[r].delays_samples.clear();
+  }
+  for (std::size_t i = 0; i < request.delays_samples.size(); ++i) parts[i % n].delays_samples.push_back(request.delays_samples[i]);
+  std::vector<campaign_outcome> outs(n);
+  std::atomic<bool> any_ended{false};  // one rig's failure stops the others
+  std::atomic<bool> part_stop{false};
+  {
+    std::vector<std::thread> threads;
+    std::thread watch([&] {
+      while (!any_ended.load()) {
+        if (stop.load()) part_stop.store(true);
+        std::this_thread::sleep_for(std::chrono::milliseconds(10));
+      }
+    });
+    std::atomic<std::size_t> running{n};
+    for (std::size_t r = 0; r < n; ++r)
+      threads.emplace_back([&, r] {
+        outs[r] = run_campaign(parts[r], lcm_url, store, observer, part_stop);
+        if (outs[r].status != "finished") part_stop.store(true);
+        if (--running == 0) any_ended.store(true);
+      });
+    for (auto& t : threads) t.join();
+    any_ended.store(true);
+    watch.join();
+  }
+  // The merged table: the rigs' points in the request's delay order.
+  campaign_outcome out;
+  out.status = "finished";
+  out.points = nlohmann::json::array();
+  std::vector<std::string> campaign_ids, errors;
+  nlohmann::json per_rig = nlohmann::json::array();
+  bool acknowledged = true, inverter_off = true;
+  int tests_repeated = 0, record_gaps = 0;
+  std::int64_t samples_lost = 0;
+  for (std::size_t r = 0; r < n; ++r) {
+    const campaign_outcome& o = outs[r];
+    campaign_ids.push_back(o.campaign_id);
+    if (o.status != "finished") {
+      // The first rig's own failure is the reason; the others were stopped for it.
+      if (out.status == "finished" || (out.status == "stopped" && o.status != "stopped")) out.status = o.status;
+      errors.push_back("rig '" + parts[r].rig_id + "': " + (o.error.empty() ? o.status : o.error));
+    }
+    if (!out.run_id) out.run_id = o.run_id;
+    if (out.truth_nyquist.is_null()) out.truth_nyquist = o.truth_nyquist;
+    acknowledged = acknowledged && o.de_energised.value("acknowledged", false);
+    inverter_off = inverter_off && o.de_energised.value("inverter_off", false);
+    per_rig.push_back({{"rig_id", parts[r].rig_id}, {"campaign_id", o.campaign_id}, {"run_id", o.run_id},
+                       {"de_energised", o.de_energised}});
+    tests_repeated += o.losses.value("tests_repeated", 0);
+    record_gaps += o.losses.value("record_gaps", 0);
+    samples_lost += o.losses.value("samples_lost", std::int64_t{0});
+    out.fourier_points.insert(out.fourier_points.end(), o.fourier_points.begin(), o.fourier_points.end());
+  }
+  out.campaign_id = campaign_ids.front();
+  for (std::size_t i = 1; i < campaign_ids.size(); ++i) out.campaign_id += "+" + campaign_ids[i];
+  for (const auto& e : errors) out.error += (out.error.empty() ? "" : "; ") + e;
+  out.de_energised = {{"acknowledged", acknowledged}, {"inverter_off", inverter_off}, {"rigs", per_rig}};
+  out.losses = {{"tests_repeated", tests_repeated}, {"record_gaps", record_gaps}, {"samples_lost", samples_lost},
+                {"blocks_lost", (samples_lost + 63) / 64}};
+  int index = 0;
+  for (std::size_t i = 0; i < request.delays_samples.size(); ++i) {
+    const std::size_t r = i % n, k = i / n;
+    if (k >= outs[r].points.size()) continue;  // that rig ended before it
+    nlohmann::json p = outs[r].points[k];
+    p["rig_id"] = parts[r].rig_id;
+    p["index"] = index;
+    for (auto d : outs[r].designs)
+      if (d.point_index == static_cast<int>(k)) {
+        d.point_index = index;
+        out.designs.push_back(d);
+      }
+    out.points.push_back(std::move(p));
+    ++index;
+  }
+  out.model = tuner::fit_campaign_model(out.fourier_points);
+  for (auto& d : out.designs)
+    d.model_bandwidth_rad_s = out.model ? model_bandwidth_rad_s(out.model->model, d.gains) : std::nullopt;
   return out;
 }
 

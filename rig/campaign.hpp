@@ -105,7 +105,20 @@ struct campaign_outcome {
   nlohmann::json de_energised = nlohmann::json::object();
   std::vector<campaign_design_summary> designs;  // every reachable design, in the points' order
   std::optional<tuner::model_fit_result> model;  // fitted to the identified points (>= 2 distinct)
+  std::vector<tuner::nyquist_point> fourier_points;  // of the usable points, what the model is fitted to
 };
+
+// The -3 dB bandwidth of a PI design on a fitted model (the continuous
+// equivalent of the sampled loop: its dead time includes the hold's T_s/2).
+std::optional<double> model_bandwidth_rad_s(const tuner::first_order_plant& model, const tuner::pi_gains& gains);
+
+// The same campaign with its delays spread over several rigs (`rig tune --rigs
+// N`), one campaign per rig run at once, their points merged in the request's
+// delay order into the table one rig would give (the model refitted to all
+// points). One rig id: run_campaign. Each rig's campaign is its own run in the store.
+campaign_outcome run_campaign_on_rigs(const campaign_request& request, const std::vector<std::string>& rig_ids,
+                                      const std::string& lcm_url, store::run_store* store,
+                                      const campaign_observer& observer, const std::atomic<bool>& stop);
 
 // A new campaign id ("c-" and 10 hex digits of the wall clock in microseconds).
 std::string new_campaign_id();

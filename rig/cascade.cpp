@@ -224,7 +224,9 @@ std::string cascade_stage::key(const std::vector<cascade_stage>& stages) const {
 }
 
 cascade_outcome run_cascade(const cascade_request& request, const std::string& lcm_url, store::run_store* store,
-                            const campaign_observer& observer, const std::atomic<bool>& stop) {
+                            const campaign_observer& observer, const std::atomic<bool>& stop,
+                            const std::vector<std::string>& rig_ids) {
+  const std::vector<std::string> rigs = rig_ids.empty() ? std::vector<std::string>{request.rig_id} : rig_ids;
   const auto t0 = std::chrono::steady_clock::now();
   cascade_outcome out;
   out.status = "finished";
@@ -245,7 +247,7 @@ cascade_outcome run_cascade(const cascade_request& request, const std::string& l
       stage.request.inner_kp = current_q->design.gains.kp;
       stage.request.inner_ki = current_q->design.gains.ki;
     }
-    stage.outcome = run_campaign(stage.request, lcm_url, store, observer, stop);
+    stage.outcome = run_campaign_on_rigs(stage.request, rigs, lcm_url, store, observer, stop);
     if (stage.outcome.status == "finished") {
       stage.chosen = choose_design(stage.outcome.designs, *rule, stage.why_none);
       if (!stage.chosen) {

@@ -93,7 +93,10 @@ struct cascade_outcome {
 // Runs the stages in order on the rig; a stage that does not finish, or from
 // which no design is chosen, ends the cascade with its reason (every stage
 // de-energises the rig on its way out: rig/campaign.hpp).
+// `rig_ids`: the rigs each stage's delays are spread over (run_campaign_on_rigs);
+// empty: the request's rig.
 cascade_outcome run_cascade(const cascade_request& request, const std::string& lcm_url, store::run_store* store,
-                            const campaign_observer& observer, const std::atomic<bool>& stop);
+                            const campaign_observer& observer, const std::atomic<bool>& stop,
+                            const std::vector<std::string>& rig_ids = {});
 
 }  // namespace relayrig::rig

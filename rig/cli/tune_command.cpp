@@ -35,6 +35,7 @@ struct tune_flags {
   std::optional<double> step_amplitude;
   std::optional<int> record_samples;
   bool spawn_local = false;
+  int rigs = 1;
   std::string preset;
 };
 
@@ -125,23 +126,30 @@ void run_tune(const tune_flags& f, const std::atomic<bool>& stop) {
   } catch (const std::invalid_argument& e) {
     throw CLI::ValidationError(e.what());
   }
+  if (f.rigs != 1 && !f.spawn_local)
+    throw CLI::ValidationError("--rigs: spreads the delays over local rigs: expected with --spawn-local, got --rigs " +
+                               std::to_string(f.rigs) + " without it");
   // Stopped and reaped on every way out (rig/local_rig.hpp).
-  std::unique_ptr<local_rig> local;
+  std::vector<std::unique_ptr<local_rig>> local;
+  std::vector<std::string> rig_ids;
   if (f.spawn_local) {
-    local_rig_options o;
-    o.preset = j.at("preset").get<std::string>();
-    o.lcm_url = f.lcm_url;
-    o.rig_id = unique_local_rig_id(0);
-    try {
-      local = std::make_unique<local_rig>(o);
-    } catch (const std::invalid_argument& e) {
-      throw CLI::ValidationError(e.what());  // no such preset: bad input, nothing started
+    for (int n = 0; n < f.rigs; ++n) {
+      local_rig_options o;
+      o.preset = j.at("preset").get<std::string>();
+      o.lcm_url = f.lcm_url;
+      o.rig_id = unique_local_rig_id(n);
+      try {
+        local.push_back(std::make_unique<local_rig>(o));
+      } catch (const std::invalid_argument& e) {
+        throw CLI::ValidationError(e.what());  // no such preset: bad input, nothing started
+      }
+      spdlog::info("started a local rig '{}' ({})", local.back()->rig_id(), o.preset);
+      rig_ids.push_back(local.back()->rig_id());
     }
-    spdlog::info("started a local rig '{}' ({})", local->rig_id(), o.preset);
-    if (single) single->rig_id = local->rig_id();
+    if (single) single->rig_id = rig_ids.front();
     if (stages) {
-      stages->rig_id = stages->current.rig_id = local->rig_id();
-      for (auto& s : stages->speed) s.request.rig_id = local->rig_id();
+      stages->rig_id = stages->current.rig_id = rig_ids.front();
+      for (auto& s : stages->speed) s.request.rig_id = rig_ids.front();
     }
   }
   std::unique_ptr<store::run_store> store;
@@ -151,16 +159,16 @@ void run_tune(const tune_flags& f, const std::atomic<bool>& stop) {
     spdlog::info("{}{} {}", kind, point >= 0 ? fmt::format(" #{}", point) : "", payload.dump().substr(0, 160));
   };
   if (stages) {
-    const cascade_outcome out = run_cascade(*stages, f.lcm_url, store.get(), obs, stop);
-    local.reset();  // the local rig's processes end here, reaped, before the report
+    const cascade_outcome out = run_cascade(*stages, f.lcm_url, store.get(), obs, stop, rig_ids);
+    local.clear();  // the local rig's processes end here, reaped, before the report
     print(cascade_output_json(*stages, out));
     exit_for(out.status, out.error);
     return;
   }
   const auto t0 = std::chrono::steady_clock::now();
-  const campaign_outcome out = run_campaign(*single, f.lcm_url, store.get(), obs, stop);
+  const campaign_outcome out = run_campaign_on_rigs(*single, rig_ids, f.lcm_url, store.get(), obs, stop);
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  local.reset();
+  local.clear();
   // A single loop's design is chosen by the default rule where its steps were measured.
   print(campaign_output_json(*single, out, selection_rule{}, wall_s));
   exit_for(out.status, out.error);
@@ -186,6 +194,9 @@ void add_tune_command(CLI::App& app, const std::atomic<bool>& stop) {
   tune->add_option("--record-samples", flags->record_samples, "relay test record length [samples]");
   tune->add_flag("--spawn-local", flags->spawn_local,
                  "start plantsim (the request's \"preset\") and rig ctrl here under a fresh rig id, and stop them after");
+  tune->add_option("--rigs", flags->rigs, "with --spawn-local: start N local rigs and spread each stage's delays over them")
+      ->check(CLI::Range(1, 8))
+      ->capture_default_str();
   tune->add_option("--preset", flags->preset, "plantsim preset the request is for (with --spawn-local: the one started)");
   tune->callback([flags, &stop] { run_tune(*flags, stop); });
 }

@@ -42,6 +42,7 @@ gtest_discover_tests(test_fail_safe PROPERTIES TIMEOUT 60)
 add_executable(test_cascade_over_bus test_cascade_over_bus.cpp)
 target_link_libraries(test_cascade_over_bus PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json)
 target_include_directories(test_cascade_over_bus PRIVATE ${CMAKE_SOURCE_DIR}/tests)
-target_compile_definitions(test_cascade_over_bus PRIVATE RELAYRIG_RIG="$<TARGET_FILE:rig>")
+target_compile_definitions(test_cascade_over_bus PRIVATE RELAYRIG_RIG="$<TARGET_FILE:rig>"
+                                                          RELAYRIG_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 add_dependencies(test_cascade_over_bus plantsim rig)
 gtest_discover_tests(test_cascade_over_bus PROPERTIES TIMEOUT 240)

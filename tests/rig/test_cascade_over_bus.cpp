@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <set>
 #include <string>
 
 #include "support/child_process.hpp"
@@ -47,9 +48,9 @@ struct tune_run {
   json out;
 };
 
-tune_run run_tune(const std::string& request_path, std::chrono::milliseconds timeout) {
-  testing::child_process tune({RELAYRIG_RIG, "tune", "--request", request_path, "--spawn-local", "--lcm-url",
-                               testing::test_lcm_url()});
+tune_run run_tune(const std::string& request_path, std::chrono::milliseconds timeout, int rigs = 1) {
+  testing::child_process tune({RELAYRIG_RIG, "tune", "--request", request_path, "--spawn-local", "--rigs",
+                               std::to_string(rigs), "--lcm-url", testing::test_lcm_url()});
   tune_run r;
   r.exit_code = tune.wait(timeout);
   r.out = json::parse(tune.output(), nullptr, false);
@@ -166,6 +167,41 @@ TEST(CascadeOverBus, Fig17TheDcLoadMachineInAndOutGivesSpeedGainsThatDifferByIts
   EXPECT_EQ(processes_naming(out["request"]["rig_id"].get<std::string>()), 0);
 }
 
+// Seed 1 Table 1 (phi_m = 60 deg, tau = 80..720 us) through the shipped request
+// file, on one local rig and with the delays spread over two: the same table.
+TEST(CascadeOverBus, Seed1Table1ThroughSpawnLocalOnOneRigAndOnTwoGivesTheSameTable) {
+  const std::string request = std::string(RELAYRIG_SOURCE_DIR) + "/rig/campaigns/seed1-table1.json";
+  const tune_run one = run_tune(request, 60s, 1), two = run_tune(request, 60s, 2);
+  ASSERT_FALSE(one.out.is_discarded() || two.out.is_discarded());
+  ASSERT_EQ(one.exit_code, 0) << one.out.value("error", "");
+  ASSERT_EQ(two.exit_code, 0) << two.out.value("error", "");
+  // Table 1 as printed: periods 2 pi / (omega T_s) and the df phases phi_omega.
+  const int periods[] = {16, 24, 32, 40, 46};
+  const double phases[] = {-1.8293, -1.6377, -1.5794, -1.5588, -1.4842};
+  ASSERT_EQ(one.out["points"].size(), 5u);
+  ASSERT_EQ(two.out["points"].size(), 5u);
+  std::set<std::string> rigs;
+  for (std::size_t i = 0; i < 5; ++i) {
+    const json& p = one.out["points"][i];
+    const json& q = two.out["points"][i];
+    EXPECT_EQ(p["period_samples"].get<double>(), periods[i]) << p.dump();
+    // The printed phases carry 4 decimals and the paper's own rounding of T_f: within 0.005 rad.
+    EXPECT_NEAR(p["df"]["phase"].get<double>(), phases[i], 0.005) << p.dump();
+    // Every Fourier design's margin on the exact sampled loop of the firmware's PI.
+    EXPECT_NEAR(p["designs"][0]["achieved_phase_margin_deg"].get<double>(), 60.0, 0.5) << p.dump();
+    // Two rigs, the same table: same delays, same seeds, the same plant and firmware.
+    EXPECT_EQ(q["delay_samples"], p["delay_samples"]);
+    EXPECT_EQ(q["index"], p["index"]);
+    EXPECT_EQ(q["fourier"], p["fourier"]) << i;
+    EXPECT_EQ(q["designs"][0]["kp"], p["designs"][0]["kp"]) << i;
+    rigs.insert(q["rig_id"].get<std::string>());
+  }
+  EXPECT_EQ(rigs.size(), 2u) << "the delays were spread over both rigs";
+  EXPECT_EQ(two.out["de_energised"]["inverter_off"], true);
+  EXPECT_EQ(two.out["de_energised"]["rigs"].size(), 2u);
+  for (const auto& r : rigs) EXPECT_EQ(processes_naming(r), 0) << r;
+}
+
 TEST(CascadeOverBus, BadFlagsAndRequestsExitTwoNamingTheFieldBeforeAnythingStarts) {
   const std::string cascade = write_request("bad-cascade", json::parse(R"({"loop": "cascade", "preset": "ema-pmsm-10pp",
     "current": {}, "speed": {"speed_rad_s": 50}})"));
@@ -182,6 +218,7 @@ TEST(CascadeOverBus, BadFlagsAndRequestsExitTwoNamingTheFieldBeforeAnythingStart
       {"--request " + no_preset + " --spawn-local", "--spawn-local: needs the plantsim preset to start"},
       {"--request " + bad_field + " --spawn-local --preset ema-pmsm-10pp", "current.relay_amplitude: expected a value"},
       {"--request " + no_preset + " --spawn-local --preset no-such-preset", "preset: plantsim has no preset"},
+      {"--request " + no_preset + " --rig-id bench1 --rigs 2", "--rigs: spreads the delays over local rigs"},
   };
   for (const auto& c : cases) {
     testing::child_process tune({"/bin/sh", "-c", std::string(RELAYRIG_RIG) + " tune " + c.args + " 2>&1"});
