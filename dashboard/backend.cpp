@@ -1,5 +1,7 @@
 #include "dashboard/backend.hpp"
 
+#include <fmt/core.h>
+
 #include <chrono>
 #include <cstdio>
 #include <random>
@@ -118,6 +120,13 @@ backend::backend(backend_options options, store::run_store& store) : options_(st
     const json body = json::parse(r.body, nullptr, false);
     if (body.is_discarded() || !body.is_object()) return error_reply(400, "body: expected a JSON object");
     try {
+      if (body.value("loop", json()) == "cascade") {
+        const rig::cascade_request req = rig::cascade_request::from_json(body);
+        const rig::plant_facts facts = plant_facts(req.rig_id);
+        for (const rig::campaign_request* stage : req.stage_requests())
+          if (const std::string why = rig::refusal_on_plant(*stage, facts); !why.empty()) return error_reply(400, why);
+        return reply(202, frames::campaign_accepted(start_cascade(req, /*by_user=*/true), req.rig_id));
+      }
       const rig::campaign_request req = rig::campaign_request::from_json(body);
       // A request that cannot work on the plant as the bus describes it is bad
       // input (the campaign checks again before anything moves, for a rig not heard yet).
@@ -161,32 +170,53 @@ void backend::stop() {
 void backend::broadcast(const json& frame) { server_->broadcast(frame.dump()); }
 
 std::string backend::start_campaign(const rig::campaign_request& request, bool by_user) {
+  return start_job(request.rig_id, by_user, [this, request](const std::string& id, const rig::campaign_observer& obs,
+                                                            const std::atomic<bool>& stop) {
+    const auto out = rig::run_campaign(request, options_.lcm_url, &store_, obs, stop, id);
+    return out.status + (out.error.empty() ? "" : ": " + out.error);
+  });
+}
+
+std::string backend::start_cascade(const rig::cascade_request& request, bool by_user) {
+  return start_job(request.rig_id, by_user, [this, request](const std::string& id, const rig::campaign_observer& obs,
+                                                            const std::atomic<bool>& stop) {
+    const auto out = rig::run_cascade(request, options_.lcm_url, &store_, obs, stop, {}, id);
+    std::string chosen;
+    for (const auto& st : out.stages)
+      if (st.chosen)
+        chosen += fmt::format("{}{} K_p {:.4g} K_i {:.4g}", chosen.empty() ? "" : ", ", st.key(out.stages),
+                              st.chosen->design.gains.kp, st.chosen->design.gains.ki);
+    return out.status + (out.error.empty() ? "" : ": " + out.error) + (chosen.empty() ? "" : " (" + chosen + ")");
+  });
+}
+
+std::string backend::start_job(const std::string& rig_id, bool by_user, campaign_job job) {
   std::lock_guard lock(mutex_);
   if (stop_.load()) throw std::runtime_error("server: stopping");
-  if (running_[request.rig_id])
-    throw std::runtime_error("rig_id: a campaign is already running on rig '" + request.rig_id + "'");
-  if (estopped_[request.rig_id] && !by_user)
-    throw std::runtime_error("rig_id: rig '" + request.rig_id +
+  if (running_[rig_id])
+    throw std::runtime_error("rig_id: a campaign is already running on rig '" + rig_id + "'");
+  if (estopped_[rig_id] && !by_user)
+    throw std::runtime_error("rig_id: rig '" + rig_id +
                              "' was stopped by the emergency stop; a campaign started from the page releases it");
-  estopped_[request.rig_id] = false;
-  disarms_.erase(request.rig_id);  // its re-sends would disarm this campaign's test
-  if (auto it = campaigns_.find(request.rig_id); it != campaigns_.end() && it->second.joinable()) it->second.join();
+  estopped_[rig_id] = false;
+  disarms_.erase(rig_id);  // its re-sends would disarm this campaign's test
+  if (auto it = campaigns_.find(rig_id); it != campaigns_.end() && it->second.joinable()) it->second.join();
   const std::string id = rig::new_campaign_id();
   auto control = std::make_shared<campaign_control>();
   control->campaign_id = id;
-  controls_[request.rig_id] = control;
-  running_[request.rig_id] = true;
-  campaigns_[request.rig_id] = std::thread([this, request, id, control] {
+  controls_[rig_id] = control;
+  running_[rig_id] = true;
+  campaigns_[rig_id] = std::thread([this, rig_id, id, control, job = std::move(job)] {
     rig::campaign_observer obs;  // events and scope reach the browsers through the bus listener
     obs.stop_reason = [control] { return control->emergency.load() ? std::string("emergency stop") : std::string(); };
-    const auto out = rig::run_campaign(request, options_.lcm_url, &store_, obs, control->stop, id);
-    if (out.error.empty())
-      spdlog::info("campaign {} on {} {}", id, request.rig_id, out.status);
+    const std::string result = job(id, obs, control->stop);
+    if (result.rfind("finished", 0) == 0)
+      spdlog::info("campaign {} on {} {}", id, rig_id, result);
     else
-      spdlog::warn("campaign {} on {} {}: {}", id, request.rig_id, out.status, out.error);
+      spdlog::warn("campaign {} on {} {}", id, rig_id, result);
     std::lock_guard l(mutex_);
-    running_[request.rig_id] = false;
-    if (controls_[request.rig_id] == control) controls_.erase(request.rig_id);
+    running_[rig_id] = false;
+    if (controls_[rig_id] == control) controls_.erase(rig_id);
   });
   return id;
 }

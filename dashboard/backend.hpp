@@ -10,6 +10,7 @@
 // emergency stop (POST /api/rigs/<id>/disarm, disarm()) is open to anyone
 // signed in: docs/web.md, "Emergency stop".
 #include <atomic>
+#include <functional>
 #include <chrono>
 #include <condition_variable>
 #include <map>
@@ -23,6 +24,7 @@
 #include "dashboard/frames.hpp"
 #include "relayrig/ctrl_command_t.hpp"
 #include "rig/campaign.hpp"
+#include "rig/cascade.hpp"
 #include "rig/experiment_checks.hpp"
 #include "store/run_store.hpp"
 #include "web/auth.hpp"
@@ -62,6 +64,9 @@ class backend {
   // std::invalid_argument for a bad request, std::runtime_error if the rig is busy
   // or, unless `by_user`, held by an emergency stop (a user's campaign releases it).
   std::string start_campaign(const rig::campaign_request& request, bool by_user = false);
+  // The same for a cascade (rig/cascade.hpp): its stages one after the other on
+  // the rig, each a campaign of its own in the store; returns the cascade's id.
+  std::string start_cascade(const rig::cascade_request& request, bool by_user = false);
   bool campaign_running(const std::string& rig_id) const;
   // The emergency stop: MODE_DISABLED to the rig's controller at once (re-sent for
   // kDisarmResendS), the campaign this back end runs on the rig stopped with the
@@ -100,6 +105,10 @@ class backend {
     std::int32_t fault_flags = 0;
   };
 
+  // Runs `job` on the rig in the background under the rules of start_campaign.
+  using campaign_job = std::function<std::string(const std::string& id, const rig::campaign_observer& obs,
+                                                 const std::atomic<bool>& stop)>;
+  std::string start_job(const std::string& rig_id, bool by_user, campaign_job job);
   void listen_bus();
   void resend_disarms();
   void publish_command(const std::string& rig_id, const ctrl_command_t& c);

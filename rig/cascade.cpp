@@ -216,6 +216,12 @@ json cascade_request::to_json() const {
   return j;
 }
 
+std::vector<const campaign_request*> cascade_request::stage_requests() const {
+  std::vector<const campaign_request*> out{&current};
+  for (const auto& s : speed) out.push_back(&s.request);
+  return out;
+}
+
 std::string cascade_stage::key(const std::vector<cascade_stage>& stages) const {
   if (loop != "speed") return loop;
   int speeds = 0;
@@ -225,7 +231,7 @@ std::string cascade_stage::key(const std::vector<cascade_stage>& stages) const {
 
 cascade_outcome run_cascade(const cascade_request& request, const std::string& lcm_url, store::run_store* store,
                             const campaign_observer& observer, const std::atomic<bool>& stop,
-                            const std::vector<std::string>& rig_ids) {
+                            const std::vector<std::string>& rig_ids, const std::string& cascade_id) {
   const std::vector<std::string> rigs = rig_ids.empty() ? std::vector<std::string>{request.rig_id} : rig_ids;
   const auto t0 = std::chrono::steady_clock::now();
   cascade_outcome out;
@@ -247,7 +253,11 @@ cascade_outcome run_cascade(const cascade_request& request, const std::string& l
       stage.request.inner_kp = current_q->design.gains.kp;
       stage.request.inner_ki = current_q->design.gains.ki;
     }
-    stage.outcome = run_campaign_on_rigs(stage.request, rigs, lcm_url, store, observer, stop);
+    if (!cascade_id.empty() && rigs.size() == 1)
+      stage.outcome = run_campaign(stage.request, lcm_url, store, observer, stop,
+                                   cascade_id + "-" + std::to_string(out.stages.size() + 1));
+    else
+      stage.outcome = run_campaign_on_rigs(stage.request, rigs, lcm_url, store, observer, stop);
     if (stage.outcome.status == "finished") {
       stage.chosen = choose_design(stage.outcome.designs, *rule, stage.why_none);
       if (!stage.chosen) {

@@ -69,6 +69,8 @@ struct cascade_request {
   // std::invalid_argument naming the field ("current.relay_amplitude: ...").
   static cascade_request from_json(const nlohmann::json& j);
   nlohmann::json to_json() const;
+  // Every stage's campaign request (the current stages' once), to check against a plant.
+  std::vector<const campaign_request*> stage_requests() const;
 };
 
 struct cascade_stage {
@@ -94,9 +96,10 @@ struct cascade_outcome {
 // which no design is chosen, ends the cascade with its reason (every stage
 // de-energises the rig on its way out: rig/campaign.hpp).
 // `rig_ids`: the rigs each stage's delays are spread over (run_campaign_on_rigs);
-// empty: the request's rig.
+// empty: the request's rig. With a `cascade_id`, stage k's campaign is
+// "<cascade_id>-<k>" (one rig), so that its events are the cascade's by prefix.
 cascade_outcome run_cascade(const cascade_request& request, const std::string& lcm_url, store::run_store* store,
                             const campaign_observer& observer, const std::atomic<bool>& stop,
-                            const std::vector<std::string>& rig_ids = {});
+                            const std::vector<std::string>& rig_ids = {}, const std::string& cascade_id = {});
 
 }  // namespace relayrig::rig

@@ -9,6 +9,7 @@
 #include "cli/entry.hpp"
 #include "dashboard/backend.hpp"
 #include "rig/campaign.hpp"
+#include "rig/cascade.hpp"
 #include "rig/local_rig.hpp"
 #include "rig/cli/commands.hpp"
 #include "store/run_store.hpp"
@@ -103,53 +104,89 @@ void add_dashboard_commands(CLI::App& app, const std::atomic<bool>& stop) {
     board.stop();
   });
 
-  // rig demo: a whole simulated rig plus the dashboard, campaigns one after the other.
+  // rig demo: simulated rigs plus the dashboard, the main job first: the PMSM
+  // cascade (current d, q, then speed on the chosen current gains), then seed
+  // 1's study on its first-order plant, alternating. One rig runs at a time (a
+  // lockstep rig keeps a core busy even when idle, and this may be a 2-core
+  // machine): each job starts its local rig and stops it after.
   auto f = std::make_shared<server_flags>();
   auto rig_id = std::make_shared<std::string>("demo");
-  auto preset = std::make_shared<std::string>("seed1-first-order");
+  auto preset = std::make_shared<std::string>();
   auto campaigns = std::make_shared<int>(0);
-  auto* demo = app.add_subcommand("demo", "Bring up a simulated rig, the dashboard and tuning campaigns (Ctrl-C stops)");
+  auto* demo = app.add_subcommand("demo", "Bring up simulated rigs, the dashboard and tuning campaigns (Ctrl-C stops)");
   add_server_flags(demo, *f);
-  demo->add_option("--rig-id", *rig_id, "rig id")->capture_default_str();
-  demo->add_option("--preset", *preset, "plantsim preset")->capture_default_str();
-  demo->add_option("--campaigns", *campaigns, "campaigns to run, then exit (0 = until stopped)")
+  demo->add_option("--rig-id", *rig_id, "rig id of the seed 1 study's rig (the PMSM's is <id>-pmsm)")->capture_default_str();
+  demo->add_option("--preset", *preset,
+                   "run only this plantsim preset: seed 1's study on a first-order plant, the cascade on a drive "
+                   "(default: the PMSM cascade and seed 1's study, alternating)");
+  demo->add_option("--campaigns", *campaigns, "jobs to run (a cascade or a study each), then exit (0 = until stopped)")
       ->check(CLI::NonNegativeNumber);
   demo->callback([f, rig_id, preset, campaigns, &stop] {
     if (!bus::valid_rig_id(*rig_id)) throw CLI::ValidationError("--rig-id", bus::rig_id_expectation(*rig_id));
+    if (!bus::valid_rig_id(*rig_id + "-pmsm"))
+      throw CLI::ValidationError("--rig-id", bus::rig_id_expectation(*rig_id + "-pmsm"));
+    struct demo_job {
+      std::string preset, rig_id;
+    };
+    std::vector<demo_job> jobs;
+    if (preset->empty()) jobs = {{"ema-pmsm-10pp", *rig_id + "-pmsm"}, {"seed1-first-order", *rig_id}};
+    else jobs = {{*preset, *rig_id}};
+    for (const auto& j : jobs) {
+      try {
+        preset_pole_pairs(executable_dir(), j.preset);
+      } catch (const std::invalid_argument& e) {
+        throw CLI::ValidationError("--preset", e.what());
+      }
+    }
     const auto started = std::chrono::steady_clock::now();
     const dashboard::backend_options options = f->backend();
     store::run_store store(f->store_path);
     dashboard::backend board(options, store);
     board.start();
-    spdlog::info("dashboard on {} ({}) — rig '{}' ({}) on {}; runs kept in {}; Ctrl-C stops", f->url(board.port()),
-                 f->access(), *rig_id, *preset, f->lcm_url, f->store_path);
-    local_rig_options o;
-    o.preset = *preset;
-    o.lcm_url = f->lcm_url;
-    o.rig_id = *rig_id;
-    local_rig rig(o);  // plantsim and rig ctrl (built for the preset's pole pairs), stopped on every way out
-    campaign_request req;
-    req.rig_id = *rig_id;
-    req.delays_samples = {1, 3, 5, 7, 9};
-    req.phase_margins_deg = {60.0, 45.0, 30.0};
+    spdlog::info("dashboard on {} ({}) on {}; runs kept in {}; Ctrl-C stops", f->url(board.port()), f->access(),
+                 f->lcm_url, f->store_path);
     for (int n = 0; !stop.load() && (*campaigns == 0 || n < *campaigns); ++n) {
-      if (!rig.running()) throw std::runtime_error("rig demo: a rig process exited; see its messages above");
+      const demo_job& job = jobs[static_cast<std::size_t>(n) % jobs.size()];
+      local_rig_options o;
+      o.preset = job.preset;
+      o.lcm_url = f->lcm_url;
+      o.rig_id = job.rig_id;
+      local_rig rig(o);  // plantsim and rig ctrl (built for the preset's pole pairs), stopped on every way out
+      // A drive gets the cascade (small grids: a demo, not a study), a first-order plant seed 1's Table 1-2 grid.
+      const bool drive = job.preset != "seed1-first-order" && preset_pole_pairs(executable_dir(), job.preset) > 0;
+      nlohmann::json request = drive ? nlohmann::json::parse(R"({"loop": "cascade",
+          "current": {"delays_samples": [1, 3, 5], "phase_margins_deg": [60, 45, 30], "relay_amplitude": 10},
+          "speed": {"delays_samples": [3, 4, 5], "phase_margins_deg": [60, 45, 30], "relay_amplitude": 2,
+                    "speed_rad_s": 50, "record_samples": 700, "validation_samples": 250},
+          "select": {"rule": "fastest_within_overshoot", "max_overshoot_pct": 25}})")
+                                     : nlohmann::json{{"delays_samples", {1, 3, 5, 7, 9}}, {"phase_margins_deg", {60.0, 45.0, 30.0}}};
+      request["rig_id"] = job.rig_id;
+      request["preset"] = job.preset;
+      spdlog::info("rig '{}' ({}): {}", job.rig_id, job.preset, drive ? "the cascade" : "seed 1's study");
       // A browser may have started one through the dashboard: wait for it. After an
       // emergency stop the demo starts nothing until a user's campaign releases the rig.
-      bool told = false;
-      while (!stop.load() && (board.campaign_running(*rig_id) || board.emergency_stopped(*rig_id))) {
-        if (!told && board.emergency_stopped(*rig_id))
-          spdlog::warn("emergency stop: the demo's campaigns wait for one started from the page");
-        told = told || board.emergency_stopped(*rig_id);
-        wait_until_stopped(stop, std::chrono::milliseconds(200));
+      bool told = false, started_one = false;
+      while (!stop.load() && !started_one) {
+        if (!rig.running()) throw std::runtime_error("rig demo: a rig process exited; see its messages above");
+        if (board.campaign_running(job.rig_id) || board.emergency_stopped(job.rig_id)) {
+          if (!told && board.emergency_stopped(job.rig_id))
+            spdlog::warn("emergency stop: the demo's campaigns wait for one started from the page");
+          told = told || board.emergency_stopped(job.rig_id);
+          wait_until_stopped(stop, std::chrono::milliseconds(200));
+          continue;
+        }
+        try {
+          const std::string id = drive ? board.start_cascade(cascade_request::from_json(request))
+                                       : board.start_campaign(campaign_request::from_json(request));
+          spdlog::info("campaign {} started", id);
+          started_one = true;
+        } catch (const std::runtime_error&) {
+          wait_until_stopped(stop, std::chrono::milliseconds(200));  // lost the race with a browser's campaign
+        }
       }
-      try {
-        const std::string id = board.start_campaign(req);
-        spdlog::info("campaign {} started", id);
-      } catch (const std::runtime_error&) {
-        continue;  // lost the race with a browser's campaign
-      }
-      while (!stop.load() && board.campaign_running(*rig_id)) wait_until_stopped(stop, std::chrono::milliseconds(200));
+      while (!stop.load() && board.campaign_running(job.rig_id)) wait_until_stopped(stop, std::chrono::milliseconds(200));
+      // Ctrl-C: the campaign de-energises the rig while its processes still run.
+      if (stop.load()) board.stop();
       // The README's cold-start figure: how long after start the dashboard has a finished run.
       spdlog::info("campaign {} ended {:.1f} s after the demo started", n + 1,
                    std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count());

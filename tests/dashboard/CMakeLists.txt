@@ -36,3 +36,12 @@ foreach(name test_serve_auth test_emergency_stop)
   add_dependencies(${name} plantsim rig)
   gtest_discover_tests(${name} PROPERTIES TIMEOUT 90)
 endforeach()
+
+# A cascade started over REST: three stages, three runs (the back end here, plantsim and rig ctrl on the bus).
+add_executable(test_cascade_over_rest test_cascade_over_rest.cpp)
+target_link_libraries(test_cascade_over_rest PRIVATE relayrig_dashboard relayrig_web GTest::gtest_main)
+target_include_directories(test_cascade_over_rest PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+target_compile_definitions(test_cascade_over_rest PRIVATE RELAYRIG_PLANTSIM="$<TARGET_FILE:plantsim>"
+                                                          RELAYRIG_RIG="$<TARGET_FILE:rig>")
+add_dependencies(test_cascade_over_rest plantsim rig)
+gtest_discover_tests(test_cascade_over_rest PROPERTIES TIMEOUT 180)
