@@ -58,6 +58,8 @@ backend::backend(backend_options options, store::run_store& store) : options_(st
   so.allowed_hosts = options_.allowed_hosts;
   so.tls_cert_file = options_.tls_cert_file;
   so.tls_key_file = options_.tls_key_file;
+  so.max_ws_clients = options_.max_ws_clients;
+  so.max_ws_per_address = options_.max_ws_per_address;
   server_ = std::make_unique<web::server>(so);  // throws for a bad tokens file, TLS key, or an open non-loopback bind
   publisher_ = std::make_unique<bus::lcm_bus>(options_.lcm_url);
   std::random_device rd;
@@ -158,7 +160,9 @@ void backend::stop() {
   server_->stop();
 }
 
-void backend::broadcast(const json& frame) { server_->broadcast(frame.dump()); }
+void backend::broadcast(json frame) {
+  stamper_.broadcast(std::move(frame), [this](std::string text) { server_->broadcast(std::move(text)); });
+}
 
 std::string backend::start_campaign(const rig::campaign_request& request, bool by_user) {
   std::lock_guard lock(mutex_);

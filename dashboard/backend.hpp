@@ -45,6 +45,8 @@ struct backend_options {
   std::vector<std::string> allowed_hosts = {};  // Host names accepted; empty = the address, localhost, 127.0.0.1
   std::string tls_cert_file = {};  // PEM; with tls_key_file the dashboard is served over TLS only
   std::string tls_key_file = {};
+  std::size_t max_ws_clients = 64;      // web::server_options: WebSocket clients at once (docs/web.md, "Limits")
+  std::size_t max_ws_per_address = 8;   // of those, from one client address
 };
 
 class backend {
@@ -103,7 +105,7 @@ class backend {
   void listen_bus();
   void resend_disarms();
   void publish_command(const std::string& rig_id, const ctrl_command_t& c);
-  void broadcast(const nlohmann::json& frame);
+  void broadcast(nlohmann::json frame);  // stamped (seq, t_wall_us): the one way frames reach /ws
   // The id of the run in this back end's store that a campaign is (events carry
   // only the campaign id; a campaign of `rig tune --store other.sqlite` has none here).
   std::optional<std::int64_t> run_of_campaign(const std::string& campaign_id);
@@ -111,6 +113,7 @@ class backend {
   backend_options options_;
   store::run_store& store_;
   std::unique_ptr<web::server> server_;
+  frames::broadcast_stamper stamper_;
   std::atomic<bool> stop_{false};
   std::thread bus_thread_;
   mutable std::mutex mutex_;

@@ -2,6 +2,7 @@
 
 #include <stdexcept>
 
+#include "realtime/clock.hpp"
 #include "relayrig/ctrl_command_t.hpp"
 
 namespace relayrig::dashboard {
@@ -102,6 +103,12 @@ json event(const tuning_event_t& e, std::optional<std::int64_t> run_id) {
 }
 
 json ws_error(std::string_view what) { return {{"type", "error"}, {"error", what}}; }
+
+json broadcast_stamper::stamp(json frame, std::uint64_t seq) {
+  frame["seq"] = seq;
+  frame["t_wall_us"] = realtime::wall_utime();
+  return frame;
+}
 
 json health(std::string_view version, std::int32_t contract_version) {
   return {{"ok", true}, {"version", version}, {"contract_version", contract_version}};

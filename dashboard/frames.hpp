@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include <cstdint>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -81,6 +82,32 @@ nlohmann::json scope(std::string_view rig_id, const test_record_t& r, std::strin
 nlohmann::json event(const tuning_event_t& e, std::optional<std::int64_t> run_id);
 // The back end's answer to a /ws message it does not understand.
 nlohmann::json ws_error(std::string_view what);
+
+// The stamp every broadcast frame (rigs, status, scope, event) carries, added as it
+// is broadcast: `seq` numbers one server's broadcasts from 1 in the order they go
+// out, so a gap a client sees is that many frames dropped on the way to it (its
+// queue was full); `t_wall_us` is the wall clock (CLOCK_REALTIME, µs) at that moment,
+// so a client on the same clock reads each frame's lag. Thread-safe: stamping and
+// handing the text to the web server happen under one lock, so the web server's
+// queues hold the frames in `seq` order.
+class broadcast_stamper {
+ public:
+  // Stamps `frame` with the next seq and the time now, serialises it and calls
+  // send(text) under the lock. Returns the seq given.
+  template <class Send>
+  std::uint64_t broadcast(nlohmann::json frame, Send&& send) {
+    std::lock_guard lock(mutex_);
+    const std::uint64_t seq = ++last_seq_;
+    send(stamp(std::move(frame), seq).dump());
+    return seq;
+  }
+  // The frame with "seq" and "t_wall_us" (now) added.
+  static nlohmann::json stamp(nlohmann::json frame, std::uint64_t seq);
+
+ private:
+  std::mutex mutex_;
+  std::uint64_t last_seq_ = 0;
+};
 
 // ---- REST replies (errors are web::json_error's {"error": "..."})
 nlohmann::json health(std::string_view version, std::int32_t contract_version);

@@ -246,6 +246,7 @@ class shared_state {
   std::atomic<std::uint64_t> ws_frames_sent{0};
   std::atomic<std::uint64_t> ws_frames_dropped{0};
   std::atomic<std::uint64_t> ws_bad_frames{0};
+  std::atomic<std::uint64_t> ws_slow_closed{0};
   std::atomic<bool> stopping{false};
 
   void audit(std::string method, std::string path, int status, const caller& who, const std::string& peer) {
@@ -346,7 +347,8 @@ class websocket_session : public ws_subscriber, public std::enable_shared_from_t
         place_(std::move(place)),
         who_(std::move(who)),
         peer_(std::move(peer)),
-        auth_deadline_(ws_.get_executor()) {}
+        auth_deadline_(ws_.get_executor()),
+        send_deadline_(ws_.get_executor()) {}
 
   ~websocket_session() override { state_->leave(this); }
 
@@ -441,6 +443,7 @@ class websocket_session : public ws_subscriber, public std::enable_shared_from_t
 
   void on_read(error_code ec, std::size_t bytes) {
     if (ec) {
+      send_deadline_.cancel();  // the session ends: its timer must not keep it (and its place) alive
       // Beast has already failed the connection for these (1009 too big, 1007 bad UTF-8, 1002 protocol).
       // A normal close, a timeout or a reset is not the client's bad frame.
       if (ec.category() == error_code(websocket::error::closed).category() && ec != websocket::error::closed) {
@@ -520,6 +523,8 @@ class websocket_session : public ws_subscriber, public std::enable_shared_from_t
 
   void do_write() {
     writing_ = true;
+    write_started_ = std::chrono::steady_clock::now();
+    if (!send_deadline_armed_) arm_send_deadline();
     ws_.text(true);
     ws_.async_write(net::buffer(*queue_.front()),
                     beast::bind_front_handler(&websocket_session::on_write, this->shared_from_this()));
@@ -528,6 +533,7 @@ class websocket_session : public ws_subscriber, public std::enable_shared_from_t
   void on_write(error_code ec, std::size_t) {
     writing_ = false;
     if (ec) {
+      send_deadline_.cancel();
       queue_.clear();
       return;  // the pending read fails too, and the session ends
     }
@@ -557,7 +563,31 @@ class websocket_session : public ws_subscriber, public std::enable_shared_from_t
     ws_.async_close(close_reason_, beast::bind_front_handler(&websocket_session::on_close, this->shared_from_this()));
   }
 
-  void on_close(error_code) {}
+  void on_close(error_code) { send_deadline_.cancel(); }
+
+  // A client whose frame write does not complete within ws_send_timeout has filled
+  // its socket buffers and is not reading (a frozen tab, a client that never reads):
+  // its queue only drops frames, and its socket buffers hold megabytes. It is reset (RST,
+  // not a close handshake, which it would not read either): the kernel frees its
+  // buffers at once and the others are unaffected. One timer per session, re-armed
+  // only while a write is in flight: not one timer operation per frame.
+  void arm_send_deadline() {
+    send_deadline_armed_ = true;
+    send_deadline_.expires_at(write_started_ + state_->options.ws_send_timeout);
+    send_deadline_.async_wait(beast::bind_front_handler(&websocket_session::on_send_deadline, this->shared_from_this()));
+  }
+
+  void on_send_deadline(error_code ec) {
+    send_deadline_armed_ = false;
+    if (ec || !writing_) return;  // cancelled, or the frame went out and nothing is in flight
+    if (std::chrono::steady_clock::now() - write_started_ < state_->options.ws_send_timeout) return arm_send_deadline();
+    state_->ws_slow_closed.fetch_add(1);
+    close_requested_ = closing_ = true;  // nothing more is queued; the in-flight write fails and ends the session
+    auto& socket = beast::get_lowest_layer(ws_).socket();
+    error_code ignored;
+    socket.set_option(net::socket_base::linger(true, 0), ignored);
+    socket.close(ignored);
+  }
 
   websocket::stream<Stream> ws_;
   beast::flat_buffer buffer_;
@@ -566,6 +596,9 @@ class websocket_session : public ws_subscriber, public std::enable_shared_from_t
   caller who_;
   std::string peer_;
   net::steady_timer auth_deadline_;
+  net::steady_timer send_deadline_;                        // ws_send_timeout of the write in flight
+  std::chrono::steady_clock::time_point write_started_{};  // of the write in flight
+  bool send_deadline_armed_ = false;
   std::chrono::steady_clock::time_point last_checked_{};
   std::deque<std::shared_ptr<const std::string>> queue_;  // front is in flight while writing_
   websocket::close_reason close_reason_;
@@ -928,6 +961,7 @@ const server_options& checked(const server_options& o) {
   require(o.max_ws_per_address > 0, "max_ws_per_address", std::to_string(o.max_ws_per_address));
   require(o.header_timeout.count() > 0, "header_timeout [ms]", std::to_string(o.header_timeout.count()));
   require(o.request_timeout.count() > 0, "request_timeout [s]", std::to_string(o.request_timeout.count()));
+  require(o.ws_send_timeout.count() > 0, "ws_send_timeout [ms]", std::to_string(o.ws_send_timeout.count()));
   require(o.auth.max_failed_logins > 0, "auth.max_failed_logins", std::to_string(o.auth.max_failed_logins));
   require(o.auth.max_sessions > 0, "auth.max_sessions", std::to_string(o.auth.max_sessions));
   // Anyone who reaches an open server may start a relay test on the rig: only loopback may be open.
@@ -1051,6 +1085,7 @@ server::statistics server::stats() const {
   out.ws_frames_sent = s.ws_frames_sent.load();
   out.ws_frames_dropped = s.ws_frames_dropped.load();
   out.ws_bad_frames = s.ws_bad_frames.load();
+  out.ws_slow_closed = s.ws_slow_closed.load();
   out.http_header_timeouts = s.http_header_timeouts.load();
   s.pool.fill(out);
   return out;

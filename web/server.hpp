@@ -110,6 +110,9 @@ struct server_options {
   std::size_t max_ws_frame_bytes = 16 * 1024;    // larger incoming frames → close 1009 (message too big)
   std::size_t io_threads = 2;                    // threads that run the server (each connection on a strand)
   std::chrono::seconds ws_idle_timeout{60};      // nothing (not even a pong) from a client for this long → close
+  std::chrono::milliseconds ws_send_timeout{5000};  // a frame write to a client that does not complete in this
+                                                    // long (its socket buffers full: it is not reading) → reset
+                                                    // (counted in ws_slow_closed); the others are unaffected
   bool same_origin_only = true;                  // refuse (403) a browser's cross-site POST/PUT/DELETE or /ws
                                                  // upgrade: its Origin header must name this Host
   auth_options auth = {};                        // tokens file ("" = open), sessions, failed-login limit
@@ -183,6 +186,7 @@ class server {
     std::uint64_t ws_frames_sent = 0;     // frames written to clients
     std::uint64_t ws_frames_dropped = 0;  // frames dropped by full client queues
     std::uint64_t ws_bad_frames = 0;      // binary, non-JSON, non-UTF-8 or oversized incoming frames
+    std::uint64_t ws_slow_closed = 0;     // clients reset because a write to them outlasted ws_send_timeout
     std::uint64_t ws_refused = 0;         // upgrades answered 503: max_ws_clients or max_ws_per_address reached
     std::uint64_t http_connections = 0;   // HTTP connections open now (waiting or busy; see Limits)
     std::uint64_t http_in_flight = 0;     // of those, busy now: a complete request header read, not yet answered

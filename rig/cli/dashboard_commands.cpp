@@ -27,6 +27,7 @@ struct server_flags {
   std::string tokens_file;
   std::vector<std::string> allowed_hosts;
   std::string tls_cert, tls_key;
+  std::size_t max_ws_clients = 64, max_ws_per_address = 8;
 
   // The back end's options, after the checks that name a flag (exit 2).
   dashboard::backend_options backend() const {
@@ -54,6 +55,8 @@ struct server_flags {
     o.allowed_hosts = allowed_hosts;
     o.tls_cert_file = tls_cert;
     o.tls_key_file = tls_key;
+    o.max_ws_clients = max_ws_clients;
+    o.max_ws_per_address = max_ws_per_address;
     return o;
   }
   std::string url(unsigned short bound) const {
@@ -78,6 +81,13 @@ void add_server_flags(CLI::App* cmd, server_flags& f) {
                   "localhost, 127.0.0.1)");
   cmd->add_option("--tls-cert", f.tls_cert, "PEM certificate chain: serve HTTPS and WSS only");
   cmd->add_option("--tls-key", f.tls_key, "PEM private key of --tls-cert");
+  cmd->add_option("--max-ws-clients", f.max_ws_clients, "WebSocket clients at once (beyond: 503)")
+      ->check(CLI::Range(std::size_t{1}, std::size_t{10000}))
+      ->capture_default_str();
+  cmd->add_option("--max-ws-per-address", f.max_ws_per_address,
+                  "WebSocket clients at once from one address (a browser's tabs; beyond: 503)")
+      ->check(CLI::Range(std::size_t{1}, std::size_t{10000}))
+      ->capture_default_str();
 }
 
 void wait_until_stopped(const std::atomic<bool>& stop, std::chrono::milliseconds d) {

@@ -8,6 +8,7 @@
 #include <set>
 
 #include "dashboard/frames.hpp"
+#include "realtime/clock.hpp"
 #include "relayrig/ctrl_command_t.hpp"
 #include "rig/campaign.hpp"
 #include "store/run_store.hpp"
@@ -51,6 +52,9 @@ test_record_t record(std::int32_t count) {
   }
   return r;
 }
+
+// A broadcast frame as the back end sends it: stamped with seq and t_wall_us.
+json broadcast(json frame) { return frames::broadcast_stamper::stamp(std::move(frame), 1); }
 
 tuning_event_t event_of(const std::string& kind, int point, const std::string& payload) {
   tuning_event_t e{};
@@ -113,7 +117,7 @@ TEST(WebContract, TheDocumentsTablesAreWellFormed) {
 TEST(WebContract, TheCheckerRefusesUndocumentedMissingAndMistypedKeys) {
   // The checker can fail: each of these breaks the ws/status table in one way.
   plant_status_t s{};
-  const json good = frames::status("bench-1", s);
+  const json good = broadcast(frames::status("bench-1", s));
   ASSERT_TRUE(contract().check(good, "ws/status").empty());
   json extra = good;
   extra["run_id"] = 3;
@@ -180,25 +184,47 @@ TEST(WebContract, LoopNamesAndUnitsAreThoseOfTheCode) {
 
 TEST(WebContract, EveryWsFrameOfTheProducerConforms) {
   EXPECT_CONFORMS(frames::hello("relayrig 0.1.0"), "ws/hello");
-  EXPECT_CONFORMS(frames::rigs({}), "ws/rigs");
-  EXPECT_CONFORMS(frames::rigs({{"bench-1", "plantsim", 1, true, "hil-01", 4211, "lockstep", 0.4,
+  EXPECT_CONFORMS(broadcast(frames::rigs({})), "ws/rigs");
+  EXPECT_CONFORMS(broadcast(frames::rigs({{"bench-1", "plantsim", 1, true, "hil-01", 4211, "lockstep", 0.4,
                                  rig_seen::plant_facts{"ema-pmsm-10pp", "pmsm", 270.0}},
-                                {"bench-1", "ctrl", 2, false, "hil-01", 4215, "relay_test", 7.9, {}}}),
+                                {"bench-1", "ctrl", 2, false, "hil-01", 4215, "relay_test", 7.9, {}}})),
                   "ws/rigs");
   plant_status_t s{};
   s.preset = "seed1-first-order";
   s.trip_cause = "over-current 31 A";
   s.fault_flags = 1;
-  EXPECT_CONFORMS(frames::status("bench-1", s), "ws/status");
-  for (const std::string_view loop : kLoopNames) EXPECT_CONFORMS(frames::scope("bench-1", record(64), loop), "ws/scope");
-  EXPECT_CONFORMS(frames::scope("bench-1", record(1), ""), "ws/scope");  // the command was not heard
+  EXPECT_CONFORMS(broadcast(frames::status("bench-1", s)), "ws/status");
+  for (const std::string_view loop : kLoopNames)
+    EXPECT_CONFORMS(broadcast(frames::scope("bench-1", record(64), loop)), "ws/scope");
+  EXPECT_CONFORMS(broadcast(frames::scope("bench-1", record(1), "")), "ws/scope");  // the command was not heard
   EXPECT_THROW(frames::scope("bench-1", record(0), "scalar"), std::invalid_argument);
   EXPECT_THROW(frames::scope("bench-1", record(65), "scalar"), std::invalid_argument);
-  EXPECT_CONFORMS(frames::event(event_of("experiment_started", 0, R"({"delay_samples":3})"), 12), "ws/event");
-  EXPECT_CONFORMS(frames::event(event_of("campaign_started", -1, "{}"), std::nullopt), "ws/event");
-  EXPECT_CONFORMS(frames::event(event_of("error", -1, "not json"), std::nullopt), "ws/event");
-  EXPECT_CONFORMS(frames::event(event_of("error", -1, "[1, 2]"), std::nullopt), "ws/event");
+  EXPECT_CONFORMS(broadcast(frames::event(event_of("experiment_started", 0, R"({"delay_samples":3})"), 12)), "ws/event");
+  EXPECT_CONFORMS(broadcast(frames::event(event_of("campaign_started", -1, "{}"), std::nullopt)), "ws/event");
+  EXPECT_CONFORMS(broadcast(frames::event(event_of("error", -1, "not json"), std::nullopt)), "ws/event");
+  EXPECT_CONFORMS(broadcast(frames::event(event_of("error", -1, "[1, 2]"), std::nullopt)), "ws/event");
   EXPECT_CONFORMS(frames::ws_error("type: expected \"ping\", got \"x\""), "ws/error");
+}
+
+TEST(WebContract, BroadcastFramesAreNumberedInTheOrderTheyGoOutAndStampedWithTheWallClock) {
+  // Without the stamp a broadcast frame is not what the document promises.
+  const json bare = frames::status("bench-1", plant_status_t{});
+  EXPECT_NE(joined(contract().check(bare, "ws/status")).find("seq: required"), std::string::npos);
+  EXPECT_NE(joined(contract().check(bare, "ws/status")).find("t_wall_us: required"), std::string::npos);
+  frames::broadcast_stamper stamper;
+  std::vector<json> sent;
+  const auto before_us = realtime::wall_utime();
+  for (int i = 0; i < 3; ++i)
+    EXPECT_EQ(stamper.broadcast(frames::rigs({}), [&](const std::string& text) { sent.push_back(json::parse(text)); }),
+              static_cast<std::uint64_t>(i + 1));
+  const auto after_us = realtime::wall_utime();
+  ASSERT_EQ(sent.size(), 3u);
+  for (std::size_t i = 0; i < sent.size(); ++i) {
+    EXPECT_EQ(sent[i]["seq"], i + 1);
+    EXPECT_GE(sent[i]["t_wall_us"].get<std::int64_t>(), before_us);
+    EXPECT_LE(sent[i]["t_wall_us"].get<std::int64_t>(), after_us);
+    EXPECT_CONFORMS(sent[i], "ws/rigs");
+  }
 }
 
 TEST(WebContract, ScopeFramesCarryTheUnitsOfTheirLoopPerChannelAndTheSampleTime) {

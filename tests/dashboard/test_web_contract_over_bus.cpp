@@ -10,6 +10,7 @@
 #include <set>
 
 #include "dashboard/backend.hpp"
+#include "realtime/clock.hpp"
 #include "support/child_process.hpp"
 #include "web/socket_client.hpp"
 #include "web_contract.hpp"
@@ -76,6 +77,9 @@ TEST_F(RunningBackEnd, EveryFrameAndReplyOfACampaignOverUdpmIsTheDocumentedShape
   std::set<json> event_run_ids, scope_loops, scope_units;
   std::set<std::string> roles_heard;
   bool finished = false;
+  std::uint64_t last_seq = 0;           // broadcast frames: numbered in the order they go out
+  std::int64_t stamps_out_of_time = 0;  // stamped before the test began or after their arrival
+  const std::int64_t began_us = realtime::wall_utime();
   const auto deadline = std::chrono::steady_clock::now() + 60s;
   // Bounded in frames and time; after the campaign, until a rigs frame lists the plant and the controller.
   for (int frames = 0; frames < 50000 && std::chrono::steady_clock::now() < deadline; ++frames) {
@@ -86,6 +90,12 @@ TEST_F(RunningBackEnd, EveryFrameAndReplyOfACampaignOverUdpmIsTheDocumentedShape
     ASSERT_TRUE(f.is_object()) << *text;
     const std::string type = f.value("type", "");
     conforms(f, "ws/" + type);
+    if (f.contains("seq")) {
+      EXPECT_GT(f["seq"].get<std::uint64_t>(), last_seq) << type;
+      last_seq = f["seq"].get<std::uint64_t>();
+      const auto stamp_us = f["t_wall_us"].get<std::int64_t>();
+      stamps_out_of_time += stamp_us < began_us || stamp_us > realtime::wall_utime();
+    }
     if (type == "scope") {
       scope_loops.insert(f["loop"]);
       scope_units.insert(f["units"]);
@@ -105,6 +115,8 @@ TEST_F(RunningBackEnd, EveryFrameAndReplyOfACampaignOverUdpmIsTheDocumentedShape
     }
   }
   ASSERT_TRUE(finished) << "campaign_finished of " << campaign << " not seen";
+  EXPECT_GT(last_seq, 0u);
+  EXPECT_EQ(stamps_out_of_time, 0);
   EXPECT_EQ(checked["ws/hello"], 1);
   EXPECT_GT(checked["ws/scope"], 0);
   EXPECT_GT(checked["ws/status"], 0);

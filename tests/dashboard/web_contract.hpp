@@ -113,7 +113,8 @@ class web_contract {
   std::vector<std::string> doc_problems() const {
     std::vector<std::string> out;
     const std::pair<const char*, const char*> suffixes[] = {{"_rad_s", "rad/s"}, {"_deg", "deg"}, {"_hz", "Hz"},
-                                                            {"_pct", "%"},       {"_db", "dB"},   {"_s", "s"}};
+                                                            {"_pct", "%"},       {"_db", "dB"},   {"_us", "µs"},
+                                                            {"_s", "s"}};
     for (const auto& [name, keys] : shapes) {
       for (const auto& k : keys) {
         const std::string at = "docs/web.md:" + std::to_string(k.line) + " " + name + "." + k.path + ": ";

@@ -271,7 +271,7 @@ int main(int argc, char** argv) {
   fixture_data data;
   fill_fixture(data);
   relayrig::web::server server(options);
-  std::vector<std::string> pending_events;
+  std::vector<json> pending_events;
 
   server.route("GET", "/api/health", [&](const http_request&) {
     return http_reply{200, frames::health(version, 1).dump()};
@@ -300,8 +300,7 @@ int main(int argc, char** argv) {
     const std::string rig = body["rig_id"];
     pending_events.push_back(
         frames::event(tuning_event(id, -1, "campaign_started", {{"request", body}, {"run_id", 0}, {"plant", "first_order"}}),
-                      std::nullopt)
-            .dump());
+                      std::nullopt));
     return http_reply{202, frames::campaign_accepted(id, rig).dump()};
   });
   // The emergency stop, as the back end answers it when the controller acknowledged it.
@@ -322,30 +321,34 @@ int main(int argc, char** argv) {
   std::cout << "listening http://127.0.0.1:" << server.port() << "/" << std::endl;
 
   relay_scope scope;
+  frames::broadcast_stamper stamper;  // seq and t_wall_us, as the back end stamps its frames
+  auto broadcast = [&](json frame) {
+    stamper.broadcast(std::move(frame), [&](std::string text) { server.broadcast(std::move(text)); });
+  };
   // The running run 3's campaign goes on: an event every 0.5 s, an experiment started every 2 s.
   const char* kinds[] = {"experiment_started", "point_identified", "gains_designed", "validation_result"};
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(seconds);
   for (int tick = 0; !stop_requested.load() && std::chrono::steady_clock::now() < deadline; ++tick) {
     for (int block = 0; block < 5; ++block)  // 20 ms of the relay test per 100 ms tick
-      server.broadcast(frames::scope("bench-1", scope.next_block(50), "current_q").dump());
+      broadcast(frames::scope("bench-1", scope.next_block(50), "current_q"));
     relayrig::plant_status_t status{};
     status.preset = "first_order";
     status.step = static_cast<std::int64_t>(scope.step());
     status.time_s = scope.step() * 80e-6;
     status.lockstep_timeouts = tick / 50;
     status.retransmits = tick / 20;
-    server.broadcast(frames::status("bench-1", status).dump());
+    broadcast(frames::status("bench-1", status));
     if (tick % 10 == 0) {
       std::lock_guard lock(mutex);
-      server.broadcast(frames::rigs(data.rigs).dump());
+      broadcast(frames::rigs(data.rigs));
     }
     if (tick % 5 == 2) {
       const int n = tick / 5;
-      server.broadcast(frames::event(tuning_event("c-3", (n / 4) % 4, kinds[n % 4], {{"omega_rad_s", 4909.0}}), 3).dump());
+      broadcast(frames::event(tuning_event("c-3", (n / 4) % 4, kinds[n % 4], {{"omega_rad_s", 4909.0}}), 3));
     }
     {
       std::lock_guard lock(mutex);
-      for (auto& e : pending_events) server.broadcast(std::move(e));
+      for (auto& e : pending_events) broadcast(std::move(e));
       pending_events.clear();
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(100));

@@ -265,18 +265,23 @@ TEST(server_limits, WebSocketClientsBeyondThePerAddressLimitGet503AndHttpIsStill
 }
 
 TEST(server_limits, LimitOrTimeoutOfZeroIsRefusedNamingTheOption) {
+  const auto expect_refused = [](const server_options& o, const std::string& message) {
+    try {
+      server s(o);
+      FAIL() << "accepted: " << message;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(message), std::string::npos) << e.what();
+    }
+  };
   server_options o;
   o.max_ws_per_address = 0;
-  try {
-    server s(o);
-    FAIL() << "accepted max_ws_per_address = 0";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("max_ws_per_address: expected at least 1, got 0"), std::string::npos)
-        << e.what();
-  }
+  expect_refused(o, "max_ws_per_address: expected at least 1, got 0");
   server_options t;
   t.header_timeout = 0ms;
   EXPECT_THROW(server{t}, std::invalid_argument);
+  server_options w;
+  w.ws_send_timeout = 0ms;  // would reset every client at its first frame
+  expect_refused(w, "ws_send_timeout [ms]: expected at least 1, got 0");
 }
 
 }  // namespace

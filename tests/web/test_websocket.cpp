@@ -179,6 +179,7 @@ TEST_F(websocket_test, InvalidUtf8TextClosesTheConnectionAndOthersStayServed) {
 TEST_F(websocket_test, SlowClientThatNeverReadsDoesNotBlockOthersAndItsDropsAreCounted) {
   server_options options;
   options.max_ws_queue = 8;
+  options.ws_send_timeout = 60s;  // this test is about the drops; the reset is the next one's
   start(options);
   auto slow = connect(4096);  // a small receive buffer, and it never reads after this
   auto fast = connect();
@@ -200,6 +201,44 @@ TEST_F(websocket_test, SlowClientThatNeverReadsDoesNotBlockOthersAndItsDropsAreC
   // hold were kept; the rest were dropped and counted.
   const auto s = server_->stats();
   EXPECT_GE(s.ws_frames_dropped, static_cast<std::uint64_t>(frames / 2)) << s.ws_frames_dropped;
+}
+
+TEST_F(websocket_test, ClientThatNeverReadsIsResetAfterTheSendTimeoutWhileTheOthersGetEveryFrame) {
+  server_options options;
+  options.ws_send_timeout = 300ms;
+  start(options);
+  auto slow = connect(4096);  // never reads after its handshake
+  auto a = connect();
+  auto b = connect();
+  a->receive_text();
+  b->receive_text();
+  wait_for_clients(3);
+  // Frames until the server has reset the slow client (bounded in count): its socket
+  // buffers fill within a few hundred of these, then its write stalls for 300 ms.
+  const std::string padding(32 * 1024, 'p');
+  int sent = 0;
+  for (; sent < 3000 && server_->stats().ws_slow_closed == 0; ++sent) {
+    server_->broadcast(json{{"i", sent}, {"padding", padding}}.dump());
+    for (auto* reader : {a.get(), b.get()}) {
+      const auto text = reader->receive_text(2000ms);
+      ASSERT_TRUE(text) << "a reading client starved at frame " << sent;
+      ASSERT_EQ(json::parse(*text)["i"], sent);  // every frame, in order: nothing dropped for a reader
+    }
+    std::this_thread::sleep_for(1ms);
+  }
+  EXPECT_EQ(server_->stats().ws_slow_closed, 1u) << "after " << sent << " frames";
+  wait_for_clients(2);
+  EXPECT_TRUE(slow->tcp().closed_within(3000ms));  // reset: its unread bytes are gone with it
+  // The others go on as before.
+  for (int i = 0; i < 20; ++i) {
+    server_->broadcast(json{{"after", i}}.dump());
+    for (auto* reader : {a.get(), b.get()}) {
+      const auto text = reader->receive_text(2000ms);
+      ASSERT_TRUE(text);
+      EXPECT_EQ(json::parse(*text)["after"], i);
+    }
+  }
+  EXPECT_EQ(server_->stats().ws_slow_closed, 1u);  // only the one that does not read
 }
 
 TEST_F(websocket_test, StopWhileClientsAreConnectedClosesThemWithGoingAway) {
