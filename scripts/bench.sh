@@ -31,6 +31,7 @@ done
 if [ -x "$BUILD/bin/plantsim" ] && "$BUILD/bin/plantsim" run --help >/dev/null 2>&1; then
   run plant_lockstep ./rig.sh _in-private-net scripts/bench-plant-lockstep.sh "$BUILD"
   run accept ./rig.sh _in-private-net scripts/bench-accept.sh "$BUILD"
+  run ws_load ./rig.sh _in-private-net scripts/bench-ws-load.sh "$BUILD"
   # Realtime at 80 us against rig ctrl --realtime, 3 x 250,000 periods, default flags: on the machine
   # as it is, then with a CPU hog on the other core (which must break the contract: docs/realtime.md).
   echo "   load before the realtime runs: $(cut -d' ' -f1-3 /proc/loadavg)" >&2

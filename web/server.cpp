@@ -355,6 +355,14 @@ class websocket_session : public ws_subscriber, public std::enable_shared_from_t
   void run(http::request<http::string_body> upgrade) {
     const server_options& o = state_->options;
     beast::get_lowest_layer(ws_).expires_never();  // the websocket stream's own timeouts take over
+    if (o.ws_send_buffer_bytes > 0) {
+      // Bounded, instead of the kernel's autotuning up to net.ipv4.tcp_wmem's maximum (4 MiB here): what a
+      // client that stops reading holds in the kernel, and how soon its writes stall (ws_send_timeout).
+      error_code ignored;
+      beast::get_lowest_layer(ws_).socket().set_option(
+          net::socket_base::send_buffer_size(static_cast<int>(std::min<std::size_t>(o.ws_send_buffer_bytes, 1 << 30))),
+          ignored);
+    }
     websocket::stream_base::timeout timeouts{};
     timeouts.handshake_timeout = o.request_timeout;
     timeouts.idle_timeout = o.ws_idle_timeout;
@@ -924,6 +932,11 @@ class listener : public std::enable_shared_from_this<listener> {
     }
     error_code peer_ec;
     const tcp::endpoint peer = socket.remote_endpoint(peer_ec);
+    // Live frames and small answers go out at once: with Nagle's algorithm a frame
+    // written while the previous one is unacknowledged waits for the peer's delayed
+    // ACK (40 ms on Linux), which was the p90 of the frames' lag under load.
+    error_code ignored;
+    socket.set_option(tcp::no_delay(true), ignored);
     if (!peer_ec) {  // else the peer is already gone: the socket closes here
       if (state_->tls) admit<http_session<tls_stream>>(std::move(socket), peer.address());
       else admit<http_session<plain_stream>>(std::move(socket), peer.address());

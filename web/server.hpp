@@ -113,6 +113,8 @@ struct server_options {
   std::chrono::milliseconds ws_send_timeout{5000};  // a frame write to a client that does not complete in this
                                                     // long (its socket buffers full: it is not reading) → reset
                                                     // (counted in ws_slow_closed); the others are unaffected
+  std::size_t ws_send_buffer_bytes = 256 * 1024;  // SO_SNDBUF of a WebSocket client's socket (0 = the kernel's
+                                                  // autotuning, up to 4 MiB): what one that stops reading holds
   bool same_origin_only = true;                  // refuse (403) a browser's cross-site POST/PUT/DELETE or /ws
                                                  // upgrade: its Origin header must name this Host
   auth_options auth = {};                        // tokens file ("" = open), sessions, failed-login limit

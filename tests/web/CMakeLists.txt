@@ -41,3 +41,15 @@ if(EXISTS /usr/bin/python3)
     COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/ws_client_test.py $<TARGET_FILE:dashboard_fixture_server>)
   set_tests_properties(web_ws_conforms_for_a_python_websockets_client PROPERTIES TIMEOUT 90)
 endif()
+
+# Benchmark (not a test): the dashboard server under load, 100 /ws clients during a
+# campaign, a client that never reads, GET /api/runs per second (docs/web.md, "Load";
+# scripts/bench-ws-load.sh). A Beast client: the second Beast translation unit of the
+# project (about 30 s to compile), so only with the benchmarks.
+if(RELAYRIG_BUILD_BENCHMARKS)
+  add_executable(bench_ws_load bench_ws_load.cpp)
+  target_link_libraries(bench_ws_load PRIVATE relayrig_web Boost::headers nlohmann_json::nlohmann_json Threads::Threads)
+  target_include_directories(bench_ws_load PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+  target_compile_definitions(bench_ws_load PRIVATE RELAYRIG_PLANTSIM="$<TARGET_FILE:plantsim>" RELAYRIG_RIG="$<TARGET_FILE:rig>")
+  add_dependencies(bench_ws_load plantsim rig)
+endif()
