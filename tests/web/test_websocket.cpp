@@ -249,16 +249,24 @@ TEST_F(websocket_test, StopWhileClientsAreConnectedClosesThemWithGoingAway) {
   a->receive_text();
   b->receive_text();
   wait_for_clients(3);
-  for (int i = 0; i < 50; ++i) server_->broadcast(std::string(16 * 1024, 'x'));  // slow one's writes stay in flight
+  // 800 KiB each: more than a socket's send buffer (ws_send_buffer_bytes), so the
+  // readers read while the server stops, as a browser does; the slow one's writes stay in flight.
+  for (int i = 0; i < 50; ++i) server_->broadcast(std::string(16 * 1024, 'x'));
+  std::vector<std::optional<test::ws_frame>> last(2);
+  std::vector<std::thread> readers;
+  for (std::size_t r = 0; r < 2; ++r) {
+    readers.emplace_back([&, r, client = r == 0 ? a.get() : b.get()] {
+      for (int i = 0; i < 100; ++i) {
+        last[r] = client->receive(3000ms);
+        if (!last[r] || last[r]->opcode == ws_opcode::close) break;
+      }
+    });
+  }
   const auto started = std::chrono::steady_clock::now();
   server_->stop();
   EXPECT_LT(std::chrono::steady_clock::now() - started, 3s);
-  for (auto* client : {a.get(), b.get()}) {
-    std::optional<test::ws_frame> frame;
-    for (int i = 0; i < 100; ++i) {
-      frame = client->receive(2000ms);
-      if (!frame || frame->opcode == ws_opcode::close) break;
-    }
+  for (auto& t : readers) t.join();
+  for (const auto& frame : last) {
     ASSERT_TRUE(frame);
     EXPECT_EQ(frame->opcode, ws_opcode::close);
     EXPECT_EQ(frame->close_code(), 1001);
