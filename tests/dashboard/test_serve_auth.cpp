@@ -102,6 +102,8 @@ TEST_F(ServeAuth, BadFlagsNameTheFlagAndTheValueAndExitTwo) {
       {{"demo", "--address", "192.168.7.7", "--store", store}, {"--address", "192.168.7.7"}},
       {{"serve", "--tokens", temp_path("absent.json"), "--store", store}, {"--tokens", "absent.json"}},
       {{"serve", "--tls-cert", "cert.pem", "--store", store}, {"--tls-key"}},
+      {{"serve", "--max-ws-clients", "0", "--store", store}, {"--max-ws-clients", "0"}},
+      {{"demo", "--max-ws-per-address", "many", "--store", store}, {"--max-ws-per-address", "many"}},
   };
   add("viewer");  // a file for the revoke case
   for (const auto& [args, named] : cases) {
