@@ -45,7 +45,7 @@ endif()
 # Benchmark (not a test): the dashboard server under load, 100 /ws clients during a
 # campaign, a client that never reads, GET /api/runs per second (docs/web.md, "Load";
 # scripts/bench-ws-load.sh). A Beast client: the second Beast translation unit of the
-# project (about 30 s to compile), so only with the benchmarks.
+# project (about 60 s of CPU to compile here), so only with the benchmarks.
 if(RELAYRIG_BUILD_BENCHMARKS)
   add_executable(bench_ws_load bench_ws_load.cpp)
   target_link_libraries(bench_ws_load PRIVATE relayrig_web Boost::headers nlohmann_json::nlohmann_json Threads::Threads)
