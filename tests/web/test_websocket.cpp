@@ -179,6 +179,7 @@ TEST_F(websocket_test, InvalidUtf8TextClosesTheConnectionAndOthersStayServed) {
 TEST_F(websocket_test, SlowClientThatNeverReadsDoesNotBlockOthersAndItsDropsAreCounted) {
   server_options options;
   options.max_ws_queue = 8;
+  options.ws_send_timeout = 60s;  // this test is about the drops; the reset is the next one's
   start(options);
   auto slow = connect(4096);  // a small receive buffer, and it never reads after this
   auto fast = connect();
@@ -202,6 +203,44 @@ TEST_F(websocket_test, SlowClientThatNeverReadsDoesNotBlockOthersAndItsDropsAreC
   EXPECT_GE(s.ws_frames_dropped, static_cast<std::uint64_t>(frames / 2)) << s.ws_frames_dropped;
 }
 
+TEST_F(websocket_test, ClientThatNeverReadsIsResetAfterTheSendTimeoutWhileTheOthersGetEveryFrame) {
+  server_options options;
+  options.ws_send_timeout = 300ms;
+  start(options);
+  auto slow = connect(4096);  // never reads after its handshake
+  auto a = connect();
+  auto b = connect();
+  a->receive_text();
+  b->receive_text();
+  wait_for_clients(3);
+  // Frames until the server has reset the slow client (bounded in count): its socket
+  // buffers fill within a few hundred of these, then its write stalls for 300 ms.
+  const std::string padding(32 * 1024, 'p');
+  int sent = 0;
+  for (; sent < 3000 && server_->stats().ws_slow_closed == 0; ++sent) {
+    server_->broadcast(json{{"i", sent}, {"padding", padding}}.dump());
+    for (auto* reader : {a.get(), b.get()}) {
+      const auto text = reader->receive_text(2000ms);
+      ASSERT_TRUE(text) << "a reading client starved at frame " << sent;
+      ASSERT_EQ(json::parse(*text)["i"], sent);  // every frame, in order: nothing dropped for a reader
+    }
+    std::this_thread::sleep_for(1ms);
+  }
+  EXPECT_EQ(server_->stats().ws_slow_closed, 1u) << "after " << sent << " frames";
+  wait_for_clients(2);
+  EXPECT_TRUE(slow->tcp().closed_within(3000ms));  // reset: its unread bytes are gone with it
+  // The others go on as before.
+  for (int i = 0; i < 20; ++i) {
+    server_->broadcast(json{{"after", i}}.dump());
+    for (auto* reader : {a.get(), b.get()}) {
+      const auto text = reader->receive_text(2000ms);
+      ASSERT_TRUE(text);
+      EXPECT_EQ(json::parse(*text)["after"], i);
+    }
+  }
+  EXPECT_EQ(server_->stats().ws_slow_closed, 1u);  // only the one that does not read
+}
+
 TEST_F(websocket_test, StopWhileClientsAreConnectedClosesThemWithGoingAway) {
   start();
   auto a = connect();
@@ -210,16 +249,24 @@ TEST_F(websocket_test, StopWhileClientsAreConnectedClosesThemWithGoingAway) {
   a->receive_text();
   b->receive_text();
   wait_for_clients(3);
-  for (int i = 0; i < 50; ++i) server_->broadcast(std::string(16 * 1024, 'x'));  // slow one's writes stay in flight
+  // 800 KiB each: more than a socket's send buffer (ws_send_buffer_bytes), so the
+  // readers read while the server stops, as a browser does; the slow one's writes stay in flight.
+  for (int i = 0; i < 50; ++i) server_->broadcast(std::string(16 * 1024, 'x'));
+  std::vector<std::optional<test::ws_frame>> last(2);
+  std::vector<std::thread> readers;
+  for (std::size_t r = 0; r < 2; ++r) {
+    readers.emplace_back([&, r, client = r == 0 ? a.get() : b.get()] {
+      for (int i = 0; i < 100; ++i) {
+        last[r] = client->receive(3000ms);
+        if (!last[r] || last[r]->opcode == ws_opcode::close) break;
+      }
+    });
+  }
   const auto started = std::chrono::steady_clock::now();
   server_->stop();
   EXPECT_LT(std::chrono::steady_clock::now() - started, 3s);
-  for (auto* client : {a.get(), b.get()}) {
-    std::optional<test::ws_frame> frame;
-    for (int i = 0; i < 100; ++i) {
-      frame = client->receive(2000ms);
-      if (!frame || frame->opcode == ws_opcode::close) break;
-    }
+  for (auto& t : readers) t.join();
+  for (const auto& frame : last) {
     ASSERT_TRUE(frame);
     EXPECT_EQ(frame->opcode, ws_opcode::close);
     EXPECT_EQ(frame->close_code(), 1001);
