@@ -60,6 +60,8 @@ class RunningBackEnd : public ::testing::Test {
 };
 
 TEST_F(RunningBackEnd, EveryFrameAndReplyOfACampaignOverUdpmIsTheDocumentedShape) {
+  // Before the server starts: a frame stamped while the test connects and posts is read only after.
+  const std::int64_t began_us = realtime::wall_utime();
   board.start();
   web::test::ws_client ws(board.port());
   ASSERT_TRUE(ws.upgraded()) << ws.handshake();
@@ -79,7 +81,6 @@ TEST_F(RunningBackEnd, EveryFrameAndReplyOfACampaignOverUdpmIsTheDocumentedShape
   bool finished = false;
   std::uint64_t last_seq = 0;           // broadcast frames: numbered in the order they go out
   std::int64_t stamps_out_of_time = 0;  // stamped before the test began or after their arrival
-  const std::int64_t began_us = realtime::wall_utime();
   const auto deadline = std::chrono::steady_clock::now() + 60s;
   // Bounded in frames and time; after the campaign, until a rigs frame lists the plant and the controller.
   for (int frames = 0; frames < 50000 && std::chrono::steady_clock::now() < deadline; ++frames) {
