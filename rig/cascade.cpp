@@ -266,7 +266,7 @@ cascade_outcome run_cascade(const cascade_request& request, const std::string& l
       }
     } else {
       out.status = stage.outcome.status;
-      out.error = stage.loop + ": " + stage.outcome.error;
+      out.error = stage.loop + ": " + (stage.outcome.error.empty() ? stage.outcome.status : stage.outcome.error);
     }
     if (stage.loop == "current_q") current_q = stage.chosen;
     out.stages.push_back(std::move(stage));
