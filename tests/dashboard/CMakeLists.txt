@@ -44,4 +44,4 @@ target_include_directories(test_cascade_over_rest PRIVATE ${CMAKE_SOURCE_DIR}/te
 target_compile_definitions(test_cascade_over_rest PRIVATE RELAYRIG_PLANTSIM="$<TARGET_FILE:plantsim>"
                                                           RELAYRIG_RIG="$<TARGET_FILE:rig>")
 add_dependencies(test_cascade_over_rest plantsim rig)
-gtest_discover_tests(test_cascade_over_rest PROPERTIES TIMEOUT 180)
+gtest_discover_tests(test_cascade_over_rest PROPERTIES TIMEOUT 180 RUN_SERIAL TRUE)  # a lockstep rig of its own (see tests/rig)

@@ -45,4 +45,6 @@ target_include_directories(test_cascade_over_bus PRIVATE ${CMAKE_SOURCE_DIR}/tes
 target_compile_definitions(test_cascade_over_bus PRIVATE RELAYRIG_RIG="$<TARGET_FILE:rig>"
                                                           RELAYRIG_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 add_dependencies(test_cascade_over_bus plantsim rig)
-gtest_discover_tests(test_cascade_over_bus PROPERTIES TIMEOUT 240)
+# Serial: each case runs one or two local lockstep rigs, which take both cores of a 2-core machine
+# and would starve a neighbouring test of its bounded waits.
+gtest_discover_tests(test_cascade_over_bus PROPERTIES TIMEOUT 240 RUN_SERIAL TRUE)
