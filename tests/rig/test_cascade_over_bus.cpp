@@ -5,6 +5,7 @@
 // process behind. Fig. 17: on dc-load the speed loop is tuned with the DC load
 // machine out and in, and the gains differ by what the load adds (J, B_eq).
 #include <dirent.h>
+#include <signal.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -13,6 +14,7 @@
 #include <nlohmann/json.hpp>
 #include <set>
 #include <string>
+#include <thread>
 
 #include "support/child_process.hpp"
 
@@ -200,6 +202,52 @@ TEST(CascadeOverBus, Seed1Table1ThroughSpawnLocalOnOneRigAndOnTwoGivesTheSameTab
   EXPECT_EQ(two.out["de_energised"]["inverter_off"], true);
   EXPECT_EQ(two.out["de_energised"]["rigs"].size(), 2u);
   for (const auto& r : rigs) EXPECT_EQ(processes_naming(r), 0) << r;
+}
+
+// The pid of the process whose command line runs `program` with --rig-id `rig_id`; 0 if none.
+pid_t pid_of(const std::string& program, const std::string& rig_id) {
+  DIR* d = opendir("/proc");
+  pid_t found = 0;
+  while (dirent* e = d ? readdir(d) : nullptr) {
+    if (e->d_name[0] < '0' || e->d_name[0] > '9') continue;
+    std::ifstream f(std::string("/proc/") + e->d_name + "/cmdline");
+    std::string cmd((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    for (char& c : cmd) c = c == '\0' ? ' ' : c;
+    if (cmd.find(program) != std::string::npos && cmd.find("--rig-id " + rig_id + " ") != std::string::npos)
+      found = static_cast<pid_t>(std::stol(e->d_name));
+  }
+  if (d) closedir(d);
+  return found;
+}
+
+// A controller that dies mid-cascade ends it at once with the reason, and the
+// local rig's plant is stopped too: nothing is left behind.
+TEST(CascadeOverBus, AControllerKilledMidCascadeEndsItWithTheReasonAndLeavesNoProcess) {
+  const json request = json::parse(R"({"loop": "cascade", "preset": "ema-pmsm-10pp",
+    "current": {"delays_samples": [5], "phase_margins_deg": [60], "relay_amplitude": 10, "record_samples": 1000000},
+    "speed": {"delays_samples": [3], "relay_amplitude": 2, "speed_rad_s": 50}})");
+  testing::child_process tune({RELAYRIG_RIG, "tune", "--request", write_request("killed-ctrl", request), "--spawn-local",
+                               "--lcm-url", testing::test_lcm_url()});
+  // The local rig's id is local-<rig tune's pid>-0; its controller runs once the rig is up.
+  const std::string rig = "local-" + std::to_string(tune.pid()) + "-0";
+  pid_t ctrl = 0;
+  for (int i = 0; i < 100 && !ctrl; ++i) {
+    std::this_thread::sleep_for(50ms);
+    ctrl = pid_of("rig ctrl", rig);
+  }
+  ASSERT_NE(ctrl, 0) << "no rig ctrl for " << rig;
+  std::this_thread::sleep_for(3s);  // the relay test of current_d under way (its record outlasts the test)
+  ASSERT_EQ(kill(ctrl, SIGKILL), 0);
+  // The plant's lockstep watchdog (25 x 20 ms) or the campaign's silence check ends it within seconds.
+  EXPECT_EQ(tune.wait(30s), 1);
+  const json out = json::parse(tune.output(), nullptr, false);
+  ASSERT_TRUE(out.is_object()) << tune.output();
+  EXPECT_EQ(out["status"], "failed") << out.dump();
+  const std::string error = out["error"];
+  EXPECT_EQ(error.rfind("current_d: ", 0), 0u) << error;
+  EXPECT_TRUE(error.find("watchdog") != std::string::npos || error.find("silent") != std::string::npos) << error;
+  EXPECT_EQ(out["stages"].size(), 1u);
+  EXPECT_EQ(processes_naming(rig), 0) << rig;
 }
 
 TEST(CascadeOverBus, BadFlagsAndRequestsExitTwoNamingTheFieldBeforeAnythingStarts) {
