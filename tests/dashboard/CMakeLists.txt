@@ -34,7 +34,13 @@ foreach(name test_serve_auth test_emergency_stop)
   target_include_directories(${name} PRIVATE ${CMAKE_SOURCE_DIR}/tests)
   target_compile_definitions(${name} PRIVATE RELAYRIG_PLANTSIM="$<TARGET_FILE:plantsim>" RELAYRIG_RIG="$<TARGET_FILE:rig>")
   add_dependencies(${name} plantsim rig)
-  gtest_discover_tests(${name} PROPERTIES TIMEOUT 90)
+  if(name STREQUAL "test_emergency_stop")
+    # Serial: in fresh-clone runs where its two cases ran at once (each with its own lockstep rig,
+    # rig serve and, in one, rig tune), a stop's HTTP answer twice missed the client's 5 s bound.
+    gtest_discover_tests(${name} PROPERTIES TIMEOUT 90 RUN_SERIAL TRUE)
+  else()
+    gtest_discover_tests(${name} PROPERTIES TIMEOUT 90)
+  endif()
 endforeach()
 
 # A cascade started over REST: three stages, three runs (the back end here, plantsim and rig ctrl on the bus).
