@@ -36,7 +36,9 @@ target_link_libraries(test_fail_safe PRIVATE relayrig_rig GTest::gtest_main)
 target_include_directories(test_fail_safe PRIVATE ${CMAKE_SOURCE_DIR}/tests)
 target_compile_definitions(test_fail_safe PRIVATE RELAYRIG_PLANTSIM="$<TARGET_FILE:plantsim>" RELAYRIG_RIG="$<TARGET_FILE:rig>")
 add_dependencies(test_fail_safe plantsim rig)
-gtest_discover_tests(test_fail_safe PROPERTIES TIMEOUT 60)
+# Serial: each case runs its own lockstep rig (and some rig serve or rig tune); two at once on a
+# 2-core machine starved bounded waits in fresh-clone CTest orders (an HTTP answer past 5 s).
+gtest_discover_tests(test_fail_safe PROPERTIES TIMEOUT 60 RUN_SERIAL TRUE)
 
 # The cascade as a user runs it: rig tune --spawn-local (three processes on the bus).
 add_executable(test_cascade_over_bus test_cascade_over_bus.cpp)
