@@ -710,26 +710,25 @@ campaign_outcome run_campaign_on_rigs(const campaign_request& request, const std
   }
   for (std::size_t i = 0; i < request.delays_samples.size(); ++i) parts[i % n].delays_samples.push_back(request.delays_samples[i]);
   std::vector<campaign_outcome> outs(n);
-  std::atomic<bool> any_ended{false};  // one rig's failure stops the others
-  std::atomic<bool> part_stop{false};
+  // The rigs' campaigns stop together: on the caller's stop (relayed every 10 ms) or
+  // when one of them ends without finishing.
+  std::atomic<bool> part_stop{false}, all_ended{false};
   {
-    std::vector<std::thread> threads;
-    std::thread watch([&] {
-      while (!any_ended.load()) {
+    std::thread relay_stop([&] {
+      while (!all_ended.load()) {
         if (stop.load()) part_stop.store(true);
         std::this_thread::sleep_for(std::chrono::milliseconds(10));
       }
     });
-    std::atomic<std::size_t> running{n};
+    std::vector<std::thread> threads;
     for (std::size_t r = 0; r < n; ++r)
       threads.emplace_back([&, r] {
         outs[r] = run_campaign(parts[r], lcm_url, store, observer, part_stop);
         if (outs[r].status != "finished") part_stop.store(true);
-        if (--running == 0) any_ended.store(true);
       });
     for (auto& t : threads) t.join();
-    any_ended.store(true);
-    watch.join();
+    all_ended.store(true);
+    relay_stop.join();
   }
   // The merged table: the rigs' points in the request's delay order.
   campaign_outcome out;

@@ -137,13 +137,14 @@ void add_dashboard_commands(CLI::App& app, const std::atomic<bool>& stop) {
       throw CLI::ValidationError("--rig-id", bus::rig_id_expectation(*rig_id + "-pmsm"));
     struct demo_job {
       std::string preset, rig_id;
+      bool drive = false;  // a machine (pole pairs): the cascade; else seed 1's study
     };
     std::vector<demo_job> jobs;
     if (preset->empty()) jobs = {{"ema-pmsm-10pp", *rig_id + "-pmsm"}, {"seed1-first-order", *rig_id}};
     else jobs = {{*preset, *rig_id}};
-    for (const auto& j : jobs) {
+    for (auto& j : jobs) {
       try {
-        preset_pole_pairs(executable_dir(), j.preset);
+        j.drive = preset_pole_pairs(executable_dir(), j.preset) > 0;
       } catch (const std::invalid_argument& e) {
         throw CLI::ValidationError("--preset", e.what());
       }
@@ -163,7 +164,7 @@ void add_dashboard_commands(CLI::App& app, const std::atomic<bool>& stop) {
       o.rig_id = job.rig_id;
       local_rig rig(o);  // plantsim and rig ctrl (built for the preset's pole pairs), stopped on every way out
       // A drive gets the cascade (small grids: a demo, not a study), a first-order plant seed 1's Table 1-2 grid.
-      const bool drive = job.preset != "seed1-first-order" && preset_pole_pairs(executable_dir(), job.preset) > 0;
+      const bool drive = job.drive;
       nlohmann::json request = drive ? nlohmann::json::parse(R"({"loop": "cascade",
           "current": {"delays_samples": [1, 3, 5], "phase_margins_deg": [60, 45, 30], "relay_amplitude": 10},
           "speed": {"delays_samples": [3, 4, 5], "phase_margins_deg": [60, 45, 30], "relay_amplitude": 2,
