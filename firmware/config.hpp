@@ -1,5 +1,6 @@
 #pragma once
 // What the emulated firmware is built for, and what it accepts as a command.
+#include <cstdint>
 #include <string>
 
 #include "firmware/firmware_id.hpp"
@@ -30,6 +31,9 @@ inline constexpr double kMaxLeaseS = 60.0;
 
 // Why a command was refused: "<field>: <what was expected>", empty if valid.
 std::string validate(const ctrl_command_t& command);
+
+// "disabled", "closed loop", "relay", "step" for ctrl_command_t.MODE_* ("?" otherwise), for states and logs.
+const char* mode_name(std::int8_t mode);
 
 // The settings before any command: disabled, unit limits.
 ctrl_command_t initial_command();

@@ -54,6 +54,16 @@ std::string validate(const ctrl_command_t& c) {
   return {};
 }
 
+const char* mode_name(std::int8_t mode) {
+  switch (mode) {
+    case ctrl_command_t::MODE_DISABLED: return "disabled";
+    case ctrl_command_t::MODE_CLOSED_LOOP: return "closed loop";
+    case ctrl_command_t::MODE_RELAY: return "relay";
+    case ctrl_command_t::MODE_STEP: return "step";
+  }
+  return "?";
+}
+
 ctrl_command_t initial_command() {
   ctrl_command_t c{};
   c.mode = ctrl_command_t::MODE_DISABLED;

@@ -31,16 +31,6 @@ struct controller_event {
   bool lapsed;
 };
 
-const char* mode_name(std::int8_t mode) {
-  switch (mode) {
-    case ctrl_command_t::MODE_DISABLED: return "disabled";
-    case ctrl_command_t::MODE_CLOSED_LOOP: return "closed loop";
-    case ctrl_command_t::MODE_RELAY: return "relay";
-    case ctrl_command_t::MODE_STEP: return "step";
-  }
-  return "?";
-}
-
 constexpr std::int64_t kNoDeadline = std::numeric_limits<std::int64_t>::max();
 // [ns] Without sensors for this long the UDP transport stops busy-polling and
 // waits (bounded) instead: an idle controller does not hold a core.

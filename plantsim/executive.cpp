@@ -253,4 +253,29 @@ void plant_executive::apply_scenario(const scenario_t& s) {
   update_faults();
 }
 
+ground_truth_t describe_ground_truth(const plant_config& c, int converter_delay_steps, bool drive, double inertia_kgm2,
+                                     double friction_nms) {
+  ground_truth_t g{};
+  g.preset = c.name;
+  g.machine = to_string(c.machine);
+  g.sample_time_s = c.sample_time_s;
+  g.converter_delay_steps = converter_delay_steps;
+  g.parameters_json = c.parameters_json;
+  if (drive) {
+    g.rs_ohm = c.motor.rs_ohm;
+    g.ld_h = c.motor.ld_h;
+    g.lq_h = c.motor.lq_h;
+    g.flux_wb = c.motor.flux_wb;
+    g.pole_pairs = c.motor.pole_pairs;
+    g.inertia_kgm2 = inertia_kgm2;
+    g.friction_nms = friction_nms;
+    g.dc_link_v = c.inverter.dc_link_v;
+  } else {
+    g.k = c.first_order.k;
+    g.p = c.first_order.p;
+    g.dead_time_s = c.first_order.dead_time_s;
+  }
+  return g;
+}
+
 }  // namespace relayrig::plantsim

@@ -27,6 +27,7 @@
 #include "plantsim/params.hpp"
 #include "plantsim/plant.hpp"
 #include "plantsim/sensors.hpp"
+#include "relayrig/ground_truth_t.hpp"
 #include "relayrig/phase_actuation_t.hpp"
 #include "relayrig/phase_sensors_t.hpp"
 #include "relayrig/scalar_actuation_t.hpp"
@@ -153,5 +154,11 @@ class plant_executive final : public bus::link_tap {
   std::array<phase_sample, kHistory> phase_history_{};
   std::array<double, kHistory> scalar_history_{};
 };
+
+/// The plant's ground truth as plantsim publishes it (ground_truth_t; never a
+/// sensor): the preset's parameters, with the inertia and friction in force
+/// (the load machine's share while it is clutched). utime is left 0.
+ground_truth_t describe_ground_truth(const plant_config& c, int converter_delay_steps, bool drive, double inertia_kgm2,
+                                     double friction_nms);
 
 }  // namespace relayrig::plantsim

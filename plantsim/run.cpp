@@ -748,28 +748,9 @@ struct plant_process::impl {
   }
 
   void publish_ground_truth(const plant_report& r) {
-    ground_truth_t g{};
-    const auto& c = o_.config;
+    ground_truth_t g = describe_ground_truth(o_.config, ex_.converter_delay_steps(),  // the delay is fixed at construction
+                                             r.drive, r.inertia_kgm2, r.friction_nms);
     g.utime = wall_utime();
-    g.preset = c.name;
-    g.machine = to_string(c.machine);
-    g.sample_time_s = c.sample_time_s;
-    g.converter_delay_steps = ex_.converter_delay_steps();  // fixed at construction
-    g.parameters_json = c.parameters_json;
-    if (r.drive) {
-      g.rs_ohm = c.motor.rs_ohm;
-      g.ld_h = c.motor.ld_h;
-      g.lq_h = c.motor.lq_h;
-      g.flux_wb = c.motor.flux_wb;
-      g.pole_pairs = c.motor.pole_pairs;
-      g.inertia_kgm2 = r.inertia_kgm2;
-      g.friction_nms = r.friction_nms;
-      g.dc_link_v = c.inverter.dc_link_v;
-    } else {
-      g.k = c.first_order.k;
-      g.p = c.first_order.p;
-      g.dead_time_s = c.first_order.dead_time_s;
-    }
     hk_bus_.publish(truth_channel_, g);
   }
 

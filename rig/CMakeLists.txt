@@ -2,10 +2,10 @@
 # rig's child processes) and the thin `rig` executable (rig/cli/) over it, the
 # dashboard back end and the controller service.
 add_library(relayrig_rig STATIC campaign.cpp cascade.cpp campaign_json.cpp rig_link.cpp experiment_checks.cpp step_metrics.cpp
-                              child_process.cpp local_rig.cpp accept/suite.cpp accept/runner.cpp accept/junit.cpp
+                              child_process.cpp local_rig.cpp in_process_rig.cpp accept/suite.cpp accept/runner.cpp accept/junit.cpp
                               accept/history.cpp)
 target_include_directories(relayrig_rig PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(relayrig_rig PUBLIC relayrig_bus relayrig_tuner relayrig_store nlohmann_json::nlohmann_json fmt::fmt)
+target_link_libraries(relayrig_rig PUBLIC relayrig_bus relayrig_tuner relayrig_store relayrig_plantsim relayrig_firmware nlohmann_json::nlohmann_json fmt::fmt)
 
 add_executable(rig cli/main.cpp cli/ctrl_command.cpp cli/tune_command.cpp cli/dashboard_commands.cpp cli/runs_command.cpp
                    cli/bridge_command.cpp cli/token_command.cpp cli/accept_command.cpp)

@@ -537,7 +537,7 @@ std::vector<campaign_design_summary> design_summaries(
 
 }  // namespace
 
-campaign_outcome run_campaign(const campaign_request& req, const std::string& lcm_url, store::run_store* store,
+campaign_outcome run_campaign(const campaign_request& req, const rig_endpoint& at, store::run_store* store,
                               const campaign_observer& observer, const std::atomic<bool>& stop,
                               const std::string& campaign_id) {
   campaign_outcome out;
@@ -553,7 +553,7 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
       // A busy store is no reason to stop an experiment; the next touch follows.
     }
   };
-  rig_link link(lcm_url, req.rig_id, observer, stop, touch_run);
+  rig_link link(at, req.rig_id, observer, stop, touch_run);
   loss_count losses;
   const std::int8_t loop = loop_code(req.loop);
   const bool current_loop = req.loop == "current_d" || req.loop == "current_q";
@@ -694,12 +694,12 @@ campaign_outcome run_campaign(const campaign_request& req, const std::string& lc
 }
 
 campaign_outcome run_campaign_on_rigs(const campaign_request& request, const std::vector<std::string>& rig_ids,
-                                      const std::string& lcm_url, store::run_store* store,
+                                      const rig_endpoint& at, store::run_store* store,
                                       const campaign_observer& observer, const std::atomic<bool>& stop) {
   if (rig_ids.size() <= 1) {
     campaign_request one = request;
     if (!rig_ids.empty()) one.rig_id = rig_ids.front();
-    return run_campaign(one, lcm_url, store, observer, stop);
+    return run_campaign(one, at, store, observer, stop);
   }
   // Delay i goes to rig i mod N: neighbouring delays (similar test lengths) on different rigs.
   const std::size_t n = std::min(rig_ids.size(), request.delays_samples.size());
@@ -723,7 +723,7 @@ campaign_outcome run_campaign_on_rigs(const campaign_request& request, const std
     std::vector<std::thread> threads;
     for (std::size_t r = 0; r < n; ++r)
       threads.emplace_back([&, r] {
-        outs[r] = run_campaign(parts[r], lcm_url, store, observer, part_stop);
+        outs[r] = run_campaign(parts[r], at, store, observer, part_stop);
         if (outs[r].status != "finished") part_stop.store(true);
       });
     for (auto& t : threads) t.join();

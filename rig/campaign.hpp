@@ -9,6 +9,7 @@
 #include <atomic>
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -18,6 +19,19 @@
 #include "tuner/plant.hpp"
 
 namespace relayrig::rig {
+
+class in_process_rigs;
+
+// Where a campaign finds its rigs: on the bus at an LCM URL (plantsim and the
+// controller under test are other processes, here or on a bench), or simulated
+// in this process (rig/in_process_rig.hpp: `rig tune --in-process`).
+struct rig_endpoint {
+  rig_endpoint(std::string url) : lcm_url(std::move(url)) {}  // NOLINT: a URL is an endpoint
+  rig_endpoint(const char* url) : lcm_url(url) {}             // NOLINT
+  explicit rig_endpoint(std::shared_ptr<in_process_rigs> rigs) : in_process(std::move(rigs)) {}
+  std::string lcm_url;
+  std::shared_ptr<in_process_rigs> in_process;  // set: the rigs are these, not the bus's
+};
 
 struct campaign_request {
   std::string rig_id;
@@ -117,7 +131,7 @@ std::optional<double> model_bandwidth_rad_s(const tuner::first_order_plant& mode
 // delay order into the table one rig would give (the model refitted to all
 // points). One rig id: run_campaign. Each rig's campaign is its own run in the store.
 campaign_outcome run_campaign_on_rigs(const campaign_request& request, const std::vector<std::string>& rig_ids,
-                                      const std::string& lcm_url, store::run_store* store,
+                                      const rig_endpoint& at, store::run_store* store,
                                       const campaign_observer& observer, const std::atomic<bool>& stop);
 
 // A new campaign id ("c-" and 10 hex digits of the wall clock in microseconds).
@@ -130,7 +144,7 @@ std::string new_campaign_id();
 // lease or a silent controller or plant ends the experiment at once, and every
 // way out sends MODE_DISABLED and waits (bounded) for the controller's
 // acknowledgement and the plant's inverter off.
-campaign_outcome run_campaign(const campaign_request& request, const std::string& lcm_url, store::run_store* store,
+campaign_outcome run_campaign(const campaign_request& request, const rig_endpoint& at, store::run_store* store,
                               const campaign_observer& observer, const std::atomic<bool>& stop,
                               const std::string& campaign_id = {});
 

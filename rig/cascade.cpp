@@ -229,7 +229,7 @@ std::string cascade_stage::key(const std::vector<cascade_stage>& stages) const {
   return speeds == 2 && request.load_connected ? "speed_load_connected" : "speed";
 }
 
-cascade_outcome run_cascade(const cascade_request& request, const std::string& lcm_url, store::run_store* store,
+cascade_outcome run_cascade(const cascade_request& request, const rig_endpoint& at, store::run_store* store,
                             const campaign_observer& observer, const std::atomic<bool>& stop,
                             const std::vector<std::string>& rig_ids, const std::string& cascade_id) {
   const std::vector<std::string> rigs = rig_ids.empty() ? std::vector<std::string>{request.rig_id} : rig_ids;
@@ -254,10 +254,10 @@ cascade_outcome run_cascade(const cascade_request& request, const std::string& l
       stage.request.inner_ki = current_q->design.gains.ki;
     }
     if (!cascade_id.empty() && rigs.size() == 1)
-      stage.outcome = run_campaign(stage.request, lcm_url, store, observer, stop,
+      stage.outcome = run_campaign(stage.request, at, store, observer, stop,
                                    cascade_id + "-" + std::to_string(out.stages.size() + 1));
     else
-      stage.outcome = run_campaign_on_rigs(stage.request, rigs, lcm_url, store, observer, stop);
+      stage.outcome = run_campaign_on_rigs(stage.request, rigs, at, store, observer, stop);
     if (stage.outcome.status == "finished") {
       stage.chosen = choose_design(stage.outcome.designs, *rule, stage.why_none);
       if (!stage.chosen) {

@@ -98,7 +98,7 @@ struct cascade_outcome {
 // `rig_ids`: the rigs each stage's delays are spread over (run_campaign_on_rigs);
 // empty: the request's rig. With a `cascade_id`, stage k's campaign is
 // "<cascade_id>-<k>" (one rig), so that its events are the cascade's by prefix.
-cascade_outcome run_cascade(const cascade_request& request, const std::string& lcm_url, store::run_store* store,
+cascade_outcome run_cascade(const cascade_request& request, const rig_endpoint& at, store::run_store* store,
                             const campaign_observer& observer, const std::atomic<bool>& stop,
                             const std::vector<std::string>& rig_ids = {}, const std::string& cascade_id = {});
 

@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <functional>
+#include <memory>
 #include <optional>
 #include <random>
 #include <sstream>
@@ -33,6 +34,7 @@
 #include "relayrig/tuning_event_t.hpp"
 #include "rig/campaign.hpp"
 #include "rig/experiment_checks.hpp"
+#include "rig/in_process_rig.hpp"
 #include "tuner/relay_analysis.hpp"
 
 namespace relayrig::rig {
@@ -94,31 +96,41 @@ inline constexpr double kDeEnergiseS = 2.0;    // bound of the wait for MODE_DIS
 // The campaign's own view of one rig on the bus.
 class rig_link {
  public:
-  rig_link(const std::string& url, const std::string& rig_id, const campaign_observer& obs,
+  // The rig `rig_id` at `at`: on the bus (throws bus::bus_error if LCM refuses
+  // the URL), or in this process (throws std::invalid_argument if there is no
+  // in-process rig of that id).
+  rig_link(const rig_endpoint& at, const std::string& rig_id, const campaign_observer& obs,
            const std::atomic<bool>& stop, std::function<void()> on_poll)
-      : lcm_(url), rig_(rig_id), observer_(obs), stop_(stop), on_poll_(std::move(on_poll)) {
+      : rig_(rig_id), observer_(obs), stop_(stop), on_poll_(std::move(on_poll)) {
+    if (at.in_process) {
+      in_process_rig* rig = at.in_process->find(rig_id);
+      if (!rig) throw std::invalid_argument("rig_id: no in-process rig '" + rig_id + "'");
+      port_ = std::make_unique<in_process_port>(*rig);
+    } else {
+      lcm_ = std::make_unique<bus::lcm_bus>(at.lcm_url);
+    }
     namespace ch = bus::channel_name;
-    lcm_.subscribe<ctrl_ack_t>(bus::channel(rig_, ch::kCtrlAck), [this](const ctrl_ack_t& a, const bus::message_info&) {
+    subscribe<ctrl_ack_t>(bus::channel(rig_, ch::kCtrlAck), [this](const ctrl_ack_t& a, const bus::message_info&) {
       if (a.request_id == awaited_request_) ack_ = a, have_ack_ = true;
       if (armed_ && a.request_id == armed_->request_id) {
         last_armed_ack_ = steady_clock::now();
         if (!a.accepted && lease_refusal_.empty()) lease_refusal_ = a.reason;
       }
     });
-    lcm_.subscribe<plant_status_t>(bus::channel(rig_, ch::kPlantStatus),
+    subscribe<plant_status_t>(bus::channel(rig_, ch::kPlantStatus),
                                    [this](const plant_status_t& s, const bus::message_info&) {
                                      status_ = s, have_status_ = true, ++statuses_;
                                      last_status_ = steady_clock::now();
                                      if (mark_status_step_) record_floor_step_ = s.step, mark_status_step_ = false;
                                    });
-    lcm_.subscribe<ground_truth_t>(bus::channel(rig_, ch::kGroundTruth),
+    subscribe<ground_truth_t>(bus::channel(rig_, ch::kGroundTruth),
                                    [this](const ground_truth_t& g, const bus::message_info&) { truth_ = g; });
-    lcm_.subscribe<heartbeat_t>(bus::channel(rig_, ch::kHeartbeat), [this](const heartbeat_t& h, const bus::message_info&) {
+    subscribe<heartbeat_t>(bus::channel(rig_, ch::kHeartbeat), [this](const heartbeat_t& h, const bus::message_info&) {
       if (h.role == "ctrl")
         ctrl_state_ = h.state, ctrl_firmware_id_ = h.firmware_id, last_ctrl_heartbeat_ = steady_clock::now(),
         have_ctrl_heartbeat_ = true;
     });
-    lcm_.subscribe<test_record_t>(bus::channel(rig_, ch::kTestRecord),
+    subscribe<test_record_t>(bus::channel(rig_, ch::kTestRecord),
                                   [this](const test_record_t& r, const bus::message_info&) { on_record(r); });
     events_channel_ = bus::channel(rig_, ch::kEvents);
     command_channel_ = bus::channel(rig_, ch::kCtrlCommand);
@@ -150,7 +162,7 @@ class rig_link {
     // misses the first copy; applying a reset twice is harmless).
     bool ok = false;
     for (double waited = 0.0; !ok && waited < timeout_s; waited += 1.0) {
-      lcm_.publish(scenario_channel_, s);
+      publish(scenario_channel_, s);
       ok = wait_until([&] { return have_status_ && status_.last_request_id == s.request_id; },
                       std::min(1.0, timeout_s - waited));
     }
@@ -176,7 +188,7 @@ class rig_link {
     // the same request_id again without re-applying it.
     bool acked = false;
     for (double waited = 0.0; !acked && waited < timeout_s; waited += 1.0) {
-      lcm_.publish(command_channel_, c);
+      publish(command_channel_, c);
       acked = wait_until([&] { return have_ack_; }, std::min(1.0, timeout_s - waited));
     }
     if (!acked)
@@ -213,7 +225,7 @@ class rig_link {
       const auto deadline = steady_clock::now() + duration<double>(kDeEnergiseS);
       auto next_send = steady_clock::now();
       while (steady_clock::now() < deadline) {
-        if (steady_clock::now() >= next_send) lcm_.publish(command_channel_, off), next_send += kKeepAlivePeriod;
+        if (steady_clock::now() >= next_send) publish(command_channel_, off), next_send += kKeepAlivePeriod;
         if (statuses_ > statuses_before && !status_.inverter_enabled) inverter_off = true;
         // The controller's acknowledgement and the plant's inverter off; or the
         // plant's word alone when the controller will not answer (silent) or a
@@ -334,7 +346,7 @@ class rig_link {
     e.point_index = point;
     e.kind = kind;
     e.payload_json = payload.dump();
-    lcm_.publish(events_channel_, e);
+    publish(events_channel_, e);
     if (observer_.on_event) observer_.on_event(kind, point, payload);
   }
 
@@ -342,8 +354,20 @@ class rig_link {
   const plant_status_t* status() const { return have_status_ ? &status_ : nullptr; }
 
  private:
+  // The transport: liblcm, or the in-process rig's port (the same calls).
+  template <class Msg, class Handler>
+  void subscribe(const std::string& channel, Handler on_message) {
+    if (port_) port_->subscribe<Msg>(channel, std::move(on_message));
+    else lcm_->subscribe<Msg>(channel, std::move(on_message));
+  }
+  template <class Msg>
+  void publish(const std::string& channel, const Msg& msg) {
+    if (port_) port_->publish(channel, msg);
+    else lcm_->publish(channel, msg);
+  }
   void poll() {
-    lcm_.wait(milliseconds(10));
+    if (port_) port_->wait(milliseconds(10));
+    else lcm_->wait(milliseconds(10));
     if (on_poll_) on_poll_();
   }
 
@@ -353,7 +377,7 @@ class rig_link {
     const auto now = steady_clock::now();
     if (now - last_keep_alive_ >= kKeepAlivePeriod) {
       last_keep_alive_ = now;
-      lcm_.publish(command_channel_, *armed_);  // same request_id: the gate answers from its cache
+      publish(command_channel_, *armed_);  // same request_id: the gate answers from its cache
     }
     if (!trips_end_waits_ && have_status_ && status_.last_request_id == reset_request_ && status_.fault_flags != 0)
       throw campaign_failure(plant_fault_reason(status_));
@@ -452,7 +476,8 @@ class rig_link {
     overdue_since_.reset();
   }
 
-  bus::lcm_bus lcm_;
+  std::unique_ptr<bus::lcm_bus> lcm_;      // on the bus
+  std::unique_ptr<in_process_port> port_;  // or in this process
   std::string rig_;
   const campaign_observer& observer_;
   const std::atomic<bool>& stop_;

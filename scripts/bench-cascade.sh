@@ -5,8 +5,9 @@
 # wall time (the command's, starting and stopping the local rig included, and
 # the cascade's own wall_time_s) and what it found: designs validated, the
 # largest |achieved - requested| margin and the mean measured - predicted
-# overshoot per stage. Must run inside a private network namespace
-# (scripts/bench.sh arranges it).
+# overshoot per stage; then the same requests with --in-process (no bus: the
+# plant and the firmware in rig tune's own process), the median of 5 runs.
+# Must run inside a private network namespace (scripts/bench.sh arranges it).
 set -euo pipefail
 BUILD=$1
 cd "$(dirname "$(readlink -f "$0")")/.."
@@ -14,15 +15,12 @@ out=$(mktemp)
 trap 'rm -f "$out"' EXIT
 printf '{'
 sep=""
-for request in pmsm-cascade pmfsm-load; do
-  start=$(date +%s.%N)
-  "$BUILD/bin/rig" tune --request "rig/campaigns/$request.json" --spawn-local > "$out" 2>/dev/null || true
-  end=$(date +%s.%N)
-  printf '%s"%s":' "$sep" "$request"
-  python3 - "$start" "$end" "$out" <<'PY'
+summarise() {
+  python3 - "$@" <<'PY'
 import json, statistics, sys
-start, end, path = float(sys.argv[1]), float(sys.argv[2]), sys.argv[3]
-d = json.load(open(path))
+start, end, paths = float(sys.argv[1]), float(sys.argv[2]), sys.argv[3:]
+runs = [json.load(open(p)) for p in paths]
+d = runs[0]
 stages = []
 for s in d["stages"]:
     margins = [abs(x["achieved_phase_margin_deg"] - x["phase_margin_deg"])
@@ -35,9 +33,29 @@ for s in d["stages"]:
                    "designs_validated": len(over),
                    "max_margin_error_deg": max(margins) if margins else None,
                    "mean_overshoot_error_points": statistics.mean(over) if over else None})
-print(json.dumps({"status": d["status"], "error": d["error"], "wall_time_s": d["wall_time_s"],
-                  "command_wall_s": end - start, "stages": stages}))
+walls = [r["wall_time_s"] for r in runs]
+print(json.dumps({"status": d["status"], "error": d["error"], "wall_time_s": statistics.median(walls),
+                  "runs_wall_time_s": walls, "command_wall_s": (end - start) / len(runs), "stages": stages}))
 PY
+}
+for request in pmsm-cascade pmfsm-load; do
+  start=$(date +%s.%N)
+  "$BUILD/bin/rig" tune --request "rig/campaigns/$request.json" --spawn-local > "$out" 2>/dev/null || true
+  end=$(date +%s.%N)
+  printf '%s"%s":' "$sep" "$request"
+  summarise "$start" "$end" "$out"
   sep=","
+done
+for request in pmsm-cascade pmfsm-load; do
+  files=()
+  start=$(date +%s.%N)
+  for n in 1 2 3 4 5; do
+    "$BUILD/bin/rig" tune --request "rig/campaigns/$request.json" --in-process > "$out.$n" 2>/dev/null || true
+    files+=("$out.$n")
+  done
+  end=$(date +%s.%N)
+  printf '%s"%s-in-process":' "$sep" "$request"
+  summarise "$start" "$end" "${files[@]}"
+  rm -f "${files[@]}"
 done
 printf '}\n'

@@ -1,17 +1,21 @@
 #include "rig/cli/commands.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
 #include <memory>
 #include <sstream>
 #include <fmt/core.h>
+#include <fmt/ranges.h>
 #include <spdlog/spdlog.h>
 
 #include "bus/contract.hpp"
 #include "rig/campaign.hpp"
 #include "rig/campaign_json.hpp"
 #include "rig/cascade.hpp"
+#include "plantsim/presets.hpp"
+#include "rig/in_process_rig.hpp"
 #include "rig/local_rig.hpp"
 #include "store/run_store.hpp"
 
@@ -35,6 +39,7 @@ struct tune_flags {
   std::optional<double> step_amplitude;
   std::optional<int> record_samples;
   bool spawn_local = false;
+  bool in_process = false;
   int rigs = 1;
   std::string preset;
 };
@@ -108,13 +113,16 @@ void run_tune(const tune_flags& f, const std::atomic<bool>& stop) {
     }
     return j.value("loop", std::string()) == "cascade";
   }();
-  if (f.spawn_local) {
+  // Local rigs: processes on the bus (--spawn-local) or simulated here (--in-process).
+  const bool local_rigs = f.spawn_local || f.in_process;
+  const char* local_flag = f.in_process ? "--in-process" : "--spawn-local";
+  if (local_rigs) {
     if (!f.rig_id.empty() || j.contains("rig_id"))
-      throw CLI::ValidationError("--spawn-local: starts a rig of its own: expected no --rig-id and no \"rig_id\" in "
-                                 "the request, got '" + j.value("rig_id", f.rig_id) + "'");
+      throw CLI::ValidationError(std::string(local_flag) + ": runs a rig of its own: expected no --rig-id and no "
+                                 "\"rig_id\" in the request, got '" + j.value("rig_id", f.rig_id) + "'");
     if (!j.contains("preset"))
-      throw CLI::ValidationError("--spawn-local: needs the plantsim preset to start: expected --preset NAME or "
-                                 "\"preset\" in the request, got none");
+      throw CLI::ValidationError(std::string(local_flag) + ": needs the plantsim preset to run: expected --preset NAME "
+                                 "or \"preset\" in the request, got none");
     j["rig_id"] = "local";  // validated with a stand-in; the local rig's id replaces it
   }
   // Everything is validated before anything starts or moves.
@@ -126,13 +134,25 @@ void run_tune(const tune_flags& f, const std::atomic<bool>& stop) {
   } catch (const std::invalid_argument& e) {
     throw CLI::ValidationError(e.what());
   }
-  if (f.rigs != 1 && !f.spawn_local)
-    throw CLI::ValidationError("--rigs: spreads the delays over local rigs: expected with --spawn-local, got --rigs " +
-                               std::to_string(f.rigs) + " without it");
+  if (f.rigs != 1 && !local_rigs)
+    throw CLI::ValidationError("--rigs: spreads the delays over local rigs: expected with --spawn-local or "
+                               "--in-process, got --rigs " + std::to_string(f.rigs) + " without either");
   // Stopped and reaped on every way out (rig/local_rig.hpp).
   std::vector<std::unique_ptr<local_rig>> local;
   std::vector<std::string> rig_ids;
-  if (f.spawn_local) {
+  rig_endpoint at(f.lcm_url);
+  if (f.in_process) {
+    // No process and no bus: plant and firmware stepped by the campaign's thread.
+    auto rigs = std::make_shared<in_process_rigs>();
+    const std::string name = j.at("preset").get<std::string>();
+    const std::vector<std::string> known = plantsim::preset_names();
+    if (std::find(known.begin(), known.end(), name) == known.end())
+      throw CLI::ValidationError("preset: expected one of " + fmt::format("{}", fmt::join(known, ", ")) + ", got \"" +
+                                 name + "\"");  // nothing started
+    const plantsim::plant_config plant = plantsim::load_preset(name);
+    for (int n = 0; n < f.rigs; ++n) rig_ids.push_back(rigs->add("in-process-" + std::to_string(n), plant).rig_id());
+    at = rig_endpoint(std::move(rigs));
+  } else if (f.spawn_local) {
     for (int n = 0; n < f.rigs; ++n) {
       local_rig_options o;
       o.preset = j.at("preset").get<std::string>();
@@ -146,6 +166,8 @@ void run_tune(const tune_flags& f, const std::atomic<bool>& stop) {
       spdlog::info("started a local rig '{}' ({})", local.back()->rig_id(), o.preset);
       rig_ids.push_back(local.back()->rig_id());
     }
+  }
+  if (local_rigs) {
     if (single) single->rig_id = rig_ids.front();
     if (stages) {
       stages->rig_id = stages->current.rig_id = rig_ids.front();
@@ -159,14 +181,14 @@ void run_tune(const tune_flags& f, const std::atomic<bool>& stop) {
     spdlog::info("{}{} {}", kind, point >= 0 ? fmt::format(" #{}", point) : "", payload.dump().substr(0, 160));
   };
   if (stages) {
-    const cascade_outcome out = run_cascade(*stages, f.lcm_url, store.get(), obs, stop, rig_ids);
+    const cascade_outcome out = run_cascade(*stages, at, store.get(), obs, stop, rig_ids);
     local.clear();  // the local rig's processes end here, reaped, before the report
     print(cascade_output_json(*stages, out));
     exit_for(out.status, out.error);
     return;
   }
   const auto t0 = std::chrono::steady_clock::now();
-  const campaign_outcome out = run_campaign_on_rigs(*single, rig_ids, f.lcm_url, store.get(), obs, stop);
+  const campaign_outcome out = run_campaign_on_rigs(*single, rig_ids, at, store.get(), obs, stop);
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   local.clear();
   // A single loop's design is chosen by the default rule where its steps were measured.
@@ -194,7 +216,11 @@ void add_tune_command(CLI::App& app, const std::atomic<bool>& stop) {
   tune->add_option("--record-samples", flags->record_samples, "relay test record length [samples]");
   tune->add_flag("--spawn-local", flags->spawn_local,
                  "start plantsim (the request's \"preset\") and rig ctrl here under a fresh rig id, and stop them after");
-  tune->add_option("--rigs", flags->rigs, "with --spawn-local: start N local rigs and spread each stage's delays over them")
+  tune->add_flag("--in-process", flags->in_process,
+                 "simulate the request's \"preset\" and the emulated firmware in this process, without the bus "
+                 "(the same plant and firmware code, lockstep as fast as a core steps it: for sweeps)");
+  tune->add_option("--rigs", flags->rigs,
+                   "with --spawn-local or --in-process: N local rigs, each stage's delays spread over them")
       ->check(CLI::Range(1, 8))
       ->capture_default_str();
   tune->add_option("--preset", flags->preset, "plantsim preset the request is for (with --spawn-local: the one started)");

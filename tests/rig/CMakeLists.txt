@@ -50,3 +50,12 @@ add_dependencies(test_cascade_over_bus plantsim rig)
 # Serial: each case runs one or two local lockstep rigs, which take both cores of a 2-core machine
 # and would starve a neighbouring test of its bounded waits.
 gtest_discover_tests(test_cascade_over_bus PROPERTIES TIMEOUT 240 RUN_SERIAL TRUE)
+
+# rig tune --in-process: plant and firmware in rig tune's own process (no bus).
+add_executable(test_in_process test_in_process.cpp)
+target_link_libraries(test_in_process PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json)
+target_include_directories(test_in_process PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+target_compile_definitions(test_in_process PRIVATE RELAYRIG_RIG="$<TARGET_FILE:rig>"
+                                                    RELAYRIG_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+add_dependencies(test_in_process rig)
+gtest_discover_tests(test_in_process PROPERTIES TIMEOUT 120)

@@ -17,6 +17,7 @@
 #include <thread>
 
 #include "support/child_process.hpp"
+#include "support/seed1_table1.hpp"
 
 namespace relayrig {
 namespace {
@@ -170,25 +171,27 @@ TEST(CascadeOverBus, Fig17TheDcLoadMachineInAndOutGivesSpeedGainsThatDifferByIts
 }
 
 // Seed 1 Table 1 (phi_m = 60 deg, tau = 80..720 us) through the shipped request
-// file, on one local rig and with the delays spread over two: the same table.
+// file, on one local rig and with the delays spread over two: the same table;
+// and in-process (no bus, no other process) the same table again.
 TEST(CascadeOverBus, Seed1Table1ThroughSpawnLocalOnOneRigAndOnTwoGivesTheSameTable) {
   const std::string request = std::string(RELAYRIG_SOURCE_DIR) + "/rig/campaigns/seed1-table1.json";
   const tune_run one = run_tune(request, 60s, 1), two = run_tune(request, 60s, 2);
-  ASSERT_FALSE(one.out.is_discarded() || two.out.is_discarded());
+  testing::child_process local({RELAYRIG_RIG, "tune", "--request", request, "--in-process"});
+  ASSERT_EQ(local.wait(30s), 0);
+  const json in_process = json::parse(local.output(), nullptr, false);
+  ASSERT_FALSE(one.out.is_discarded() || two.out.is_discarded() || in_process.is_discarded());
+  ASSERT_EQ(in_process["points"].size(), 5u);
   ASSERT_EQ(one.exit_code, 0) << one.out.value("error", "");
   ASSERT_EQ(two.exit_code, 0) << two.out.value("error", "");
-  // Table 1 as printed: periods 2 pi / (omega T_s) and the df phases phi_omega.
-  const int periods[] = {16, 24, 32, 40, 46};
-  const double phases[] = {-1.8293, -1.6377, -1.5794, -1.5588, -1.4842};
   ASSERT_EQ(one.out["points"].size(), 5u);
   ASSERT_EQ(two.out["points"].size(), 5u);
   std::set<std::string> rigs;
   for (std::size_t i = 0; i < 5; ++i) {
     const json& p = one.out["points"][i];
     const json& q = two.out["points"][i];
-    EXPECT_EQ(p["period_samples"].get<double>(), periods[i]) << p.dump();
-    // The printed phases carry 4 decimals and the paper's own rounding of T_f: within 0.005 rad.
-    EXPECT_NEAR(p["df"]["phase"].get<double>(), phases[i], 0.005) << p.dump();
+    EXPECT_EQ(p["period_samples"].get<double>(), testing::kSeed1Table1Periods[i]) << p.dump();
+    EXPECT_NEAR(p["df"]["phase"].get<double>(), testing::kSeed1Table1Phases[i], testing::kSeed1Table1PhaseTolRad)
+        << p.dump();
     // Every Fourier design's margin on the exact sampled loop of the firmware's PI.
     EXPECT_NEAR(p["designs"][0]["achieved_phase_margin_deg"].get<double>(), 60.0, 0.5) << p.dump();
     // Two rigs, the same table: same delays, same seeds, the same plant and firmware.
@@ -197,6 +200,13 @@ TEST(CascadeOverBus, Seed1Table1ThroughSpawnLocalOnOneRigAndOnTwoGivesTheSameTab
     EXPECT_EQ(q["fourier"], p["fourier"]) << i;
     EXPECT_EQ(q["designs"][0]["kp"], p["designs"][0]["kp"]) << i;
     rigs.insert(q["rig_id"].get<std::string>());
+    // In-process: the same plant and firmware code, the same seeds; this plant has no
+    // sensor noise, so every number is the same as over the bus, the step tests' too.
+    const json& r = in_process["points"][i];
+    EXPECT_EQ(r["period_samples"], p["period_samples"]) << i;
+    EXPECT_EQ(r["df"], p["df"]) << i;
+    EXPECT_EQ(r["fourier"], p["fourier"]) << i;
+    EXPECT_EQ(r["designs"], p["designs"]) << i;
   }
   EXPECT_EQ(rigs.size(), 2u) << "the delays were spread over both rigs";
   EXPECT_EQ(two.out["de_energised"]["inverter_off"], true);
@@ -262,8 +272,8 @@ TEST(CascadeOverBus, BadFlagsAndRequestsExitTwoNamingTheFieldBeforeAnythingStart
   };
   const bad_case cases[] = {
       {"--request " + cascade + " --spawn-local --delays 1,3", "--delays: a cascade sets it per stage"},
-      {"--request " + cascade + " --spawn-local --rig-id bench1", "--spawn-local: starts a rig of its own"},
-      {"--request " + no_preset + " --spawn-local", "--spawn-local: needs the plantsim preset to start"},
+      {"--request " + cascade + " --spawn-local --rig-id bench1", "--spawn-local: runs a rig of its own"},
+      {"--request " + no_preset + " --spawn-local", "--spawn-local: needs the plantsim preset to run"},
       {"--request " + bad_field + " --spawn-local --preset ema-pmsm-10pp", "current.relay_amplitude: expected a value"},
       {"--request " + no_preset + " --spawn-local --preset no-such-preset", "preset: plantsim has no preset"},
       {"--request " + no_preset + " --rig-id bench1 --rigs 2", "--rigs: spreads the delays over local rigs"},

@@ -1,0 +1,147 @@
+// `rig tune --in-process` as a user runs it (issue 8, item 4): the request's
+// preset and the emulated firmware simulated inside rig tune's own process,
+// no bus and no other process, the same JSON document as --spawn-local. The
+// over-the-bus twin of the first case is in test_cascade_over_bus.cpp
+// (Seed1Table1...: the in-process table equals the spawn-local one).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "support/child_process.hpp"
+#include "support/seed1_table1.hpp"
+
+namespace relayrig {
+namespace {
+
+using json = nlohmann::json;
+using namespace std::chrono_literals;
+
+struct tune_run {
+  int exit_code = 0;
+  json out;
+  std::string text;
+};
+
+tune_run run_in_process(const std::vector<std::string>& args, std::chrono::seconds timeout = 60s) {
+  std::vector<std::string> argv{RELAYRIG_RIG, "tune", "--in-process", "--log-level", "warn"};
+  argv.insert(argv.end(), args.begin(), args.end());
+  testing::child_process tune(argv);
+  tune_run r;
+  r.exit_code = tune.wait(timeout);
+  r.text = tune.output();
+  r.out = json::parse(r.text, nullptr, false);
+  return r;
+}
+
+std::string shipped(const std::string& name) { return std::string(RELAYRIG_SOURCE_DIR) + "/rig/campaigns/" + name; }
+
+// Seed 1 Table 1 (phi_m = 60 deg, tau = 80..720 us): the printed periods and
+// phases, and the same table on two in-process rigs as on one (the
+// first-order preset has no sensor noise: every number is the same).
+TEST(InProcess, Seed1Table1GivesThePrintedTableOnOneRigAndTheSameOnTwo) {
+  const tune_run one = run_in_process({"--request", shipped("seed1-table1.json")});
+  const tune_run two = run_in_process({"--request", shipped("seed1-table1.json"), "--rigs", "2"});
+  ASSERT_FALSE(one.out.is_discarded()) << one.text;
+  ASSERT_FALSE(two.out.is_discarded()) << two.text;
+  ASSERT_EQ(one.exit_code, 0) << one.out.value("error", "");
+  ASSERT_EQ(two.exit_code, 0) << two.out.value("error", "");
+  ASSERT_EQ(one.out["points"].size(), 5u);
+  ASSERT_EQ(two.out["points"].size(), 5u);
+  for (std::size_t i = 0; i < 5; ++i) {
+    const json& p = one.out["points"][i];
+    EXPECT_EQ(p["period_samples"].get<double>(), testing::kSeed1Table1Periods[i]) << p.dump();
+    EXPECT_NEAR(p["df"]["phase"].get<double>(), testing::kSeed1Table1Phases[i], testing::kSeed1Table1PhaseTolRad)
+        << p.dump();
+    EXPECT_NEAR(p["designs"][0]["achieved_phase_margin_deg"].get<double>(), 60.0, 0.5) << p.dump();
+    const json& q = two.out["points"][i];
+    EXPECT_EQ(q["fourier"], p["fourier"]) << i;
+    EXPECT_EQ(q["designs"][0]["kp"], p["designs"][0]["kp"]) << i;
+    EXPECT_EQ(q["designs"][0]["validation"], p["designs"][0]["validation"]) << i;
+  }
+  EXPECT_EQ(one.out["de_energised"]["acknowledged"], true);
+  EXPECT_EQ(one.out["de_energised"]["inverter_off"], true);
+}
+
+// The shipped PMSM cascade, 5 x 5 per loop, with the preset's noise, offsets
+// and gain errors on: every design validated by a step on the simulated rig,
+// the margins on the true loops, the identified points against the truth.
+TEST(InProcess, ThePmsmCascadeValidatesEveryDesignAndHitsTheRequestedMargins) {
+  const tune_run run = run_in_process({"--request", shipped("pmsm-cascade.json")});
+  ASSERT_FALSE(run.out.is_discarded()) << run.text;
+  ASSERT_EQ(run.exit_code, 0) << run.out.value("error", "");
+  const json& out = run.out;
+  ASSERT_EQ(out["stages"].size(), 3u);
+  for (const char* loop : {"current_d", "current_q", "speed"}) EXPECT_TRUE(out["chosen"].contains(loop)) << loop;
+  int current_designs = 0, speed_designs = 0;
+  double overshoot_gap_sum = 0.0;
+  for (const json& s : out["stages"]) {
+    const bool speed = s["loop"] == "speed";
+    for (const json& p : s["points"]) {
+      // Identified points against the truth (sampled loop of the firmware as it runs).
+      ASSERT_TRUE(p["truth"].is_object()) << p.dump();
+      EXPECT_NEAR(p["fourier"]["magnitude"].get<double>() / p["truth"]["magnitude"].get<double>(), 1.0, 0.02)
+          << s["loop"] << " delay " << p["delay_samples"];
+      EXPECT_NEAR(p["fourier"]["phase"].get<double>(), p["truth"]["phase"].get<double>(), 0.02)
+          << s["loop"] << " delay " << p["delay_samples"];
+      for (const json& d : p["designs"]) {
+        if (!d.contains("kp")) continue;  // not reachable at this point
+        ASSERT_TRUE(d["validation"].is_object()) << d.dump();
+        // Current loops: within 1 deg on the sampled loop; the speed loop: within 2 deg on the true model.
+        EXPECT_NEAR(d["achieved_phase_margin_deg"].get<double>(), d["phase_margin_deg"].get<double>(), speed ? 2.0 : 1.0)
+            << s["loop"] << " delay " << p["delay_samples"];
+        if (speed) {
+          ++speed_designs;
+          overshoot_gap_sum += std::abs(d["validation"]["overshoot_pct"].get<double>() -
+                                        d["predicted"]["overshoot_pct"].get<double>());
+        } else {
+          ++current_designs;
+        }
+      }
+    }
+  }
+  EXPECT_GE(current_designs, 25);
+  EXPECT_GE(speed_designs, 25);
+  // The speed steps' measured overshoot against the prediction on the true loop, on average.
+  ASSERT_GT(speed_designs, 0);
+  EXPECT_LT(overshoot_gap_sum / speed_designs, 3.0);
+  EXPECT_EQ(out["de_energised"].dump().find("false"), std::string::npos) << out["de_energised"].dump();
+}
+
+// A relay test that trips the plant's over-current protection ends the
+// campaign with the plant's reason, and the simulated drive is left off.
+TEST(InProcess, ARelayThatTripsOverCurrentEndsTheCampaignWithTheReasonAndTheInverterOff) {
+  const tune_run run = run_in_process(
+      {"--preset", "ema-pmsm-10pp", "--loop", "current_d", "--delays", "1", "--relay-amplitude", "150"});
+  ASSERT_FALSE(run.out.is_discarded()) << run.text;
+  EXPECT_EQ(run.exit_code, 1);
+  EXPECT_EQ(run.out["status"], "failed");
+  EXPECT_EQ(run.out["error"].get<std::string>().rfind("over_current: phase current", 0), 0u) << run.out["error"];
+  EXPECT_EQ(run.out["de_energised"]["inverter_off"], true);
+  EXPECT_TRUE(run.out["de_energised"].contains("plant_fault"));
+}
+
+TEST(InProcess, BadFlagsExitTwoNamingTheFlagBeforeAnythingRuns) {
+  struct bad_case {
+    std::vector<std::string> args;
+    const char* says;
+  };
+  const bad_case cases[] = {
+      {{"--loop", "current_d"}, "--in-process: needs the plantsim preset to run"},
+      {{"--preset", "ema-pmsm-10pp", "--rig-id", "bench1"}, "--in-process: runs a rig of its own"},
+      {{"--preset", "no-such-preset", "--loop", "current_d"}, "preset: "},
+      {{"--preset", "ema-pmsm-10pp", "--rigs", "9"}, "--rigs"},
+  };
+  for (const auto& c : cases) {
+    std::string cmd = std::string(RELAYRIG_RIG) + " tune --in-process";
+    for (const auto& a : c.args) cmd += " " + a;
+    testing::child_process tune({"/bin/sh", "-c", cmd + " 2>&1"});
+    EXPECT_EQ(tune.wait(20s), 2) << cmd << "\n" << tune.output();
+    EXPECT_NE(tune.output().find(c.says), std::string::npos) << cmd << "\n" << tune.output();
+  }
+}
+
+}  // namespace
+}  // namespace relayrig
