@@ -32,6 +32,7 @@
 #include "tuner/closed_loop.hpp"
 #include "tuner/discrete_plant.hpp"
 #include "tuner/nyquist_design.hpp"
+#include "tuner/pole_placement.hpp"
 #include "tuner/relay_analysis.hpp"
 #include "tuner/speed_loop_model.hpp"
 #include "realtime/clock.hpp"
@@ -134,7 +135,7 @@ campaign_request campaign_request::from_json(const json& j) {
                                 "relay_bias", "filter_tc_s", "estimator", "record_samples", "current_limit_a",
                                 "voltage_limit_v", "validate", "step_amplitude", "validation_samples",
                                 "experiment_timeout_s", "inner_kp", "inner_ki", "speed_rad_s", "load_connected",
-                                "preset"};
+                                "preset", "lambert_w"};
   for (const auto& [key, value] : j.items()) {
     bool ok = false;
     for (const char* k : known) ok = ok || key == k;
@@ -240,6 +241,37 @@ campaign_request campaign_request::from_json(const json& j) {
       throw std::invalid_argument("preset: expected a plantsim preset name, got " + v.dump());
     r.preset = v.get<std::string>();
   }
+  if (j.contains("lambert_w")) {
+    const auto& v = j.at("lambert_w");
+    if (!v.is_array() || v.size() > 16)
+      throw std::invalid_argument("lambert_w: expected an array of at most 16 {\"zeta\", \"omega_n_rad_s\" or "
+                                  "\"omega_n_dead_time\"}, got " + v.dump());
+    for (std::size_t i = 0; i < v.size(); ++i) {
+      const auto& e = v[i];
+      const std::string at = "lambert_w[" + std::to_string(i) + "]";
+      if (!e.is_object()) throw std::invalid_argument(at + ": expected an object, got " + e.dump());
+      for (const auto& [key, value] : e.items())
+        if (key != "zeta" && key != "omega_n_rad_s" && key != "omega_n_dead_time")
+          throw std::invalid_argument(at + "." + key + ": unknown field");
+      auto positive = [&](const char* field, double hi) -> std::optional<double> {
+        if (!e.contains(field)) return std::nullopt;
+        const auto& x = e.at(field);
+        if (!x.is_number() || !std::isfinite(x.get<double>()) || !(x.get<double>() > 0.0) || x.get<double>() > hi)
+          throw std::invalid_argument(at + "." + field + ": expected a value in (0, " + text(hi) + "], got " + x.dump());
+        return x.get<double>();
+      };
+      pole_placement_spec spec;
+      const auto zeta = positive("zeta", 10.0);
+      if (!zeta) throw std::invalid_argument(at + ".zeta: expected the damping ratio of the dominant poles, got none");
+      spec.zeta = *zeta;
+      spec.omega_n_rad_s = positive("omega_n_rad_s", 1e7);
+      spec.omega_n_dead_time = positive("omega_n_dead_time", 10.0);
+      if (spec.omega_n_rad_s.has_value() == spec.omega_n_dead_time.has_value())
+        throw std::invalid_argument(at + ": expected one of omega_n_rad_s [rad/s] or omega_n_dead_time (omega_n h on "
+                                    "the fitted dead time h), got " + e.dump());
+      r.lambert_w.push_back(spec);
+    }
+  }
   // The speed loop's step is, unless asked for, the largest the limits allow
   // (kSpeedStepKickShare); a step asked for is bounded by them too.
   if (r.loop == "speed" && !j.contains("step_amplitude")) r.step_amplitude = 1e6;
@@ -282,6 +314,17 @@ json campaign_request::to_json() const {
   if (loop == "speed") j["load_connected"] = load_connected;
   if (!preset.empty()) j["preset"] = preset;
   if (filter_tc_s) j["filter_tc_s"] = *filter_tc_s;
+  if (!lambert_w.empty()) {
+    j["lambert_w"] = json::array();
+    for (const auto& spec : lambert_w) j["lambert_w"].push_back(spec.to_json());
+  }
+  return j;
+}
+
+json pole_placement_spec::to_json() const {
+  json j{{"zeta", zeta}};
+  if (omega_n_rad_s) j["omega_n_rad_s"] = *omega_n_rad_s;
+  if (omega_n_dead_time) j["omega_n_dead_time"] = *omega_n_dead_time;
   return j;
 }
 
@@ -512,6 +555,76 @@ bool has_load_machine(const std::optional<ground_truth_t>& g) {
   return p.is_object() && p.contains("load_ke_vs_rad");
 }
 
+// A number, or null where there is none (JSON has no NaN).
+json number_or_null(const std::optional<double>& x) { return x && std::isfinite(*x) ? json(*x) : json(nullptr); }
+
+// Seed 2 in the loop (campaign_request::lambert_w): each PI by dominant pole
+// placement (seed 2 eqs. 7-13) on the model fitted to the identified points;
+// predicted on that model (what the tuner knows), scored on the true loop
+// (never used to tune) and validated by the same step on the rig as the
+// phase-margin designs, at the operating conditions of the last usable point.
+json pole_placement_designs(bus_relay_runner& runner,
+                            const tuner::campaign_table_of<bus_relay_point, step_validation>& table,
+                            const campaign_request& req, rig_link& link, const std::string& campaign_id) {
+  json out = json::array();
+  const bus_relay_point* at = nullptr;
+  for (const auto& pt : table.points)
+    if (pt.identification.usable()) at = &pt.identification;
+  for (const auto& spec : req.lambert_w) {
+    json j = spec.to_json();
+    j["method"] = "lambert_w";
+    auto fail = [&](const std::string& why) {
+      j["failure"] = why;
+      link.event(campaign_id, "pole_placement_design", -1, j);
+      out.push_back(j);
+    };
+    if (!table.model || !at) {
+      fail("no model: fewer than two usable points at distinct frequencies");
+      continue;
+    }
+    const tuner::first_order_plant& model = table.model->model;
+    if (!(model.dead_time_s > 0.0)) {
+      fail("the fitted model has no dead time (seed 2 eq. 7 needs h > 0)");
+      continue;
+    }
+    const double wn = spec.omega_n_rad_s ? *spec.omega_n_rad_s : *spec.omega_n_dead_time / model.dead_time_s;
+    j["omega_n_rad_s"] = wn;
+    const tuner::pole_placement_outcome design = tuner::design_lambert_w_pi(model, spec.zeta, wn);
+    if (!design.design) {
+      fail(design.failure);
+      continue;
+    }
+    j["dominant"] = design.design->dominant;  // the assigned poles are the rightmost roots (checked independently)
+    const tuner::pi_gains& g = design.design->gains;
+    const double horizon_s = 60.0 * 2.0 * std::numbers::pi / at->chosen()->omega_rad_s;
+    tuner::evaluation_options eo;
+    eo.horizon_s = horizon_s;
+    const tuner::loop_evaluation ev = tuner::evaluate_pi_loop(model, g.kp, g.ki, eo);
+    j["model_predicted"] = {{"stable", ev.stable},
+                            {"phase_margin_deg", number_or_null(ev.margins.phase_margin_deg)},
+                            {"overshoot_pct", number_or_null(ev.overshoot_pct)},
+                            {"rise_time_s", number_or_null(ev.rise_time_s)},
+                            {"settling_time_s", number_or_null(ev.settling_time_s)}};
+    bus_design d;
+    d.phase_margin_deg = ev.margins.phase_margin_deg.value_or(0.0);
+    d.design.gains = g;
+    d.design.reachable = true;
+    if (const tuner::true_loop* truth = runner.truth(*at)) {
+      d.scored = truth->score(g, horizon_s, true, false);
+      d.achieved_phase_margin_deg = d.scored->achieved_phase_margin_deg();
+      d.achieved_bandwidth_rad_s = d.scored->achieved_bandwidth_rad_s();
+    }
+    if (req.validate) d.validation = runner.validate(*at, d);
+    json row = design_json(d, *at);  // the gains, the truth's figures and the rig's step, as a phase-margin design's
+    row.erase("phase_margin_deg");   // not asked for: the model's margin is in model_predicted
+    j.update(row);
+    j["delay_samples"] = at->delay_samples;  // the point whose operating conditions the step ran at
+    link.event(campaign_id, "pole_placement_design", at->index, j);
+    out.push_back(j);
+  }
+  return out;
+}
+
 // Every reachable design of the table, typed, with what a selection rule may
 // use: the rig's measurements and the identified model's prediction (never the truth).
 std::vector<campaign_design_summary> design_summaries(
@@ -649,6 +762,7 @@ campaign_outcome run_campaign(const campaign_request& req, const rig_endpoint& a
         tuner::run_relay_campaign(runner, grid, bus_campaign_observer{link, out.campaign_id, store, out.run_id, out.points});
     out.model = table.model;
     out.designs = design_summaries(table);
+    if (!req.lambert_w.empty()) out.pole_placement = pole_placement_designs(runner, table, req, link, out.campaign_id);
     for (const auto& pt : table.points)
       if (const auto f = pt.identification.estimate(tuner::nyquist_estimator::fourier)) out.fourier_points.push_back(*f);
     // The true Nyquist curve around the identified band, for the plot (ground truth).
@@ -681,6 +795,7 @@ campaign_outcome run_campaign(const campaign_request& req, const rig_endpoint& a
   const json summary{{"status", out.status},
                      {"error", out.error},
                      {"truth_nyquist", out.truth_nyquist},
+                     {"pole_placement", out.pole_placement},
                      {"losses", out.losses},
                      {"de_energised", out.de_energised}};
   try {
@@ -707,6 +822,7 @@ campaign_outcome run_campaign_on_rigs(const campaign_request& request, const std
   for (std::size_t r = 0; r < n; ++r) {
     parts[r].rig_id = rig_ids[r];
     parts[r].delays_samples.clear();
+    parts[r].lambert_w.clear();  // a rig's share of the points is not the model (below)
   }
   for (std::size_t i = 0; i < request.delays_samples.size(); ++i) parts[i % n].delays_samples.push_back(request.delays_samples[i]);
   std::vector<campaign_outcome> outs(n);
@@ -780,6 +896,15 @@ campaign_outcome run_campaign_on_rigs(const campaign_request& request, const std
     ++index;
   }
   out.model = tuner::fit_campaign_model(out.fourier_points);
+  // Seed 2's designs need the model of all the points and a rig to step them on
+  // afterwards; spread over rigs, each rig fits only its share.
+  for (const auto& spec : request.lambert_w) {
+    nlohmann::json j = spec.to_json();
+    j["method"] = "lambert_w";
+    j["failure"] = "not designed: the delays were spread over " + std::to_string(n) +
+                   " rigs, and each fits its share of the points only; run seed 2's designs on one rig";
+    out.pole_placement.push_back(j);
+  }
   for (auto& d : out.designs)
     d.model_bandwidth_rad_s = out.model ? model_bandwidth_rad_s(out.model->model, d.gains) : std::nullopt;
   return out;

@@ -33,6 +33,18 @@ struct rig_endpoint {
   std::shared_ptr<in_process_rigs> in_process;  // set: the rigs are these, not the bus's
 };
 
+// Seed 2 in the loop: one PI by dominant pole placement with the matrix
+// Lambert W (seed 2 eqs. 7-13) on the first-order-plus-dead-time model fitted
+// to the campaign's identified points, for the poles -zeta omega_n +- j omega_n
+// sqrt(1 - zeta^2). omega_n is given in rad/s, or relative to the fitted dead
+// time h as omega_n h (the plant's own scale, unknown before the relay tests).
+struct pole_placement_spec {
+  double zeta = 0.7;
+  std::optional<double> omega_n_rad_s;
+  std::optional<double> omega_n_dead_time;  // omega_n h [1]
+  nlohmann::json to_json() const;
+};
+
 struct campaign_request {
   std::string rig_id;
   std::string loop = "scalar";                    // scalar | current_d | current_q | speed
@@ -64,6 +76,10 @@ struct campaign_request {
   // Speed loop only: clutch the DC load machine to the shaft for the stage (seed 1
   // Fig. 17: the load adds its inertia and the braking k_e k_t / (R_a + R_load)).
   bool load_connected = false;
+  // Seed 2's designs on the fitted model, each validated by the same step on
+  // the rig as the phase-margin designs ("lambert_w": [{"zeta", "omega_n_rad_s"
+  // | "omega_n_dead_time"}, ...]); none by default.
+  std::vector<pole_placement_spec> lambert_w;
   // The plantsim preset the request was written for ("" any): a rig running
   // another preset is refused before anything moves; `rig tune --spawn-local`
   // starts this preset.
@@ -120,6 +136,11 @@ struct campaign_outcome {
   std::vector<campaign_design_summary> designs;  // every reachable design, in the points' order
   std::optional<tuner::model_fit_result> model;  // fitted to the identified points (>= 2 distinct)
   std::vector<tuner::nyquist_point> fourier_points;  // of the usable points, what the model is fitted to
+  // Seed 2's designs (campaign_request::lambert_w), in the request's order:
+  // [{"method": "lambert_w", "zeta", "omega_n_rad_s", "kp", "ki", "dominant",
+  //   "model_predicted": {...}, "achieved_phase_margin_deg", "predicted": {...},
+  //   "validation": {...}} | {..., "failure"}].
+  nlohmann::json pole_placement = nlohmann::json::array();
 };
 
 // The -3 dB bandwidth of a PI design on a fitted model (the continuous

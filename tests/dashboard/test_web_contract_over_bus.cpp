@@ -66,9 +66,11 @@ TEST_F(RunningBackEnd, EveryFrameAndReplyOfACampaignOverUdpmIsTheDocumentedShape
   web::test::ws_client ws(board.port());
   ASSERT_TRUE(ws.upgraded()) << ws.handshake();
 
-  // One delay, a reachable and an unreachable margin, each design step-tested on the rig.
+  // One delay, a reachable and an unreachable margin, each design step-tested on
+  // the rig; a seed 2 design that one point cannot give (no model to fit).
   const json request{{"rig_id", rig},           {"loop", "scalar"},         {"delays_samples", {3}},
-                     {"phase_margins_deg", {60.0, 89.0}}, {"validate", true}, {"validation_samples", 500}};
+                     {"phase_margins_deg", {60.0, 89.0}}, {"validate", true}, {"validation_samples", 500},
+                     {"lambert_w", json::parse(R"([{"zeta": 1.0, "omega_n_dead_time": 0.3}])")}};
   const json accepted = rest("POST", "/api/campaigns", 202, "rest/campaign_accepted", request.dump());
   const std::string campaign = accepted.value("campaign_id", "");
   ASSERT_FALSE(campaign.empty());
@@ -126,6 +128,7 @@ TEST_F(RunningBackEnd, EveryFrameAndReplyOfACampaignOverUdpmIsTheDocumentedShape
     EXPECT_EQ(kinds.count(kind), 1u) << kind;
   EXPECT_EQ(kinds.count("gains_designed"), 1u);     // the 89 deg margin is unreachable
   EXPECT_EQ(kinds.count("validation_result"), 1u);
+  EXPECT_EQ(kinds.count("pole_placement_design"), 1u);  // its failure, in the documented shape
 
   // Every scope frame names the tested loop and its units; every event of the campaign its run.
   EXPECT_EQ(scope_loops, (std::set<json>{"scalar"}));

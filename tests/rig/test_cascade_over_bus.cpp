@@ -68,7 +68,8 @@ const json& stage(const json& out, const std::string& loop, bool load_connected 
 
 TEST(CascadeOverBus, TunesThePmsmCurrentLoopsThenItsSpeedLoopWithTheChosenCurrentGainsInOneCommand) {
   const json request = json::parse(R"({"loop": "cascade", "preset": "ema-pmsm-10pp",
-    "current": {"delays_samples": [1, 3], "phase_margins_deg": [60, 45], "relay_amplitude": 10},
+    "current": {"delays_samples": [1, 3], "phase_margins_deg": [60, 45], "relay_amplitude": 10,
+                "lambert_w": [{"zeta": 1.0, "omega_n_dead_time": 0.3}]},
     "speed": {"delays_samples": [3, 4], "phase_margins_deg": [60, 45], "relay_amplitude": 2, "speed_rad_s": 50,
               "record_samples": 700, "validation_samples": 250},
     "select": {"rule": "fastest_within_overshoot", "max_overshoot_pct": 25}})");
@@ -107,6 +108,19 @@ TEST(CascadeOverBus, TunesThePmsmCurrentLoopsThenItsSpeedLoopWithTheChosenCurren
       }
     }
     EXPECT_EQ(validated, 4) << loop;
+    // Seed 2 in the loop: a Lambert-W design on the model fitted to the current
+    // loop's two points, stepped on the rig like the others; its measured
+    // overshoot against the fitted model's prediction (the current sensors'
+    // noise lifts a measured peak by a few points: within 5).
+    if (std::string(loop) != "speed") {
+      ASSERT_EQ(s["pole_placement"].size(), 1u) << loop;
+      const json& lw = s["pole_placement"][0];
+      ASSERT_TRUE(lw["validation"].is_object()) << lw.dump();
+      EXPECT_EQ(lw["dominant"], true);
+      EXPECT_NEAR(lw["validation"]["overshoot_pct"].get<double>(), lw["model_predicted"]["overshoot_pct"].get<double>(),
+                  5.0)
+          << loop << ": " << lw.dump();
+    }
     // The chosen design is one of the stage's, by the rule, within its bound.
     ASSERT_TRUE(out["chosen"].contains(loop)) << out["chosen"].dump();
     const json& c = out["chosen"][loop];

@@ -102,6 +102,31 @@ TEST(InProcess, ThePmsmCascadeValidatesEveryDesignAndHitsTheRequestedMargins) {
       }
     }
   }
+  // Seed 2's designs on each stage's fitted model (two per stage in the shipped
+  // request), each validated by the same step on the rig: the measured
+  // overshoot against the fitted model's prediction. The current steps are
+  // measured on noisy current sensors, whose noise lifts the measured peak: the
+  // phase-margin designs of the same stages are measured 2-5 points above the
+  // truth's prediction on average; within 3 points on average, 5 at most.
+  int seed2_designs = 0;
+  double seed2_gap_sum = 0.0;
+  for (const json& s : out["stages"]) {
+    ASSERT_TRUE(s.contains("pole_placement")) << s["loop"];
+    EXPECT_EQ(s["pole_placement"].size(), 2u) << s["loop"];
+    for (const json& d : s["pole_placement"]) {
+      ASSERT_FALSE(d.contains("failure")) << d.dump();
+      EXPECT_EQ(d["method"], "lambert_w");
+      EXPECT_EQ(d["dominant"], true) << d.dump();
+      ASSERT_TRUE(d["validation"].is_object()) << d.dump();
+      const double gap =
+          d["validation"]["overshoot_pct"].get<double>() - d["model_predicted"]["overshoot_pct"].get<double>();
+      EXPECT_LT(std::abs(gap), 5.0) << s["loop"] << " " << d.dump();
+      seed2_gap_sum += std::abs(gap);
+      ++seed2_designs;
+    }
+  }
+  ASSERT_EQ(seed2_designs, 6);
+  EXPECT_LT(seed2_gap_sum / seed2_designs, 3.0);
   EXPECT_GE(current_designs, 25);
   EXPECT_GE(speed_designs, 25);
   // The speed steps' measured overshoot against the prediction on the true loop, on average.

@@ -160,7 +160,25 @@ void fill_fixture(fixture_data& d) {
       point["designs"] = designs;
       d.store.add_point(id, index, point);
     }
-    if (run != 3) d.store.finish_run(id, "finished", {{"status", "finished"}, {"error", ""}, {"truth_nyquist", truth}});
+    // The finished runs also have seed 2's designs (rig/campaign.hpp, lambert_w): one stepped on the rig, one that failed.
+    json pole_placement = json::array();
+    if (run != 3) {
+      pole_placement.push_back({{"method", "lambert_w"}, {"zeta", 1.0}, {"omega_n_dead_time", 0.3},
+                                {"omega_n_rad_s", 2500.0}, {"dominant", true}, {"kp", 6.0}, {"ki", 6718.0},
+                                {"ti", 6.0 / 6718.0}, {"achieved_phase_margin_deg", 53.3}, {"bandwidth_hz", 480.0},
+                                {"predicted", {{"stable", true}, {"overshoot_pct", 19.5}, {"rise_time_s", 2.9e-4},
+                                               {"settling_time_s", 2.4e-3}}},
+                                {"model_predicted", {{"stable", true}, {"phase_margin_deg", 53.2}, {"overshoot_pct", 19.7},
+                                                     {"rise_time_s", 2.9e-4}, {"settling_time_s", 2.5e-3}}},
+                                {"validation", {{"overshoot_pct", 20.8}, {"rise_time_s", 2.9e-4}, {"settling_time_s", 2.6e-3},
+                                                {"final_error", 0.0}, {"iae", 1e-4}, {"ise", 1e-6}}},
+                                {"delay_samples", 6}});
+      pole_placement.push_back({{"method", "lambert_w"}, {"zeta", 1.0}, {"omega_n_rad_s", 9000.0},
+                                {"failure", "no dominant solution"}});
+    }
+    if (run != 3)
+      d.store.finish_run(id, "finished",
+                         {{"status", "finished"}, {"error", ""}, {"truth_nyquist", truth}, {"pole_placement", pole_placement}});
   }
 }
 

@@ -243,11 +243,20 @@ try {
     await page.mouse.move(0, 0);
     await page.click('#nyquist-zoom', { timeout: 5_000 });
   });
+  await check('seed 2\'s designs of a run show beside its phase-margin designs, with units and why one failed', async () => {
+    const rows = await page.$$eval('#seed2-table tbody tr', (trs) => trs.map((tr) => tr.textContent));
+    assert.equal(rows.length, 2);
+    assert.match(rows[0], /validated/);
+    assert.match(rows[1], /no design: no dominant solution/);
+    assert.match(await page.textContent('#seed2-table thead'), /Kp \[V\/A\].*Ki \[V\/\(A·s\)\].*overshoot measured \[%\]/);
+    assert.equal(await page.$eval('#seed2', (e) => e.hidden), false);
+  });
   await check('clicking a run loads its details', async () => {
     await page.click('#runs-table tbody tr[data-run="3"]');
     await page.waitForFunction(() => document.getElementById('details-title').textContent.includes('run 3'), null, { timeout: 5_000 });
     // Run 3 is the speed loop's: the units are the reply's.
     assert.match(await page.textContent('#points-table thead'), /\|P\| DF \[\(rad\/s\)\/A\].*Kp \[A·s\/rad\]/);
+    assert.equal(await page.$eval('#seed2', (e) => e.hidden), true, 'a run without seed 2 designs shows no seed 2 table');
   });
   await check('the details of a running run reload when its campaign starts the next experiment', async () => {
     // The fixture's campaign c-3 (run 3, selected above) starts an experiment every 2 s.

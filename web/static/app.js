@@ -230,6 +230,31 @@
     drawBode(d.bode);
     drawStep(d.step);
     renderPoints(d.points, units);
+    renderSeed2(d.summary ? d.summary.pole_placement : null, units);
+  }
+
+  // Seed 2's designs of the run (summary.pole_placement) beside the phase-margin
+  // designs: the fitted model's prediction, the true loop's and the rig's step.
+  function renderSeed2(designs, units) {
+    const list = designs || [];
+    $('seed2').hidden = list.length === 0;
+    const table = $('seed2-table');
+    const head = ['ζ', 'ωn [rad/s]', `Kp [${units.kp}]`, `Ki [${units.ki}]`, 'φm model [deg]', 'φm achieved [deg]',
+      'overshoot model [%]', 'overshoot true [%]', 'overshoot measured [%]', 'rise measured [ms]', 'dominant', 'status'];
+    table.tHead.replaceChildren(el('tr', {}, ...head.map((h, i) => el('th', { class: i < head.length - 2 ? 'num' : '' }, h))));
+    const body = table.tBodies[0];
+    body.replaceChildren();
+    for (const s of list) {
+      const m = s.model_predicted, v = s.validation;
+      const cells = [s.zeta, s.omega_n_rad_s, s.kp, s.ki, m ? m.phase_margin_deg : null, s.achieved_phase_margin_deg,
+        m ? m.overshoot_pct : null, s.predicted ? s.predicted.overshoot_pct : null, v ? v.overshoot_pct : null,
+        v && v.rise_time_s != null ? v.rise_time_s * 1e3 : null];
+      const status = s.failure ? 'no_design' : v ? 'validated' : 'designed';
+      body.append(el('tr', {},
+        ...cells.map((c) => el('td', { class: 'num' }, fmt(c, 4))),
+        el('td', {}, s.dominant == null ? '' : s.dominant ? 'yes' : 'no'),
+        el('td', { title: s.failure || '' }, el('span', { class: `badge status-${status}` }, s.failure ? `no design: ${s.failure}` : status))));
+    }
   }
 
   // ---------------------------------------------------------------- Nyquist (own canvas)
