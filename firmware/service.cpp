@@ -47,7 +47,7 @@ struct controller_service::impl {
       : opt(o), stop_(stop), hk_lcm(o.lcm_url), ctrl(o.firmware), gate(o.firmware),
         ack_channel(bus::channel(o.rig_id, bus::channel_name::kCtrlAck)),
         record_channel(bus::channel(o.rig_id, bus::channel_name::kTestRecord)) {
-    if (o.realtime_plant && o.rt_transport == "udp" && bus::udp_bus::supports(o.lcm_url)) {
+    if ((o.realtime_plant ? o.rt_transport : o.lockstep_transport) == "udp" && bus::udp_bus::supports(o.lcm_url)) {
       udp.emplace(o.lcm_url, 50, bus::kRealtimePortOffset);
       udp_links.emplace(*udp, *this);
     } else {
@@ -262,7 +262,9 @@ struct controller_service::impl {
     // a command waits for its step boundary while no sensors come. On the UDP
     // transport it is a busy-poll while the plant steps (a blocked receiver
     // wakes tens of microseconds late here: docs/realtime.md).
-    if (udp) {
+    if (udp && !opt.realtime_plant) {
+      udp->wait(milliseconds(5));  // lockstep: the next sensors follow this answer, not a schedule
+    } else if (udp) {
       const bool stepping = ctrl.steps() > 0 && realtime::monotonic_ns() - last_sensor_ns < kBusyPollIdleNs;
       if (stepping) {
         // The plant sends at absolute deadlines, one period apart: sleep to a

@@ -44,6 +44,10 @@ struct service_options {
   // realtime_plant on a udpm bus: the real-time channels on a socket of the
   // loop's own, busy-polled ("udp"), or on liblcm ("lcm"; always so on memq://).
   std::string rt_transport = "udp";
+  // Lockstep plant: sensors and actuation on a socket of the service's own
+  // ("udp", on a udpm:// bus) or on liblcm ("lcm"); the plant must use the same
+  // (plantsim run --lockstep-transport).
+  std::string lockstep_transport = "lcm";
   // realtime_plant: what the real-time thread asks for (SCHED_FIFO, mlockall,
   // CPU affinity; all opt-in), reported in the summary.
   realtime::thread_request rt{};

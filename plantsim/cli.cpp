@@ -146,6 +146,11 @@ int run_cli(int argc, const char* const* argv, std::ostream& out, std::ostream& 
                   "realtime: the real-time channels on a socket of the loop's own (udp, on a udpm bus) or on liblcm")
       ->check(CLI::IsMember({"udp", "lcm"}))
       ->capture_default_str();
+  run->add_option("--lockstep-transport", o.lockstep_transport,
+                  "lockstep: sensors and actuation on a socket of the loop's own (udp, on a udpm bus; the controller "
+                  "must use the same) or on liblcm")
+      ->check(CLI::IsMember({"udp", "lcm"}))
+      ->capture_default_str();
   run->add_option("--spin-us", o.spin_us, "realtime: spin this long before each deadline [us]")
       ->check(whole_number(0, 10000))
       ->capture_default_str();

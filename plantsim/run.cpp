@@ -183,7 +183,10 @@ struct plant_process::impl {
     status_.realtime_violations.reserve(400);
     // The real-time channels: in realtime mode on a udpm bus, a socket of the
     // loop's own (bus/udp_bus.hpp); otherwise (lockstep, memq://) liblcm.
-    if (o.realtime && o.rt_transport == "udp" && bus::udp_bus::supports(o.lcm_url))
+    // A lockstep run takes a socket of its own when asked (--lockstep-transport udp):
+    // the exchange's round trip is then the socket's, not liblcm's.
+    const std::string& transport = o.realtime ? o.rt_transport : o.lockstep_transport;
+    if (transport == "udp" && bus::udp_bus::supports(o.lcm_url))
       udp_.emplace(o.lcm_url, 50, bus::kRealtimePortOffset);
     else
       bus_.emplace(bus::realtime_channels_url(o.lcm_url));
@@ -224,17 +227,36 @@ struct plant_process::impl {
   }
 
   void begin_lockstep() {
-    if (ex_.scalar())
-      begin(scalar_session_.emplace(*bus_, bus::channel(o_.rig_id, bus::channel_name::kScalarSensors),
-                                    bus::channel(o_.rig_id, bus::channel_name::kScalarActuation), lockstep_config(),
-                                    ex_));
+    if (udp_)
+      begin_lockstep_on(*udp_);
     else
-      begin(phase_session_.emplace(*bus_, bus::channel(o_.rig_id, bus::channel_name::kSensors),
-                                   bus::channel(o_.rig_id, bus::channel_name::kActuation), lockstep_config(),
-                                   ex_));
+      begin_lockstep_on(*bus_);
   }
-  void lockstep_step() { ex_.scalar() ? step(*scalar_session_) : step(*phase_session_); }
-  void end_lockstep() { ex_.scalar() ? end(*scalar_session_) : end(*phase_session_); }
+  template <class Bus>
+  void begin_lockstep_on(Bus& b) {
+    namespace ch = bus::channel_name;
+    if (ex_.scalar())
+      begin(ls_.template emplace<lockstep_session<Bus, scalar_sensors_t, scalar_actuation_t>>(
+          b, bus::channel(o_.rig_id, ch::kScalarSensors), bus::channel(o_.rig_id, ch::kScalarActuation),
+          lockstep_config(), ex_));
+    else
+      begin(ls_.template emplace<lockstep_session<Bus, phase_sensors_t, phase_actuation_t>>(
+          b, bus::channel(o_.rig_id, ch::kSensors), bus::channel(o_.rig_id, ch::kActuation), lockstep_config(), ex_));
+  }
+  void lockstep_step() {
+    std::visit(
+        [this](auto& ls) {
+          if constexpr (!std::is_same_v<std::decay_t<decltype(ls)>, std::monostate>) step(ls);
+        },
+        ls_);
+  }
+  void end_lockstep() {
+    std::visit(
+        [this](auto& ls) {
+          if constexpr (!std::is_same_v<std::decay_t<decltype(ls)>, std::monostate>) end(ls);
+        },
+        ls_);
+  }
   std::int64_t steps_done() const { return steps_done_; }
   bool realtime_on_udp() const { return udp_.has_value(); }
   nlohmann::json summary_now() const { return summary(0.0); }
@@ -344,17 +366,15 @@ struct plant_process::impl {
     return {std::chrono::microseconds(o_.timeout_us), o_.watchdog_timeouts};
   }
 
-  template <class Sensors, class Actuation>
+  template <class Bus, class Sensors, class Actuation>
   struct lockstep_session {
-    lockstep_session(bus::lcm_bus& bus, std::string sensors_channel, std::string actuation_channel,
-                     bus::lockstep_config config)
-        : link(bus, std::move(sensors_channel), std::move(actuation_channel), config) {}
-    lockstep_session(bus::lcm_bus& bus, std::string sensors_channel, std::string actuation_channel,
-                     bus::lockstep_config config, bus::link_tap& tap)
-        : lockstep_session(bus, std::move(sensors_channel), std::move(actuation_channel), config) {
+    lockstep_session(Bus& b, std::string sensors_channel, std::string actuation_channel, bus::lockstep_config config,
+                     bus::link_tap& tap)
+        : bus(b), link(b, std::move(sensors_channel), std::move(actuation_channel), config) {
       link.set_tap(&tap);  // injected message faults on the plant's side
     }
-    bus::lockstep_plant_link<Sensors, Actuation> link;
+    Bus& bus;
+    bus::lockstep_plant_link<Sensors, Actuation, Bus> link;
     Sensors sensors{};
     Actuation answer{};
   };
@@ -379,7 +399,7 @@ struct plant_process::impl {
         ex_.accept(ls.answer);
       }
     } else {
-      bus_->wait(std::chrono::microseconds(0));  // nothing to wait for: only dispatch
+      ls.bus.wait(std::chrono::microseconds(0));  // nothing to wait for: only dispatch
     }
     ex_.advance();
     ++steps_done_;
@@ -785,6 +805,7 @@ struct plant_process::impl {
       j["duplicate_answers"] = c.duplicates;
       j["watchdog_trips"] = watchdog_trips_;
     } else {
+      j["transport"] = udp_ ? "udp" : "lcm";
       j["duplicate_answers"] = link_duplicates_;
       j["reordered_answers"] = link_stale_ + link_unexpected_ + c.stale;
       j["lost_answers"] = watchdog_trips_;
@@ -834,8 +855,11 @@ struct plant_process::impl {
   realtime::thread_grant rt_grant_{};
   std::int64_t consecutive_overruns_ = 0, max_consecutive_overruns_ = 0;
   bool halted_ = false;
-  std::optional<lockstep_session<scalar_sensors_t, scalar_actuation_t>> scalar_session_;
-  std::optional<lockstep_session<phase_sensors_t, phase_actuation_t>> phase_session_;
+  std::variant<std::monostate, lockstep_session<bus::lcm_bus, phase_sensors_t, phase_actuation_t>,
+               lockstep_session<bus::lcm_bus, scalar_sensors_t, scalar_actuation_t>,
+               lockstep_session<bus::udp_bus, phase_sensors_t, phase_actuation_t>,
+               lockstep_session<bus::udp_bus, scalar_sensors_t, scalar_actuation_t>>
+      ls_;
   std::variant<std::monostate, realtime_session<bus::udp_bus, phase_sensors_t, phase_actuation_t>,
                realtime_session<bus::udp_bus, scalar_sensors_t, scalar_actuation_t>,
                realtime_session<bus::lcm_bus, phase_sensors_t, phase_actuation_t>,

@@ -45,6 +45,10 @@ struct run_options {
   // realtime: the real-time channels on a socket of the loop's own ("udp", on a
   // udpm:// bus; docs/realtime.md) or on liblcm ("lcm", and always on memq://).
   std::string rt_transport = "udp";
+  // lockstep: the sensors and actuation on a socket of the loop's own ("udp", on
+  // a udpm:// bus: the round trip of bus/udp_bus.hpp, about half liblcm's) or on
+  // liblcm ("lcm": where any LCM tool sees them). The controller must use the same.
+  std::string lockstep_transport = "lcm";
   int spin_us = 50;               // realtime: spin this long before each deadline
   // realtime: the watchdog trips (inverter off, kFaultWatchdog latched) when no
   // answer was taken in for this long: a dead or silent controller.

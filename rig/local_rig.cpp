@@ -44,9 +44,11 @@ local_rig::local_rig(local_rig_options o) : options_(std::move(o)) {
   const std::string bin = options_.bin_dir.empty() ? executable_dir() : options_.bin_dir;
   plant_ = std::make_unique<child_process>(std::vector<std::string>{bin + "/plantsim", "run", "--preset", options_.preset,
                                                                     "--rig-id", options_.rig_id, "--mode", "lockstep",
-                                                                    "--lcm-url", options_.lcm_url},
+                                                                    "--lcm-url", options_.lcm_url,
+                                                                    "--lockstep-transport", options_.lockstep_transport},
                                          true);
-  std::vector<std::string> ctrl{bin + "/rig", "ctrl", "--rig-id", options_.rig_id, "--lcm-url", options_.lcm_url};
+  std::vector<std::string> ctrl{bin + "/rig", "ctrl", "--rig-id", options_.rig_id, "--lcm-url", options_.lcm_url,
+                                "--lockstep-transport", options_.lockstep_transport};
   // The emulated firmware is built for the machine's nameplate, as a real DSP's is.
   if (const int pp = preset_pole_pairs(bin, options_.preset); pp > 0) {
     ctrl.push_back("--pole-pairs");

@@ -20,6 +20,10 @@ struct local_rig_options {
   std::string rig_id;                  // "" : unique_local_rig_id()
   std::vector<std::string> ctrl_args;  // extra `rig ctrl` flags (--defect NAME, --firmware-id ID)
   std::string bin_dir;                 // where plantsim and rig are; "" : this executable's directory
+  // The pair's lockstep exchange on sockets of their own ("udp", on a udpm bus:
+  // bus/udp_bus.hpp, about twice liblcm's steps per second) or on liblcm ("lcm").
+  // Both ends are this rig's, so they agree; nothing else reads those channels.
+  std::string lockstep_transport = "udp";
 };
 
 // The pole pairs of a plantsim preset (`plantsim preset NAME`), which the

@@ -40,6 +40,11 @@ void add_ctrl_command(CLI::App& app, const std::atomic<bool>& stop) {
                   "realtime: sensors and actuation on a busy-polled socket of its own (udp, on a udpm bus) or liblcm")
       ->check(CLI::IsMember({"udp", "lcm"}))
       ->capture_default_str();
+  cmd->add_option("--lockstep-transport", ctrl->lockstep_transport,
+                  "lockstep: sensors and actuation on a socket of its own (udp, on a udpm bus; the plant must use the "
+                  "same) or liblcm")
+      ->check(CLI::IsMember({"udp", "lcm"}))
+      ->capture_default_str();
   ctrl->rt.fifo_priority = realtime::kDefaultFifoPriority;
   ctrl->rt.cpu = realtime::default_cpu(realtime::realtime_role::controller);
   cmd->add_option("--rt-priority", ctrl->rt.fifo_priority,
