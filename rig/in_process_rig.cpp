@@ -168,7 +168,7 @@ std::vector<in_process_rig::message> in_process_rig::advance() {
     send_heartbeat();
     send_status();
   }
-  for (std::int64_t n = 0; out_.empty() && n < kMaxStepsPerWait; ++n) step();
+  for (std::int64_t n = 0; n < kMinStepsPerWait || (out_.empty() && n < kMaxStepsPerWait); ++n) step();
   std::vector<message> out;
   out.swap(out_);
   return out;

@@ -64,14 +64,23 @@ class in_process_rig {
     std::string channel;
     std::vector<std::uint8_t> bytes;
   };
-  // Steps the plant and the controller in lockstep until a message for the
-  // campaign is out (at most kMaxStepsPerWait steps: one status period always
-  // gives one), and hands over what is out.
+  // Steps the plant and the controller in lockstep for at least
+  // kMinStepsPerWait steps and until a message for the campaign is out (at most
+  // kMaxStepsPerWait steps: one status period always gives one), and hands over
+  // what is out.
   std::vector<message> advance();
 
   // Plant steps per status report: 10 ms of plant time, as plantsim reports.
   static constexpr std::int64_t kStatusPeriodSteps = 125;
   static constexpr std::int64_t kMaxStepsPerWait = kStatusPeriodSteps;
+  // The plant goes on stepping while the campaign and the controller exchange
+  // a command and its answer: over the bus that takes milliseconds, and a plant
+  // reset keeps the commands already in the converter's pipeline (lockstep rule
+  // 5, plantsim/executive.cpp), which the disabled controller's answers flush
+  // meanwhile. Without these steps a test would start with the previous test's
+  // last voltage still in flight (its step measured 11 points above the bus's).
+  // 2 ms of plant time, the order of one handshake over LCM.
+  static constexpr std::int64_t kMinStepsPerWait = 25;
 
  private:
   void step();
