@@ -1,4 +1,5 @@
-add_executable(test_rig test_step_metrics_and_request.cpp test_experiment_checks.cpp test_cascade_request.cpp)
+add_executable(test_rig test_step_metrics_and_request.cpp test_experiment_checks.cpp test_cascade_request.cpp
+                        test_in_process_rig.cpp)
 target_link_libraries(test_rig PRIVATE relayrig_rig GTest::gtest_main)
 gtest_discover_tests(test_rig)
 
@@ -59,3 +60,9 @@ target_compile_definitions(test_in_process PRIVATE RELAYRIG_RIG="$<TARGET_FILE:r
                                                     RELAYRIG_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 add_dependencies(test_in_process rig)
 gtest_discover_tests(test_in_process PROPERTIES TIMEOUT 120)
+
+# docs/cascade-tables.md is what scripts/cascade-tables.sh writes (rig tune --in-process: deterministic).
+add_test(NAME cascade_tables_reproduce
+         COMMAND /bin/sh -c "OUT=\"$1\" RIG=\"$2\" \"$3/scripts/cascade-tables.sh\" && diff -u \"$3/docs/cascade-tables.md\" \"$1\""
+                 sh ${CMAKE_CURRENT_BINARY_DIR}/cascade-tables.md $<TARGET_FILE:rig> ${CMAKE_SOURCE_DIR})
+set_tests_properties(cascade_tables_reproduce PROPERTIES TIMEOUT 120)
