@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "dashboard/frames.hpp"
+#include "rig/cascade.hpp"
 #include "store/run_store.hpp"
 #include "web/server.hpp"
 #include "web/static_files.hpp"
@@ -231,6 +232,18 @@ class relay_scope {
   std::uint64_t step_ = 0;
 };
 
+std::string campaign_error(const json& body, const std::vector<relayrig::dashboard::rig_seen>& rigs);
+
+// A cascade is checked by the back end's own parser (rig/cascade.hpp), as rig serve does.
+std::string cascade_error(const json& body) {
+  try {
+    relayrig::rig::cascade_request::from_json(body);
+    return "";
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+}
+
 std::string campaign_error(const json& body, const std::vector<relayrig::dashboard::rig_seen>& rigs) {
   auto field_error = [](const std::string& field, const std::string& expected, const json& got) {
     return field + ": expected " + expected + ", got " + (got.is_null() ? std::string("nothing") : got.dump());
@@ -240,6 +253,7 @@ std::string campaign_error(const json& body, const std::vector<relayrig::dashboa
   bool known = false;
   for (const auto& r : rigs) known = known || (rig.is_string() && r.rig_id == rig && r.compatible);
   if (!known) return field_error("rig_id", "a compatible rig on the bus (bench-1)", rig);
+  if (body.value("loop", json()) == "cascade") return cascade_error(body);
   const json delays = body.value("delays_samples", json());
   if (!delays.is_array() || delays.empty()) return field_error("delays_samples", "a non-empty list of samples", delays);
   for (std::size_t i = 0; i < delays.size(); ++i) {

@@ -282,6 +282,37 @@ try {
     assert.match(await page.textContent('#campaign-message'), /Campaign c-\d+ started/);
     await page.waitForFunction(() => document.getElementById('events').textContent.includes('campaign_started'), null, { timeout: 5_000 });
   });
+  await check('the form starts a cascade: the current grid for d and q, the speed stage\'s own, one request', async () => {
+    await page.selectOption('#campaign-loop', 'cascade');
+    assert.equal(await page.$eval('#speed-stage', (e) => e.hidden), false, 'the speed stage shows for a cascade');
+    await page.fill('#campaign-delays', '1, 3');
+    await page.fill('#campaign-margins', '50, 60');
+    await page.fill('#speed-delays', '3, 4');
+    await page.fill('#speed-margins', '50');
+    await page.fill('#speed-omega', '40');
+    assert.match(await page.textContent('#campaign-grid'), /current d and q: 2 × 2 designs each; speed: 2 × 1/);
+    const [request] = await Promise.all([
+      page.waitForRequest((r) => r.url().endsWith('/api/campaigns') && r.method() === 'POST', { timeout: 5_000 }),
+      page.click('#campaign-submit'),
+    ]);
+    const body = request.postDataJSON();
+    assert.equal(body.loop, 'cascade');
+    assert.deepEqual(body.current.delays_samples, [1, 3]);
+    assert.deepEqual(body.current.phase_margins_deg, [50, 60]);
+    assert.deepEqual(body.speed.delays_samples, [3, 4]);
+    assert.equal(body.speed.speed_rad_s, 40);
+    assert.equal(body.select.rule, 'fastest_within_overshoot');
+    await page.waitForSelector('#campaign-message.ok', { timeout: 5_000 });
+    assert.match(await page.textContent('#campaign-message'), /Campaign c-\d+ started/);
+    // The back end's cascade parser names the stage's field of a bad request.
+    await page.fill('#speed-omega', '0');
+    await page.click('#campaign-submit');
+    await page.waitForSelector('#campaign-message.error', { timeout: 5_000 });
+    assert.match(await page.textContent('#campaign-message'), /HTTP 400.*speed\.speed_rad_s/);
+    await page.fill('#speed-omega', '50');
+    await page.selectOption('#campaign-loop', 'scalar');
+    assert.equal(await page.$eval('#speed-stage', (e) => e.hidden), true);
+  });
   await check('every key the page read from the server is documented in docs/web.md', async () => {
     // The check can fail: a read of an undocumented key is recorded.
     await page.evaluate(() => window.relayrigCheckReads('ws/hello', { type: 'hello' }).undocumented_key);

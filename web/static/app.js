@@ -484,13 +484,47 @@
   }
 
   function updateGridHint() {
+    const cascade = $('campaign-loop').value === 'cascade';
+    $('speed-stage').hidden = !cascade;
     try {
       const d = parseList($('campaign-delays').value, 'delays_samples', true);
       const m = parseList($('campaign-margins').value, 'phase_margins_deg', false);
-      $('campaign-grid').textContent = `${d.length} delays × ${m.length} margins = ${d.length * m.length} designs`;
+      if (!cascade) {
+        $('campaign-grid').textContent = `${d.length} delays × ${m.length} margins = ${d.length * m.length} designs`;
+        return;
+      }
+      const sd = parseList($('speed-delays').value, 'speed.delays_samples', true);
+      const sm = parseList($('speed-margins').value, 'speed.phase_margins_deg', false);
+      $('campaign-grid').textContent = `current d and q: ${d.length} × ${m.length} designs each; speed: ${sd.length} × ${sm.length}`;
     } catch (e) {
       $('campaign-grid').textContent = '';
     }
+  }
+
+  // The request the form describes: one loop, or a cascade (docs/cascade.md) whose
+  // current stages take the grid above and whose speed stage the fieldset.
+  function campaignRequest() {
+    const loop = $('campaign-loop').value;
+    const current = {
+      delays_samples: parseList($('campaign-delays').value, loop === 'cascade' ? 'current.delays_samples' : 'delays_samples', true),
+      phase_margins_deg: parseList($('campaign-margins').value, loop === 'cascade' ? 'current.phase_margins_deg' : 'phase_margins_deg', false),
+      relay_amplitude: Number($('campaign-amplitude').value),
+    };
+    if (loop !== 'cascade') return { rig_id: $('campaign-rig').value, loop, ...current };
+    return {
+      rig_id: $('campaign-rig').value,
+      loop,
+      current,
+      speed: {
+        delays_samples: parseList($('speed-delays').value, 'speed.delays_samples', true),
+        phase_margins_deg: parseList($('speed-margins').value, 'speed.phase_margins_deg', false),
+        relay_amplitude: Number($('speed-amplitude').value),
+        speed_rad_s: Number($('speed-omega').value),
+        record_samples: 700,
+        validation_samples: 250,
+      },
+      select: { rule: 'fastest_within_overshoot', max_overshoot_pct: Number($('cascade-max-overshoot').value) },
+    };
   }
 
   async function submitCampaign(event) {
@@ -500,12 +534,7 @@
     message.textContent = '';
     let body;
     try {
-      body = {
-        rig_id: $('campaign-rig').value,
-        delays_samples: parseList($('campaign-delays').value, 'delays_samples', true),
-        phase_margins_deg: parseList($('campaign-margins').value, 'phase_margins_deg', false),
-        relay_amplitude: Number($('campaign-amplitude').value),
-      };
+      body = campaignRequest();
     } catch (e) {
       message.className = 'form-message error';
       message.textContent = e.message;
@@ -649,6 +678,8 @@
     $('nyquist-plot').addEventListener('mouseleave', () => { $('nyquist-tip').hidden = true; });
     $('campaign-delays').addEventListener('input', updateGridHint);
     $('campaign-margins').addEventListener('input', updateGridHint);
+    for (const id of ['campaign-loop', 'speed-delays', 'speed-margins']) $(id).addEventListener('input', updateGridHint);
+    $('campaign-loop').addEventListener('change', updateGridHint);
     updateGridHint();
     let resizeTimer = null;
     window.addEventListener('resize', () => { clearTimeout(resizeTimer); resizeTimer = setTimeout(redrawAll, 150); });
