@@ -106,15 +106,9 @@ backend::backend(backend_options options, store::run_store& store) : options_(st
   });
   server_->route("GET", "/api/runs/", [this](const web::http_request& r) {
     const std::string id_text = r.path.substr(std::string("/api/runs/").size());
-    std::int64_t id = 0;
-    try {
-      std::size_t used = 0;
-      id = std::stoll(id_text, &used);
-      if (used != id_text.size() || id < 1) throw std::invalid_argument("id");
-    } catch (const std::exception&) {
-      return error_reply(400, "run id: expected a positive integer, got '" + id_text + "'");
-    }
-    auto details = store_.run_details(id);
+    const auto id = store::parse_run_id(id_text);
+    if (!id) return error_reply(400, "run id: expected a positive integer, got '" + id_text + "'");
+    auto details = store_.run_details(*id);
     if (!details) return error_reply(404, "run " + id_text + ": no such run");
     return reply(200, frames::run_reply(std::move(*details)));
   });

@@ -4,6 +4,7 @@
 
 #include <unistd.h>
 
+#include <cctype>
 #include <chrono>
 #include <ctime>
 #include <fstream>
@@ -119,6 +120,16 @@ nlohmann::json parse_or_null(const std::string& s) {
 }
 
 }  // namespace
+
+std::optional<std::int64_t> parse_run_id(const std::string& text) {
+  try {
+    std::size_t used = 0;
+    const long long id = std::stoll(text, &used);
+    if (used == text.size() && id >= 1 && std::isdigit(static_cast<unsigned char>(text.front()))) return id;
+  } catch (const std::exception&) {
+  }
+  return std::nullopt;
+}
 
 run_store::run_store(const std::string& path) : path_(path) {
   if (sqlite3_open_v2(path.c_str(), &db_, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX,

@@ -61,6 +61,10 @@ struct acceptance_result {
   nlohmann::json measured;   // rig::accept::measurement::to_json()
 };
 
+// A run id as a user writes it (`rig show 3`, GET /api/runs/3): a positive
+// decimal integer and nothing else; empty otherwise.
+std::optional<std::int64_t> parse_run_id(const std::string& text);
+
 class run_store {
  public:
   // Opens (creating if needed) the store at `path`; ":memory:" for tests.

@@ -84,6 +84,13 @@ TEST(RunStore, AStoreOfTheFirstSchemaGainsTheAcceptanceTablesAndKeepsItsRuns) {
   EXPECT_EQ(store.acceptance_results("s").size(), 1u);
 }
 
+TEST(RunStore, RunIdsAreWholePositiveDecimalsAndNothingElse) {
+  EXPECT_EQ(parse_run_id("1"), 1);
+  EXPECT_EQ(parse_run_id("9007199254740993"), 9007199254740993LL);  // beyond a double's integers
+  for (const char* bad : {"", "0", "-3", "+3", " 3", "3 ", "3a", "abc", "1e3", "0x10", "99999999999999999999"})
+    EXPECT_FALSE(parse_run_id(bad).has_value()) << "'" << bad << "'";
+}
+
 TEST(RunStore, UnwritablePathIsAnErrorNamingIt) {
   try {
     run_store store("/nonexistent-dir/x.sqlite");
