@@ -2,7 +2,7 @@
 # rig's child processes) and the thin `rig` executable (rig/cli/) over it, the
 # dashboard back end and the controller service.
 add_library(relayrig_rig STATIC campaign.cpp cascade.cpp campaign_json.cpp rig_link.cpp experiment_checks.cpp step_metrics.cpp
-                              child_process.cpp local_rig.cpp accept/suite.cpp accept/runner.cpp accept/junit.cpp
+                              child_process.cpp local_rig.cpp stored_run.cpp accept/suite.cpp accept/runner.cpp accept/junit.cpp
                               accept/history.cpp)
 target_include_directories(relayrig_rig PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(relayrig_rig PUBLIC relayrig_bus relayrig_tuner relayrig_store nlohmann_json::nlohmann_json fmt::fmt)
