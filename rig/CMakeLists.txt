@@ -7,7 +7,7 @@ add_library(relayrig_rig STATIC campaign.cpp cascade.cpp campaign_json.cpp rig_l
 target_include_directories(relayrig_rig PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(relayrig_rig PUBLIC relayrig_bus relayrig_tuner relayrig_store nlohmann_json::nlohmann_json fmt::fmt)
 
-add_executable(rig cli/main.cpp cli/ctrl_command.cpp cli/tune_command.cpp cli/dashboard_commands.cpp cli/runs_command.cpp
+add_executable(rig cli/main.cpp cli/ctrl_command.cpp cli/tune_command.cpp cli/dashboard_commands.cpp cli/runs_command.cpp cli/show_command.cpp
                    cli/bridge_command.cpp cli/token_command.cpp cli/accept_command.cpp)
 target_link_libraries(rig PRIVATE relayrig_rig relayrig_dashboard relayrig_web relayrig_firmware_service
                                   relayrig_fwlink_host relayrig_cli)

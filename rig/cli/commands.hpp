@@ -16,6 +16,9 @@ void add_tune_command(CLI::App& app, const std::atomic<bool>& stop);
 void add_dashboard_commands(CLI::App& app, const std::atomic<bool>& stop);
 // rig runs: the runs of a store with their status (interrupted ones marked).
 void add_runs_command(CLI::App& app);
+// rig show: a stored run as the dashboard shows it (--json, --csv); rig export-gains:
+// one design of a stored run in firmware form (a C header or JSON).
+void add_show_commands(CLI::App& app);
 // rig bridge: a board on a serial line relayed to the bus (firmware/link/bridge_runner.hpp).
 void add_bridge_command(CLI::App& app, const std::atomic<bool>& stop);
 // rig accept: an acceptance suite on rigs (JUnit, --json, the store); rig history: its results per firmware id.

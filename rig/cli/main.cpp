@@ -4,6 +4,8 @@
 //   rig serve  the dashboard for the rigs on the bus
 //   rig demo   plant simulator + controller + tuning campaigns + dashboard
 //   rig runs   the runs kept in a store, with their status
+//   rig show   a stored run as the dashboard shows it (--json, --csv)
+//   rig export-gains one design of a stored run in firmware form (C header, JSON)
 //   rig bridge a board on a serial line relayed to the bus
 //   rig token  the dashboard's access tokens (add, list, revoke)
 //   rig accept an acceptance suite on rigs, for a firmware team's CI (JUnit, exit 0/1/2)
@@ -34,6 +36,7 @@ int main(int argc, char** argv) {
   cli::add_tune_command(app, g_stop);
   cli::add_dashboard_commands(app, g_stop);
   cli::add_runs_command(app);
+  cli::add_show_commands(app);
   cli::add_bridge_command(app, g_stop);
   cli::add_token_command(app);
   cli::add_accept_commands(app, g_stop);

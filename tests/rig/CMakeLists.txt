@@ -50,3 +50,13 @@ add_dependencies(test_cascade_over_bus plantsim rig)
 # Serial: each case runs one or two local lockstep rigs, which take both cores of a 2-core machine
 # and would starve a neighbouring test of its bounded waits.
 gtest_discover_tests(test_cascade_over_bus PROPERTIES TIMEOUT 240 RUN_SERIAL TRUE)
+
+# Recordings a CI job keeps (issue 10, item 4): rig show and rig export-gains over the store of a
+# real cascade (rig tune --spawn-local --store), the C header compiled by the system's cc.
+add_executable(test_show_export_over_bus test_show_export_over_bus.cpp)
+target_link_libraries(test_show_export_over_bus PRIVATE relayrig_store GTest::gtest_main nlohmann_json::nlohmann_json)
+target_include_directories(test_show_export_over_bus PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+target_compile_definitions(test_show_export_over_bus PRIVATE RELAYRIG_RIG="$<TARGET_FILE:rig>")
+add_dependencies(test_show_export_over_bus plantsim rig)
+# Serial, as its neighbours: the cascade's local lockstep rig takes both cores of a 2-core machine.
+gtest_discover_tests(test_show_export_over_bus PROPERTIES TIMEOUT 240 RUN_SERIAL TRUE)
