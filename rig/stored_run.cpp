@@ -9,7 +9,7 @@ namespace {
 
 using json = nlohmann::json;
 
-// A number the store wrote at `path`, or nothing where it wrote null or no field.
+// The number the store wrote under `key`, or nothing where it wrote null or no field.
 std::optional<double> number_at(const json& j, const char* key) {
   const auto it = j.find(key);
   if (it == j.end() || !it->is_number()) return std::nullopt;

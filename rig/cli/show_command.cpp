@@ -92,7 +92,8 @@ std::string csv_field(const json& v) {
   return q + "\"";
 }
 
-const json& at_or_null(const json& j, std::initializer_list<const char*> path) {
+// The value at a path of keys, or null where the path ends early.
+const json& at_or_null(const json& j, const std::vector<const char*>& path) {
   static const json null = nullptr;
   const json* at = &j;
   for (const char* key : path) {
@@ -113,21 +114,11 @@ struct csv_column {
 std::vector<csv_column> csv_columns(const dashboard::loop_units& u) {
   const std::string y = unit_suffix(u.y), plant = unit_suffix(u.plant);
   auto run = [](const char* key) { return [key](const json& r, const json&, const json&) { return at_or_null(r, {key}); }; };
-  auto point = [](std::initializer_list<const char*> path) {
-    const std::vector<const char*> keys(path);
-    return [keys](const json&, const json& p, const json&) {
-      const json* at = &p;
-      for (const char* k : keys) at = &at_or_null(*at, {k});
-      return *at;
-    };
+  auto point = [](std::vector<const char*> path) {
+    return [path](const json&, const json& p, const json&) { return at_or_null(p, path); };
   };
-  auto row = [](std::initializer_list<const char*> path) {
-    const std::vector<const char*> keys(path);
-    return [keys](const json&, const json&, const json& d) {
-      const json* at = &d;
-      for (const char* k : keys) at = &at_or_null(*at, {k});
-      return *at;
-    };
+  auto row = [](std::vector<const char*> path) {
+    return [path](const json&, const json&, const json& d) { return at_or_null(d, path); };
   };
   return {
       {"run_id", run("id")},
