@@ -135,7 +135,7 @@ campaign_request campaign_request::from_json(const json& j) {
                                 "relay_bias", "filter_tc_s", "estimator", "record_samples", "current_limit_a",
                                 "voltage_limit_v", "validate", "step_amplitude", "validation_samples",
                                 "experiment_timeout_s", "inner_kp", "inner_ki", "speed_rad_s", "load_connected",
-                                "preset", "lambert_w"};
+                                "preset", "lambert_w", "relay_target_amplitude"};
   for (const auto& [key, value] : j.items()) {
     bool ok = false;
     for (const char* k : known) ok = ok || key == k;
@@ -197,6 +197,11 @@ campaign_request campaign_request::from_json(const json& j) {
   }
   number("relay_amplitude", r.relay_amplitude, 0.0, 1e6, true);
   number("relay_bias", r.relay_bias, -1e6, 1e6, false);
+  if (j.contains("relay_target_amplitude")) {
+    double a = 0.0;
+    number("relay_target_amplitude", a, 0.0, 1e6, true);
+    r.relay_target_amplitude = a;
+  }
   if (j.contains("filter_tc_s")) {
     double tf = 0.0;
     number("filter_tc_s", tf, 0.0, 10.0, false);
@@ -314,6 +319,7 @@ json campaign_request::to_json() const {
   if (loop == "speed") j["load_connected"] = load_connected;
   if (!preset.empty()) j["preset"] = preset;
   if (filter_tc_s) j["filter_tc_s"] = *filter_tc_s;
+  if (relay_target_amplitude) j["relay_target_amplitude"] = *relay_target_amplitude;
   if (!lambert_w.empty()) {
     j["lambert_w"] = json::array();
     for (const auto& spec : lambert_w) j["lambert_w"].push_back(spec.to_json());
@@ -625,6 +631,60 @@ json pole_placement_designs(bus_relay_runner& runner,
   return out;
 }
 
+// Relay auto-ranging (campaign_request::relay_target_amplitude): short relay
+// tests at the grid's longest delay (a low-pass loop oscillates slowest and
+// largest there, so the target bounds the grid's oscillations), from
+// relay_amplitude up, each a test from rest as
+// the grid's are. A linear loop's oscillation grows in proportion to U (seed 1
+// eq. 13: a = |P| 4U/pi), so U is scaled by target / measured, raised at most 4x
+// per test and never beyond the loop's relay limit; it stops within
+// [kRangeLow, kRangeHigh] of the target, at the limit, or after kRangeTests.
+// A test that does not oscillate (a relay too small to switch against the
+// loop's offsets) doubles U. Returns {"target_amplitude", "relay_amplitude", "tests"}.
+template <class RunTest, class BaseCommand>
+json range_relay(const campaign_request& req, double relay_limit, double sample_time_s, double filter_tc_s,
+                 RunTest& run_test, BaseCommand& base_command) {
+  constexpr double kRangeLow = 0.8, kRangeHigh = 1.25, kMaxRaise = 4.0;
+  constexpr int kRangeTests = 6, kRangeRecordSamples = 1024;
+  const double target = *req.relay_target_amplitude;
+  const double limit = relay_limit - std::abs(req.relay_bias);
+  double u = std::min(req.relay_amplitude, limit);
+  json tests = json::array();
+  for (int n = 0; n < kRangeTests; ++n) {
+    ctrl_command_t relay = base_command();
+    relay.mode = ctrl_command_t::MODE_RELAY;
+    relay.relay_amplitude = u;
+    relay.relay_bias = req.relay_bias;
+    relay.relay_delay_samples = *std::max_element(req.delays_samples.begin(), req.delays_samples.end());
+    relay.record_samples = std::min(kRangeRecordSamples, req.record_samples);
+    relay.relay_filter_tc_s = filter_tc_s;
+    if (req.loop == "speed") relay.reference = req.speed_rad_s;
+    int retries = 0;
+    const tuner::relay_record rec = run_test(relay, -1, retries, nullptr, 0);
+    tuner::relay_analysis_options opt;
+    opt.sample_time_s = sample_time_s;
+    opt.loop_delay_s = relay.relay_delay_samples * sample_time_s;
+    opt.filter_tc_s = filter_tc_s;
+    const tuner::relay_analysis an = tuner::analyze_relay_record(rec, opt);
+    json t{{"relay_amplitude", u}};
+    double next = std::min(limit, 2.0 * u);  // no settled oscillation: a relay too small to switch cleanly
+    if (an.ok() && an.amplitude > 0.0) {
+      const double a = an.amplitude;  // (max - min)/2 of the relay input over the clean cycles
+      t["amplitude"] = a;
+      tests.push_back(t);
+      if ((a >= kRangeLow * target && a <= kRangeHigh * target) || (a < target && u >= limit)) break;
+      next = std::min({limit, kMaxRaise * u, u * target / a});
+    } else {
+      t["amplitude"] = nullptr;
+      t["why"] = an.ok() ? "no oscillation" : an.failure_reason;
+      tests.push_back(t);
+    }
+    if (next == u) break;
+    u = next;
+  }
+  return {{"target_amplitude", target}, {"relay_amplitude", u}, {"tests", tests}};
+}
+
 // Every reachable design of the table, typed, with what a selection rule may
 // use: the rig's measurements and the identified model's prediction (never the truth).
 std::vector<campaign_design_summary> design_summaries(
@@ -650,9 +710,10 @@ std::vector<campaign_design_summary> design_summaries(
 
 }  // namespace
 
-campaign_outcome run_campaign(const campaign_request& req, const rig_endpoint& at, store::run_store* store,
+campaign_outcome run_campaign(const campaign_request& request, const rig_endpoint& at, store::run_store* store,
                               const campaign_observer& observer, const std::atomic<bool>& stop,
                               const std::string& campaign_id) {
+  campaign_request req = request;  // its relay amplitude may be auto-ranged (below)
   campaign_outcome out;
   out.campaign_id = campaign_id.empty() ? new_campaign_id() : campaign_id;
   // The run's owner shows it is alive (store/run_store.hpp, "interrupted runs").
@@ -750,6 +811,10 @@ campaign_outcome run_campaign(const campaign_request& req, const rig_endpoint& a
       throw campaign_refused("load_connected: rig '" + req.rig_id + "' (" + plant_name +
                              ") has no DC load machine to clutch in: expected false, got true");
     link.event(out.campaign_id, "campaign_started", -1, {{"request", req.to_json()}, {"run_id", out.run_id}, {"plant", plant_name}});
+    if (req.relay_target_amplitude) {
+      out.relay_ranging = range_relay(req, relay_output_limit(req, facts), ts, tf, run_test, base_command);
+      req.relay_amplitude = out.relay_ranging["relay_amplitude"].get<double>();
+    }
 
     bus_relay_runner runner({req, link, store, out.run_id, ts, first.current_sample_time_s, tf, run_test,
                              base_command, test_ack});

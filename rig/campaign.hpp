@@ -52,6 +52,12 @@ struct campaign_request {
   std::vector<double> phase_margins_deg{60.0};    // each in (0, 90)
   double relay_amplitude = 5.0;                   // U > 0, plant-input unit (V, or A for the speed loop)
   double relay_bias = 0.0;
+  // Relay auto-ranging: with a target, relay_amplitude is where short relay
+  // tests at the longest delay start; each raises U in proportion (at most 4x a
+  // test, within the loop's relay limit) until the oscillation of the loop
+  // output reaches the target [loop output unit: A, or rad/s for the speed
+  // loop], and the grid runs at that U. Unset: the grid runs at relay_amplitude.
+  std::optional<double> relay_target_amplitude;
   std::optional<double> filter_tc_s;              // T_f; default T_s/0.3 (seed 1 eq. 19 as its tables use it)
   std::string estimator = "fourier";              // "fourier" (exact for a sampled linear plant) or "df" (eq. 13)
   int record_samples = 3000;                      // relay-test record length [samples]
@@ -141,6 +147,9 @@ struct campaign_outcome {
   //   "model_predicted": {...}, "achieved_phase_margin_deg", "predicted": {...},
   //   "validation": {...}} | {..., "failure"}].
   nlohmann::json pole_placement = nlohmann::json::array();
+  // Relay auto-ranging (campaign_request::relay_target_amplitude), null without:
+  // {"target_amplitude", "relay_amplitude" (what the grid ran at), "tests": [{"relay_amplitude", "amplitude"}]}.
+  nlohmann::json relay_ranging;
 };
 
 // The -3 dB bandwidth of a PI design on a fitted model (the continuous

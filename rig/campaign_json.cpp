@@ -168,6 +168,7 @@ json stage_json(const std::string& loop, const campaign_request& request, const 
     s["inner_ki"] = request.inner_ki;
   }
   if (!out.pole_placement.empty()) s["pole_placement"] = out.pole_placement;  // seed 2's designs, validated
+  if (!out.relay_ranging.is_null()) s["relay_ranging"] = out.relay_ranging;
   if (out.model)
     s["model"] = {{"k", out.model->model.k},
                   {"p", out.model->model.p},

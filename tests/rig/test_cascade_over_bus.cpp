@@ -274,6 +274,30 @@ TEST(CascadeOverBus, AControllerKilledMidCascadeEndsItWithTheReasonAndLeavesNoPr
   EXPECT_EQ(processes_naming(rig), 0) << rig;
 }
 
+// Relay auto-ranging over LCM: a cascade whose current stages start from 1 V and
+// whose speed stage starts from 0.1 A, each raised until its oscillation reaches
+// its target (2 A; 5 rad/s) at the stage's longest delay.
+TEST(CascadeOverBus, RelayAutoRangingFindsEachStagesAmplitudeOverTheBus) {
+  const json request = json::parse(R"({"loop": "cascade", "preset": "ema-pmsm-10pp",
+    "current": {"delays_samples": [1, 3], "phase_margins_deg": [60], "relay_amplitude": 1, "relay_target_amplitude": 2},
+    "speed": {"delays_samples": [3, 4], "phase_margins_deg": [60], "relay_amplitude": 0.1, "relay_target_amplitude": 5,
+              "speed_rad_s": 50, "record_samples": 700, "validation_samples": 250},
+    "select": {"rule": "fastest_within_overshoot", "max_overshoot_pct": 25}})");
+  const tune_run run = run_tune(write_request("auto-range", request), 120s);
+  ASSERT_FALSE(run.out.is_discarded()) << "rig tune printed no JSON";
+  ASSERT_EQ(run.exit_code, 0) << run.out.value("error", "");
+  for (const char* loop : {"current_d", "current_q", "speed"}) {
+    const json& s = stage(run.out, loop);
+    const json& r = s["relay_ranging"];
+    ASSERT_TRUE(r.is_object()) << loop;
+    const double target = r["target_amplitude"].get<double>();
+    const double a = r["tests"].back()["amplitude"].get<double>();
+    EXPECT_GE(a, 0.8 * target) << loop << ": " << r.dump();
+    EXPECT_LE(a, 1.25 * target) << loop << ": " << r.dump();
+    EXPECT_GT(r["relay_amplitude"].get<double>(), r["tests"][0]["relay_amplitude"].get<double>()) << loop;
+  }
+}
+
 TEST(CascadeOverBus, BadFlagsAndRequestsExitTwoNamingTheFieldBeforeAnythingStarts) {
   const std::string cascade = write_request("bad-cascade", json::parse(R"({"loop": "cascade", "preset": "ema-pmsm-10pp",
     "current": {}, "speed": {"speed_rad_s": 50}})"));

@@ -3,6 +3,7 @@
 // no bus and no other process, the same JSON document as --spawn-local. The
 // over-the-bus twin of the first case is in test_cascade_over_bus.cpp
 // (Seed1Table1...: the in-process table equals the spawn-local one).
+#include <unistd.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -146,6 +147,37 @@ TEST(InProcess, ARelayThatTripsOverCurrentEndsTheCampaignWithTheReasonAndTheInve
   EXPECT_EQ(run.out["error"].get<std::string>().rfind("over_current: phase current", 0), 0u) << run.out["error"];
   EXPECT_EQ(run.out["de_energised"]["inverter_off"], true);
   EXPECT_TRUE(run.out["de_energised"].contains("plant_fault"));
+}
+
+// Relay auto-ranging: from a relay too small to oscillate cleanly against the
+// current sensors' noise and offsets, short tests raise U until the d-axis
+// current oscillates by the target at the longest delay; the grid then runs at
+// that U, and no point's oscillation exceeds the target's band.
+TEST(InProcess, RelayAutoRangingRaisesUUntilTheOscillationReachesItsTargetAndTheGridRunsAtIt) {
+  const std::string request = ::testing::TempDir() + "auto-range-" + std::to_string(getpid()) + ".json";
+  std::ofstream(request) << R"({"loop": "current_d", "preset": "ema-pmsm-10pp", "delays_samples": [1, 3, 5],
+    "phase_margins_deg": [60], "relay_amplitude": 0.5, "relay_target_amplitude": 2.0})";
+  const tune_run run = run_in_process({"--request", request});
+  ASSERT_FALSE(run.out.is_discarded()) << run.text;
+  ASSERT_EQ(run.exit_code, 0) << run.out.value("error", "");
+  const json& ranging = run.out["stages"][0]["relay_ranging"];
+  ASSERT_TRUE(ranging.is_object()) << run.out["stages"][0].dump();
+  const json& tests = ranging["tests"];
+  ASSERT_GE(tests.size(), 2u) << ranging.dump();
+  for (std::size_t i = 1; i < tests.size(); ++i) {
+    EXPECT_GT(tests[i]["relay_amplitude"].get<double>(), tests[i - 1]["relay_amplitude"].get<double>()) << ranging.dump();
+    EXPECT_LE(tests[i]["relay_amplitude"].get<double>(), 4.0 * tests[i - 1]["relay_amplitude"].get<double>() + 1e-12);
+  }
+  const double last = tests.back()["amplitude"].get<double>();
+  EXPECT_GE(last, 0.8 * 2.0) << ranging.dump();
+  EXPECT_LE(last, 1.25 * 2.0) << ranging.dump();
+  EXPECT_EQ(ranging["relay_amplitude"], tests.back()["relay_amplitude"]);
+  // The grid at that U: the longest delay's oscillation is the ranged one (the same
+  // test, longer), the shorter delays' smaller.
+  const json& points = run.out["points"];
+  ASSERT_EQ(points.size(), 3u);
+  EXPECT_NEAR(points[2]["amplitude"].get<double>(), last, 0.05 * last);
+  EXPECT_LT(points[0]["amplitude"].get<double>(), points[2]["amplitude"].get<double>());
 }
 
 TEST(InProcess, BadFlagsExitTwoNamingTheFlagBeforeAnythingRuns) {

@@ -74,6 +74,11 @@ TEST(CampaignRequest, BadFieldsAreRejectedNamingFieldAndValue) {
                 "relay_amplitude:", 0),
             0u);  // above current_limit_a = 20 A
   EXPECT_EQ(reason({{"rig_id", "a"}, {"loop", "speed"}}).rfind("inner_kp:", 0), 0u);
+  // Relay auto-ranging's target: a positive size of the oscillation.
+  EXPECT_EQ(reason({{"rig_id", "a"}, {"relay_target_amplitude", 2.0}}), "accepted");
+  EXPECT_EQ(reason({{"rig_id", "a"}, {"relay_target_amplitude", 0}}).rfind("relay_target_amplitude: expected a value in (0", 0),
+            0u);
+  EXPECT_EQ(reason({{"rig_id", "a"}, {"relay_target_amplitude", "big"}}).rfind("relay_target_amplitude:", 0), 0u);
   // Seed 2's designs: a damping ratio and one way to say omega_n, each named by its index.
   const auto lambert = [&](const json& specs) { return reason({{"rig_id", "a"}, {"lambert_w", specs}}); };
   EXPECT_EQ(lambert(json::parse(R"([{"zeta": 0.7, "omega_n_dead_time": 0.2}, {"zeta": 1, "omega_n_rad_s": 2000}])")),
@@ -91,7 +96,7 @@ TEST(CampaignRequest, BadFieldsAreRejectedNamingFieldAndValue) {
   EXPECT_EQ(lambert(json::parse(R"([{"zeta": 0.7, "wn": 3}])")), "lambert_w[0].wn: unknown field");
   // What is accepted is what to_json reports back.
   const auto r = campaign_request::from_json(
-      {{"rig_id", "a"}, {"delays_samples", {2, 4}}, {"estimator", "df"},
+      {{"rig_id", "a"}, {"delays_samples", {2, 4}}, {"estimator", "df"}, {"relay_target_amplitude", 2.5},
        {"lambert_w", json::parse(R"([{"zeta": 0.7, "omega_n_dead_time": 0.2}, {"zeta": 1, "omega_n_rad_s": 2000}])")}});
   EXPECT_EQ(r.lambert_w.size(), 2u);
   EXPECT_EQ(campaign_request::from_json(r.to_json()).to_json(), r.to_json());
