@@ -15,8 +15,9 @@ namespace {
 
 // The firmware `rig ctrl` runs for a plant: built for its pole pairs
 // (rig/local_rig.hpp) and its current-loop period.
-firmware::controller_config firmware_for(const plantsim::plant_config& plant) {
+firmware::controller_config firmware_for(const plantsim::plant_config& plant, firmware::firmware_defect defect) {
   firmware::controller_config c;
+  c.defect = defect;
   c.current_sample_time_s = plant.sample_time_s;
   if (plant.machine != plantsim::machine_kind::first_order) c.pole_pairs = plant.motor.pole_pairs;
   return c;
@@ -25,12 +26,14 @@ firmware::controller_config firmware_for(const plantsim::plant_config& plant) {
 }  // namespace
 
 in_process_rig::in_process_rig(std::string rig_id, const plantsim::plant_config& plant, std::uint64_t seed,
-                               std::string firmware_id)
+                               firmware::firmware_defect defect)
     : rig_id_(std::move(rig_id)),
       plant_config_(plant),
-      firmware_id_(firmware_id.empty() ? firmware::default_firmware_id() : std::move(firmware_id)),
+      // As `rig ctrl` announces itself (firmware/service.cpp, announced_firmware_id).
+      firmware_id_(firmware::default_firmware_id() +
+                   (defect == firmware::firmware_defect::none ? "" : "+defect-" + firmware::firmware_defect_name(defect))),
       ex_(plant, seed),
-      ctrl_(firmware_for(plant)) {
+      ctrl_(firmware_for(plant, defect)) {
   namespace ch = bus::channel_name;
   status_channel_ = bus::channel(rig_id_, ch::kPlantStatus);
   truth_channel_ = bus::channel(rig_id_, ch::kGroundTruth);
@@ -54,7 +57,10 @@ void in_process_rig::take(const scenario_t& s) {
   // and answered by a status at once; the truth follows an applied one.
   last_request_id_ = s.request_id;
   scenario_refusal_ = plantsim::scenario_refusal(s, plant_config_);
-  if (scenario_refusal_.empty()) ex_.apply_scenario(s);
+  if (scenario_refusal_.empty()) {
+    ex_.apply_scenario(s);
+    if (s.watchdog_timeouts > 0) watchdog_timeouts_ = s.watchdog_timeouts;
+  }
   send_status();
   if (scenario_refusal_.empty()) send_truth();
 }
@@ -85,6 +91,7 @@ void in_process_rig::send_status() {
   s.load_connected = d && d->load_connected() ? 1 : 0;
   s.inverter_enabled = ex_.inverter_enabled() ? 1 : 0;
   s.speed_rad_s = d ? d->state()[plantsim::sx::omega_m_rad_s] : 0.0;
+  s.watchdog_trips = watchdog_trips_;
   s.late_commands = ex_.counters().late_commands;
   s.rejected_messages = ex_.counters().rejected + ex_.counters().stale;
   s.realtime_verdict = plant_status_t::REALTIME_NOT_JUDGED;
@@ -132,26 +139,48 @@ void in_process_rig::send_heartbeat() {
 void in_process_rig::step() {
   // Lockstep (plantsim/executive.hpp): the controller answers the sensors of
   // step k at once; step k integrates with the answer to sensors k - d.
+  // Injected message faults (bus::link_tap) in plant time: each send of a
+  // datagram draws its copies; a lost one is sent again on the plant's timeout
+  // (the sensors re-published, the controller answering again from its cache),
+  // at most watchdog_timeouts times.
+  auto gets_through = [this](auto copies) {
+    for (int attempt = 0; attempt <= watchdog_timeouts_; ++attempt)
+      if (const int n = copies(); n > 0) return n;
+    return 0;
+  };
   const std::int64_t k = ex_.step();
   const auto slot = static_cast<std::size_t>(k & 3);
-  if (ex_.scalar()) {
-    ex_.fill(scalar_sensors_);
-    ctrl_.step_scalar(scalar_sensors_, scalar_answers_[slot]);
-  } else {
-    ex_.fill(phase_sensors_);
-    ctrl_.step_phase(phase_sensors_, phase_answers_[slot]);
-  }
-  if (ctrl_.record_ready()) {
-    send(record_channel_, ctrl_.record_block());
-    ctrl_.record_taken();
+  answered_step_[slot] = -1;
+  if (gets_through([this] { return ex_.sensor_copies(); }) > 0) {
+    if (ex_.scalar()) {
+      ex_.fill(scalar_sensors_);
+      ctrl_.step_scalar(scalar_sensors_, scalar_answers_[slot]);
+    } else {
+      ex_.fill(phase_sensors_);
+      ctrl_.step_phase(phase_sensors_, phase_answers_[slot]);
+    }
+    answered_step_[slot] = k;
+    if (ctrl_.record_ready()) {
+      send(record_channel_, ctrl_.record_block());
+      ctrl_.record_taken();
+    }
   }
   const std::int64_t j = ex_.awaited_answer();
   if (j >= 0 && !ex_.command_ready()) {
     const auto answered = static_cast<std::size_t>(j & 3);
-    if (ex_.scalar())
-      ex_.accept(scalar_answers_[answered]);
-    else
-      ex_.accept(phase_answers_[answered]);
+    const int copies = answered_step_[answered] == j ? gets_through([this] { return ex_.answer_copies(); }) : 0;
+    for (int c = 0; c < copies; ++c) {  // a duplicate is dropped by the plant's order check
+      if (ex_.scalar())
+        ex_.accept(scalar_answers_[answered]);
+      else
+        ex_.accept(phase_answers_[answered]);
+    }
+    if (copies == 0) {
+      // watchdog_timeouts timeouts without the answer: the plant's lockstep watchdog
+      // (counted once while it stays latched).
+      if ((ex_.faults() & bus::kFaultWatchdog) == 0) ++watchdog_trips_;
+      ex_.watchdog();
+    }
   }
   ex_.advance();
   ++steps_;
@@ -174,11 +203,12 @@ std::vector<in_process_rig::message> in_process_rig::advance() {
   return out;
 }
 
-in_process_rig& in_process_rigs::add(const std::string& rig_id, const plantsim::plant_config& plant, std::uint64_t seed) {
+in_process_rig& in_process_rigs::add(const std::string& rig_id, const plantsim::plant_config& plant, std::uint64_t seed,
+                                     firmware::firmware_defect defect) {
   std::lock_guard lock(mutex_);
   auto [it, inserted] = rigs_.try_emplace(rig_id);
   if (!inserted) throw std::invalid_argument("rig_id: '" + rig_id + "' is already an in-process rig");
-  it->second = std::make_unique<in_process_rig>(rig_id, plant, seed);
+  it->second = std::make_unique<in_process_rig>(rig_id, plant, seed, defect);
   return *it->second;
 }
 

@@ -11,11 +11,13 @@
 //
 // The same plant and firmware code runs as over the bus, with the same
 // presets, seeds and lockstep pipeline (plantsim/executive.hpp: the answer to
-// sensors k acts during step k + d), so a campaign gives the same points. What
-// does not exist here: the lease (the campaign and the controller cannot lose
-// each other), the plant's watchdog, and the link's injected message faults
-// (sensor and physics faults of a scenario act as on the bus). Not real-time;
-// one thread.
+// sensors k acts during step k + d), so a campaign gives the same points.
+// Injected faults act as in lockstep over the bus, in plant time: a datagram
+// the link's faults drop is re-sent on the plant's timeout until it gets
+// through, and watchdog_timeouts losses in a row (controller_silent: the first)
+// trip the plant's watchdog while its clock stands still. What does not exist
+// here: the lease (the campaign and the controller cannot lose each other) and
+// the wall-clock timeouts themselves. Not real-time; one thread.
 #include <chrono>
 #include <cstdint>
 #include <map>
@@ -43,8 +45,9 @@ class in_process_rig {
  public:
   // A plant of `plant` (seed `seed`, as `plantsim run --seed`) and the emulated
   // firmware built as `rig ctrl` builds it for that preset.
+  // firmware `defect` as `rig ctrl --defect` builds it in (its firmware id says so).
   in_process_rig(std::string rig_id, const plantsim::plant_config& plant, std::uint64_t seed = 1,
-                 std::string firmware_id = {});
+                 firmware::firmware_defect defect = firmware::firmware_defect::none);
   ~in_process_rig();
   in_process_rig(const in_process_rig&) = delete;
   in_process_rig& operator=(const in_process_rig&) = delete;
@@ -52,6 +55,7 @@ class in_process_rig {
   const std::string& rig_id() const { return rig_id_; }
   const plantsim::plant_config& plant_config() const { return plant_config_; }
   std::int64_t steps() const { return steps_; }
+  std::int64_t watchdog_trips() const { return watchdog_trips_; }
 
   // What the campaign sends: a scenario (checked whole, then applied at the
   // step boundary, as plantsim does) and a controller command (validated and
@@ -102,6 +106,9 @@ class in_process_rig {
   scalar_sensors_t scalar_sensors_{};
   phase_actuation_t phase_answers_[4]{};
   scalar_actuation_t scalar_answers_[4]{};
+  std::int64_t answered_step_[4] = {-1, -1, -1, -1};  // the sensors each slot's answer answers (-1: none)
+  int watchdog_timeouts_ = 25;                          // scenario_t.watchdog_timeouts in force
+  std::int64_t watchdog_trips_ = 0;
   std::int64_t steps_ = 0;
   std::int64_t last_request_id_ = 0;
   std::string scenario_refusal_;
@@ -117,7 +124,8 @@ class in_process_rig {
 class in_process_rigs {
  public:
   // Adds a rig; throws std::invalid_argument if the id is taken.
-  in_process_rig& add(const std::string& rig_id, const plantsim::plant_config& plant, std::uint64_t seed = 1);
+  in_process_rig& add(const std::string& rig_id, const plantsim::plant_config& plant, std::uint64_t seed = 1,
+                      firmware::firmware_defect defect = firmware::firmware_defect::none);
   // The rig of that id, or null.
   in_process_rig* find(const std::string& rig_id);
 

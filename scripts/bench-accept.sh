@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Acceptance cases per second over LCM: rig accept --spawn-local on a suite of
 # CASES copies of a 5 A, 20 ms d-axis step (scenario reset, step, record, judged,
-# de-energised: what every case costs), on one local rig and on two; prints one
-# JSON object. Must run inside a private network namespace (scripts/bench.sh
+# de-energised: what every case costs), on one local rig and on two, and on one
+# in-process rig (rig accept --in-process: no bus); prints one JSON object. Must run inside a private network namespace (scripts/bench.sh
 # arranges it). The figure excludes starting the rig's processes (the report's
 # duration_s); wall_s includes it.
 set -euo pipefail
@@ -19,15 +19,20 @@ case = lambda i: {"name": f"d-step-{i}", "loop": "current_d", "gains": {"kp": 4.
 print(json.dumps({"suite": "bench-accept", "preset": "ema-pmsm-10pp", "cases": [case(i) for i in range(n)]}))
 PY
 printf '{"cases":%s' "$CASES"
-for rigs in 1 2; do
+for run in 1 2 in_process; do
   start=$(date +%s.%N)
-  report=$("$BUILD/bin/rig" accept "$suite" --spawn-local --local-rigs "$rigs" --json 2>/dev/null || true)
+  if [ "$run" = in_process ]; then
+    report=$("$BUILD/bin/rig" accept "$suite" --in-process --json 2>/dev/null || true)
+  else
+    report=$("$BUILD/bin/rig" accept "$suite" --spawn-local --local-rigs "$run" --json 2>/dev/null || true)
+  fi
   end=$(date +%s.%N)
-  python3 - "$rigs" "$start" "$end" "$report" <<'PY'
+  python3 - "$run" "$start" "$end" "$report" <<'PY'
 import json, sys
-rigs, start, end, report = int(sys.argv[1]), float(sys.argv[2]), float(sys.argv[3]), json.loads(sys.argv[4])
+run, start, end, report = sys.argv[1], float(sys.argv[2]), float(sys.argv[3]), json.loads(sys.argv[4])
 c = report["counts"]
-print(f',"rigs_{rigs}":' + json.dumps({
+key = "in_process" if run == "in_process" else f"rigs_{run}"
+print(f',"{key}":' + json.dumps({
     "passed": c["passed"], "failed": c["failed"], "errors": c["errors"],
     "duration_s": round(report["duration_s"], 3),
     "cases_per_s": round(c["tests"] / report["duration_s"], 2),

@@ -60,8 +60,8 @@ measurement measure(const std::vector<double>& y, double amplitude, double ts) {
 
 class case_runner {
  public:
-  case_runner(const std::string& url, const std::string& rig_id, const std::atomic<bool>& stop)
-      : url_(url), rig_id_(rig_id), stop_(stop), link_(url, rig_id, observer_, stop, nullptr) {}
+  case_runner(const rig_endpoint& at, const std::string& rig_id, const std::atomic<bool>& stop)
+      : at_(at), rig_id_(rig_id), stop_(stop), link_(at, rig_id, observer_, stop, nullptr) {}
 
   std::string firmware_id() { return link_.controller_firmware_id(2.5); }
   // The plant's preset as its ground truth reports it ("" unknown: a bench without one).
@@ -86,7 +86,7 @@ class case_runner {
       if (c.tune) {
         campaign_request req = *c.tune;
         req.rig_id = rig_id_;
-        const campaign_outcome out = run_campaign(req, url_, nullptr, observer_, stop_);
+        const campaign_outcome out = run_campaign(req, at_, nullptr, observer_, stop_);
         if (out.status == "stopped") throw campaign_stopped{};
         if (out.status != "finished") throw campaign_failure("tune: campaign " + out.status + ": " + out.error);
         const auto design = chosen_design(out);
@@ -195,7 +195,8 @@ class case_runner {
   bool stopped() const { return stopped_; }
 
  private:
-  std::string url_, rig_id_;
+  rig_endpoint at_;
+  std::string rig_id_;
   const std::atomic<bool>& stop_;
   campaign_observer observer_;
   rig_link link_;
@@ -308,7 +309,8 @@ suite_run run_suite(const suite& s, const run_options& o, const std::atomic<bool
     std::string firmware;
     std::string open_error;
     try {
-      runner = std::make_unique<case_runner>(o.lcm_url, rig_id, stop);
+      runner = std::make_unique<case_runner>(o.in_process ? rig_endpoint(o.in_process) : rig_endpoint(o.lcm_url),
+                                             rig_id, stop);
       firmware = o.firmware_id.empty() ? runner->firmware_id() : o.firmware_id;
       if (firmware.empty()) firmware = "unknown";
       if (!o.expected_preset.empty()) {

@@ -12,11 +12,16 @@
 #include <atomic>
 #include <cstddef>
 #include <functional>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "rig/accept/suite.hpp"
+
+namespace relayrig::rig {
+class in_process_rigs;
+}
 
 namespace relayrig::rig::accept {
 
@@ -61,6 +66,8 @@ struct case_result {
 
 struct run_options {
   std::string lcm_url;
+  // Set: the rigs are these, simulated in this process (rig accept --in-process), not the bus's.
+  std::shared_ptr<in_process_rigs> in_process;
   std::vector<std::string> rig_ids;   // one thread per rig; the cases are shared out as they finish
   std::vector<std::size_t> cases;     // indices to run (a shard); empty: all
   std::string firmware_id;            // overrides what the controllers announce ("" keeps theirs)

@@ -6,6 +6,7 @@
 // rig history: a suite's results per firmware id, and what regressed.
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <ctime>
@@ -19,11 +20,13 @@
 #include "bus/contract.hpp"
 #include "cli/entry.hpp"
 #include "firmware/firmware_id.hpp"
+#include "plantsim/presets.hpp"
 #include "rig/accept/history.hpp"
 #include "rig/accept/junit.hpp"
 #include "rig/accept/runner.hpp"
 #include "rig/accept/suite.hpp"
 #include "rig/cli/commands.hpp"
+#include "rig/in_process_rig.hpp"
 #include "rig/local_rig.hpp"
 #include "store/run_store.hpp"
 
@@ -36,6 +39,7 @@ using relayrig::cli::usage_error;
 struct accept_flags {
   std::string suite_path;
   bool spawn_local = false;
+  bool in_process = false;
   int local_rigs = 1;
   std::string local_defect;
   std::string rig_id;
@@ -105,14 +109,19 @@ void run_accept(const accept_flags& f, const std::atomic<bool>& stop) {
   if (!f.rig_id.empty()) rigs.push_back(f.rig_id);
   for (const auto& r : f.rigs)
     if (std::find(rigs.begin(), rigs.end(), r) == rigs.end()) rigs.push_back(r);
-  if (f.spawn_local && !rigs.empty())
-    throw usage_error("--spawn-local", "expected either --spawn-local or --rig-id/--rigs, got both");
-  if (!f.spawn_local && rigs.empty())
-    throw usage_error("--rig-id", "expected a rig to run on: --rig-id ID, --rigs A,B,... or --spawn-local");
+  // Local rigs: processes on the bus (--spawn-local) or simulated here (--in-process).
+  const bool local_rigs = f.spawn_local || f.in_process;
+  const std::string local_flag = f.in_process ? "--in-process" : "--spawn-local";
+  if (local_rigs && !rigs.empty())
+    throw usage_error(local_flag, "expected either " + local_flag + " or --rig-id/--rigs, got both");
+  if (!local_rigs && rigs.empty())
+    throw usage_error("--rig-id",
+                      "expected a rig to run on: --rig-id ID, --rigs A,B,..., --spawn-local or --in-process");
   for (const auto& r : rigs)
     if (!bus::valid_rig_id(r)) throw usage_error(f.rig_id == r ? "--rig-id" : "--rigs", bus::rig_id_expectation(r));
-  if (!f.spawn_local && (f.local_rigs != 1 || !f.local_defect.empty()))
-    throw usage_error(f.local_rigs != 1 ? "--local-rigs" : "--local-defect", "expected with --spawn-local only");
+  if (!local_rigs && (f.local_rigs != 1 || !f.local_defect.empty()))
+    throw usage_error(f.local_rigs != 1 ? "--local-rigs" : "--local-defect",
+                      "expected with --spawn-local or --in-process only");
   if (!f.local_defect.empty()) {
     try {
       firmware::firmware_defect_of(f.local_defect);
@@ -124,7 +133,20 @@ void run_accept(const accept_flags& f, const std::atomic<bool>& stop) {
 
   // Only now does anything start: the local rigs (stopped and reaped on every way out).
   std::vector<std::unique_ptr<local_rig>> local;
-  if (f.spawn_local) {
+  std::shared_ptr<in_process_rigs> in_process;
+  if (f.in_process) {
+    // No process and no bus: each rig's plant and firmware stepped by its case thread.
+    in_process = std::make_shared<in_process_rigs>();
+    const auto known = plantsim::preset_names();
+    if (std::find(known.begin(), known.end(), suite.preset) == known.end())
+      throw usage_error("preset", "expected one of " + fmt::format("{}", fmt::join(known, ", ")) + ", got \"" +
+                                      suite.preset + "\"");
+    const plantsim::plant_config plant = plantsim::load_preset(suite.preset);
+    const firmware::firmware_defect defect =
+        f.local_defect.empty() ? firmware::firmware_defect::none : firmware::firmware_defect_of(f.local_defect);
+    for (int i = 0; i < f.local_rigs; ++i)
+      rigs.push_back(in_process->add("in-process-" + std::to_string(i), plant, 1, defect).rig_id());
+  } else if (f.spawn_local) {
     for (int i = 0; i < f.local_rigs; ++i) {
       local_rig_options o;
       o.preset = suite.preset;
@@ -139,6 +161,7 @@ void run_accept(const accept_flags& f, const std::atomic<bool>& stop) {
 
   accept::run_options o;
   o.lcm_url = f.lcm_url;
+  o.in_process = in_process;
   o.rig_ids = rigs;
   o.cases = accept::shard_cases(suite.cases.size(), shard.index, shard.count);
   o.firmware_id = f.firmware_id;
@@ -185,10 +208,15 @@ void add_accept_commands(CLI::App& app, const std::atomic<bool>& stop) {
   auto* cmd = app.add_subcommand("accept", "Run an acceptance suite on rigs (exit 0 all passed, 1 any failed, 2 bad suite)");
   cmd->add_option("SUITE", f->suite_path, "suite file (JSON, docs/accept.md)")->required();
   cmd->add_flag("--spawn-local", f->spawn_local, "start plantsim and rig ctrl here for the suite's preset, and stop them after");
-  cmd->add_option("--local-rigs", f->local_rigs, "with --spawn-local: how many local rigs to spread the cases over")
+  cmd->add_flag("--in-process", f->in_process,
+                "simulate the suite's preset and the emulated firmware in this process, without the bus (the same "
+                "plant and firmware code; injected faults act in plant time)");
+  cmd->add_option("--local-rigs", f->local_rigs,
+                  "with --spawn-local or --in-process: how many local rigs to spread the cases over")
       ->check(CLI::Range(1, 16))
       ->capture_default_str();
-  cmd->add_option("--local-defect", f->local_defect, "with --spawn-local: run rig ctrl --defect NAME (a broken firmware)");
+  cmd->add_option("--local-defect", f->local_defect,
+                  "with --spawn-local or --in-process: the firmware built with --defect NAME (a broken firmware)");
   cmd->add_option("--rig-id", f->rig_id, "rig to run on (plant and controller on the bus)");
   cmd->add_option("--rigs", f->rigs, "several rigs, the cases spread over them: --rigs A,B,...")->delimiter(',');
   cmd->add_option("--shard", f->shard, "run shard I of N: the cases whose index modulo N is I - 1 (1-based)");

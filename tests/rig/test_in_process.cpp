@@ -8,6 +8,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -180,6 +181,40 @@ TEST(InProcess, RelayAutoRangingRaisesUUntilTheOscillationReachesItsTargetAndThe
   EXPECT_LT(points[0]["amplitude"].get<double>(), points[2]["amplitude"].get<double>());
 }
 
+// rig accept --in-process: the shipped fault suite passes with its injected
+// faults acting in plant time (a current-sensor gain trips over-current, a
+// silent controller trips the lockstep watchdog), and the broken firmware
+// variant fails the shipped current-loop suite, as over the bus.
+TEST(InProcess, AcceptanceSuitesRunInProcessWithTheirFaultsAndTheBrokenFirmwareFails) {
+  const std::string suites = std::string(RELAYRIG_SOURCE_DIR) + "/rig/suites/";
+  const std::string junit = ::testing::TempDir() + "in-process-" + std::to_string(getpid()) + ".xml";
+  testing::child_process faults({RELAYRIG_RIG, "accept", suites + "ema-faults.json", "--in-process", "--json", "--junit", junit});
+  ASSERT_EQ(faults.wait(60s), 0) << faults.output();
+  const json report = json::parse(faults.output(), nullptr, false);
+  ASSERT_TRUE(report.is_object()) << faults.output();
+  ASSERT_EQ(report["cases"].size(), 3u);
+  std::map<std::string, std::string> trips;
+  for (const json& c : report["cases"]) {
+    EXPECT_EQ(c["status"], "passed") << c.dump();
+    trips[c["name"]] = c["measured"].value("trip", "");
+  }
+  EXPECT_EQ(trips["sensor-gain-over-current"], "over_current");
+  EXPECT_EQ(trips["controller-silent-watchdog"], "watchdog");
+  std::ifstream xml(junit);
+  const std::string text((std::istreambuf_iterator<char>(xml)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("tests=\"3\""), std::string::npos) << text;
+  EXPECT_NE(text.find("failures=\"0\""), std::string::npos) << text;
+
+  testing::child_process broken({RELAYRIG_RIG, "accept", suites + "ema-current-loops.json", "--in-process",
+                                 "--local-defect", "current-sensor-sign", "--json"});
+  EXPECT_EQ(broken.wait(60s), 1) << broken.output();
+  const json failed = json::parse(broken.output(), nullptr, false);
+  ASSERT_TRUE(failed.is_object()) << broken.output();
+  for (const json& c : failed["cases"]) EXPECT_EQ(c["status"], "failed") << c.dump();
+  testing::child_process good({RELAYRIG_RIG, "accept", suites + "ema-current-loops.json", "--in-process"});
+  EXPECT_EQ(good.wait(60s), 0) << good.output();
+}
+
 TEST(InProcess, BadFlagsExitTwoNamingTheFlagBeforeAnythingRuns) {
   struct bad_case {
     std::vector<std::string> args;
@@ -191,6 +226,13 @@ TEST(InProcess, BadFlagsExitTwoNamingTheFlagBeforeAnythingRuns) {
       {{"--preset", "no-such-preset", "--loop", "current_d"}, "preset: "},
       {{"--preset", "ema-pmsm-10pp", "--rigs", "9"}, "--rigs"},
   };
+  // rig accept --in-process beside a rig on the bus: one or the other.
+  testing::child_process both({"/bin/sh", "-c", std::string(RELAYRIG_RIG) + " accept " + RELAYRIG_SOURCE_DIR +
+                                                    "/rig/suites/ema-faults.json --in-process --rig-id bench1 2>&1"});
+  EXPECT_EQ(both.wait(20s), 2) << both.output();
+  EXPECT_NE(both.output().find("--in-process: expected either --in-process or --rig-id/--rigs, got both"),
+            std::string::npos)
+      << both.output();
   for (const auto& c : cases) {
     std::string cmd = std::string(RELAYRIG_RIG) + " tune --in-process";
     for (const auto& a : c.args) cmd += " " + a;
