@@ -290,6 +290,11 @@ try {
     await page.fill('#speed-delays', '3, 4');
     await page.fill('#speed-margins', '50');
     await page.fill('#speed-omega', '40');
+    await page.fill('#speed-target', '5');
+    await page.check('#speed-load');
+    await page.click('#campaign-more summary');
+    await page.selectOption('#campaign-estimator', 'df');
+    await page.fill('#campaign-current-limit', '15');
     assert.match(await page.textContent('#campaign-grid'), /current d and q: 2 × 2 designs each; speed: 2 × 1/);
     const [request] = await Promise.all([
       page.waitForRequest((r) => r.url().endsWith('/api/campaigns') && r.method() === 'POST', { timeout: 5_000 }),
@@ -301,6 +306,11 @@ try {
     assert.deepEqual(body.current.phase_margins_deg, [50, 60]);
     assert.deepEqual(body.speed.delays_samples, [3, 4]);
     assert.equal(body.speed.speed_rad_s, 40);
+    assert.equal(body.speed.relay_target_amplitude, 5);
+    assert.equal(body.speed.load_connected, true);
+    assert.equal(body.current.relay_target_amplitude, undefined, 'an empty auto-range field is left out');
+    assert.equal(body.estimator, 'df');
+    assert.equal(body.current_limit_a, 15);
     assert.equal(body.select.rule, 'fastest_within_overshoot');
     await page.waitForSelector('#campaign-message.ok', { timeout: 5_000 });
     assert.match(await page.textContent('#campaign-message'), /Campaign c-\d+ started/);
@@ -310,6 +320,9 @@ try {
     await page.waitForSelector('#campaign-message.error', { timeout: 5_000 });
     assert.match(await page.textContent('#campaign-message'), /HTTP 400.*speed\.speed_rad_s/);
     await page.fill('#speed-omega', '50');
+    await page.uncheck('#speed-load');
+    await page.selectOption('#campaign-estimator', 'fourier');
+    await page.fill('#campaign-current-limit', '20');
     await page.selectOption('#campaign-loop', 'scalar');
     assert.equal(await page.$eval('#speed-stage', (e) => e.hidden), true);
   });

@@ -503,23 +503,39 @@
 
   // The request the form describes: one loop, or a cascade (docs/cascade.md) whose
   // current stages take the grid above and whose speed stage the fieldset.
+  // An optional number field: absent when empty (the back end's default), else its value.
+  function optionalNumber(id) {
+    const text = $(id).value.trim();
+    return text === '' ? undefined : Number(text);
+  }
+
   function campaignRequest() {
     const loop = $('campaign-loop').value;
     const current = {
       delays_samples: parseList($('campaign-delays').value, loop === 'cascade' ? 'current.delays_samples' : 'delays_samples', true),
       phase_margins_deg: parseList($('campaign-margins').value, loop === 'cascade' ? 'current.phase_margins_deg' : 'phase_margins_deg', false),
       relay_amplitude: Number($('campaign-amplitude').value),
+      relay_target_amplitude: optionalNumber('campaign-target'),
     };
-    if (loop !== 'cascade') return { rig_id: $('campaign-rig').value, loop, ...current };
-    return {
+    // Fields beside the stages apply to every stage (docs/cascade.md).
+    const common = {
       rig_id: $('campaign-rig').value,
       loop,
+      estimator: $('campaign-estimator').value,
+      current_limit_a: optionalNumber('campaign-current-limit'),
+      voltage_limit_v: optionalNumber('campaign-voltage-limit'),
+    };
+    if (loop !== 'cascade') return { ...common, ...current };
+    return {
+      ...common,
       current,
       speed: {
         delays_samples: parseList($('speed-delays').value, 'speed.delays_samples', true),
         phase_margins_deg: parseList($('speed-margins').value, 'speed.phase_margins_deg', false),
         relay_amplitude: Number($('speed-amplitude').value),
+        relay_target_amplitude: optionalNumber('speed-target'),
         speed_rad_s: Number($('speed-omega').value),
+        load_connected: $('speed-load').checked,
         record_samples: 700,
         validation_samples: 250,
       },
