@@ -12,6 +12,7 @@
 #include "rig/campaign.hpp"
 #include "rig/in_process_rig.hpp"
 #include "rig/rig_link.hpp"
+#include "relayrig/scenario_fault_t.hpp"
 
 namespace relayrig::rig {
 namespace {
@@ -70,6 +71,51 @@ TEST(InProcessRig, RefusalsComeBackAsPlantsimAndTheFirmwareSayThem) {
   EXPECT_EQ(ack.request_id, 8);
   EXPECT_FALSE(ack.accepted);
   EXPECT_NE(ack.reason.find("relay_amplitude"), std::string::npos) << ack.reason;
+}
+
+// Injected message faults in plant time: half the datagrams dropped each way
+// only costs re-sends (no trip, the loop runs on); a silent controller trips
+// the watchdog at the first answer it owes, with the inverter off.
+TEST(InProcessRig, MessageFaultsActInPlantTimeAsLockstepOverTheBusDoes) {
+  for (const bool silent : {false, true}) {
+    const auto rigs = one_rig("ema-pmsm-10pp");
+    in_process_rig& rig = *rigs->find("ip-0");
+    in_process_port port(rig);
+    plant_status_t status{};
+    port.subscribe<plant_status_t>(bus::channel("ip-0", bus::channel_name::kPlantStatus),
+                                   [&](const plant_status_t& s, const bus::message_info&) { status = s; });
+    scenario_t s{};
+    s.request_id = 1;
+    s.reset = 1;
+    s.rotor_locked = 1;
+    s.num_faults = 1;
+    s.faults[0].kind = silent ? scenario_fault_t::KIND_CONTROLLER_SILENT : scenario_fault_t::KIND_MESSAGE_DROP;
+    s.faults[0].value = silent ? 0.0 : 0.5;
+    s.faults[0].when = scenario_fault_t::WHEN_ARMED;
+    port.publish("", s);
+    ctrl_command_t c = firmware::initial_command();
+    c.request_id = 2;
+    c.loop = ctrl_command_t::LOOP_CURRENT_D;
+    c.mode = ctrl_command_t::MODE_CLOSED_LOOP;
+    c.current_kp = 4.0;
+    c.current_ki = 1000.0;
+    c.reference = 2.0;
+    c.current_limit_a = 20.0;
+    c.voltage_limit_v = 200.0;
+    port.publish("", c);
+    for (int i = 0; i < 40; ++i) port.wait(std::chrono::milliseconds(10));  // 40 status periods: 0.4 s of plant time
+    ASSERT_EQ(status.last_request_id, 1) << status.scenario_refusal;
+    ASSERT_TRUE(status.scenario_refusal.empty()) << status.scenario_refusal;
+    if (silent) {
+      EXPECT_EQ(status.fault_flags & bus::kFaultWatchdog, bus::kFaultWatchdog) << status.trip_cause;
+      EXPECT_EQ(status.inverter_enabled, 0);
+      EXPECT_EQ(rig.watchdog_trips(), 1);
+    } else {
+      EXPECT_EQ(status.fault_flags, 0) << status.trip_cause;
+      EXPECT_EQ(status.inverter_enabled, 1);
+      EXPECT_EQ(rig.watchdog_trips(), 0);
+    }
+  }
 }
 
 TEST(InProcessRig, AnUnknownRigIdOrATakenOneIsRefusedNamingIt) {
