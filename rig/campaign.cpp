@@ -561,14 +561,12 @@ bool has_load_machine(const std::optional<ground_truth_t>& g) {
   return p.is_object() && p.contains("load_ke_vs_rad");
 }
 
-// A number, or null where there is none (JSON has no NaN).
-json number_or_null(const std::optional<double>& x) { return x && std::isfinite(*x) ? json(*x) : json(nullptr); }
-
 // Seed 2 in the loop (campaign_request::lambert_w): each PI by dominant pole
 // placement (seed 2 eqs. 7-13) on the model fitted to the identified points;
 // predicted on that model (what the tuner knows), scored on the true loop
 // (never used to tune) and validated by the same step on the rig as the
 // phase-margin designs, at the operating conditions of the last usable point.
+// Each is reported as it ends (event pole_placement_design) and returned as JSON.
 json pole_placement_designs(bus_relay_runner& runner,
                             const tuner::campaign_table_of<bus_relay_point, step_validation>& table,
                             const campaign_request& req, rig_link& link, const std::string& campaign_id) {
@@ -577,42 +575,33 @@ json pole_placement_designs(bus_relay_runner& runner,
   for (const auto& pt : table.points)
     if (pt.identification.usable()) at = &pt.identification;
   for (const auto& spec : req.lambert_w) {
-    json j = spec.to_json();
-    j["method"] = "lambert_w";
-    auto fail = [&](const std::string& why) {
-      j["failure"] = why;
+    pole_placement_result r;
+    r.spec = spec;
+    const tuner::first_order_plant* model = table.model ? &table.model->model : nullptr;
+    tuner::pole_placement_outcome placed;
+    if (!model || !at) {
+      r.failure = "no model: fewer than two usable points at distinct frequencies";
+    } else if (!(model->dead_time_s > 0.0)) {
+      r.failure = "the fitted model has no dead time (seed 2 eq. 7 needs h > 0)";
+    } else {
+      r.omega_n_rad_s = spec.omega_n_rad_s ? *spec.omega_n_rad_s : *spec.omega_n_dead_time / model->dead_time_s;
+      placed = tuner::design_lambert_w_pi(*model, spec.zeta, *r.omega_n_rad_s);
+      if (!placed.design) r.failure = placed.failure;
+    }
+    if (!r.failure.empty()) {
+      const json j = pole_placement_json(r, nullptr);
       link.event(campaign_id, "pole_placement_design", -1, j);
       out.push_back(j);
-    };
-    if (!table.model || !at) {
-      fail("no model: fewer than two usable points at distinct frequencies");
       continue;
     }
-    const tuner::first_order_plant& model = table.model->model;
-    if (!(model.dead_time_s > 0.0)) {
-      fail("the fitted model has no dead time (seed 2 eq. 7 needs h > 0)");
-      continue;
-    }
-    const double wn = spec.omega_n_rad_s ? *spec.omega_n_rad_s : *spec.omega_n_dead_time / model.dead_time_s;
-    j["omega_n_rad_s"] = wn;
-    const tuner::pole_placement_outcome design = tuner::design_lambert_w_pi(model, spec.zeta, wn);
-    if (!design.design) {
-      fail(design.failure);
-      continue;
-    }
-    j["dominant"] = design.design->dominant;  // the assigned poles are the rightmost roots (checked independently)
-    const tuner::pi_gains& g = design.design->gains;
+    r.dominant = placed.design->dominant;
+    const tuner::pi_gains& g = placed.design->gains;
     const double horizon_s = 60.0 * 2.0 * std::numbers::pi / at->chosen()->omega_rad_s;
     tuner::evaluation_options eo;
     eo.horizon_s = horizon_s;
-    const tuner::loop_evaluation ev = tuner::evaluate_pi_loop(model, g.kp, g.ki, eo);
-    j["model_predicted"] = {{"stable", ev.stable},
-                            {"phase_margin_deg", number_or_null(ev.margins.phase_margin_deg)},
-                            {"overshoot_pct", number_or_null(ev.overshoot_pct)},
-                            {"rise_time_s", number_or_null(ev.rise_time_s)},
-                            {"settling_time_s", number_or_null(ev.settling_time_s)}};
-    bus_design d;
-    d.phase_margin_deg = ev.margins.phase_margin_deg.value_or(0.0);
+    r.model_predicted = tuner::evaluate_pi_loop(*model, g.kp, g.ki, eo);
+    bus_design& d = r.design.emplace();
+    d.phase_margin_deg = r.model_predicted->margins.phase_margin_deg.value_or(0.0);
     d.design.gains = g;
     d.design.reachable = true;
     if (const tuner::true_loop* truth = runner.truth(*at)) {
@@ -621,10 +610,8 @@ json pole_placement_designs(bus_relay_runner& runner,
       d.achieved_bandwidth_rad_s = d.scored->achieved_bandwidth_rad_s();
     }
     if (req.validate) d.validation = runner.validate(*at, d);
-    json row = design_json(d, *at);  // the gains, the truth's figures and the rig's step, as a phase-margin design's
-    row.erase("phase_margin_deg");   // not asked for: the model's margin is in model_predicted
-    j.update(row);
-    j["delay_samples"] = at->delay_samples;  // the point whose operating conditions the step ran at
+    r.delay_samples = at->delay_samples;
+    const json j = pole_placement_json(r, at);
     link.event(campaign_id, "pole_placement_design", at->index, j);
     out.push_back(j);
   }
@@ -642,14 +629,15 @@ json pole_placement_designs(bus_relay_runner& runner,
 // A test that does not oscillate (a relay too small to switch against the
 // loop's offsets) doubles U. Returns {"target_amplitude", "relay_amplitude", "tests"}.
 template <class RunTest, class BaseCommand>
-json range_relay(const campaign_request& req, double relay_limit, double sample_time_s, double filter_tc_s,
-                 RunTest& run_test, BaseCommand& base_command) {
+relay_ranging_result range_relay(const campaign_request& req, double relay_limit, double sample_time_s,
+                                 double filter_tc_s, RunTest& run_test, BaseCommand& base_command) {
   constexpr double kRangeLow = 0.8, kRangeHigh = 1.25, kMaxRaise = 4.0;
   constexpr int kRangeTests = 6, kRangeRecordSamples = 1024;
-  const double target = *req.relay_target_amplitude;
+  relay_ranging_result out;
+  out.target_amplitude = *req.relay_target_amplitude;
+  const double target = out.target_amplitude;
   const double limit = relay_limit - std::abs(req.relay_bias);
   double u = std::min(req.relay_amplitude, limit);
-  json tests = json::array();
   for (int n = 0; n < kRangeTests; ++n) {
     ctrl_command_t relay = base_command();
     relay.mode = ctrl_command_t::MODE_RELAY;
@@ -666,23 +654,22 @@ json range_relay(const campaign_request& req, double relay_limit, double sample_
     opt.loop_delay_s = relay.relay_delay_samples * sample_time_s;
     opt.filter_tc_s = filter_tc_s;
     const tuner::relay_analysis an = tuner::analyze_relay_record(rec, opt);
-    json t{{"relay_amplitude", u}};
+    relay_ranging_result::test& t = out.tests.emplace_back();
+    t.relay_amplitude = u;
     double next = std::min(limit, 2.0 * u);  // no settled oscillation: a relay too small to switch cleanly
     if (an.ok() && an.amplitude > 0.0) {
       const double a = an.amplitude;  // (max - min)/2 of the relay input over the clean cycles
-      t["amplitude"] = a;
-      tests.push_back(t);
+      t.amplitude = a;
       if ((a >= kRangeLow * target && a <= kRangeHigh * target) || (a < target && u >= limit)) break;
       next = std::min({limit, kMaxRaise * u, u * target / a});
     } else {
-      t["amplitude"] = nullptr;
-      t["why"] = an.ok() ? "no oscillation" : an.failure_reason;
-      tests.push_back(t);
+      t.why = an.ok() ? "no oscillation" : an.failure_reason;
     }
     if (next == u) break;
     u = next;
   }
-  return {{"target_amplitude", target}, {"relay_amplitude", u}, {"tests", tests}};
+  out.relay_amplitude = u;
+  return out;
 }
 
 // Every reachable design of the table, typed, with what a selection rule may
@@ -812,8 +799,9 @@ campaign_outcome run_campaign(const campaign_request& request, const rig_endpoin
                              ") has no DC load machine to clutch in: expected false, got true");
     link.event(out.campaign_id, "campaign_started", -1, {{"request", req.to_json()}, {"run_id", out.run_id}, {"plant", plant_name}});
     if (req.relay_target_amplitude) {
-      out.relay_ranging = range_relay(req, relay_output_limit(req, facts), ts, tf, run_test, base_command);
-      req.relay_amplitude = out.relay_ranging["relay_amplitude"].get<double>();
+      const relay_ranging_result ranged = range_relay(req, relay_output_limit(req, facts), ts, tf, run_test, base_command);
+      req.relay_amplitude = ranged.relay_amplitude;
+      out.relay_ranging = relay_ranging_json(ranged);
     }
 
     bus_relay_runner runner({req, link, store, out.run_id, ts, first.current_sample_time_s, tf, run_test,
@@ -964,11 +952,11 @@ campaign_outcome run_campaign_on_rigs(const campaign_request& request, const std
   // Seed 2's designs need the model of all the points and a rig to step them on
   // afterwards; spread over rigs, each rig fits only its share.
   for (const auto& spec : request.lambert_w) {
-    nlohmann::json j = spec.to_json();
-    j["method"] = "lambert_w";
-    j["failure"] = "not designed: the delays were spread over " + std::to_string(n) +
-                   " rigs, and each fits its share of the points only; run seed 2's designs on one rig";
-    out.pole_placement.push_back(j);
+    pole_placement_result r;
+    r.spec = spec;
+    r.failure = "not designed: the delays were spread over " + std::to_string(n) +
+                " rigs, and each fits its share of the points only; run seed 2's designs on one rig";
+    out.pole_placement.push_back(pole_placement_json(r, nullptr));
   }
   for (auto& d : out.designs)
     d.model_bandwidth_rad_s = out.model ? model_bandwidth_rad_s(out.model->model, d.gains) : std::nullopt;

@@ -113,6 +113,40 @@ json design_json(const bus_design& d, const bus_relay_point& p) {
   return row;
 }
 
+json pole_placement_json(const pole_placement_result& r, const bus_relay_point* at) {
+  json j = r.spec.to_json();
+  j["method"] = "lambert_w";
+  if (r.omega_n_rad_s) j["omega_n_rad_s"] = *r.omega_n_rad_s;
+  if (!r.failure.empty()) {
+    j["failure"] = r.failure;
+    return j;
+  }
+  j["dominant"] = r.dominant;
+  if (const auto& ev = r.model_predicted)
+    j["model_predicted"] = {{"stable", ev->stable},
+                            {"phase_margin_deg", number_or_null(ev->margins.phase_margin_deg)},
+                            {"overshoot_pct", number_or_null(ev->overshoot_pct)},
+                            {"rise_time_s", number_or_null(ev->rise_time_s)},
+                            {"settling_time_s", number_or_null(ev->settling_time_s)}};
+  if (r.design && at) {
+    json row = design_json(*r.design, *at);  // the gains, the truth's figures and the rig's step
+    row.erase("phase_margin_deg");           // not asked for: the model's margin is in model_predicted
+    j.update(row);
+    j["delay_samples"] = r.delay_samples;
+  }
+  return j;
+}
+
+json relay_ranging_json(const relay_ranging_result& r) {
+  json tests = json::array();
+  for (const auto& t : r.tests) {
+    json x{{"relay_amplitude", t.relay_amplitude}, {"amplitude", number_or_null(t.amplitude)}};
+    if (!t.why.empty()) x["why"] = t.why;
+    tests.push_back(std::move(x));
+  }
+  return {{"target_amplitude", r.target_amplitude}, {"relay_amplitude", r.relay_amplitude}, {"tests", tests}};
+}
+
 json finished_point_json(const bus_campaign_point& pt) {
   const bus_relay_point& p = pt.identification;
   json point = point_json(p);

@@ -18,6 +18,14 @@ nlohmann::json point_json(const bus_relay_point& p);
 // rig's step test when there was one; an unreachable margin says why.
 nlohmann::json design_json(const bus_design& d, const bus_relay_point& p);
 
+// Seed 2's design (event pole_placement_design, the stage's "pole_placement"):
+// the spec, the fitted model's prediction, and the design row of design_json,
+// or the failure.
+nlohmann::json pole_placement_json(const pole_placement_result& r, const bus_relay_point* at);
+
+// Relay auto-ranging's result (the stage's "relay_ranging").
+nlohmann::json relay_ranging_json(const relay_ranging_result& r);
+
 // A point when done: point_json, its design rows, the first design's figures at
 // the top level (the dashboard's table) and the first scored design's Bode and
 // step curves (the dashboard's plots).

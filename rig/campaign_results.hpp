@@ -5,6 +5,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "rig/experiment_checks.hpp"
 #include "rig/step_metrics.hpp"
@@ -64,5 +65,28 @@ struct step_validation {
 
 using bus_design = tuner::campaign_design<step_validation>;
 using bus_campaign_point = tuner::campaign_point_of<bus_relay_point, step_validation>;
+
+// Seed 2's design for one entry of campaign_request::lambert_w.
+struct pole_placement_result {
+  pole_placement_spec spec;
+  std::optional<double> omega_n_rad_s;  // the natural frequency used (the spec's, or omega_n h / h)
+  std::string failure;                  // why there is none ("" : designed)
+  bool dominant = false;                // the assigned poles are the rightmost roots (checked independently)
+  std::optional<tuner::loop_evaluation> model_predicted;  // the design's loop on the fitted model
+  std::optional<bus_design> design;     // its gains, the truth's score and the rig's step, as a phase-margin design's
+  int delay_samples = 0;                // the point whose operating conditions the step ran at
+};
+
+// Relay auto-ranging (campaign_request::relay_target_amplitude): the short tests and the U the grid runs at.
+struct relay_ranging_result {
+  struct test {
+    double relay_amplitude = 0.0;
+    std::optional<double> amplitude;  // of the relay input over the clean cycles; none: no settled oscillation
+    std::string why;                  // why none
+  };
+  double target_amplitude = 0.0;
+  double relay_amplitude = 0.0;  // what the grid runs at
+  std::vector<test> tests;
+};
 
 }  // namespace relayrig::rig
