@@ -1,9 +1,11 @@
 #include "rig/in_process_rig.hpp"
 
+#include <algorithm>
 #include <stdexcept>
 
 #include "bus/contract.hpp"
 #include "plantsim/faults.hpp"
+#include "plantsim/presets.hpp"
 #include "realtime/clock.hpp"
 #include "relayrig/ctrl_ack_t.hpp"
 #include "relayrig/ground_truth_t.hpp"
@@ -201,6 +203,16 @@ std::vector<in_process_rig::message> in_process_rig::advance() {
   std::vector<message> out;
   out.swap(out_);
   return out;
+}
+
+plantsim::plant_config in_process_preset(const std::string& name) {
+  const std::vector<std::string> known = plantsim::preset_names();
+  if (std::find(known.begin(), known.end(), name) == known.end()) {
+    std::string list;
+    for (const auto& k : known) list += (list.empty() ? "" : ", ") + k;
+    throw std::invalid_argument("preset: expected one of " + list + ", got \"" + name + "\"");
+  }
+  return plantsim::load_preset(name);
 }
 
 in_process_rig& in_process_rigs::add(const std::string& rig_id, const plantsim::plant_config& plant, std::uint64_t seed,

@@ -119,7 +119,12 @@ class in_process_rig {
   std::string ctrl_state_ = "disabled";
 };
 
-// The local rigs of `rig tune --in-process`, by rig id. Thread-safe: a campaign
+// The plant of a shipped preset, for an in-process rig; throws
+// std::invalid_argument "preset: expected one of <names>, got \"<name>\"" for
+// one plantsim does not ship (the CLIs' bad input, before anything starts).
+plantsim::plant_config in_process_preset(const std::string& name);
+
+// The local rigs of `rig tune --in-process` and `rig accept --in-process`, by rig id. Thread-safe: a campaign
 // on several rigs runs one thread per rig, each on its own rig.
 class in_process_rigs {
  public:

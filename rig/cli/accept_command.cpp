@@ -20,7 +20,6 @@
 #include "bus/contract.hpp"
 #include "cli/entry.hpp"
 #include "firmware/firmware_id.hpp"
-#include "plantsim/presets.hpp"
 #include "rig/accept/history.hpp"
 #include "rig/accept/junit.hpp"
 #include "rig/accept/runner.hpp"
@@ -137,11 +136,13 @@ void run_accept(const accept_flags& f, const std::atomic<bool>& stop) {
   if (f.in_process) {
     // No process and no bus: each rig's plant and firmware stepped by its case thread.
     in_process = std::make_shared<in_process_rigs>();
-    const auto known = plantsim::preset_names();
-    if (std::find(known.begin(), known.end(), suite.preset) == known.end())
-      throw usage_error("preset", "expected one of " + fmt::format("{}", fmt::join(known, ", ")) + ", got \"" +
-                                      suite.preset + "\"");
-    const plantsim::plant_config plant = plantsim::load_preset(suite.preset);
+    plantsim::plant_config plant;
+    try {
+      plant = in_process_preset(suite.preset);
+    } catch (const std::invalid_argument& e) {
+      const std::string what = e.what();  // "preset: ..."
+      throw usage_error("preset", what.substr(what.find(": ") + 2));
+    }
     const firmware::firmware_defect defect =
         f.local_defect.empty() ? firmware::firmware_defect::none : firmware::firmware_defect_of(f.local_defect);
     for (int i = 0; i < f.local_rigs; ++i)

@@ -1,20 +1,17 @@
 #include "rig/cli/commands.hpp"
 
-#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
 #include <memory>
 #include <sstream>
 #include <fmt/core.h>
-#include <fmt/ranges.h>
 #include <spdlog/spdlog.h>
 
 #include "bus/contract.hpp"
 #include "rig/campaign.hpp"
 #include "rig/campaign_json.hpp"
 #include "rig/cascade.hpp"
-#include "plantsim/presets.hpp"
 #include "rig/in_process_rig.hpp"
 #include "rig/local_rig.hpp"
 #include "store/run_store.hpp"
@@ -144,12 +141,12 @@ void run_tune(const tune_flags& f, const std::atomic<bool>& stop) {
   if (f.in_process) {
     // No process and no bus: plant and firmware stepped by the campaign's thread.
     auto rigs = std::make_shared<in_process_rigs>();
-    const std::string name = j.at("preset").get<std::string>();
-    const std::vector<std::string> known = plantsim::preset_names();
-    if (std::find(known.begin(), known.end(), name) == known.end())
-      throw CLI::ValidationError("preset: expected one of " + fmt::format("{}", fmt::join(known, ", ")) + ", got \"" +
-                                 name + "\"");  // nothing started
-    const plantsim::plant_config plant = plantsim::load_preset(name);
+    plantsim::plant_config plant;
+    try {
+      plant = in_process_preset(j.at("preset").get<std::string>());
+    } catch (const std::invalid_argument& e) {
+      throw CLI::ValidationError(e.what());  // nothing started
+    }
     for (int n = 0; n < f.rigs; ++n) rig_ids.push_back(rigs->add("in-process-" + std::to_string(n), plant).rig_id());
     at = rig_endpoint(std::move(rigs));
   } else if (f.spawn_local) {
