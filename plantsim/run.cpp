@@ -181,10 +181,10 @@ struct plant_process::impl {
     status_.injected_faults.reserve(1200);
     status_.sample_time_s = o.config.sample_time_s;
     status_.realtime_violations.reserve(400);
-    // The real-time channels: in realtime mode on a udpm bus, a socket of the
-    // loop's own (bus/udp_bus.hpp); otherwise (lockstep, memq://) liblcm.
-    // A lockstep run takes a socket of its own when asked (--lockstep-transport udp):
-    // the exchange's round trip is then the socket's, not liblcm's.
+    // The real-time channels: on a udpm bus, a socket of the loop's own
+    // (bus/udp_bus.hpp) in realtime mode by default, and in lockstep when asked
+    // (--lockstep-transport udp: the exchange's round trip is then the socket's,
+    // not liblcm's); otherwise, and always on memq://, liblcm.
     const std::string& transport = o.realtime ? o.rt_transport : o.lockstep_transport;
     if (transport == "udp" && bus::udp_bus::supports(o.lcm_url))
       udp_.emplace(o.lcm_url, 50, bus::kRealtimePortOffset);
@@ -258,7 +258,7 @@ struct plant_process::impl {
         ls_);
   }
   std::int64_t steps_done() const { return steps_done_; }
-  bool realtime_on_udp() const { return udp_.has_value(); }
+  bool channels_on_udp() const { return udp_.has_value(); }
   nlohmann::json summary_now() const { return summary(0.0); }
 
   // Everything below is the impl's own (the impl itself is private to plant_process).
@@ -878,7 +878,7 @@ void plant_process::end_lockstep() { impl_->end_lockstep(); }
 std::int64_t plant_process::steps_done() const { return impl_->steps_done(); }
 void plant_process::begin_realtime() { impl_->begin_realtime(); }
 void plant_process::realtime_period() { impl_->realtime_period(); }
-bool plant_process::realtime_on_udp() const { return impl_->realtime_on_udp(); }
+bool plant_process::channels_on_udp() const { return impl_->channels_on_udp(); }
 nlohmann::json plant_process::summary() const { return impl_->summary_now(); }
 
 int run_plant(const run_options& o, std::ostream& out) {

@@ -88,8 +88,8 @@ class plant_process {
   /// safe: sleeps to its absolute deadline, drains the socket, steps).
   void begin_realtime();
   void realtime_period();
-  /// The real-time channels travel on bus/udp_bus.hpp (else on liblcm).
-  bool realtime_on_udp() const;
+  /// The plant's channels (sensors, actuation) travel on bus/udp_bus.hpp (else on liblcm).
+  bool channels_on_udp() const;
   /// The JSON summary of the run so far (its "realtime" verdict in realtime mode).
   nlohmann::json summary() const;
 

@@ -59,11 +59,15 @@ std::int64_t until_applied(bus::lcm_bus& orchestrator, const std::string& rig_id
   return last_applied;
 }
 
-void expect_loop_body_allocates_nothing(const std::string& preset, const std::string& rig_id, const char* faults_json) {
+// `transport`: the lockstep's channels on liblcm or on sockets of their own
+// (--lockstep-transport udp, what the local rigs of rig tune and rig accept use).
+void expect_loop_body_allocates_nothing(const std::string& preset, const std::string& rig_id, const char* faults_json,
+                                        const std::string& transport = "lcm") {
   std::atomic<bool> stop{false};
   firmware::service_options ctrl;
   ctrl.rig_id = rig_id;
   ctrl.lcm_url = kUrl;
+  ctrl.lockstep_transport = transport;
   std::thread controller([&] { firmware::run_service(ctrl, stop); });
 
   run_options o;
@@ -71,10 +75,12 @@ void expect_loop_body_allocates_nothing(const std::string& preset, const std::st
   o.rig_id = rig_id;
   o.lcm_url = kUrl;
   o.timeout_us = 200000;  // a generous bound: this test is about allocations, not speed
+  o.lockstep_transport = transport;
   std::ostringstream log;  // what the plant process logs (it should log nothing in lockstep)
   spdlog::set_default_logger(
       std::make_shared<spdlog::logger>("plantsim", std::make_shared<spdlog::sinks::ostream_sink_mt>(log)));
   plant_process plant(o);
+  EXPECT_EQ(plant.channels_on_udp(), transport == "udp");
   plant.start_housekeeping();
   plant.begin_lockstep();
   for (int k = 0; k < 2000; ++k) plant.lockstep_step();  // warm: every lazy first use done
@@ -148,7 +154,7 @@ TEST(PlantLoopAllocations, DrivePresetRealtimePeriodOverTheUdpTransportAllocates
   spdlog::set_default_logger(
       std::make_shared<spdlog::logger>("plantsim", std::make_shared<spdlog::sinks::ostream_sink_mt>(log)));
   plant_process plant(o);
-  EXPECT_TRUE(plant.realtime_on_udp());
+  EXPECT_TRUE(plant.channels_on_udp());
   plant.start_housekeeping();
   plant.begin_realtime();  // thread set-up: may warn, before the periods
   const std::string setup_log = log.str();
@@ -192,6 +198,13 @@ TEST(PlantLoopAllocations, DrivePresetLockstepBodyAllocatesNothing) {
     {"kind": "dc_link_step", "value": -5},
     {"kind": "load_torque_step", "value": 0.01},
     {"kind": "sensor_noise", "signal": "angle", "value": 0.001, "when": {"speed_above_rad_s": 100000}}])");
+}
+
+TEST(PlantLoopAllocations, DrivePresetLockstepOnItsOwnSocketsAllocatesNothing) {
+  expect_loop_body_allocates_nothing("ema-pmsm-10pp", "alloc-pmsm-udp", R"([
+    {"kind": "sensor_noise", "signal": "currents", "value": 0.01},
+    {"kind": "message_duplicate", "value": 0.05},
+    {"kind": "message_latency", "value": 2}])", "udp");
 }
 
 TEST(PlantLoopAllocations, FirstOrderPresetLockstepBodyAllocatesNothing) {
