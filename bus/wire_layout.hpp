@@ -83,7 +83,9 @@ struct layout<ctrl_ack_t> {
            && r.i64()                     // effective_step
            && r.nested<ctrl_command_t>()  // applied
            && r.f64(2)                    // current_sample_time_s, speed_sample_time_s
-           && r.string();                 // reason
+           && r.string()                  // reason
+           && r.f64(3)                    // current_offset_a[3] (contract 5)
+           && r.f64();                    // angle_offset_rad
   }
 };
 
@@ -157,7 +159,7 @@ struct layout<ground_truth_t> {
            && r.i32()      // converter_delay_steps
            && r.f64(4)     // rs_ohm, ld_h, lq_h, flux_wb
            && r.i32()      // pole_pairs
-           && r.f64(3)     // inertia_kgm2, friction_nms, dc_link_v
+           && r.f64(4)     // inertia_kgm2, friction_nms, dc_link_v, resolver_offset_rad (contract 5)
            && r.f64(3)     // k, p, dead_time_s
            && r.string();  // parameters_json
   }

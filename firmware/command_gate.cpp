@@ -9,6 +9,8 @@ void command_gate::fill_common(const ctrl_command_t& cmd, ctrl_ack_t& ack) const
   ack.request_id = cmd.request_id;
   ack.current_sample_time_s = cfg_.current_sample_time_s;
   ack.speed_sample_time_s = cfg_.current_sample_time_s * cfg_.speed_loop_divider;
+  for (std::size_t k = 0; k < 3; ++k) ack.current_offset_a[k] = calibration_.current_offset_a[k];
+  ack.angle_offset_rad = calibration_.angle_offset_rad;
 }
 
 command_gate::verdict command_gate::take(const ctrl_command_t& cmd, ctrl_ack_t& ack) {
@@ -61,6 +63,8 @@ bool command_gate::lapsed(std::int64_t request_id, std::int64_t effective_step, 
   in_force_.mode = ctrl_command_t::MODE_DISABLED;
   in_force_.record_samples = 0;
   ack = last_ack_;
+  fill_common(ack.applied, ack);
+  ack.request_id = request_id;
   ack.accepted = 0;
   ack.reason = reason;
   ack.effective_step = effective_step;

@@ -30,6 +30,11 @@ class command_gate {
   };
   verdict take(const ctrl_command_t& cmd, ctrl_ack_t& ack);
 
+  // The controller's sensor calibration, which every acknowledgement from now on
+  // reports (contract 5): set before accepted() and lapsed() with what the
+  // controller had in force when it took the command.
+  void calibration_in_force(const sensor_calibration& c) { calibration_ = c; }
+
   // The acknowledgement of `cmd`, accepted by the controller from `effective_step`.
   void accepted(const ctrl_command_t& cmd, std::int64_t effective_step, ctrl_ack_t& ack);
 
@@ -45,6 +50,7 @@ class command_gate {
 
   controller_config cfg_;
   ctrl_command_t in_force_;     // the settings after the last accepted command
+  sensor_calibration calibration_;
   ctrl_ack_t last_ack_{};       // answer to the last command, re-sent for a repeated request_id
   bool have_last_ack_ = false;
   std::int64_t in_flight_ = 0;  // request_id handed on and not yet accepted (0 = none)

@@ -1,5 +1,6 @@
 #pragma once
 // What the emulated firmware is built for, and what it accepts as a command.
+#include <array>
 #include <cstdint>
 #include <string>
 
@@ -25,6 +26,19 @@ struct controller_config {
 // starts at most this many speed periods after the command (docs/lcm-contract.md,
 // "Test record"). 4 s at 4 ms: an unloaded shaft reaches speed in tens of ms.
 inline constexpr int kSpeedRelayMaxApproachPeriods = 1000;
+
+// The sensor calibration in force (docs/lcm-contract.md, "Calibration"): what the
+// firmware subtracts from its readings. Zero until MODE_CALIBRATE_CURRENTS and
+// MODE_ALIGN_ANGLE have run; kept across commands and plant resets (a DSP keeps
+// its calibration in RAM until it restarts).
+struct sensor_calibration {
+  std::array<double, 3> current_offset_a{};  // [A] phase-current readings a, b, c at zero current
+  double angle_offset_rad = 0.0;             // [rad] electrical: the resolver's reading at the d axis
+};
+
+// Fewest samples a preparation mode (MODE_CALIBRATE_CURRENTS, MODE_ALIGN_ANGLE)
+// averages over: its record_samples.
+inline constexpr int kMinCalibrationSamples = 64;
 
 // Longest lease a command may ask for [s] (ctrl_command_t.lease_s).
 inline constexpr double kMaxLeaseS = 60.0;

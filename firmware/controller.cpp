@@ -18,8 +18,9 @@ std::string number(double x) {
 }  // namespace
 
 std::string validate(const ctrl_command_t& c) {
-  if (c.mode < ctrl_command_t::MODE_DISABLED || c.mode > ctrl_command_t::MODE_STEP)
-    return "mode: expected 0 (disabled), 1 (closed loop), 2 (relay) or 3 (step), got " + std::to_string(c.mode);
+  if (c.mode < ctrl_command_t::MODE_DISABLED || c.mode > ctrl_command_t::MODE_ALIGN_ANGLE)
+    return "mode: expected 0 (disabled), 1 (closed loop), 2 (relay), 3 (step), 4 (calibrate currents) or 5 (align "
+           "angle), got " + std::to_string(c.mode);
   if (c.loop < ctrl_command_t::LOOP_CURRENT_D || c.loop > ctrl_command_t::LOOP_SCALAR)
     return "loop: expected 0 (current d), 1 (current q), 2 (speed) or 3 (scalar), got " + std::to_string(c.loop);
   const std::pair<const char*, double> gains[] = {{"current_kp", c.current_kp},
@@ -48,6 +49,18 @@ std::string validate(const ctrl_command_t& c) {
   }
   if (c.record_samples < 0 || c.record_samples > 10'000'000)
     return "record_samples: expected 0..10000000, got " + std::to_string(c.record_samples);
+  const bool preparation =
+      c.mode == ctrl_command_t::MODE_CALIBRATE_CURRENTS || c.mode == ctrl_command_t::MODE_ALIGN_ANGLE;
+  if (preparation && c.record_samples < kMinCalibrationSamples)
+    return "record_samples: a calibration averages over its record: expected at least " +
+           std::to_string(kMinCalibrationSamples) + ", got " + std::to_string(c.record_samples);
+  if (c.mode == ctrl_command_t::MODE_ALIGN_ANGLE) {
+    if (!(c.reference > 0) || c.reference > c.current_limit_a)
+      return "reference: the alignment current: expected a value in (0, current_limit_a = " +
+             number(c.current_limit_a) + "] A, got " + number(c.reference);
+    if (!(c.current_kp > 0))
+      return "current_kp: the alignment runs the current loop: expected a value > 0, got " + number(c.current_kp);
+  }
   if (!finite(c.lease_s) || c.lease_s < 0 || c.lease_s > kMaxLeaseS)
     return "lease_s: expected 0 (the controller's default) or a lease in (0, " + number(kMaxLeaseS) + "] s, got " +
            number(c.lease_s);
@@ -60,6 +73,8 @@ const char* mode_name(std::int8_t mode) {
     case ctrl_command_t::MODE_CLOSED_LOOP: return "closed loop";
     case ctrl_command_t::MODE_RELAY: return "relay";
     case ctrl_command_t::MODE_STEP: return "step";
+    case ctrl_command_t::MODE_CALIBRATE_CURRENTS: return "calibrate currents";
+    case ctrl_command_t::MODE_ALIGN_ANGLE: return "align angle";
   }
   return "?";
 }
@@ -95,6 +110,7 @@ std::int64_t controller::lapse() {
 }
 
 void controller::command(const ctrl_command_t& cmd, ctrl_ack_t& ack) {
+  gate_.calibration_in_force(calibration_);
   if (gate_.take(cmd, ack) == command_gate::verdict::hand_on) gate_.accepted(cmd, accept(cmd), ack);
 }
 
@@ -148,6 +164,9 @@ void controller::apply_pending(std::int64_t step) {
     speed_relay_rising_ = speed_relay_periods_ = speed_relay_count_ = 0;
     speed_relay_sum_a_ = 0.0;
   }
+  calibration_sum_a_ = {};
+  align_sum_cos_ = align_sum_sin_ = 0.0;
+  calibration_samples_ = 0;
   record_remaining_ = active_.record_samples;
   block_ = test_record_t{};
   block_.request_id = active_.request_id;
@@ -271,9 +290,15 @@ void controller::step_scalar(const scalar_sensors_t& s, scalar_actuation_t& a) {
     default:
       u = 0.0;
   }
+  // The preparation modes calibrate a drive's sensors: on a single-channel
+  // plant they act as MODE_DISABLED (the orchestrator refuses them there).
+  const bool off = active_.mode == ctrl_command_t::MODE_DISABLED ||
+                   active_.mode == ctrl_command_t::MODE_CALIBRATE_CURRENTS ||
+                   active_.mode == ctrl_command_t::MODE_ALIGN_ANGLE;
+  if (off) u = 0.0;
   a.u = u;
-  a.enable = active_.mode == ctrl_command_t::MODE_DISABLED ? 0 : 1;
-  if (active_.mode != ctrl_command_t::MODE_DISABLED)
+  a.enable = off ? 0 : 1;
+  if (!off)
     record(u, relay_in, u, y, static_cast<double>(s.utime), s.step,
            cfg_.current_sample_time_s);
 }
@@ -286,13 +311,18 @@ void controller::step_phase(const phase_sensors_t& s, phase_actuation_t& a) {
   a.answers_step = s.step;
   a.command_kind = 1;
   a.active_short = 0;
-  const double ia = s.phase_current_a[0], ic = s.phase_current_a[2];
+  const double ia_raw = s.phase_current_a[0], ic_raw = s.phase_current_a[2];
   // A deliberately broken build reads phase b's sensor with the wrong sign.
-  const double ib = cfg_.defect == firmware_defect::current_sensor_sign ? -s.phase_current_a[1] : s.phase_current_a[1];
-  const double theta = s.rotor_angle_rad;
-  const bool bad = !std::isfinite(ia) || !std::isfinite(ib) || !std::isfinite(ic) || !std::isfinite(theta) ||
-                   !std::isfinite(s.dc_link_v) || s.fault_flags != 0;
-  if (bad || active_.mode == ctrl_command_t::MODE_DISABLED || active_.loop == ctrl_command_t::LOOP_SCALAR) {
+  const double ib_raw =
+      cfg_.defect == firmware_defect::current_sensor_sign ? -s.phase_current_a[1] : s.phase_current_a[1];
+  const double theta_raw = s.rotor_angle_rad;
+  const bool bad = !std::isfinite(ia_raw) || !std::isfinite(ib_raw) || !std::isfinite(ic_raw) ||
+                   !std::isfinite(theta_raw) || !std::isfinite(s.dc_link_v) || s.fault_flags != 0;
+  const auto mode = active_.mode;
+  const bool calibrating = mode == ctrl_command_t::MODE_CALIBRATE_CURRENTS;
+  const bool aligning = mode == ctrl_command_t::MODE_ALIGN_ANGLE;
+  if (bad || calibrating || mode == ctrl_command_t::MODE_DISABLED ||
+      (active_.loop == ctrl_command_t::LOOP_SCALAR && !aligning)) {
     a.inverter_enable = 0;
     for (int i = 0; i < 3; ++i) a.phase_voltage_v[i] = a.duty[i] = 0.0;
     have_theta_ = false;
@@ -300,11 +330,25 @@ void controller::step_phase(const phase_sensors_t& s, phase_actuation_t& a) {
     // A plant fault (or bad sensors) ends the test record with the samples
     // before it (contract 4): the orchestrator reads the trip's time from it.
     if (bad) end_record();
+    if (calibrating && !bad) calibrate_currents(ia_raw, ib_raw, ic_raw, theta_raw, static_cast<double>(s.utime), s.step);
     return;
   }
+  // The calibration in force: the offsets at zero current, and the resolver's
+  // reading at the d axis (electrical angle theta = reading - offset, in [0, 2 pi)).
+  const double ia = ia_raw - calibration_.current_offset_a[0];
+  const double ib = ib_raw - calibration_.current_offset_a[1];
+  const double ic = ic_raw - calibration_.current_offset_a[2];
+  constexpr double k2pi = 2.0 * std::numbers::pi;
+  double theta = theta_raw - calibration_.angle_offset_rad;
+  if (theta < 0.0) theta += k2pi;
+  if (theta >= k2pi) theta -= k2pi;
   // Amplitude-invariant Clarke and Park transforms.
   const double i_alpha = (2.0 * ia - ib - ic) / 3.0;
   const double i_beta = (ib - ic) / std::numbers::sqrt3;
+  if (aligning) {
+    align_angle(i_alpha, i_beta, theta_raw, s, a);
+    return;
+  }
   const double c = std::cos(theta), sn = std::sin(theta);
   id_a_ = c * i_alpha + sn * i_beta;
   iq_a_ = -sn * i_alpha + c * i_beta;
@@ -383,16 +427,30 @@ void controller::step_phase(const phase_sensors_t& s, phase_actuation_t& a) {
     if (loop == ctrl_command_t::LOOP_CURRENT_D) rec_u = vd, rec_y = id_a_;
     if (loop == ctrl_command_t::LOOP_CURRENT_Q) rec_u = vq, rec_y = iq_a_;
   }
+  // Inverse Park at the angle the command will act at (converter delay).
+  modulate(vd, vq, theta + cfg_.angle_advance_periods * ts * cfg_.pole_pairs * speed_rad_s_, s.dc_link_v, a);
+  // The record counts samples in periods of the tested loop (test_record_t.first_step):
+  // plant steps for the current loops, speed periods for the speed loop. Its
+  // loop input is what the loop was given after the limits (i_q* clamped).
+  if (rec_now) {
+    const bool speed_loop = loop == ctrl_command_t::LOOP_SPEED;
+    const double loop_input = loop == ctrl_command_t::LOOP_CURRENT_D   ? vd
+                              : loop == ctrl_command_t::LOOP_CURRENT_Q ? vq
+                                                                       : iq_reference_a_;
+    record(rec_u, rec_in, loop_input, rec_y, static_cast<double>(s.utime), speed_loop ? speed_period_ : s.step,
+           speed_loop ? ts * static_cast<double>(divider) : ts);
+  }
+}
+
+void controller::modulate(double& vd, double& vq, double theta_cmd, double dc_link_v, phase_actuation_t& a) const {
   // Voltage vector limit: the linear range of the modulator and the command's limit.
-  const double v_max = std::min(active_.voltage_limit_v, s.dc_link_v / std::numbers::sqrt3);
+  const double v_max = std::min(active_.voltage_limit_v, dc_link_v / std::numbers::sqrt3);
   const double v_mag = std::hypot(vd, vq);
   if (v_mag > v_max && v_mag > 0.0) {
     vd *= v_max / v_mag;
     vq *= v_max / v_mag;
   }
-  // Inverse Park at the angle the command will act at (converter delay), then
-  // inverse Clarke to phase voltages.
-  const double theta_cmd = theta + cfg_.angle_advance_periods * ts * cfg_.pole_pairs * speed_rad_s_;
+  // Inverse Park at theta_cmd, then inverse Clarke to phase voltages.
   const double cc = std::cos(theta_cmd), sc = std::sin(theta_cmd);
   const double v_alpha = cc * vd - sc * vq;
   const double v_beta = sc * vd + cc * vq;
@@ -407,19 +465,63 @@ void controller::step_phase(const phase_sensors_t& s, phase_actuation_t& a) {
                             std::min({a.phase_voltage_v[0], a.phase_voltage_v[1], a.phase_voltage_v[2]}));
   for (double& v : a.phase_voltage_v) v += v0;
   for (int i = 0; i < 3; ++i)
-    a.duty[i] = s.dc_link_v > 0.0 ? std::clamp(0.5 + a.phase_voltage_v[i] / s.dc_link_v, 0.0, 1.0) : 0.5;
+    a.duty[i] = dc_link_v > 0.0 ? std::clamp(0.5 + a.phase_voltage_v[i] / dc_link_v, 0.0, 1.0) : 0.5;
   a.inverter_enable = 1;
-  // The record counts samples in periods of the tested loop (test_record_t.first_step):
-  // plant steps for the current loops, speed periods for the speed loop. Its
-  // loop input is what the loop was given after the limits (i_q* clamped).
-  if (rec_now) {
-    const bool speed_loop = loop == ctrl_command_t::LOOP_SPEED;
-    const double loop_input = loop == ctrl_command_t::LOOP_CURRENT_D   ? vd
-                              : loop == ctrl_command_t::LOOP_CURRENT_Q ? vq
-                                                                       : iq_reference_a_;
-    record(rec_u, rec_in, loop_input, rec_y, static_cast<double>(s.utime), speed_loop ? speed_period_ : s.step,
-           speed_loop ? ts * static_cast<double>(divider) : ts);
+}
+
+// Current-sensor offsets: with the inverter off no current flows, so the mean
+// reading of each phase over the mode's samples is its offset (noise averages
+// out as 1/sqrt(N); the ADC's quantisation is dithered by that noise). The record
+// carries the raw readings: relay_output = i_a, relay_input = i_b,
+// loop_input = i_c [A], loop_output = the resolver's reading [rad].
+void controller::calibrate_currents(double ia, double ib, double ic, double theta, double utime_us, std::int64_t step) {
+  if (calibration_samples_ >= active_.record_samples) return;  // done: holds the inverter off until the next command
+  calibration_sum_a_[0] += ia, calibration_sum_a_[1] += ib, calibration_sum_a_[2] += ic;
+  ++calibration_samples_;
+  record(ia, ib, ic, theta, utime_us, step, cfg_.current_sample_time_s);
+  if (calibration_samples_ == active_.record_samples)
+    for (std::size_t k = 0; k < 3; ++k)
+      calibration_.current_offset_a[k] = calibration_sum_a_[k] / static_cast<double>(calibration_samples_);
+}
+
+// Resolver-to-d-axis alignment: a current vector of magnitude I = reference at a
+// forced electrical angle theta_f in the stator frame (the current PI in the
+// frame of theta_f) pulls the rotor's d axis onto theta_f; the resolver then
+// reads theta_f + its offset. Schedule over the N = record_samples samples:
+//   [0, 0.3 N)      theta_f = -pi/2, the current ramped from 0 to I: the rotor
+//                   creeps to the vector against its friction instead of
+//                   swinging (a rotor that starts opposite the vector would
+//                   not move: hence a first position a quarter turn away);
+//   [0.3 N, 0.5 N)  theta_f turns at constant rate to 0, the rotor follows;
+//   [0.5 N, N)      theta_f = 0 held; over [0.75 N, N) the offset is the
+//                   circular mean of (reading - theta_f).
+// What is left: the friction's angle asin(T_c / (k_t I)) electrical (k_t the
+// torque per ampere in the electrical angle), and the resolver's quantisation
+// and noise averaged over N/4 samples. The record: relay_output = theta_f,
+// relay_input = i_d in the forced frame [A], loop_input = v_d [V], loop_output
+// = the resolver's reading [rad].
+void controller::align_angle(double i_alpha, double i_beta, double theta_raw, const phase_sensors_t& s,
+                             phase_actuation_t& a) {
+  const double n = static_cast<double>(calibration_samples_);
+  const double total = static_cast<double>(active_.record_samples);
+  const double ramp_end = 0.3 * total, turn_end = 0.5 * total, mean_start = 0.75 * total;
+  constexpr double kFirst = -0.5 * std::numbers::pi;
+  const double theta_forced = n < ramp_end ? kFirst : n < turn_end ? kFirst * (1.0 - (n - ramp_end) / (turn_end - ramp_end)) : 0.0;
+  const double id_ref = n < ramp_end ? active_.reference * (n + 1.0) / ramp_end : active_.reference;
+  const double c = std::cos(theta_forced), sn = std::sin(theta_forced);
+  const double id = c * i_alpha + sn * i_beta;
+  const double iq = -sn * i_alpha + c * i_beta;
+  double vd = current_d_.step(id_ref - id);
+  double vq = current_q_.step(-iq);
+  modulate(vd, vq, theta_forced, s.dc_link_v, a);  // the rotor is (nearly) at rest: no angle advance
+  if (calibration_samples_ >= active_.record_samples) return;  // done: holds the vector until the next command
+  if (n >= mean_start) {
+    align_sum_cos_ += std::cos(theta_raw - theta_forced);
+    align_sum_sin_ += std::sin(theta_raw - theta_forced);
   }
+  ++calibration_samples_;
+  record(theta_forced, id, vd, theta_raw, static_cast<double>(s.utime), s.step, cfg_.current_sample_time_s);
+  if (calibration_samples_ == active_.record_samples) calibration_.angle_offset_rad = std::atan2(align_sum_sin_, align_sum_cos_);
 }
 
 }  // namespace relayrig::firmware

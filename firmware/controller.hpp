@@ -66,6 +66,7 @@ class controller {
   // The speed relay's i_q0 [A]: measured once its approach ended, the command's
   // relay_bias before.
   double speed_relay_bias_a() const { return speed_relay_bias_a_; }
+  const sensor_calibration& calibration() const { return calibration_; }
 
  private:
   void apply_pending(std::int64_t step);
@@ -77,6 +78,14 @@ class controller {
   // A new command that only moves the reference of a closed loop (same mode
   // family, loop, gains and limits) keeps the loops' states: bumpless.
   bool bumpless(const ctrl_command_t& next) const;
+  // The voltage vector (vd, vq) [V] within the modulator's linear range and the
+  // command's limit (limited in place), at the stator angle theta_cmd, to
+  // phase voltages and duty cycles with the inverter enabled.
+  void modulate(double& vd, double& vq, double theta_cmd, double dc_link_v, phase_actuation_t& a) const;
+  // MODE_CALIBRATE_CURRENTS: the inverter off, the raw readings averaged.
+  void calibrate_currents(double ia, double ib, double ic, double theta, double utime_us, std::int64_t step);
+  // MODE_ALIGN_ANGLE: the current vector at the forced angle, modulated into `a`.
+  void align_angle(double i_alpha, double i_beta, double theta_raw, const phase_sensors_t& s, phase_actuation_t& a);
 
   controller_config cfg_;
   command_gate gate_;  // command() only
@@ -119,6 +128,12 @@ class controller {
   int speed_relay_count_ = 0;
   double iq_reference_a_ = 0.0;
   double id_a_ = 0.0, iq_a_ = 0.0;
+
+  // Sensor calibration (preparation modes): the sums over the mode's samples.
+  sensor_calibration calibration_;
+  std::array<double, 3> calibration_sum_a_{};
+  double align_sum_cos_ = 0.0, align_sum_sin_ = 0.0;
+  std::int64_t calibration_samples_ = 0;  // samples of the preparation mode so far
 
   // Test record.
   std::int64_t record_remaining_ = 0;

@@ -29,6 +29,7 @@ struct controller_event {
   std::int64_t effective_step;   // controller step from which it acts
   std::int64_t plant_step;       // plant step of the last sensors stepped
   bool lapsed;
+  sensor_calibration calibration;  // in force when it was taken (its acknowledgement reports it)
 };
 
 constexpr std::int64_t kNoDeadline = std::numeric_limits<std::int64_t>::max();
@@ -104,6 +105,7 @@ struct controller_service::impl {
     controller_event e;
     while (from_controller.pop(e)) {
       ctrl_ack_t ack{};
+      gate.calibration_in_force(e.calibration);
       if (!e.lapsed) {
         gate.accepted(e.command, e.effective_step, ack);
         state = std::string(mode_name(e.command.mode)) + " (request " + std::to_string(e.command.request_id) + ")";
@@ -189,12 +191,12 @@ struct controller_service::impl {
   void latch_commands() {
     ctrl_command_t cmd;
     while (to_controller.pop(cmd))
-      from_controller.push({cmd, cmd.request_id, ctrl.accept(cmd), ctrl.last_step(), false});
+      from_controller.push({cmd, cmd.request_id, ctrl.accept(cmd), ctrl.last_step(), false, ctrl.calibration()});
     // The lease: an armed mode whose renewal is overdue ends here, at a step boundary.
     if (ctrl.armed() && realtime::monotonic_ns() > lease_deadline_ns.load(std::memory_order_acquire)) {
       const std::int64_t request = ctrl.lapse();
       ++summary_.lease_lapses;
-      from_controller.push({ctrl_command_t{}, request, ctrl.steps(), ctrl.last_step(), true});
+      from_controller.push({ctrl_command_t{}, request, ctrl.steps(), ctrl.last_step(), true, ctrl.calibration()});
     }
   }
 

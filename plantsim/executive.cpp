@@ -270,6 +270,7 @@ ground_truth_t describe_ground_truth(const plant_config& c, int converter_delay_
     g.inertia_kgm2 = inertia_kgm2;
     g.friction_nms = friction_nms;
     g.dc_link_v = c.inverter.dc_link_v;
+    g.resolver_offset_rad = c.sensors.resolver_offset_rad;
   } else {
     g.k = c.first_order.k;
     g.p = c.first_order.p;

@@ -1,6 +1,7 @@
 #include "plantsim/params.hpp"
 
 #include <cmath>
+#include <numbers>
 #include <set>
 #include <sstream>
 
@@ -180,6 +181,9 @@ void read_machine(field_reader& r, plant_config& c) {
   s.adc_bits = r.integer_or("adc_bits", 1, 24, 12);
   s.resolver_bits = r.integer_or("resolver_bits", 1, 24, 12);
   s.resolver_noise_rad = r.non_negative_or("resolver_noise_rad", 0.0);
+  s.resolver_offset_rad = r.finite_or("resolver_offset_rad", 0.0);
+  if (std::abs(s.resolver_offset_rad) > std::numbers::pi)
+    r.fail("resolver_offset_rad", "an electrical angle in [-pi, pi]", std::to_string(s.resolver_offset_rad));
   s.dc_link_noise_v = r.non_negative_or("dc_link_noise_v", 0.0);
 
   auto& pr = c.protection;

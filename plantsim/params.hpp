@@ -90,6 +90,9 @@ struct sensor_params {
   int adc_bits = 12;                           // [1]
   int resolver_bits = 12;                      // [1] per electrical revolution
   double resolver_noise_rad = 0;               // [rad] Gaussian noise, standard deviation
+  // [rad] electrical, in [-pi, pi]: the resolver's mounting offset, what it reads with the rotor's d axis
+  // at the stator's phase a (the firmware finds it by aligning the rotor: MODE_ALIGN_ANGLE).
+  double resolver_offset_rad = 0;
   double dc_link_noise_v = 0;                  // [V] Gaussian noise of the DC-link measurement
 };
 

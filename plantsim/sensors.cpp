@@ -27,7 +27,7 @@ phase_sample drive_sensors::sample(const drive_plant& plant) {
     s.phase_current_a[k] = adc_quantise(v, p_.current_full_scale_a, p_.adc_bits);
   }
   constexpr double k2pi = 2.0 * std::numbers::pi;
-  double th = plant.electrical_angle_rad();
+  double th = plant.electrical_angle_rad() + p_.resolver_offset_rad;
   if (p_.resolver_noise_rad > 0) th += p_.resolver_noise_rad * rng_.gaussian();
   th = faults_.angle.apply(th, fault_rng_);
   const double lsb = k2pi / std::ldexp(1.0, p_.resolver_bits);

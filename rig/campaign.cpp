@@ -27,6 +27,7 @@
 #include "rig/campaign_json.hpp"
 #include "rig/campaign_results.hpp"
 #include "rig/experiment_checks.hpp"
+#include "rig/preparation.hpp"
 #include "rig/rig_link.hpp"
 #include "rig/step_metrics.hpp"
 #include "tuner/closed_loop.hpp"
@@ -44,11 +45,6 @@ using json = nlohmann::json;
 using namespace std::chrono;
 using link_detail::seconds_text;
 using link_detail::text;
-
-// A request that cannot work on this plant: refused before anything moved.
-struct campaign_refused : std::invalid_argument {
-  using std::invalid_argument::invalid_argument;
-};
 
 // What was lost on the bus during a campaign, for its output.
 struct loss_count {
@@ -74,9 +70,6 @@ std::optional<tuner::first_order_plant> true_loop_plant(const ground_truth_t& g,
   if (loop == "current_q" && g.lq_h > 0) return tuner::first_order_plant{1.0 / g.lq_h, g.rs_ohm / g.lq_h, delay};
   return std::nullopt;
 }
-
-// The load resistor on the DC machine's armature in every campaign's scenario.
-constexpr double kLoadResistanceOhm = 10.0;
 
 // A speed-loop request without an operating speed (run_campaign takes typed
 // requests too, not only parsed ones).
@@ -123,6 +116,10 @@ std::optional<tuner::speed_loop_model> true_speed_loop(const ground_truth_t& g, 
   t.current_kp = ack.applied.current_kp;
   t.current_ki = ack.applied.current_ki;
   t.speed_rad_s = ack.applied.reference;
+  // A resolver offset the controller has not calibrated out (contract 5: the
+  // plant's in its ground truth, the controller's in its acknowledgement) turns
+  // the controller's d-q frame against the rotor's.
+  t.frame_error_rad = wrap_angle_rad(g.resolver_offset_rad - ack.angle_offset_rad);
   if (!t.why_invalid().empty()) return std::nullopt;
   return tuner::speed_loop_model(t);
 }
@@ -738,16 +735,7 @@ campaign_outcome run_campaign(const campaign_request& request, const rig_endpoin
   // Disables the controller and resets the plant.
   auto plant_at_rest = [&] {
     const ctrl_ack_t ack = disable();
-    scenario_t s{};
-    s.reset = 1;
-    s.rotor_locked = current_loop ? 1 : 0;
-    s.load_connected = req.loop == "speed" && req.load_connected ? 1 : 0;  // seed 1 Fig. 17
-    s.load_resistance_ohm = kLoadResistanceOhm;
-    s.mode = scenario_t::MODE_LOCKSTEP;
-    s.lockstep_timeout_us = 20000;
-    s.watchdog_timeouts = 25;
-    s.seed = 1;
-    link.scenario(s, 10.0);
+    link.scenario(rest_scenario(current_loop, req.loop == "speed" && req.load_connected), 10.0);  // seed 1 Fig. 17
     return ack;
   };
 
@@ -779,7 +767,7 @@ campaign_outcome run_campaign(const campaign_request& request, const rig_endpoin
     }
   };
 
-  try {
+  const experiment_end end = run_experiment([&] {
     // Nothing moves before the request is known to fit the plant: the
     // controller is only disabled (its acknowledgement carries the sample
     // times) and the plant is listened to, not reset.
@@ -821,20 +809,9 @@ campaign_outcome run_campaign(const campaign_request& request, const rig_endpoin
     // The true Nyquist curve around the identified band, for the plot (ground truth).
     if (runner.last_truth() && runner.omega_max() > 0.0)
       out.truth_nyquist = truth_curve_json(*runner.last_truth(), runner.omega_min(), runner.omega_max());
-    out.status = "finished";
-  } catch (const campaign_stopped&) {
-    out.status = "stopped";
-    if (observer.stop_reason) out.error = observer.stop_reason();
-  } catch (const campaign_refused& e) {
-    out.status = "refused";
-    out.error = e.what();
-  } catch (const std::exception& e) {
-    out.status = "failed";
-    out.error = e.what();
-  } catch (...) {
-    out.status = "failed";
-    out.error = "unexpected exception";
-  }
+  }, observer);
+  out.status = end.status;
+  out.error = end.error;
   // Every way out de-energises the rig, and says what was confirmed. A fault the
   // plant reports meanwhile (its watchdog acting on a silent controller) is
   // named beside the reason the experiment ended.

@@ -236,6 +236,31 @@ json campaign_output_json(const campaign_request& request, const campaign_outcom
   return j;
 }
 
+namespace {
+json triple(const std::array<double, 3>& x) { return json::array({x[0], x[1], x[2]}); }
+}  // namespace
+
+json preparation_json(const preparation_outcome& p) {
+  json j{{"status", p.status}, {"error", p.error}, {"de_energised", p.de_energised}};
+  if (p.current_offsets) {
+    const auto& c = *p.current_offsets;
+    json o{{"samples", c.samples}, {"offset_a", triple(c.offset_a)}, {"record_mean_a", triple(c.record_mean_a)}};
+    o["truth_a"] = c.truth_a ? triple(*c.truth_a) : json();
+    j["current_offsets"] = o;
+  }
+  if (p.resolver_alignment) {
+    const auto& a = *p.resolver_alignment;
+    j["resolver_alignment"] = {{"current_a", a.current_a},
+                               {"duration_s", a.duration_s},
+                               {"offset_rad", a.offset_rad},
+                               {"record_estimate_rad", a.record_estimate_rad},
+                               {"settled_spread_rad", a.settled_spread_rad},
+                               {"truth_rad", a.truth_rad ? json(*a.truth_rad) : json()},
+                               {"error_rad", a.error_rad ? json(*a.error_rad) : json()}};
+  }
+  return j;
+}
+
 json cascade_output_json(const cascade_request& request, const cascade_outcome& out) {
   json stages = json::array(), chosen = json::object(), not_chosen = json::object();
   for (const auto& st : out.stages) {
@@ -253,6 +278,16 @@ json cascade_output_json(const cascade_request& request, const cascade_outcome& 
   json j{{"loop", "cascade"}, {"status", out.status}, {"error", out.error}, {"request", request.to_json()},
          {"stages", stages},  {"chosen", chosen},     {"wall_time_s", out.wall_time_s}};
   if (!not_chosen.empty()) j["not_chosen"] = not_chosen;
+  if (!out.preparation.empty()) {
+    json prep = json::array();
+    for (const auto& [rig, p] : out.preparation) {
+      json step = preparation_json(p);
+      step["rig_id"] = rig;
+      step["step"] = p.current_offsets ? "current_offsets" : p.resolver_alignment ? "resolver_alignment" : "";
+      prep.push_back(std::move(step));
+    }
+    j["preparation"] = prep;
+  }
   return j;
 }
 

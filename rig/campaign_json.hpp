@@ -42,6 +42,11 @@ nlohmann::json truth_curve_json(const tuner::true_loop& truth, double omega_min_
 nlohmann::json campaign_output_json(const campaign_request& request, const campaign_outcome& out,
                                     const selection_rule& rule, double wall_time_s);
 
+// A preparation step's outcome (rig/preparation.hpp): {"status", "error", "de_energised",
+// "current_offsets"?: {"samples", "offset_a", "record_mean_a", "truth_a"}, "resolver_alignment"?:
+// {"current_a", "duration_s", "offset_rad", "record_estimate_rad", "settled_spread_rad", "truth_rad", "error_rad"}}.
+nlohmann::json preparation_json(const preparation_outcome& p);
+
 // What `rig tune` prints for a cascade: every stage with its campaign's outcome
 // and chosen design, "chosen" per loop, "wall_time_s".
 nlohmann::json cascade_output_json(const cascade_request& request, const cascade_outcome& out);

@@ -23,7 +23,7 @@ constexpr const char* kStageFields[] = {"current", "speed"};
 campaign_request stage_request(const json& j, const json& own, const std::string& stage, const std::string& loop) {
   json r = json::object();
   for (const auto& [key, value] : j.items()) {
-    bool skip = key == "loop" || key == "select";
+    bool skip = key == "loop" || key == "select" || key == "prepare";
     for (const char* s : kStageFields) skip = skip || key == s;
     if (!skip) r[key] = value;
   }
@@ -197,6 +197,11 @@ cascade_request cascade_request::from_json(const json& j) {
       throw std::invalid_argument(stage + ".validate: the fastest_within_overshoot rule chooses by the measured step: "
                                   "expected true, got false");
   };
+  if (j.contains("prepare")) c.prepare = preparation_request::from_json(j.at("prepare"), "prepare");
+  if (c.prepare.resolver_alignment && c.prepare.resolver_alignment->current_a > c.current.current_limit_a)
+    throw std::invalid_argument(fmt::format(
+        "prepare.resolver_alignment.current_a: expected at most the current limit (current_limit_a = {:g} A), got {:g}",
+        c.current.current_limit_a, c.prepare.resolver_alignment->current_a));
   needs_steps(c.current, c.current_select, "current");
   for (const auto& s : c.speed) needs_steps(s.request, s.select, "speed");
   return c;
@@ -213,6 +218,7 @@ json cascade_request::to_json() const {
   for (const auto& s : speed) speeds.push_back(stage(s.request, s.select));
   json j{{"rig_id", rig_id}, {"loop", "cascade"}, {"current", stage(current, current_select)}, {"speed", speeds}};
   if (!preset.empty()) j["preset"] = preset;
+  if (!prepare.empty()) j["prepare"] = prepare.to_json();
   return j;
 }
 
@@ -243,7 +249,42 @@ cascade_outcome run_cascade(const cascade_request& request, const rig_endpoint& 
   }
   for (const auto& s : request.speed) plan.emplace_back(s.request, &s.select);
   std::optional<chosen_design> current_q;  // the speed stages' inner loop
+  // A preparation step on every rig; false (the cascade ended, with its reason) when one did not finish.
+  int steps = 0;
+  auto prepared = [&](const std::string& step, auto run) {
+    for (const auto& rig : rigs) {
+      ++steps;
+      const std::string id = cascade_id.empty() ? std::string() : cascade_id + "-prep" + std::to_string(steps);
+      preparation_outcome p = run(rig, id);
+      const bool ok = p.status == "finished";
+      if (!ok) {
+        out.status = p.status;
+        out.error = "prepare." + step + ": " + (p.error.empty() ? p.status : p.error);
+      }
+      out.preparation.emplace_back(rig, std::move(p));
+      if (!ok) return false;
+    }
+    return true;
+  };
+  const campaign_request& common = request.current;
+  if (request.prepare.current_offset_samples &&
+      !prepared("current_offsets", [&](const std::string& rig, const std::string& id) {
+        return calibrate_current_offsets(rig, *request.prepare.current_offset_samples, common.current_limit_a,
+                                         common.voltage_limit_v, at, store, observer, stop, id);
+      })) {
+    out.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return out;
+  }
+  bool aligned = false;  // the resolver alignment runs once, before the first speed stage
   for (auto& [req, rule] : plan) {
+    if (req.loop == "speed" && current_q && request.prepare.resolver_alignment && !aligned) {
+      aligned = true;
+      if (!prepared("resolver_alignment", [&](const std::string& rig, const std::string& id) {
+            return align_resolver(rig, *request.prepare.resolver_alignment, current_q->design.gains,
+                                  req.current_limit_a, req.voltage_limit_v, at, store, observer, stop, id);
+          }))
+        break;
+    }
     cascade_stage stage;
     stage.loop = req.loop;
     stage.request = req;

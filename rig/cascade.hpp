@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "rig/campaign.hpp"
+#include "rig/preparation.hpp"
 #include "store/run_store.hpp"
 
 namespace relayrig::rig {
@@ -61,9 +62,12 @@ struct cascade_request {
   selection_rule current_select;
   // One speed stage, or two: load out and load in (seed 1 Fig. 17), in the request's order.
   std::vector<speed_stage> speed;
+  // "prepare": the current-sensor offsets before the current stages, the
+  // resolver alignment (with the chosen current gains) before the speed stages.
+  preparation_request prepare;
 
   // {"loop": "cascade", "rig_id", "preset"?, "current": {...}, "speed": {...} or
-  // [{...}, {...}], "select"?: {...}, common campaign fields}: a stage's object
+  // [{...}, {...}], "select"?: {...}, "prepare"?: {...}, common campaign fields}: a stage's object
   // takes any campaign field but rig_id, loop, preset and the inner gains, and
   // its own "select"; the fields beside the stages apply to every stage. Throws
   // std::invalid_argument naming the field ("current.relay_amplitude: ...").
@@ -88,6 +92,8 @@ struct cascade_stage {
 struct cascade_outcome {
   std::string status;  // "finished", "failed", "stopped", "refused"
   std::string error;
+  // The preparation steps run, in order, each on every rig: {rig_id, outcome}.
+  std::vector<std::pair<std::string, preparation_outcome>> preparation;
   std::vector<cascade_stage> stages;
   double wall_time_s = 0.0;
 };

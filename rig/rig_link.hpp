@@ -44,6 +44,52 @@ struct campaign_failure : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 struct campaign_stopped {};
+// A request that cannot work on this plant: refused before anything moved.
+struct campaign_refused : std::invalid_argument {
+  using std::invalid_argument::invalid_argument;
+};
+
+// How an experiment (a campaign, a preparation step) ended: "finished",
+// "stopped" (the stop flag; the observer's reason), "refused" (did not fit the
+// plant; nothing moved) or "failed", with the reason a user reads.
+struct experiment_end {
+  std::string status = "finished";
+  std::string error;
+};
+template <class Body>
+experiment_end run_experiment(Body&& body, const campaign_observer& observer) {
+  try {
+    body();
+    return {};
+  } catch (const campaign_stopped&) {
+    return {"stopped", observer.stop_reason ? observer.stop_reason() : std::string()};
+  } catch (const campaign_refused& e) {
+    return {"refused", e.what()};
+  } catch (const std::exception& e) {
+    return {"failed", e.what()};
+  } catch (...) {
+    return {"failed", "unexpected exception"};
+  }
+}
+
+// The load resistor on the DC machine's armature in every campaign's scenario.
+inline constexpr double kLoadResistanceOhm = 10.0;
+
+// The plant at rest for the next test: reset (seed 1), lockstep with the
+// plant's watchdog (25 timeouts of 20 ms), the rotor locked (current loops) or
+// free, the DC load machine clutched in (seed 1 Fig. 17) or out.
+inline scenario_t rest_scenario(bool rotor_locked, bool load_connected) {
+  scenario_t s{};
+  s.reset = 1;
+  s.rotor_locked = rotor_locked ? 1 : 0;
+  s.load_connected = load_connected ? 1 : 0;
+  s.load_resistance_ohm = kLoadResistanceOhm;
+  s.mode = scenario_t::MODE_LOCKSTEP;
+  s.lockstep_timeout_us = 20000;
+  s.watchdog_timeouts = 25;
+  s.seed = 1;
+  return s;
+}
 struct record_gap : campaign_failure {
   using campaign_failure::campaign_failure;
 };

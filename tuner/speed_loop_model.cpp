@@ -29,7 +29,12 @@ double speed_loop_truth::equivalent_damping_nms() const {
 }
 
 double speed_loop_truth::operating_current_a() const {
-  return (coulomb_friction_nm + equivalent_damping_nms() * speed_rad_s) / torque_constant_nm_a();
+  const double torque = coulomb_friction_nm + equivalent_damping_nms() * speed_rad_s;
+  const double c = std::cos(frame_error_rad), s = std::sin(frame_error_rad);
+  // 3/2 p c I (psi - (L_d - L_q) s I) = T: a fixed point, |(L_d - L_q) s I| << psi for any drive.
+  double i = torque / (torque_constant_nm_a() * c);
+  for (int k = 0; k < 50; ++k) i = torque / (1.5 * pole_pairs * c * (flux_wb - (ld_h - lq_h) * s * i));
+  return i;
 }
 
 std::string speed_loop_truth::why_invalid() const {
@@ -66,8 +71,16 @@ speed_loop_model::speed_loop_model(const speed_loop_truth& t) : truth_(t) {
   const double ts = t.current_sample_time_s;
   const int n_div = t.speed_loop_divider;
   ts_speed_ = ts * n_div;
-  const double p = t.pole_pairs, we0 = p * t.speed_rad_s, iq0 = t.operating_current_a();
-  const double kt = t.torque_constant_nm_a();
+  const double p = t.pole_pairs, we0 = p * t.speed_rad_s;
+  // The controller's frame leads the rotor's by delta: it reads i' = M i and
+  // applies v = R v' (M = R(-delta), R = R(delta)); it holds i_d' = 0, i_q' = I.
+  const double cd = std::cos(t.frame_error_rad), sd = std::sin(t.frame_error_rad);
+  Eigen::Matrix2d measured, applied;
+  measured << cd, sd, -sd, cd;
+  applied << cd, -sd, sd, cd;
+  const double i_op = t.operating_current_a();
+  const double id0 = -sd * i_op, iq0 = cd * i_op;
+  const double kt = 1.5 * p * (t.flux_wb + (t.ld_h - t.lq_h) * id0);  // d torque / d i_q at the operating point
   const bool armature = t.load_connected && t.load_la_h > 0.0;
   // A clutched armature without inductance is pure damping (in B_eq).
   const double b = armature ? t.friction_nms : t.equivalent_damping_nms();
@@ -81,7 +94,7 @@ speed_loop_model::speed_loop_model(const speed_loop_truth& t) : truth_(t) {
   a(id, w) = p * t.lq_h * iq0 / t.ld_h;  // d(w_e L_q i_q)/d w at (w_0, i_q0)
   a(iq, id) = -we0 * t.ld_h / t.lq_h;
   a(iq, iq) = -t.rs_ohm / t.lq_h;
-  a(iq, w) = -p * t.flux_wb / t.lq_h;   // the back-EMF
+  a(iq, w) = -p * (t.flux_wb + t.ld_h * id0) / t.lq_h;   // the back-EMF (and w_e L_d i_d)
   a(w, id) = 1.5 * p * (t.ld_h - t.lq_h) * iq0 / t.inertia_kgm2;  // reluctance torque
   a(w, iq) = kt / t.inertia_kgm2;
   a(w, w) = -b / t.inertia_kgm2;
@@ -98,7 +111,8 @@ speed_loop_model::speed_loop_model(const speed_loop_truth& t) : truth_(t) {
   aug.topLeftCorner(nc, nc) = a * ts;
   aug.topRightCorner(nc, 2) = bv * ts;
   const Eigen::MatrixXd e = aug.exp();
-  const Eigen::MatrixXd ad = e.topLeftCorner(nc, nc), bd = e.topRightCorner(nc, 2);
+  const Eigen::MatrixXd ad = e.topLeftCorner(nc, nc);
+  const Eigen::MatrixXd bd = e.topRightCorner(nc, 2) * applied;  // of the controller's voltages
 
   // ---- one current period of plant + firmware: X = [x, I_d, I_q, e_d', e_q'(, v_d', v_q')] ----
   // Tustin PI (control/pi_controller.hpp): I[k] = I[k-1] + c (e[k] + e[k-1]),
@@ -114,14 +128,16 @@ speed_loop_model::speed_loop_model(const speed_loop_truth& t) : truth_(t) {
   Eigen::MatrixXd v = Eigen::MatrixXd::Zero(2, n);
   Eigen::Vector2d v_u(0.0, kp + c);
   for (int axis = 0; axis < 2; ++axis) {
-    v(axis, axis) = -(kp + c);  // -(K_p + c) i
+    for (int j = 0; j < 2; ++j) {
+      v(axis, j) = -(kp + c) * measured(axis, j);  // -(K_p + c) i', i' = M i
+      f(ii + axis, j) = -c * measured(axis, j);
+      f(ep + axis, j) = -measured(axis, j);
+    }
     v(axis, ii + axis) = 1.0;   // + I[k-1]
     v(axis, ep + axis) = c;     // + c e[k-1]
     // I[k] = I[k-1] + c (e[k] + e[k-1]); e[k-1] <- e[k].
     f(ii + axis, ii + axis) = 1.0;
-    f(ii + axis, axis) = -c;
     f(ii + axis, ep + axis) = c;
-    f(ep + axis, axis) = -1.0;
   }
   g(ii + 1) = c;
   g(ep + 1) = 1.0;

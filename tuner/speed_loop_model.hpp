@@ -64,6 +64,11 @@ struct speed_loop_truth {
   double current_ki = 0.0;             // [V/(A s)]
   // Operating point.
   double speed_rad_s = 0.0;  // [rad/s] mechanical w_0 > 0
+  // [rad] electrical: how far the controller's d axis leads the rotor's (the
+  // resolver's mounting offset less the offset the controller subtracts,
+  // ctrl_ack_t.angle_offset_rad; 0 for an aligned drive). The controller reads
+  // its currents in a frame turned by it and applies its voltages there.
+  double frame_error_rad = 0.0;
 
   // "<field>: <what was expected>, got <value>", empty if the model can be built.
   std::string why_invalid() const;
@@ -71,7 +76,10 @@ struct speed_loop_truth {
   // Viscous damping the shaft sees at low frequency [N m s/rad]: B plus the
   // clutched DC machine's k_e k_t/(R_a + R_load).
   double equivalent_damping_nms() const;
-  // i_q that holds w_0: (T_c + B_eq w_0)/k_t [A].
+  // The controller's i_q* that holds w_0 (its frame; the controller holds its
+  // i_d at 0): the torque 3/2 p (psi i_q + (L_d - L_q) i_d i_q) of the rotor's
+  // i_d = -sin(delta) I, i_q = cos(delta) I equals T_c + B_eq w_0 [A]; for an
+  // aligned drive (T_c + B_eq w_0)/k_t.
   double operating_current_a() const;
 };
 

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <numbers>
 #include <vector>
@@ -485,6 +486,168 @@ TEST(PiController, WithoutAntiWindupTheIntegratorRunsThroughTheLimit) {
   // The error reverses: the correct PI leaves the limit at once, the wound-up one stays saturated.
   EXPECT_LT(with.step(-1.0), 5.0);
   EXPECT_DOUBLE_EQ(without.step(-1.0), 5.0);
+}
+
+}  // namespace
+}  // namespace relayrig::firmware
+
+// ---- Sensor calibration (contract 5): MODE_CALIBRATE_CURRENTS, MODE_ALIGN_ANGLE ----
+namespace relayrig::firmware {
+namespace {
+
+ctrl_command_t preparation_command(std::int8_t mode, std::int64_t request_id, int samples) {
+  ctrl_command_t c{};
+  c.request_id = request_id;
+  c.mode = mode;
+  c.loop = ctrl_command_t::LOOP_CURRENT_D;
+  c.current_kp = 4.0;
+  c.current_ki = 1000.0;
+  c.current_limit_a = 20.0;
+  c.voltage_limit_v = 100.0;
+  c.reference = 5.0;
+  c.record_samples = samples;
+  return c;
+}
+
+// Phase currents of the d-q vector (id, iq) at electrical angle theta (inverse Park and Clarke).
+std::array<double, 3> phase_currents(double id, double iq, double theta) {
+  const double third = 2.0 * std::numbers::pi / 3.0;
+  const double ia = id * std::cos(theta) - iq * std::sin(theta);
+  const double ib = id * std::cos(theta - third) - iq * std::sin(theta - third);
+  return {ia, ib, -ia - ib};
+}
+
+TEST(Calibration, TheInverterStaysOffAndTheMeanReadingsBecomeTheOffsetsSubtractedFromThenOn) {
+  controller ctrl({});
+  ctrl_ack_t ack{};
+  const int n = 256;
+  ctrl.command(preparation_command(ctrl_command_t::MODE_CALIBRATE_CURRENTS, 1, n), ack);
+  ASSERT_TRUE(ack.accepted) << ack.reason;
+  const std::array<double, 3> offset{0.02, -0.015, 0.01};
+  std::array<double, 3> sum{};
+  int recorded = 0;
+  for (int k = 0; k < n + 10; ++k) {
+    phase_sensors_t s{};
+    s.step = k;
+    s.dc_link_v = 270.0;
+    s.rotor_angle_rad = 1.0;
+    for (int p = 0; p < 3; ++p) {
+      // Offsets plus a deterministic ripple (the noise), different per phase.
+      s.phase_current_a[p] = offset[p] + 0.02 * std::sin(0.37 * k + p);
+      if (k < n) sum[p] += s.phase_current_a[p];
+    }
+    phase_actuation_t a{};
+    ctrl.step_phase(s, a);
+    EXPECT_EQ(a.inverter_enable, 0) << k;
+    if (ctrl.record_ready()) {
+      const test_record_t& b = ctrl.record_block();
+      for (int i = 0; i < b.count; ++i) EXPECT_EQ(b.loop_output[i], 1.0);  // the resolver's reading
+      recorded += b.count;
+      ctrl.record_taken();
+    }
+  }
+  EXPECT_EQ(recorded, n);
+  for (int p = 0; p < 3; ++p) EXPECT_DOUBLE_EQ(ctrl.calibration().current_offset_a[p], sum[p] / n) << p;
+  // The acknowledgement of the next command reports the calibration in force.
+  auto c = valid_command();
+  c.request_id = 2;
+  c.loop = ctrl_command_t::LOOP_CURRENT_D;
+  ctrl.command(c, ack);
+  ASSERT_TRUE(ack.accepted);
+  for (int p = 0; p < 3; ++p) EXPECT_EQ(ack.current_offset_a[p], ctrl.calibration().current_offset_a[p]);
+  // From then on the offsets are subtracted: a vector read with the offsets on is the vector.
+  const auto i = phase_currents(1.5, -2.5, 0.7);
+  phase_sensors_t s{};
+  s.step = n + 20;
+  s.dc_link_v = 270.0;
+  s.rotor_angle_rad = 0.7;
+  for (int p = 0; p < 3; ++p) s.phase_current_a[p] = i[p] + ctrl.calibration().current_offset_a[p];
+  phase_actuation_t a{};
+  ctrl.step_phase(s, a);
+  EXPECT_NEAR(ctrl.id_a(), 1.5, 1e-12);
+  EXPECT_NEAR(ctrl.iq_a(), -2.5, 1e-12);
+}
+
+TEST(Calibration, TheAngleOffsetIsSubtractedFromTheResolverAndReportedInEveryAcknowledgement) {
+  // An alignment of a rotor whose d axis rests at the held vector's angle 0,
+  // read by a resolver mounted 0.4 rad ahead: the offset is 0.4, and the d-q
+  // transform then uses reading - 0.4. The record shows the forced angle's
+  // schedule: -pi/2, turned to 0 between 30 % and 50 % of the samples.
+  controller ctrl({});
+  ctrl_ack_t ack{};
+  const int n = 400;
+  ctrl.command(preparation_command(ctrl_command_t::MODE_ALIGN_ANGLE, 1, n), ack);
+  ASSERT_TRUE(ack.accepted) << ack.reason;
+  EXPECT_EQ(ack.angle_offset_rad, 0.0);
+  std::vector<double> forced;
+  for (int k = 0; k < n; ++k) {
+    phase_sensors_t s{};
+    s.step = k;
+    s.dc_link_v = 270.0;
+    s.rotor_angle_rad = 0.4;
+    phase_actuation_t a{};
+    ctrl.step_phase(s, a);
+    EXPECT_EQ(a.inverter_enable, 1);
+    if (ctrl.record_ready()) {
+      const test_record_t& b = ctrl.record_block();
+      forced.insert(forced.end(), b.relay_output, b.relay_output + b.count);
+      ctrl.record_taken();
+    }
+  }
+  const int recorded = static_cast<int>(forced.size());
+  ASSERT_EQ(recorded, n);
+  EXPECT_EQ(forced[0], -0.5 * std::numbers::pi);
+  EXPECT_EQ(forced[119], -0.5 * std::numbers::pi);
+  EXPECT_NEAR(forced[160], -0.25 * std::numbers::pi, 1e-12);
+  EXPECT_EQ(forced[200], 0.0);
+  EXPECT_EQ(forced[399], 0.0);
+  EXPECT_EQ(recorded, n);
+  EXPECT_NEAR(ctrl.calibration().angle_offset_rad, 0.4, 1e-12);
+  auto c = valid_command();
+  c.request_id = 2;
+  c.loop = ctrl_command_t::LOOP_CURRENT_D;
+  ctrl.command(c, ack);
+  EXPECT_NEAR(ack.angle_offset_rad, 0.4, 1e-12);
+  const double theta = 2.0;
+  const auto i = phase_currents(1.5, -2.5, theta);
+  phase_sensors_t s{};
+  s.step = n + 1;
+  s.dc_link_v = 270.0;
+  s.rotor_angle_rad = theta + 0.4;
+  for (int p = 0; p < 3; ++p) s.phase_current_a[p] = i[p];
+  phase_actuation_t a{};
+  ctrl.step_phase(s, a);
+  EXPECT_NEAR(ctrl.id_a(), 1.5, 1e-12);
+  EXPECT_NEAR(ctrl.iq_a(), -2.5, 1e-12);
+}
+
+TEST(Calibration, BadPreparationCommandsAreRefusedNamingTheField) {
+  auto c = preparation_command(ctrl_command_t::MODE_CALIBRATE_CURRENTS, 1, kMinCalibrationSamples - 1);
+  EXPECT_EQ(validate(c).rfind("record_samples:", 0), 0u) << validate(c);
+  c = preparation_command(ctrl_command_t::MODE_ALIGN_ANGLE, 1, 1000);
+  EXPECT_EQ(validate(c), "");
+  c.reference = 25.0;  // beyond current_limit_a = 20
+  EXPECT_EQ(validate(c).rfind("reference:", 0), 0u) << validate(c);
+  c.reference = -1.0;
+  EXPECT_EQ(validate(c).rfind("reference:", 0), 0u) << validate(c);
+  c.reference = 5.0;
+  c.current_kp = 0.0;
+  EXPECT_EQ(validate(c).rfind("current_kp:", 0), 0u) << validate(c);
+  c.mode = 6;
+  EXPECT_EQ(validate(c).rfind("mode:", 0), 0u) << validate(c);
+}
+
+TEST(Calibration, OnASingleChannelPlantThePreparationModesKeepTheOutputOff) {
+  controller ctrl({});
+  ctrl_ack_t ack{};
+  ctrl.command(preparation_command(ctrl_command_t::MODE_CALIBRATE_CURRENTS, 1, 100), ack);
+  ASSERT_TRUE(ack.accepted);
+  scalar_sensors_t s{};
+  s.y = 0.5;
+  scalar_actuation_t a{};
+  ctrl.step_scalar(s, a);
+  EXPECT_EQ(a.enable, 0);
+  EXPECT_EQ(a.u, 0.0);
 }
 
 }  // namespace

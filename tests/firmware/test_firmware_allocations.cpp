@@ -28,8 +28,13 @@ TEST(ControllerStep, ScalarAndPhaseStepsAllocateNothingInAnyMode) {
   phase_actuation_t pa{};
   std::int64_t step = 0;
   for (std::int8_t loop : {ctrl_command_t::LOOP_SCALAR, ctrl_command_t::LOOP_CURRENT_D, ctrl_command_t::LOOP_SPEED}) {
-    for (std::int8_t mode : {ctrl_command_t::MODE_CLOSED_LOOP, ctrl_command_t::MODE_RELAY, ctrl_command_t::MODE_STEP}) {
+    for (std::int8_t mode : {ctrl_command_t::MODE_CLOSED_LOOP, ctrl_command_t::MODE_RELAY, ctrl_command_t::MODE_STEP,
+                             ctrl_command_t::MODE_CALIBRATE_CURRENTS, ctrl_command_t::MODE_ALIGN_ANGLE}) {
       c.mode = mode;
+      // The preparation modes (contract 5) take their calibration over the record: 1000 of the 2000 steps.
+      const bool preparation = mode == ctrl_command_t::MODE_CALIBRATE_CURRENTS || mode == ctrl_command_t::MODE_ALIGN_ANGLE;
+      c.record_samples = preparation ? 1000 : 100000;
+      c.reference = mode == ctrl_command_t::MODE_ALIGN_ANGLE ? 5.0 : 0.0;
       c.loop = loop;
       ctrl.command(c, ack);  // commands are latched outside the step (they carry a string)
       ASSERT_TRUE(ack.accepted) << ack.reason;

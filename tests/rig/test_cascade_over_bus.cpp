@@ -68,6 +68,7 @@ const json& stage(const json& out, const std::string& loop, bool load_connected 
 
 TEST(CascadeOverBus, TunesThePmsmCurrentLoopsThenItsSpeedLoopWithTheChosenCurrentGainsInOneCommand) {
   const json request = json::parse(R"({"loop": "cascade", "preset": "ema-pmsm-10pp",
+    "prepare": {"current_offsets": true, "resolver_alignment": {"current_a": 5}},
     "current": {"delays_samples": [1, 3], "phase_margins_deg": [60, 45], "relay_amplitude": 10,
                 "lambert_w": [{"zeta": 1.0, "omega_n_dead_time": 0.3}]},
     "speed": {"delays_samples": [3, 4], "phase_margins_deg": [60, 45], "relay_amplitude": 2, "speed_rad_s": 50,
@@ -85,6 +86,31 @@ TEST(CascadeOverBus, TunesThePmsmCurrentLoopsThenItsSpeedLoopWithTheChosenCurren
   EXPECT_EQ(rig.rfind("local-", 0), 0u) << rig;
   EXPECT_EQ(processes_naming(rig), 0) << rig;
 
+  // The preparation: the controller calibrated its current sensors with the
+  // inverter off, then aligned its resolver with the chosen current gains.
+  ASSERT_EQ(out["preparation"].size(), 2u) << out["preparation"].dump();
+  const json& offsets = out["preparation"][0];
+  ASSERT_EQ(offsets["status"], "finished") << offsets.dump();
+  EXPECT_EQ(offsets["de_energised"]["inverter_off"], true);
+  for (int k = 0; k < 3; ++k) {
+    // What the controller subtracts is the mean of its record (the same sum),
+    // and within 2 mA of the preset's offset: 0.02 A of noise over 4096
+    // samples leaves 0.3 mA (1 sigma); 2 mA is more than 5 sigma.
+    EXPECT_EQ(offsets["current_offsets"]["offset_a"][k], offsets["current_offsets"]["record_mean_a"][k]) << k;
+    EXPECT_NEAR(offsets["current_offsets"]["offset_a"][k].get<double>(),
+                offsets["current_offsets"]["truth_a"][k].get<double>(), 2e-3)
+        << k;
+  }
+  const json& aligned = out["preparation"][1];
+  ASSERT_EQ(aligned["status"], "finished") << aligned.dump();
+  EXPECT_EQ(aligned["de_energised"]["inverter_off"], true);
+  const json& al = aligned["resolver_alignment"];
+  EXPECT_NEAR(al["offset_rad"].get<double>(), al["record_estimate_rad"].get<double>(), 1e-12);
+  // The resolver is mounted 0.3 rad off; what is left: the dry friction's angle
+  // asin(0.02 N m / (1.5 p psi 5 A)) = 6.7 mrad, half a 12-bit LSB (0.77 mrad)
+  // of truncation, and the noise over the last quarter (0.05 mrad).
+  EXPECT_EQ(al["truth_rad"], 0.3);
+  EXPECT_LT(std::abs(al["error_rad"].get<double>()), 0.0075) << al.dump();
   for (const char* loop : {"current_d", "current_q", "speed"}) {
     const json& s = stage(out, loop);
     ASSERT_EQ(s["status"], "finished") << loop << ": " << s["error"];

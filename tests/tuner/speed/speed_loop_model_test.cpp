@@ -57,6 +57,8 @@ speed_loop_truth truth_of(const plantsim::plant_config& c, double speed_rad_s) {
   t.current_kp = kCurrentKp;
   t.current_ki = kCurrentKi;
   t.speed_rad_s = speed_rad_s;
+  // The firmware below is not calibrated: its frame leads the rotor's by the resolver's offset.
+  t.frame_error_rad = c.sensors.resolver_offset_rad;
   return t;
 }
 
@@ -99,7 +101,9 @@ sine_result sine_test(const plantsim::plant_config& config, const speed_loop_tru
   x[sx::omega_l_rad_s] = truth.speed_rad_s;
   if (truth.load_connected)
     x[sx::ia_a] = truth.load_ke_vs_rad * truth.speed_rad_s / (truth.load_ra_ohm + truth.load_resistance_ohm);
-  x[sx::iq_a] = truth.operating_current_a();
+  // The operating current in the rotor's frame (the firmware's is turned by frame_error_rad).
+  x[sx::iq_a] = std::cos(truth.frame_error_rad) * truth.operating_current_a();
+  x[sx::id_a] = -std::sin(truth.frame_error_rad) * truth.operating_current_a();
   plant.drive()->set_state(x);
 
   firmware::controller ctrl({});
@@ -216,6 +220,17 @@ TEST(SpeedLoopModel, AgreesWithPlantsimAndTheFirmwareOnTheEmaPmsmToOnePercent) {
   // 16..128 speed periods per cycle: 98 to 12 rad/s, around the relay's
   // oscillation (87 rad/s with one sample of inserted delay) and below it.
   expect_agreement(quiet(plantsim::preset_json("ema-pmsm-10pp")), 50.0, {16, 32, 64, 128}, 3.0);
+}
+
+TEST(SpeedLoopModel, AgreesWithPlantsimWhenTheFirmwareRunsOnAnUncalibratedResolver) {
+  // ema-pmsm-10pp's resolver is mounted 0.3 rad off, and the firmware above
+  // runs uncalibrated: its frame leads the rotor's by that. Here 0.8 rad
+  // (cos 0.8 = 0.70: 30 % of the torque per ampere gone, and a d current of
+  // sin 0.8 = 72 % of the q current's): the model must follow the turned frame,
+  // not scale the torque only.
+  auto j = plantsim::preset_json("ema-pmsm-10pp");
+  j["resolver_offset_rad"] = 0.8;
+  expect_agreement(quiet(j), 50.0, {16, 64}, 3.0);
 }
 
 TEST(SpeedLoopModel, AgreesWithPlantsimWithTheDcLoadMachineClutched) {
