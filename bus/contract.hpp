@@ -14,7 +14,8 @@ namespace relayrig::bus {
 //    a command whose request_id a later one replaced is refused (never re-arms).
 // 4: heartbeat_t.firmware_id; a controller ends its test record at the first sensors that carry a
 //    plant fault (the record of a tripped test holds the samples up to the trip).
-inline constexpr std::int32_t kContractVersion = 4;
+// 5: ctrl_command_t.smith_model_k, smith_model_p_rad_s, smith_model_dead_time_s: the Smith predictor.
+inline constexpr std::int32_t kContractVersion = 5;
 
 // UDP multicast on the host only: ttl=0 keeps every datagram on this machine.
 // recv_buf_size asks the kernel for a 2 MiB socket receive buffer (Linux grants

@@ -71,7 +71,8 @@ struct layout<ctrl_command_t> {
            && r.i32()    // relay_delay_samples
            && r.f64()    // relay_filter_tc_s
            && r.i32()    // record_samples
-           && r.f64();   // lease_s
+           && r.f64()    // lease_s
+           && r.f64(3);  // smith_model_k, smith_model_p_rad_s, smith_model_dead_time_s
   }
 };
 

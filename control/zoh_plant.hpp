@@ -60,6 +60,14 @@ class zoh_first_order {
     previous_delayed_ = 0.0;
     y_ = 0.0;
   }
+  // New coefficients, at rest (a reconfiguration at a step boundary: no
+  // allocation). Throws std::invalid_argument if d > kMaxDelaySamples.
+  void reset_to(const zoh_plant& coefficients) {
+    inputs_.set_delay(coefficients.delay_samples);
+    c_ = coefficients;
+    previous_delayed_ = 0.0;
+    y_ = 0.0;
+  }
   void step(double u) {
     const double u_d = inputs_.step(u);  // u[n-d]
     y_ = c_.a * y_ + c_.b_current * u_d + c_.b_previous * previous_delayed_;

@@ -29,7 +29,7 @@ command_gate::verdict command_gate::take(const ctrl_command_t& cmd, ctrl_ack_t& 
     ack.applied = in_force_;
     return verdict::answer;
   }
-  const std::string reason = validate(cmd);
+  const std::string reason = validate(cmd, cfg_);
   if (reason.empty()) {
     in_flight_ = cmd.request_id;
     have_in_flight_ = true;

@@ -31,6 +31,10 @@ inline constexpr double kMaxLeaseS = 60.0;
 
 // Why a command was refused: "<field>: <what was expected>", empty if valid.
 std::string validate(const ctrl_command_t& command);
+// The same, and what needs the firmware's sample time: the Smith predictor's
+// dead time in samples (ctrl_command_t.smith_model_dead_time_s). The command
+// gate's check.
+std::string validate(const ctrl_command_t& command, const controller_config& config);
 
 // "disabled", "closed loop", "relay", "step" for ctrl_command_t.MODE_* ("?" otherwise), for states and logs.
 const char* mode_name(std::int8_t mode);

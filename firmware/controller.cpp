@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <stdexcept>
 
 namespace relayrig::firmware {
 namespace {
@@ -15,7 +16,50 @@ std::string number(double x) {
   return buf;
 }
 
+// The Smith predictor's fields (ctrl_command_t.smith_model_*): all zero is no
+// predictor. What needs no sample time; the dead time's bounds in samples are
+// validate(command, config)'s.
+bool smith_requested(const ctrl_command_t& c) {
+  return c.smith_model_k != 0.0 || c.smith_model_p_rad_s != 0.0 || c.smith_model_dead_time_s != 0.0;
+}
+std::string smith_refusal(const ctrl_command_t& c) {
+  if (!smith_requested(c)) return {};
+  const std::pair<const char*, double> fields[] = {{"smith_model_k", c.smith_model_k},
+                                                   {"smith_model_p_rad_s", c.smith_model_p_rad_s},
+                                                   {"smith_model_dead_time_s", c.smith_model_dead_time_s}};
+  for (const auto& [name, v] : fields)
+    if (!finite(v)) return std::string(name) + ": expected a finite number, got " + number(v);
+  if (c.loop == ctrl_command_t::LOOP_SPEED)
+    return "smith_model_k: the Smith predictor acts on a current loop or the scalar loop, not on the speed loop (its "
+           "plant is an integrator, and a predictor's open-loop model of an integrator leaves a steady error under a "
+           "load torque): expected 0, got " + number(c.smith_model_k);
+  if (c.mode == ctrl_command_t::MODE_RELAY)
+    return "smith_model_k: a relay test identifies the plant itself: expected no Smith predictor (every "
+           "smith_model_* 0) in MODE_RELAY, got " + number(c.smith_model_k);
+  if (c.smith_model_k == 0.0) return "smith_model_k: expected the model's gain k != 0, got 0";
+  if (!(c.smith_model_p_rad_s > 0.0))
+    return "smith_model_p_rad_s: expected the model's pole p > 0 (the predictor runs its model open loop: only a "
+           "stable one stays bounded), got " + number(c.smith_model_p_rad_s);
+  if (!(c.smith_model_dead_time_s > 0.0))
+    return "smith_model_dead_time_s: expected the fitted dead time h > 0, got " + number(c.smith_model_dead_time_s);
+  return {};
+}
+
 }  // namespace
+
+std::string validate(const ctrl_command_t& c, const controller_config& config) {
+  if (std::string why = validate(c); !why.empty()) return why;
+  if (!smith_requested(c)) return {};
+  // The predictor's sampled model (control/smith_predictor.hpp): its dead time
+  // h - T_s/2 must be whole samples 0..kMaxDelaySamples plus a fraction.
+  try {
+    control::discretize_smith_model({c.smith_model_k, c.smith_model_p_rad_s, c.smith_model_dead_time_s},
+                                    config.current_sample_time_s);
+  } catch (const std::invalid_argument& e) {
+    return std::string("smith_model_") + e.what();
+  }
+  return {};
+}
 
 std::string validate(const ctrl_command_t& c) {
   if (c.mode < ctrl_command_t::MODE_DISABLED || c.mode > ctrl_command_t::MODE_STEP)
@@ -51,6 +95,7 @@ std::string validate(const ctrl_command_t& c) {
   if (!finite(c.lease_s) || c.lease_s < 0 || c.lease_s > kMaxLeaseS)
     return "lease_s: expected 0 (the controller's default) or a lease in (0, " + number(kMaxLeaseS) + "] s, got " +
            number(c.lease_s);
+  if (std::string why = smith_refusal(c); !why.empty()) return why;
   return {};
 }
 
@@ -105,7 +150,13 @@ bool controller::bumpless(const ctrl_command_t& next) const {
   return closed(active_.mode) && closed(next.mode) && active_.loop == next.loop &&
          active_.current_kp == next.current_kp && active_.current_ki == next.current_ki &&
          active_.speed_kp == next.speed_kp && active_.speed_ki == next.speed_ki &&
-         active_.current_limit_a == next.current_limit_a && active_.voltage_limit_v == next.voltage_limit_v;
+         active_.current_limit_a == next.current_limit_a && active_.voltage_limit_v == next.voltage_limit_v &&
+         active_.smith_model_k == next.smith_model_k && active_.smith_model_p_rad_s == next.smith_model_p_rad_s &&
+         active_.smith_model_dead_time_s == next.smith_model_dead_time_s;
+}
+
+double controller::smith_seen(std::int8_t loop, double measured) const {
+  return smith_on_ && active_.loop == loop ? smith_.corrected_output(measured) : measured;
 }
 
 void controller::apply_pending(std::int64_t step) {
@@ -136,6 +187,13 @@ void controller::apply_pending(std::int64_t step) {
     speed_.reset();
     iq_reference_a_ = 0.0;
   }
+  // The Smith predictor on the tested loop (validated: a current or the scalar
+  // loop, closed or stepped), its model at rest unless the loop kept its states.
+  smith_on_ = smith_requested(active_) && (active_.mode == ctrl_command_t::MODE_CLOSED_LOOP ||
+                                           active_.mode == ctrl_command_t::MODE_STEP);
+  if (smith_on_ && !keep_states)
+    smith_.configure(control::discretize_smith_model(
+        {active_.smith_model_k, active_.smith_model_p_rad_s, active_.smith_model_dead_time_s}, ts));
   if (active_.mode == ctrl_command_t::MODE_RELAY) {
     const bool speed_loop = active_.loop == ctrl_command_t::LOOP_SPEED;
     // The speed loop's relay adds its bias itself (it measures i_q0 as it goes).
@@ -260,7 +318,8 @@ void controller::step_scalar(const scalar_sensors_t& s, scalar_actuation_t& a) {
   switch (active_.mode) {
     case ctrl_command_t::MODE_CLOSED_LOOP:
     case ctrl_command_t::MODE_STEP:
-      u = scalar_.step(e);
+      u = scalar_.step(tested_reference(s.step) - smith_seen(ctrl_command_t::LOOP_SCALAR, y));
+      if (smith_on_) smith_.hold(u);  // the model is driven by the output after the limit
       break;
     case ctrl_command_t::MODE_RELAY: {
       const control::relay_sample r = relay_.step(e);
@@ -378,8 +437,8 @@ void controller::step_phase(const phase_sensors_t& s, phase_actuation_t& a) {
     vd = current_d_.step(id_ref - id_a_);
     rec_u = vq, rec_in = r.input, rec_y = iq_a_;
   } else {
-    vd = current_d_.step(id_ref - id_a_);
-    vq = current_q_.step(iq_reference_a_ - iq_a_);
+    vd = current_d_.step(id_ref - smith_seen(ctrl_command_t::LOOP_CURRENT_D, id_a_));
+    vq = current_q_.step(iq_reference_a_ - smith_seen(ctrl_command_t::LOOP_CURRENT_Q, iq_a_));
     if (loop == ctrl_command_t::LOOP_CURRENT_D) rec_u = vd, rec_y = id_a_;
     if (loop == ctrl_command_t::LOOP_CURRENT_Q) rec_u = vq, rec_y = iq_a_;
   }
@@ -390,6 +449,8 @@ void controller::step_phase(const phase_sensors_t& s, phase_actuation_t& a) {
     vd *= v_max / v_mag;
     vq *= v_max / v_mag;
   }
+  // The Smith predictor's model is driven by what the plant is given: the tested axis after the vector limit.
+  if (smith_on_) smith_.hold(loop == ctrl_command_t::LOOP_CURRENT_D ? vd : vq);
   // Inverse Park at the angle the command will act at (converter delay), then
   // inverse Clarke to phase voltages.
   const double theta_cmd = theta + cfg_.angle_advance_periods * ts * cfg_.pole_pairs * speed_rad_s_;

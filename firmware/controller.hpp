@@ -10,6 +10,7 @@
 
 #include "control/pi_controller.hpp"
 #include "control/relay.hpp"
+#include "control/smith_predictor.hpp"
 #include "firmware/command_gate.hpp"
 #include "firmware/config.hpp"
 #include "relayrig/ctrl_ack_t.hpp"
@@ -77,6 +78,9 @@ class controller {
   // A new command that only moves the reference of a closed loop (same mode
   // family, loop, gains and limits) keeps the loops' states: bumpless.
   bool bumpless(const ctrl_command_t& next) const;
+  // What the PI of `loop` compares with its reference: the measurement, or with
+  // the Smith predictor on that loop y + y_m0 - y_md (control/smith_predictor.hpp).
+  double smith_seen(std::int8_t loop, double measured) const;
 
   controller_config cfg_;
   command_gate gate_;  // command() only
@@ -89,6 +93,10 @@ class controller {
 
   control::pi_controller current_d_, current_q_, speed_, scalar_;  // seed 1 eq. 2, Tustin, anti-windup
   control::relay_test relay_;                                       // seed 1 Fig. 5
+  // Seed 2 section III on the tested loop (ctrl_command_t.smith_model_*), in
+  // MODE_CLOSED_LOOP and MODE_STEP; fixed buffers (kMaxDelaySamples).
+  control::smith_predictor smith_;
+  bool smith_on_ = false;
 
   // Speed estimate from resolver angle differences over one speed period. The
   // speed loop's periods are those of the plant's clock: period n spans plant

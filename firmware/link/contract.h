@@ -14,7 +14,7 @@ extern "C" {
 #endif
 
 /* relayrig::bus::kContractVersion; a test checks that the two agree. */
-#define RRLINK_CONTRACT_VERSION 4  /* 3: scenario faults, the realtime verdict; 4: heartbeat_t.firmware_id */
+#define RRLINK_CONTRACT_VERSION 5  /* 3: scenario faults, the realtime verdict; 4: heartbeat_t.firmware_id; 5: ctrl_command_t's Smith predictor */
 
 /* Longest rig id ([A-Za-z0-9_-]) and longest LCM channel name (LCM_MAX_CHANNEL_NAME_LENGTH). */
 #define RRLINK_MAX_RIG_ID 32

@@ -30,6 +30,10 @@ relayrig::ctrl_command_t to_cpp(const relayrig_ctrl_command_t& c) {
   m.relay_delay_samples = c.relay_delay_samples;
   m.relay_filter_tc_s = c.relay_filter_tc_s;
   m.record_samples = c.record_samples;
+  m.lease_s = c.lease_s;
+  m.smith_model_k = c.smith_model_k;
+  m.smith_model_p_rad_s = c.smith_model_p_rad_s;
+  m.smith_model_dead_time_s = c.smith_model_dead_time_s;
   return m;
 }
 
@@ -52,6 +56,10 @@ relayrig_ctrl_command_t to_c(const relayrig::ctrl_command_t& m) {
   c.relay_delay_samples = m.relay_delay_samples;
   c.relay_filter_tc_s = m.relay_filter_tc_s;
   c.record_samples = m.record_samples;
+  c.lease_s = m.lease_s;
+  c.smith_model_k = m.smith_model_k;
+  c.smith_model_p_rad_s = m.smith_model_p_rad_s;
+  c.smith_model_dead_time_s = m.smith_model_dead_time_s;
   return c;
 }
 

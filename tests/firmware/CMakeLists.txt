@@ -1,4 +1,4 @@
-add_executable(test_firmware test_firmware.cpp)
+add_executable(test_firmware test_firmware.cpp test_smith_predictor.cpp)
 target_link_libraries(test_firmware PRIVATE relayrig_firmware GTest::gtest_main)
 gtest_discover_tests(test_firmware)
 
