@@ -8,6 +8,7 @@ add_executable(test_tuner_design
   closed_loop_test.cpp
   stability_region_test.cpp
   seed2_reproduction_test.cpp
+  smith_loop_test.cpp
   design_cli_test.cpp)
 target_link_libraries(test_tuner_design PRIVATE relayrig_tuner GTest::gtest_main nlohmann_json::nlohmann_json)
 # The CLI tests run the real executable (exit codes 2 and 3 of the contract).
