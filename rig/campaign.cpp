@@ -34,6 +34,8 @@
 #include "tuner/nyquist_design.hpp"
 #include "tuner/pole_placement.hpp"
 #include "tuner/relay_analysis.hpp"
+#include "tuner/smith.hpp"
+#include "tuner/smith_loop.hpp"
 #include "tuner/speed_loop_model.hpp"
 #include "realtime/clock.hpp"
 
@@ -88,6 +90,14 @@ std::string speed_request_refusal(const campaign_request& r) {
   return {};
 }
 
+// Seed 2's Smith predictor on the speed loop (run_campaign takes typed requests too).
+std::string smith_request_refusal(const campaign_request& r) {
+  if (r.smith.empty() || r.loop != "speed") return {};
+  return "smith: the Smith predictor is not for the speed loop: its plant is an integrator (J s + B, a fitted pole "
+         "p near 0), and a predictor's model of an integrator, run open loop, leaves a steady speed error under any "
+         "load torque that the PI cannot remove; expected no \"smith\" entries for loop \"speed\" (use lambert_w)";
+}
+
 // The true speed loop (tuner/speed_loop_model.hpp) from the plant's ground truth
 // (its parameters, the clutch in the plant's status, the scenario's load
 // resistor) and the controller's acknowledged settings: its sample times and
@@ -135,7 +145,7 @@ campaign_request campaign_request::from_json(const json& j) {
                                 "relay_bias", "filter_tc_s", "estimator", "record_samples", "current_limit_a",
                                 "voltage_limit_v", "validate", "step_amplitude", "validation_samples",
                                 "experiment_timeout_s", "inner_kp", "inner_ki", "speed_rad_s", "load_connected",
-                                "preset", "lambert_w", "relay_target_amplitude"};
+                                "preset", "lambert_w", "smith", "relay_target_amplitude"};
   for (const auto& [key, value] : j.items()) {
     bool ok = false;
     for (const char* k : known) ok = ok || key == k;
@@ -246,14 +256,16 @@ campaign_request campaign_request::from_json(const json& j) {
       throw std::invalid_argument("preset: expected a plantsim preset name, got " + v.dump());
     r.preset = v.get<std::string>();
   }
-  if (j.contains("lambert_w")) {
-    const auto& v = j.at("lambert_w");
+  // Seed 2's designs: "lambert_w" and "smith" take the same entries.
+  auto seed2_specs = [&](const std::string& field, std::vector<pole_placement_spec>& specs) {
+    if (!j.contains(field)) return;
+    const auto& v = j.at(field);
     if (!v.is_array() || v.size() > 16)
-      throw std::invalid_argument("lambert_w: expected an array of at most 16 {\"zeta\", \"omega_n_rad_s\" or "
+      throw std::invalid_argument(field + ": expected an array of at most 16 {\"zeta\", \"omega_n_rad_s\" or "
                                   "\"omega_n_dead_time\"}, got " + v.dump());
     for (std::size_t i = 0; i < v.size(); ++i) {
       const auto& e = v[i];
-      const std::string at = "lambert_w[" + std::to_string(i) + "]";
+      const std::string at = field + "[" + std::to_string(i) + "]";
       if (!e.is_object()) throw std::invalid_argument(at + ": expected an object, got " + e.dump());
       for (const auto& [key, value] : e.items())
         if (key != "zeta" && key != "omega_n_rad_s" && key != "omega_n_dead_time")
@@ -274,9 +286,12 @@ campaign_request campaign_request::from_json(const json& j) {
       if (spec.omega_n_rad_s.has_value() == spec.omega_n_dead_time.has_value())
         throw std::invalid_argument(at + ": expected one of omega_n_rad_s [rad/s] or omega_n_dead_time (omega_n h on "
                                     "the fitted dead time h), got " + e.dump());
-      r.lambert_w.push_back(spec);
+      specs.push_back(spec);
     }
-  }
+  };
+  seed2_specs("lambert_w", r.lambert_w);
+  seed2_specs("smith", r.smith);
+  if (const std::string why = smith_request_refusal(r); !why.empty()) throw std::invalid_argument(why);
   // The speed loop's step is, unless asked for, the largest the limits allow
   // (kSpeedStepKickShare); a step asked for is bounded by them too.
   if (r.loop == "speed" && !j.contains("step_amplitude")) r.step_amplitude = 1e6;
@@ -320,9 +335,11 @@ json campaign_request::to_json() const {
   if (!preset.empty()) j["preset"] = preset;
   if (filter_tc_s) j["filter_tc_s"] = *filter_tc_s;
   if (relay_target_amplitude) j["relay_target_amplitude"] = *relay_target_amplitude;
-  if (!lambert_w.empty()) {
-    j["lambert_w"] = json::array();
-    for (const auto& spec : lambert_w) j["lambert_w"].push_back(spec.to_json());
+  for (const auto& [field, specs] : {std::pair<const char*, const std::vector<pole_placement_spec>*>{"lambert_w", &lambert_w},
+                                      {"smith", &smith}}) {
+    if (specs->empty()) continue;
+    j[field] = json::array();
+    for (const auto& spec : *specs) j[field].push_back(spec.to_json());
   }
   return j;
 }
@@ -455,12 +472,20 @@ class bus_relay_runner {
   const tuner::true_loop* truth(const bus_relay_point& p) const { return p.truth_loop.get(); }
   bool predict_step() const { return true; }
 
-  std::optional<step_validation> validate(const bus_relay_point& p, const bus_design& d) {
+  // `smith_model`: the step runs with the firmware's Smith predictor on this
+  // model (ctrl_command_t.smith_model_*; a current or the scalar loop).
+  std::optional<step_validation> validate(const bus_relay_point& p, const bus_design& d,
+                                          const tuner::first_order_plant* smith_model = nullptr) {
     const campaign_request& req = c_.request;
     ctrl_command_t step = c_.base_command();
     step.mode = ctrl_command_t::MODE_STEP;
     step.current_kp = d.design.gains.kp;
     step.current_ki = d.design.gains.ki;
+    if (smith_model) {
+      step.smith_model_k = smith_model->k;
+      step.smith_model_p_rad_s = smith_model->p;
+      step.smith_model_dead_time_s = smith_model->dead_time_s;
+    }
     if (req.loop == "speed") {
       step.speed_kp = d.design.gains.kp;
       step.speed_ki = d.design.gains.ki;
@@ -554,6 +579,26 @@ std::optional<double> model_bandwidth_rad_s(const tuner::first_order_plant& mode
 
 namespace {
 
+// The least sampled dead time h - T_s/2 of a fitted model that a Smith design
+// is made for [samples]: 4 times what the fit returns on seed1-first-order, a
+// plant without delay (0.0025 samples).
+constexpr double kSmithMinDelaySamples = 0.01;
+
+// A predicted Smith-predictor step as the design rows show a loop (no margins: the
+// predictor's loop is not C P; no bandwidth).
+tuner::loop_evaluation smith_evaluation(const tuner::smith_loop_prediction& p) {
+  tuner::loop_evaluation ev;
+  ev.stable = p.stable;
+  if (p.stable) {
+    ev.overshoot_pct = p.step.overshoot_pct;
+    ev.rise_time_s = p.step.rise_time_s;
+    ev.settling_time_s = p.step.settling_time_s;
+    ev.iae = p.step.iae;
+    ev.ise = p.step.ise;
+  }
+  return ev;
+}
+
 // Whether the plant's ground truth describes a DC load machine (dc-load's Fig. 13a rig).
 bool has_load_machine(const std::optional<ground_truth_t>& g) {
   if (!g) return false;
@@ -561,12 +606,16 @@ bool has_load_machine(const std::optional<ground_truth_t>& g) {
   return p.is_object() && p.contains("load_ke_vs_rad");
 }
 
-// Seed 2 in the loop (campaign_request::lambert_w): each PI by dominant pole
-// placement (seed 2 eqs. 7-13) on the model fitted to the identified points;
-// predicted on that model (what the tuner knows), scored on the true loop
-// (never used to tune) and validated by the same step on the rig as the
-// phase-margin designs, at the operating conditions of the last usable point.
-// Each is reported as it ends (event pole_placement_design) and returned as JSON.
+// Seed 2 in the loop (campaign_request::lambert_w, ::smith): each PI on the
+// model fitted to the identified points, predicted on that model (what the
+// tuner knows), scored on the true loop (never used to tune) and validated by
+// the same step on the rig as the phase-margin designs, at the operating
+// conditions of the last usable point. Each is reported as it ends (event
+// pole_placement_design) and returned as JSON. The methods differ only in the
+// design and its two predictions (seed2_design below); the rest is one path.
+//   lambert_w  dominant pole placement (seed 2 eqs. 7-13), the firmware's PI alone;
+//   smith      the delay-free loop's poles (seed 2 eq. 14), the firmware's PI with
+//              its Smith predictor on the fitted model (the model in the command).
 json pole_placement_designs(bus_relay_runner& runner,
                             const tuner::campaign_table_of<bus_relay_point, step_validation>& table,
                             const campaign_request& req, rig_link& link, const std::string& campaign_id) {
@@ -574,47 +623,89 @@ json pole_placement_designs(bus_relay_runner& runner,
   const bus_relay_point* at = nullptr;
   for (const auto& pt : table.points)
     if (pt.identification.usable()) at = &pt.identification;
-  for (const auto& spec : req.lambert_w) {
+  const tuner::first_order_plant* model = table.model ? &table.model->model : nullptr;
+  // What a method gives back: the failure, or the gains and the two
+  // predictions (model_predicted and d.scored) in r and d.
+  using seed2_design =
+      std::function<std::string(pole_placement_result& r, bus_design& d, const tuner::true_loop* truth, double horizon_s)>;
+  auto run = [&](const char* method, const pole_placement_spec& spec, const seed2_design& design) {
     pole_placement_result r;
     r.spec = spec;
-    const tuner::first_order_plant* model = table.model ? &table.model->model : nullptr;
-    tuner::pole_placement_outcome placed;
+    r.method = method;
     if (!model || !at) {
       r.failure = "no model: fewer than two usable points at distinct frequencies";
     } else if (!(model->dead_time_s > 0.0)) {
-      r.failure = "the fitted model has no dead time (seed 2 eq. 7 needs h > 0)";
+      r.failure = "the fitted model has no dead time (h = 0): seed 2's designs are for a plant with dead time";
     } else {
       r.omega_n_rad_s = spec.omega_n_rad_s ? *spec.omega_n_rad_s : *spec.omega_n_dead_time / model->dead_time_s;
-      placed = tuner::design_lambert_w_pi(*model, spec.zeta, *r.omega_n_rad_s);
-      if (!placed.design) r.failure = placed.failure;
+      bus_design& d = r.design.emplace();
+      const double horizon_s = 60.0 * 2.0 * std::numbers::pi / at->chosen()->omega_rad_s;
+      r.failure = design(r, d, runner.truth(*at), horizon_s);
+      if (r.failure.empty()) {
+        d.design.reachable = true;
+        if (d.scored) {
+          d.achieved_phase_margin_deg = d.scored->achieved_phase_margin_deg();
+          d.achieved_bandwidth_rad_s = d.scored->achieved_bandwidth_rad_s();
+        }
+        if (req.validate) d.validation = runner.validate(*at, d, r.smith_model ? &*r.smith_model : nullptr);
+        r.delay_samples = at->delay_samples;
+      }
     }
-    if (!r.failure.empty()) {
-      const json j = pole_placement_json(r, nullptr);
-      link.event(campaign_id, "pole_placement_design", -1, j);
-      out.push_back(j);
-      continue;
-    }
-    r.dominant = placed.design->dominant;
-    const tuner::pi_gains& g = placed.design->gains;
-    const double horizon_s = 60.0 * 2.0 * std::numbers::pi / at->chosen()->omega_rad_s;
-    tuner::evaluation_options eo;
-    eo.horizon_s = horizon_s;
-    r.model_predicted = tuner::evaluate_pi_loop(*model, g.kp, g.ki, eo);
-    bus_design& d = r.design.emplace();
-    d.phase_margin_deg = r.model_predicted->margins.phase_margin_deg.value_or(0.0);
-    d.design.gains = g;
-    d.design.reachable = true;
-    if (const tuner::true_loop* truth = runner.truth(*at)) {
-      d.scored = truth->score(g, horizon_s, true, false);
-      d.achieved_phase_margin_deg = d.scored->achieved_phase_margin_deg();
-      d.achieved_bandwidth_rad_s = d.scored->achieved_bandwidth_rad_s();
-    }
-    if (req.validate) d.validation = runner.validate(*at, d);
-    r.delay_samples = at->delay_samples;
-    const json j = pole_placement_json(r, at);
-    link.event(campaign_id, "pole_placement_design", at->index, j);
+    const json j = pole_placement_json(r, r.failure.empty() ? at : nullptr);
+    link.event(campaign_id, "pole_placement_design", r.failure.empty() ? at->index : -1, j);
     out.push_back(j);
-  }
+  };
+  for (const auto& spec : req.lambert_w)
+    run("lambert_w", spec, [&](pole_placement_result& r, bus_design& d, const tuner::true_loop* truth, double horizon_s) {
+      const auto placed = tuner::design_lambert_w_pi(*model, spec.zeta, *r.omega_n_rad_s);
+      if (!placed.design) return placed.failure;
+      r.dominant = placed.design->dominant;
+      const tuner::pi_gains& g = placed.design->gains;
+      tuner::evaluation_options eo;
+      eo.horizon_s = horizon_s;
+      r.model_predicted = tuner::evaluate_pi_loop(*model, g.kp, g.ki, eo);
+      d.phase_margin_deg = r.model_predicted->margins.phase_margin_deg.value_or(0.0);
+      d.design.gains = g;
+      if (truth) d.scored = truth->score(g, horizon_s, true, false);
+      return std::string();
+    });
+  for (const auto& spec : req.smith)
+    run("smith", spec, [&](pole_placement_result& r, bus_design& d, const tuner::true_loop* truth, double horizon_s) {
+      const double ts = at->sample_time_s;
+      r.sample_time_s = ts;
+      if (req.loop == "speed") return smith_request_refusal(req);
+      // The sampled loop's own dead time, h - T_s/2 (the fit includes the hold's
+      // half period). On a plant without any (seed1-first-order) the fit
+      // returns 0.0025 samples: below kSmithMinDelaySamples it is the fit's
+      // rounding, not a delay.
+      const double delay_samples = (model->dead_time_s - 0.5 * ts) / ts;
+      if (!(delay_samples >= kSmithMinDelaySamples))
+        return fmt::format("the fitted model has no dead time beyond the hold's T_s/2: (h - T_s/2)/T_s = {:.3g} samples "
+                           "(h = {:.4g} s, T_s/2 = {:.4g} s), below {} (4 times what the fit returns on a plant without "
+                           "delay): the sampled loop has no delay for a Smith predictor to take out",
+                           delay_samples, model->dead_time_s, 0.5 * ts, kSmithMinDelaySamples);
+      if (!(model->p > 0.0))
+        return std::string("the fitted model is an integrator (p = 0): the predictor runs its model open loop, and only "
+                           "a stable model stays bounded");
+      const tuner::smith_pi_design pi = tuner::design_smith_pi(*model, spec.zeta, *r.omega_n_rad_s);
+      if (pi.gains.kp < 0.0)
+        return fmt::format("seed 2 eq. 14 gives K_p = {:.4g} < 0 ({}); the firmware takes K_p >= 0: ask for a larger "
+                           "zeta omega_n", pi.gains.kp, *pi.warning);
+      d.design.gains = pi.gains;
+      r.smith_model = *model;
+      try {
+        // The sampled loop as the firmware runs it: on the model (a perfect one), and on the truth.
+        const auto on_model = tuner::predict_smith_loop_on_model(*model, pi.gains, ts, horizon_s);
+        r.model_predicted = smith_evaluation(on_model);
+        if (const auto* plant_loop = dynamic_cast<const tuner::sampled_plant_loop*>(truth))
+          d.scored = tuner::design_score{
+              smith_evaluation(tuner::predict_smith_loop(*model, plant_loop->plant(), pi.gains, ts, horizon_s)),
+              std::nullopt};
+      } catch (const std::invalid_argument& e) {
+        return std::string("the fitted model does not fit the firmware's predictor: ") + e.what();
+      }
+      return std::string();
+    });
   return out;
 }
 
@@ -790,6 +881,7 @@ campaign_outcome run_campaign(const campaign_request& request, const rig_endpoin
     link.set_sample_times(first.current_sample_time_s, ts);
     const double tf = req.filter_tc_s.value_or(ts / 0.3);
     if (const std::string why = speed_request_refusal(req); !why.empty()) throw campaign_refused(why);
+    if (const std::string why = smith_request_refusal(req); !why.empty()) throw campaign_refused(why);
     const plant_facts facts = link.learn_plant(2.5);  // two periods of the ground truth and the heartbeat
     const std::string plant_name = !facts.preset.empty() ? facts.preset : "unknown";
     if (store) out.run_id = store->begin_run({out.campaign_id, req.rig_id, req.loop, plant_name, req.to_json()});
@@ -815,7 +907,8 @@ campaign_outcome run_campaign(const campaign_request& request, const rig_endpoin
         tuner::run_relay_campaign(runner, grid, bus_campaign_observer{link, out.campaign_id, store, out.run_id, out.points});
     out.model = table.model;
     out.designs = design_summaries(table);
-    if (!req.lambert_w.empty()) out.pole_placement = pole_placement_designs(runner, table, req, link, out.campaign_id);
+    if (!req.lambert_w.empty() || !req.smith.empty())
+      out.pole_placement = pole_placement_designs(runner, table, req, link, out.campaign_id);
     for (const auto& pt : table.points)
       if (const auto f = pt.identification.estimate(tuner::nyquist_estimator::fourier)) out.fourier_points.push_back(*f);
     // The true Nyquist curve around the identified band, for the plot (ground truth).
@@ -876,6 +969,7 @@ campaign_outcome run_campaign_on_rigs(const campaign_request& request, const std
     parts[r].rig_id = rig_ids[r];
     parts[r].delays_samples.clear();
     parts[r].lambert_w.clear();  // a rig's share of the points is not the model (below)
+    parts[r].smith.clear();
   }
   for (std::size_t i = 0; i < request.delays_samples.size(); ++i) parts[i % n].delays_samples.push_back(request.delays_samples[i]);
   std::vector<campaign_outcome> outs(n);
@@ -951,13 +1045,17 @@ campaign_outcome run_campaign_on_rigs(const campaign_request& request, const std
   out.model = tuner::fit_campaign_model(out.fourier_points);
   // Seed 2's designs need the model of all the points and a rig to step them on
   // afterwards; spread over rigs, each rig fits only its share.
-  for (const auto& spec : request.lambert_w) {
-    pole_placement_result r;
-    r.spec = spec;
-    r.failure = "not designed: the delays were spread over " + std::to_string(n) +
-                " rigs, and each fits its share of the points only; run seed 2's designs on one rig";
-    out.pole_placement.push_back(pole_placement_json(r, nullptr));
-  }
+  for (const auto& [method, specs] : {std::pair<const char*, const std::vector<pole_placement_spec>*>{
+                                          "lambert_w", &request.lambert_w},
+                                      {"smith", &request.smith}})
+    for (const auto& spec : *specs) {
+      pole_placement_result r;
+      r.spec = spec;
+      r.method = method;
+      r.failure = "not designed: the delays were spread over " + std::to_string(n) +
+                  " rigs, and each fits its share of the points only; run seed 2's designs on one rig";
+      out.pole_placement.push_back(pole_placement_json(r, nullptr));
+    }
   for (auto& d : out.designs)
     d.model_bandwidth_rad_s = out.model ? model_bandwidth_rad_s(out.model->model, d.gains) : std::nullopt;
   return out;

@@ -33,11 +33,13 @@ struct rig_endpoint {
   std::shared_ptr<in_process_rigs> in_process;  // set: the rigs are these, not the bus's
 };
 
-// Seed 2 in the loop: one PI by dominant pole placement with the matrix
-// Lambert W (seed 2 eqs. 7-13) on the first-order-plus-dead-time model fitted
+// Seed 2 in the loop: one PI on the first-order-plus-dead-time model fitted
 // to the campaign's identified points, for the poles -zeta omega_n +- j omega_n
-// sqrt(1 - zeta^2). omega_n is given in rad/s, or relative to the fitted dead
-// time h as omega_n h (the plant's own scale, unknown before the relay tests).
+// sqrt(1 - zeta^2): by dominant pole placement with the matrix Lambert W (seed 2
+// eqs. 7-13, campaign_request::lambert_w), or for the delay-free loop of a
+// Smith predictor (seed 2 eq. 14, campaign_request::smith). omega_n is given in
+// rad/s, or relative to the fitted dead time h as omega_n h (the plant's own
+// scale, unknown before the relay tests).
 struct pole_placement_spec {
   double zeta = 0.7;
   std::optional<double> omega_n_rad_s;
@@ -86,6 +88,11 @@ struct campaign_request {
   // the rig as the phase-margin designs ("lambert_w": [{"zeta", "omega_n_rad_s"
   // | "omega_n_dead_time"}, ...]); none by default.
   std::vector<pole_placement_spec> lambert_w;
+  // Seed 2's Smith predictor ("smith": the same entries): the PI of eq. 14 on
+  // the fitted model, stepped on the rig with the predictor on in the firmware
+  // (the model in the command: ctrl_command_t.smith_model_*). Not for the
+  // speed loop (refused: its plant is an integrator). None by default.
+  std::vector<pole_placement_spec> smith;
   // The plantsim preset the request was written for ("" any): a rig running
   // another preset is refused before anything moves; `rig tune --spawn-local`
   // starts this preset.
@@ -142,9 +149,9 @@ struct campaign_outcome {
   std::vector<campaign_design_summary> designs;  // every reachable design, in the points' order
   std::optional<tuner::model_fit_result> model;  // fitted to the identified points (>= 2 distinct)
   std::vector<tuner::nyquist_point> fourier_points;  // of the usable points, what the model is fitted to
-  // Seed 2's designs (campaign_request::lambert_w), in the request's order:
-  // [{"method": "lambert_w", "zeta", "omega_n_rad_s", "kp", "ki", "dominant",
-  //   "model_predicted": {...}, "achieved_phase_margin_deg", "predicted": {...},
+  // Seed 2's designs (campaign_request::lambert_w, then ::smith), in the request's order:
+  // [{"method": "lambert_w" | "smith", "zeta", "omega_n_rad_s", "kp", "ki", "dominant" (Lambert W),
+  //   "smith_model" (Smith), "model_predicted": {...}, "achieved_phase_margin_deg", "predicted": {...},
   //   "validation": {...}} | {..., "failure"}].
   nlohmann::json pole_placement = nlohmann::json::array();
   // Relay auto-ranging (campaign_request::relay_target_amplitude), null without:

@@ -115,13 +115,19 @@ json design_json(const bus_design& d, const bus_relay_point& p) {
 
 json pole_placement_json(const pole_placement_result& r, const bus_relay_point* at) {
   json j = r.spec.to_json();
-  j["method"] = "lambert_w";
+  j["method"] = r.method;
   if (r.omega_n_rad_s) j["omega_n_rad_s"] = *r.omega_n_rad_s;
   if (!r.failure.empty()) {
     j["failure"] = r.failure;
     return j;
   }
-  j["dominant"] = r.dominant;
+  if (r.dominant) j["dominant"] = *r.dominant;
+  if (const auto& m = r.smith_model)
+    // The model the firmware's predictor ran, and its sampled dead time h - T_s/2 in samples.
+    j["smith_model"] = {{"k", m->k},
+                        {"p_rad_s", m->p},
+                        {"dead_time_s", m->dead_time_s},
+                        {"sampled_delay_samples", (m->dead_time_s - 0.5 * r.sample_time_s) / r.sample_time_s}};
   if (const auto& ev = r.model_predicted)
     j["model_predicted"] = {{"stable", ev->stable},
                             {"phase_margin_deg", number_or_null(ev->margins.phase_margin_deg)},

@@ -66,13 +66,20 @@ struct step_validation {
 using bus_design = tuner::campaign_design<step_validation>;
 using bus_campaign_point = tuner::campaign_point_of<bus_relay_point, step_validation>;
 
-// Seed 2's design for one entry of campaign_request::lambert_w.
+// Seed 2's design for one entry of campaign_request::lambert_w or ::smith.
 struct pole_placement_result {
   pole_placement_spec spec;
+  std::string method = "lambert_w";     // "lambert_w" | "smith"
   std::optional<double> omega_n_rad_s;  // the natural frequency used (the spec's, or omega_n h / h)
   std::string failure;                  // why there is none ("" : designed)
-  bool dominant = false;                // the assigned poles are the rightmost roots (checked independently)
-  std::optional<tuner::loop_evaluation> model_predicted;  // the design's loop on the fitted model
+  // Lambert W: the assigned poles are the rightmost roots (checked independently).
+  std::optional<bool> dominant;
+  // Smith: the model the firmware's predictor ran (the fitted one) and its sample time.
+  std::optional<tuner::first_order_plant> smith_model;
+  double sample_time_s = 0.0;
+  // The design's loop on the fitted model (Smith: the sampled loop with the
+  // predictor, read on the samples; no margins).
+  std::optional<tuner::loop_evaluation> model_predicted;
   std::optional<bus_design> design;     // its gains, the truth's score and the rig's step, as a phase-margin design's
   int delay_samples = 0;                // the point whose operating conditions the step ran at
 };

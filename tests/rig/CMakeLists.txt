@@ -76,3 +76,12 @@ target_compile_definitions(test_show_export_over_bus PRIVATE RELAYRIG_RIG="$<TAR
 add_dependencies(test_show_export_over_bus plantsim rig)
 # Serial, as its neighbours: the cascade's local lockstep rig takes both cores of a 2-core machine.
 gtest_discover_tests(test_show_export_over_bus PROPERTIES TIMEOUT 240 RUN_SERIAL TRUE)
+
+# Seed 2's Smith predictor on the rig: rig tune --spawn-local (three processes on the bus) and --in-process.
+add_executable(test_smith_over_bus test_smith_over_bus.cpp)
+target_link_libraries(test_smith_over_bus PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json)
+target_include_directories(test_smith_over_bus PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+target_compile_definitions(test_smith_over_bus PRIVATE RELAYRIG_RIG="$<TARGET_FILE:rig>")
+add_dependencies(test_smith_over_bus plantsim rig)
+# Serial, as its neighbours: the local lockstep rig takes both cores of a 2-core machine.
+gtest_discover_tests(test_smith_over_bus PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)

@@ -102,5 +102,40 @@ TEST(CampaignRequest, BadFieldsAreRejectedNamingFieldAndValue) {
   EXPECT_EQ(campaign_request::from_json(r.to_json()).to_json(), r.to_json());
 }
 
+TEST(CampaignRequest, SmithEntriesAreLambertWsAndTheSpeedLoopIsRefusedSayingWhy) {
+  using nlohmann::json;
+  const auto reason = [](const json& j) {
+    try {
+      campaign_request::from_json(j);
+      return std::string("accepted");
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+  };
+  const json specs = json::parse(R"([{"zeta": 0.7, "omega_n_dead_time": 0.3}, {"zeta": 1, "omega_n_rad_s": 3000}])");
+  for (const char* loop : {"scalar", "current_d", "current_q"})
+    EXPECT_EQ(reason({{"rig_id", "a"}, {"loop", loop}, {"smith", specs}}), "accepted") << loop;
+  // The same entries as lambert_w, named by their index under "smith".
+  EXPECT_EQ(reason({{"rig_id", "a"}, {"smith", json::parse(R"([{"zeta": 0.7, "omega_n_dead_time": 0.3}, {"zeta": 0}])")}}),
+            "smith[1].zeta: expected a value in (0, 10], got 0");
+  EXPECT_EQ(reason({{"rig_id", "a"}, {"smith", json::parse(R"([{"zeta": 0.7}])")}}).rfind("smith[0]: expected one of", 0),
+            0u);
+  EXPECT_EQ(reason({{"rig_id", "a"}, {"smith", 3}}).rfind("smith: expected an array", 0), 0u);
+  EXPECT_EQ(reason({{"rig_id", "a"}, {"smith", json::parse(R"([{"zeta": 0.7, "omega_n_h": 3}])")}}),
+            "smith[0].omega_n_h: unknown field");
+  // The speed loop: refused, and the reason says why.
+  const std::string speed =
+      reason({{"rig_id", "a"}, {"loop", "speed"}, {"inner_kp", 1}, {"speed_rad_s", 50}, {"smith", specs}});
+  EXPECT_EQ(speed.rfind("smith: the Smith predictor is not for the speed loop: its plant is an integrator", 0), 0u) << speed;
+  EXPECT_NE(speed.find("steady speed error under any load torque"), std::string::npos) << speed;
+  // Round trip.
+  const auto r = campaign_request::from_json({{"rig_id", "a"}, {"loop", "current_q"}, {"smith", specs},
+                                              {"lambert_w", json::parse(R"([{"zeta": 1, "omega_n_dead_time": 0.3}])")}});
+  ASSERT_EQ(r.smith.size(), 2u);
+  EXPECT_EQ(r.smith[1].omega_n_rad_s, 3000.0);
+  EXPECT_EQ(r.to_json()["smith"], specs);
+  EXPECT_EQ(campaign_request::from_json(r.to_json()).to_json(), r.to_json());
+}
+
 }  // namespace
 }  // namespace relayrig::rig

@@ -239,9 +239,9 @@
     const list = designs || [];
     $('seed2').hidden = list.length === 0;
     const table = $('seed2-table');
-    const head = ['ζ', 'ωn [rad/s]', `Kp [${units.kp}]`, `Ki [${units.ki}]`, 'φm model [deg]', 'φm achieved [deg]',
+    const head = ['method', 'ζ', 'ωn [rad/s]', `Kp [${units.kp}]`, `Ki [${units.ki}]`, 'φm model [deg]', 'φm achieved [deg]',
       'overshoot model [%]', 'overshoot true [%]', 'overshoot measured [%]', 'rise measured [ms]', 'dominant', 'status'];
-    table.tHead.replaceChildren(el('tr', {}, ...head.map((h, i) => el('th', { class: i < head.length - 2 ? 'num' : '' }, h))));
+    table.tHead.replaceChildren(el('tr', {}, ...head.map((h, i) => el('th', { class: i > 0 && i < head.length - 2 ? 'num' : '' }, h))));
     const body = table.tBodies[0];
     body.replaceChildren();
     for (const s of list) {
@@ -250,7 +250,10 @@
         m ? m.overshoot_pct : null, s.predicted ? s.predicted.overshoot_pct : null, v ? v.overshoot_pct : null,
         v && v.rise_time_s != null ? v.rise_time_s * 1e3 : null];
       const status = s.failure ? 'no_design' : v ? 'validated' : 'designed';
+      // Lambert W: the firmware's PI alone; Smith: with its predictor on the fitted model (s.smith_model).
+      const method = s.method === 'smith' ? 'Smith predictor' : 'Lambert W';
       body.append(el('tr', {},
+        el('td', {}, method),
         ...cells.map((c) => el('td', { class: 'num' }, fmt(c, 4))),
         el('td', {}, s.dominant == null ? '' : s.dominant ? 'yes' : 'no'),
         el('td', { title: s.failure || '' }, el('span', { class: `badge status-${status}` }, s.failure ? `no design: ${s.failure}` : status))));
