@@ -15,7 +15,8 @@ namespace relayrig::bus {
 // 4: heartbeat_t.firmware_id; a controller ends its test record at the first sensors that carry a
 //    plant fault (the record of a tripped test holds the samples up to the trip).
 // 5: sensor calibration: ctrl_command_t MODE_CALIBRATE_CURRENTS and MODE_ALIGN_ANGLE, the calibration
-//    in force in ctrl_ack_t, ground_truth_t.resolver_offset_rad.
+//    in force in ctrl_ack_t, ground_truth_t.resolver_offset_rad; ctrl_command_t.smith_model_k,
+//    smith_model_p_rad_s, smith_model_dead_time_s: the Smith predictor.
 inline constexpr std::int32_t kContractVersion = 5;
 
 // UDP multicast on the host only: ttl=0 keeps every datagram on this machine.

@@ -10,6 +10,7 @@
 
 #include "control/pi_controller.hpp"
 #include "control/relay.hpp"
+#include "control/smith_predictor.hpp"
 #include "firmware/command_gate.hpp"
 #include "firmware/config.hpp"
 #include "relayrig/ctrl_ack_t.hpp"
@@ -86,6 +87,9 @@ class controller {
   void calibrate_currents(double ia, double ib, double ic, double theta, double utime_us, std::int64_t step);
   // MODE_ALIGN_ANGLE: the current vector at the forced angle, modulated into `a`.
   void align_angle(double i_alpha, double i_beta, double theta_raw, const phase_sensors_t& s, phase_actuation_t& a);
+  // What the PI of `loop` compares with its reference: the measurement, or with
+  // the Smith predictor on that loop y + y_m0 - y_md (control/smith_predictor.hpp).
+  double smith_seen(std::int8_t loop, double measured) const;
 
   controller_config cfg_;
   command_gate gate_;  // command() only
@@ -98,6 +102,10 @@ class controller {
 
   control::pi_controller current_d_, current_q_, speed_, scalar_;  // seed 1 eq. 2, Tustin, anti-windup
   control::relay_test relay_;                                       // seed 1 Fig. 5
+  // Seed 2 section III on the tested loop (ctrl_command_t.smith_model_*), in
+  // MODE_CLOSED_LOOP and MODE_STEP; fixed buffers (kMaxDelaySamples).
+  control::smith_predictor smith_;
+  bool smith_on_ = false;
 
   // Speed estimate from resolver angle differences over one speed period. The
   // speed loop's periods are those of the plant's clock: period n spans plant
