@@ -6,6 +6,7 @@
 #include <memory>
 #include <cstdio>
 #include <cmath>
+#include <map>
 #include <numbers>
 #include <random>
 #include <sstream>
@@ -127,6 +128,27 @@ std::optional<tuner::speed_loop_model> true_speed_loop(const ground_truth_t& g, 
   return tuner::speed_loop_model(t);
 }
 
+// Seed 1 step 5's request ("delay_search": {"bandwidth_hz"}) on a request whose
+// delays and margins are parsed: the search designs at one phase margin, over
+// the whole samples between the shortest and the longest delay.
+double delay_search_target(const json& v, const campaign_request& r) {
+  if (!v.is_object()) throw std::invalid_argument("delay_search: expected {\"bandwidth_hz\": ...}, got " + v.dump());
+  for (const auto& [key, value] : v.items())
+    if (key != "bandwidth_hz") throw std::invalid_argument("delay_search." + key + ": unknown field");
+  const json bw = v.value("bandwidth_hz", json());
+  if (!bw.is_number() || !std::isfinite(bw.get<double>()) || !(bw.get<double>() > 0.0) || bw.get<double>() > 1e6)
+    throw std::invalid_argument("delay_search.bandwidth_hz: expected a target -3 dB bandwidth in (0, 1e6] Hz, got " +
+                                (bw.is_null() ? std::string("nothing") : bw.dump()));
+  if (r.phase_margins_deg.size() != 1)
+    throw std::invalid_argument("phase_margins_deg: the delay search (seed 1 step 5) designs at one phase margin: "
+                                "expected exactly one, got " + json(r.phase_margins_deg).dump());
+  const auto [lo, hi] = std::minmax_element(r.delays_samples.begin(), r.delays_samples.end());
+  if (*lo == *hi)
+    throw std::invalid_argument("delays_samples: the delay search bisects over the whole samples in [min, max]: "
+                                "expected two different delays, got " + json(r.delays_samples).dump());
+  return bw.get<double>();
+}
+
 }  // namespace
 
 campaign_request campaign_request::from_json(const json& j) {
@@ -135,7 +157,7 @@ campaign_request campaign_request::from_json(const json& j) {
                                 "relay_bias", "filter_tc_s", "estimator", "record_samples", "current_limit_a",
                                 "voltage_limit_v", "validate", "step_amplitude", "validation_samples",
                                 "experiment_timeout_s", "inner_kp", "inner_ki", "speed_rad_s", "load_connected",
-                                "preset", "lambert_w", "relay_target_amplitude"};
+                                "preset", "lambert_w", "relay_target_amplitude", "delay_search"};
   for (const auto& [key, value] : j.items()) {
     bool ok = false;
     for (const char* k : known) ok = ok || key == k;
@@ -277,6 +299,7 @@ campaign_request campaign_request::from_json(const json& j) {
       r.lambert_w.push_back(spec);
     }
   }
+  if (j.contains("delay_search")) r.delay_search_bandwidth_hz = delay_search_target(j.at("delay_search"), r);
   // The speed loop's step is, unless asked for, the largest the limits allow
   // (kSpeedStepKickShare); a step asked for is bounded by them too.
   if (r.loop == "speed" && !j.contains("step_amplitude")) r.step_amplitude = 1e6;
@@ -320,6 +343,7 @@ json campaign_request::to_json() const {
   if (!preset.empty()) j["preset"] = preset;
   if (filter_tc_s) j["filter_tc_s"] = *filter_tc_s;
   if (relay_target_amplitude) j["relay_target_amplitude"] = *relay_target_amplitude;
+  if (delay_search_bandwidth_hz) j["delay_search"] = {{"bandwidth_hz", *delay_search_bandwidth_hz}};
   if (!lambert_w.empty()) {
     j["lambert_w"] = json::array();
     for (const auto& spec : lambert_w) j["lambert_w"].push_back(spec.to_json());
@@ -695,6 +719,116 @@ std::vector<campaign_design_summary> design_summaries(
   return out;
 }
 
+// Seed 1 step 5 on the rig (campaign_request::delay_search_bandwidth_hz): relay
+// tests by bisection over the whole-sample delays in [min, max] of the request's
+// delays (tuner::bisect_delay_for_bandwidth, the simulated search's own), each a
+// test from rest as the grid's are, with its design at the request's one phase
+// margin. A probe's bandwidth is its design's on the first-order-plus-dead-time
+// model fitted to every point identified so far (model_bandwidth_rad_s: what the
+// tuner knows; the truth only scores), so the shortest and the longest delay are
+// identified first, before any decision, for a model to exist. The found design
+// alone is validated by a step on the rig. The table's points are the probes in
+// delay order (reported, and stored, as the search ends or fails).
+struct delay_search_table {
+  tuner::campaign_table_of<bus_relay_point, step_validation> table;
+  delay_search_report report;
+};
+
+delay_search_table run_delay_search(bus_relay_runner& runner, const campaign_request& req,
+                                    tuner::nyquist_estimator estimator, bus_campaign_observer& observer) {
+  delay_search_table out;
+  delay_search_report& report = out.report;
+  const auto [shortest, longest] = std::minmax_element(req.delays_samples.begin(), req.delays_samples.end());
+  report.min_delay_samples = *shortest;
+  report.max_delay_samples = *longest;
+  report.phase_margin_deg = req.phase_margins_deg.front();
+  report.target_bandwidth_rad_s = 2.0 * std::numbers::pi * *req.delay_search_bandwidth_hz;
+  std::map<int, bus_campaign_point> probed;  // by delay
+  std::vector<tuner::nyquist_point> fourier_points;
+  auto identify = [&](int m) -> const bus_campaign_point& {
+    if (const auto it = probed.find(m); it != probed.end()) return it->second;
+    bus_campaign_point pt{m, runner.identify(m), {}};
+    observer.identified(pt.identification);
+    if (const auto f = pt.identification.estimate(tuner::nyquist_estimator::fourier)) fourier_points.push_back(*f);
+    if (const auto est = pt.identification.estimate(estimator)) {
+      auto d = tuner::design_on_point<step_validation>(*est, report.phase_margin_deg, runner.truth(pt.identification),
+                                                       runner.predict_step(), true);
+      if (d.design.reachable) observer.designed(pt.identification, d);
+      pt.designs.push_back(std::move(d));
+    }
+    return probed.emplace(m, std::move(pt)).first->second;
+  };
+  // The bandwidth of a probe's design on a model, or why there is none.
+  auto bandwidth_on = [&](const std::optional<tuner::model_fit_result>& model, const bus_campaign_point& pt,
+                          std::string& why_none) -> std::optional<double> {
+    if (!pt.identification.usable()) {
+      why_none = pt.identification.status();
+      return std::nullopt;
+    }
+    if (pt.designs.empty()) {
+      why_none = "no design";
+      return std::nullopt;
+    }
+    if (!pt.designs.front().design.reachable) {
+      why_none = design_json(pt.designs.front(), pt.identification).value("status", std::string("no design"));
+      return std::nullopt;
+    }
+    if (!model) {
+      why_none = "no model: fewer than two usable points at distinct frequencies";
+      return std::nullopt;
+    }
+    const auto bw = model_bandwidth_rad_s(model->model, pt.designs.front().design.gains);
+    if (!bw) why_none = "no -3 dB bandwidth on the fitted model";
+    return bw;
+  };
+  std::map<int, std::optional<double>> decided;
+  auto probe = [&](int m) {
+    identify(report.min_delay_samples);  // the ends first: a model exists at the first decision
+    identify(report.max_delay_samples);
+    tuner::delay_probe p;
+    p.bandwidth_rad_s = bandwidth_on(tuner::fit_campaign_model(fourier_points), identify(m), p.why_none);
+    decided[m] = p.bandwidth_rad_s;
+    return p;
+  };
+  // Every probe is reported and stored, in delay order, however the search ends.
+  auto finish_points = [&] {
+    out.table.model = tuner::fit_campaign_model(fourier_points);
+    for (auto& [m, pt] : probed) {
+      delay_search_report::probe& p = report.probes.emplace_back();
+      p.delay_samples = m;
+      p.point_index = pt.identification.index;
+      p.decided_bandwidth_rad_s = decided.count(m) ? decided.at(m) : std::nullopt;
+      p.bandwidth_rad_s = bandwidth_on(out.table.model, pt, p.why_none);
+      observer.finished(pt);
+      out.table.points.push_back(std::move(pt));
+    }
+    probed.clear();
+    std::vector<tuner::delay_probe> final_bandwidths;
+    for (const auto& p : report.probes) final_bandwidths.push_back({p.delay_samples, p.bandwidth_rad_s, p.why_none});
+    report.monotone = tuner::bandwidth_non_increasing(final_bandwidths);
+  };
+  try {
+    const tuner::delay_search_outcome found = tuner::bisect_delay_for_bandwidth(
+        probe, report.target_bandwidth_rad_s, report.min_delay_samples, report.max_delay_samples);
+    if (found.found) {
+      report.delay_samples = found.loop_delay_samples;
+      bus_campaign_point& pt = probed.at(found.loop_delay_samples);
+      bus_design& d = pt.designs.front();
+      if (req.validate) {
+        d.validation = runner.validate(pt.identification, d);
+        if (d.validation) observer.validated(pt.identification, d);
+      }
+    } else {
+      report.failure_reason = found.failure_reason;
+    }
+  } catch (...) {
+    finish_points();  // the points identified before the failure, as the grid keeps them
+    throw;
+  }
+  finish_points();
+  return out;
+}
+
 }  // namespace
 
 campaign_outcome run_campaign(const campaign_request& request, const rig_endpoint& at, store::run_store* store,
@@ -811,8 +945,15 @@ campaign_outcome run_campaign(const campaign_request& request, const rig_endpoin
                                     req.estimator == "df" ? tuner::nyquist_estimator::describing_function
                                                           : tuner::nyquist_estimator::fourier,
                                     req.validate, true};
-    const auto table =
-        tuner::run_relay_campaign(runner, grid, bus_campaign_observer{link, out.campaign_id, store, out.run_id, out.points});
+    bus_campaign_observer points{link, out.campaign_id, store, out.run_id, out.points};
+    tuner::campaign_table_of<bus_relay_point, step_validation> table;
+    if (req.delay_search_bandwidth_hz) {
+      delay_search_table searched = run_delay_search(runner, req, grid.estimator, points);
+      table = std::move(searched.table);
+      out.delay_search = std::move(searched.report);
+    } else {
+      table = tuner::run_relay_campaign(runner, grid, points);
+    }
     out.model = table.model;
     out.designs = design_summaries(table);
     if (!req.lambert_w.empty()) out.pole_placement = pole_placement_designs(runner, table, req, link, out.campaign_id);
@@ -864,7 +1005,8 @@ campaign_outcome run_campaign(const campaign_request& request, const rig_endpoin
 campaign_outcome run_campaign_on_rigs(const campaign_request& request, const std::vector<std::string>& rig_ids,
                                       const rig_endpoint& at, store::run_store* store,
                                       const campaign_observer& observer, const std::atomic<bool>& stop) {
-  if (rig_ids.size() <= 1) {
+  // A search is sequential (each delay depends on the last): it runs on the first rig.
+  if (rig_ids.size() <= 1 || request.delay_search_bandwidth_hz) {
     campaign_request one = request;
     if (!rig_ids.empty()) one.rig_id = rig_ids.front();
     return run_campaign(one, at, store, observer, stop);

@@ -86,6 +86,12 @@ struct campaign_request {
   // the rig as the phase-margin designs ("lambert_w": [{"zeta", "omega_n_rad_s"
   // | "omega_n_dead_time"}, ...]); none by default.
   std::vector<pole_placement_spec> lambert_w;
+  // Seed 1 step 5 instead of the grid ("delay_search": {"bandwidth_hz"}; a
+  // cascade stage's select rule delay_search sets it): relay tests by bisection
+  // over the whole-sample delays in [min, max] of delays_samples for the
+  // longest whose design at the one phase margin has a -3 dB bandwidth >= this
+  // target on the model fitted to the points identified so far [Hz].
+  std::optional<double> delay_search_bandwidth_hz;
   // The plantsim preset the request was written for ("" any): a rig running
   // another preset is refused before anything moves; `rig tune --spawn-local`
   // starts this preset.
@@ -128,6 +134,31 @@ struct campaign_design_summary {
   std::optional<double> model_bandwidth_rad_s;
 };
 
+// Seed 1 step 5 on the rig (campaign_request::delay_search_bandwidth_hz): the
+// relay tests the bisection ran and what it found.
+struct delay_search_report {
+  double target_bandwidth_rad_s = 0.0;
+  double phase_margin_deg = 0.0;
+  int min_delay_samples = 0, max_delay_samples = 0;  // the range searched
+  struct probe {
+    int delay_samples = 0;
+    int point_index = 0;  // the point in the campaign (its records' index: the order the tests ran)
+    // Of the probe's design on the model fitted to every point of the search;
+    // empty: no design or no model (why_none).
+    std::optional<double> bandwidth_rad_s;
+    // On the model fitted to the points identified when the bisection took its
+    // decision at this delay (what the search went by).
+    std::optional<double> decided_bandwidth_rad_s;
+    std::string why_none;
+  };
+  std::vector<probe> probes;  // in delay order
+  // The final model's bandwidths do not increase with the delay (the bisection's assumption).
+  bool monotone = true;
+  std::optional<int> delay_samples;  // found: the longest delay meeting the target
+  std::string failure_reason;        // none found: why
+  int delays_in_range() const { return max_delay_samples - min_delay_samples + 1; }
+};
+
 struct campaign_outcome {
   std::string campaign_id;
   std::int64_t run_id = 0;          // in the store, 0 without one
@@ -150,6 +181,8 @@ struct campaign_outcome {
   // Relay auto-ranging (campaign_request::relay_target_amplitude), null without:
   // {"target_amplitude", "relay_amplitude" (what the grid ran at), "tests": [{"relay_amplitude", "amplitude"}]}.
   nlohmann::json relay_ranging;
+  // Seed 1 step 5 (campaign_request::delay_search_bandwidth_hz): the search, instead of a grid.
+  std::optional<delay_search_report> delay_search;
 };
 
 // The -3 dB bandwidth of a PI design on a fitted model (the continuous

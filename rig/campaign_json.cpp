@@ -184,6 +184,32 @@ json truth_curve_json(const tuner::true_loop& truth, double omega_min, double om
   return curve;
 }
 
+json delay_search_json(const delay_search_report& r) {
+  auto hz = [](const std::optional<double>& rad_s) {
+    return rad_s ? number_or_null(*rad_s / (2.0 * std::numbers::pi)) : json(nullptr);
+  };
+  json probes = json::array();
+  for (const auto& p : r.probes) {
+    json x{{"delay_samples", p.delay_samples},
+           {"point_index", p.point_index},
+           {"bandwidth_hz", hz(p.bandwidth_rad_s)},
+           {"decided_bandwidth_hz", hz(p.decided_bandwidth_rad_s)}};
+    if (!p.why_none.empty()) x["why_none"] = p.why_none;
+    probes.push_back(std::move(x));
+  }
+  json j{{"target_bandwidth_hz", hz(r.target_bandwidth_rad_s)},
+         {"phase_margin_deg", r.phase_margin_deg},
+         {"min_delay_samples", r.min_delay_samples},
+         {"max_delay_samples", r.max_delay_samples},
+         {"delays_in_range", r.delays_in_range()},
+         {"relay_tests", r.probes.size()},
+         {"probes", probes},
+         {"monotone", r.monotone},
+         {"delay_samples", r.delay_samples ? json(*r.delay_samples) : json(nullptr)}};
+  if (!r.failure_reason.empty()) j["failure_reason"] = r.failure_reason;
+  return j;
+}
+
 namespace {
 
 json outcome_fields(const campaign_outcome& out) {
@@ -203,6 +229,7 @@ json stage_json(const std::string& loop, const campaign_request& request, const 
   }
   if (!out.pole_placement.empty()) s["pole_placement"] = out.pole_placement;  // seed 2's designs, validated
   if (!out.relay_ranging.is_null()) s["relay_ranging"] = out.relay_ranging;
+  if (out.delay_search) s["delay_search"] = delay_search_json(*out.delay_search);
   if (out.model)
     s["model"] = {{"k", out.model->model.k},
                   {"p", out.model->model.p},
@@ -221,7 +248,7 @@ json campaign_output_json(const campaign_request& request, const campaign_outcom
   json chosen = json::object(), not_chosen = json::object();
   if (out.status == "finished") {
     std::string why;
-    if (const auto c = choose_design(out.designs, rule, why)) {
+    if (const auto c = choose_design(out.designs, rule, why, out.delay_search ? &*out.delay_search : nullptr)) {
       chosen[request.loop] = c->to_json();
       stage["chosen"] = chosen[request.loop];
     } else {

@@ -26,6 +26,11 @@ nlohmann::json pole_placement_json(const pole_placement_result& r, const bus_rel
 // Relay auto-ranging's result (the stage's "relay_ranging").
 nlohmann::json relay_ranging_json(const relay_ranging_result& r);
 
+// Seed 1 step 5's search (the stage's "delay_search"): the range, the probes
+// in delay order with their designs' bandwidths on the final model (and on the
+// model the bisection decided by), whether they are monotone, what was found or why not.
+nlohmann::json delay_search_json(const delay_search_report& r);
+
 // A point when done: point_json, its design rows, the first design's figures at
 // the top level (the dashboard's table) and the first scored design's Bode and
 // step curves (the dashboard's plots).

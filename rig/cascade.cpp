@@ -20,7 +20,8 @@ constexpr const char* kStageFields[] = {"current", "speed"};
 // stage's own (`own`, which win), then what the cascade sets. An error names
 // the field as the request spells it ("current.relay_amplitude",
 // "speed[1].speed_rad_s" for a stage's own field).
-campaign_request stage_request(const json& j, const json& own, const std::string& stage, const std::string& loop) {
+campaign_request stage_request(const json& j, const json& own, const std::string& stage, const std::string& loop,
+                               const selection_rule& rule) {
   json r = json::object();
   for (const auto& [key, value] : j.items()) {
     bool skip = key == "loop" || key == "select";
@@ -30,6 +31,9 @@ campaign_request stage_request(const json& j, const json& own, const std::string
   if (!own.is_object()) throw std::invalid_argument(stage + ": expected an object of campaign fields, got " + own.dump());
   for (const auto& [key, value] : own.items()) {
     if (key == "select") continue;
+    if (key == "delay_search")
+      throw std::invalid_argument(stage + ".delay_search: a cascade stage asks for the search by its rule, \"select\": "
+                                  "{\"rule\": \"delay_search\", \"bandwidth_hz\": ...}, got " + value.dump());
     if (key == "rig_id" || key == "loop" || key == "preset" || key == "inner_kp" || key == "inner_ki")
       throw std::invalid_argument(stage + "." + key + ": set by the cascade (" +
                                   (key == "inner_kp" || key == "inner_ki" ? "the chosen current_q design's gains"
@@ -37,6 +41,11 @@ campaign_request stage_request(const json& j, const json& own, const std::string
                                   "), got " + value.dump());
     r[key] = value;
   }
+  if (r.contains("delay_search"))
+    throw std::invalid_argument("delay_search: a cascade stage asks for the search by its rule, \"select\": "
+                                "{\"rule\": \"delay_search\", \"bandwidth_hz\": ...}, got " + r.at("delay_search").dump());
+  // Seed 1 step 5: the stage runs the search instead of its grid (checked with the campaign's fields).
+  if (rule.rule == selection_rule::kind::delay_search) r["delay_search"] = {{"bandwidth_hz", rule.target_bandwidth_hz}};
   r["loop"] = loop;
   if (loop == "speed") {
     if (!own.contains("speed_rad_s"))
@@ -60,7 +69,12 @@ std::string pct(double x) { return fmt::format("{:.2f} %", x); }
 }  // namespace
 
 const char* selection_rule::name(kind k) {
-  return k == kind::target_bandwidth ? "target_bandwidth" : "fastest_within_overshoot";
+  switch (k) {
+    case kind::target_bandwidth: return "target_bandwidth";
+    case kind::delay_search: return "delay_search";
+    case kind::fastest_within_overshoot: break;
+  }
+  return "fastest_within_overshoot";
 }
 
 selection_rule selection_rule::from_json(const json& j, const std::string& field) {
@@ -74,9 +88,11 @@ selection_rule selection_rule::from_json(const json& j, const std::string& field
     s.rule = kind::fastest_within_overshoot;
   } else if (rule == "target_bandwidth") {
     s.rule = kind::target_bandwidth;
+  } else if (rule == "delay_search") {
+    s.rule = kind::delay_search;
   } else {
-    throw std::invalid_argument(field + ".rule: expected \"fastest_within_overshoot\" or \"target_bandwidth\", got " +
-                                (j.contains("rule") ? j.at("rule").dump() : std::string("nothing")));
+    throw std::invalid_argument(field + ".rule: expected \"fastest_within_overshoot\", \"target_bandwidth\" or "
+                                "\"delay_search\", got " + (j.contains("rule") ? j.at("rule").dump() : std::string("nothing")));
   }
   if (j.contains("max_overshoot_pct")) {
     const auto& v = j.at("max_overshoot_pct");
@@ -84,10 +100,10 @@ selection_rule selection_rule::from_json(const json& j, const std::string& field
       throw std::invalid_argument(field + ".max_overshoot_pct: expected a percentage in [0, 100], got " + v.dump());
     s.max_overshoot_pct = v.get<double>();
   }
-  if (s.rule == kind::target_bandwidth) {
+  if (s.rule == kind::target_bandwidth || s.rule == kind::delay_search) {
     const json v = j.value("bandwidth_hz", json());
     if (!v.is_number() || !std::isfinite(v.get<double>()) || !(v.get<double>() > 0.0) || v.get<double>() > 1e6)
-      throw std::invalid_argument(field + ".bandwidth_hz: the target_bandwidth rule needs a target in (0, 1e6] Hz, got " +
+      throw std::invalid_argument(field + ".bandwidth_hz: the " + name(s.rule) + " rule needs a target in (0, 1e6] Hz, got " +
                                   (v.is_null() ? std::string("nothing") : v.dump()));
     s.target_bandwidth_hz = v.get<double>();
   }
@@ -115,10 +131,51 @@ json chosen_design::to_json() const {
   return j;
 }
 
+selection_rule single_loop_rule(const campaign_request& request) {
+  selection_rule rule;
+  if (request.delay_search_bandwidth_hz) {
+    rule.rule = selection_rule::kind::delay_search;
+    rule.target_bandwidth_hz = *request.delay_search_bandwidth_hz;
+  }
+  return rule;
+}
+
 std::optional<chosen_design> choose_design(const std::vector<campaign_design_summary>& designs,
-                                           const selection_rule& rule, std::string& why_none) {
+                                           const selection_rule& rule, std::string& why_none,
+                                           const delay_search_report* search) {
   const campaign_design_summary* best = nullptr;
   int qualified = 0;
+  if (rule.rule == selection_rule::kind::delay_search) {
+    if (!search) {
+      why_none = "the delay_search rule takes the design its search found, and this campaign ran a grid, not the search";
+      return std::nullopt;
+    }
+    const std::string tests = fmt::format("{} relay tests for the {} delays in [{}, {}] samples", search->probes.size(),
+                                          search->delays_in_range(), search->min_delay_samples,
+                                          search->max_delay_samples);
+    if (!search->delay_samples) {
+      why_none = "no delay meets the target " + fmt::format("{:.4g} Hz", rule.target_bandwidth_hz) + ": " +
+                 search->failure_reason + " (" + tests + ")";
+      return std::nullopt;
+    }
+    for (const auto& d : designs)
+      if (d.delay_samples == *search->delay_samples) best = &d;
+    if (!best) {
+      why_none = fmt::format("the search found delay {} samples, whose design is not among the stage's",
+                             *search->delay_samples);
+      return std::nullopt;
+    }
+    const double hz = 2.0 * std::numbers::pi;
+    std::string reached = best->model_bandwidth_rad_s ? fmt::format("{:.4g} Hz", *best->model_bandwidth_rad_s / hz)
+                                                      : std::string("no bandwidth");
+    if (best->model_bandwidth_rad_s && *best->model_bandwidth_rad_s < search->target_bandwidth_rad_s)
+      reached += " (below the target on the model of all the points: the model moved as points were added)";
+    return chosen_design{*best, fmt::format("the longest delay whose design at {:g} deg has a bandwidth on the "
+                                            "identified model >= the target {:.4g} Hz: delay {} samples, {} ({}{})",
+                                            best->phase_margin_deg, rule.target_bandwidth_hz, best->delay_samples,
+                                            reached, tests, search->monotone ? "" : "; the bandwidth was not "
+                                            "monotone in the delay, so a longer one may meet it too")};
+  }
   if (rule.rule == selection_rule::kind::fastest_within_overshoot) {
     int measured = 0;
     for (const auto& d : designs) {
@@ -175,8 +232,8 @@ cascade_request cascade_request::from_json(const json& j) {
     return selection_rule{};
   };
   cascade_request c;
-  c.current = stage_request(j, j.at("current"), "current", "current_d");
   c.current_select = select_of(j.at("current"), "current");
+  c.current = stage_request(j, j.at("current"), "current", "current_d", c.current_select);
   c.rig_id = c.current.rig_id;
   c.preset = c.current.preset;
   const json& speed = j.at("speed");
@@ -186,7 +243,8 @@ cascade_request cascade_request::from_json(const json& j) {
   const json stages = speed.is_array() ? speed : json::array({speed});
   for (std::size_t i = 0; i < stages.size(); ++i) {
     const std::string name = speed.is_array() ? "speed[" + std::to_string(i) + "]" : "speed";
-    c.speed.push_back({stage_request(j, stages[i], name, "speed"), select_of(stages[i], name)});
+    const selection_rule rule = select_of(stages[i], name);
+    c.speed.push_back({stage_request(j, stages[i], name, "speed", rule), rule});
   }
   if (c.speed.size() == 2 && c.speed[0].request.load_connected == c.speed[1].request.load_connected)
     throw std::invalid_argument("speed[1].load_connected: two speed stages are load out and load in: expected " +
@@ -205,7 +263,7 @@ cascade_request cascade_request::from_json(const json& j) {
 json cascade_request::to_json() const {
   auto stage = [](const campaign_request& r, const selection_rule& rule) {
     json s = r.to_json();
-    for (const char* k : {"rig_id", "loop", "preset", "inner_kp", "inner_ki"}) s.erase(k);
+    for (const char* k : {"rig_id", "loop", "preset", "inner_kp", "inner_ki", "delay_search"}) s.erase(k);
     s["select"] = rule.to_json();
     return s;
   };
@@ -259,7 +317,8 @@ cascade_outcome run_cascade(const cascade_request& request, const rig_endpoint& 
     else
       stage.outcome = run_campaign_on_rigs(stage.request, rigs, at, store, observer, stop);
     if (stage.outcome.status == "finished") {
-      stage.chosen = choose_design(stage.outcome.designs, *rule, stage.why_none);
+      stage.chosen = choose_design(stage.outcome.designs, *rule, stage.why_none,
+                                   stage.outcome.delay_search ? &*stage.outcome.delay_search : nullptr);
       if (!stage.chosen) {
         out.status = "failed";
         out.error = stage.loop + ": no design chosen: " + stage.why_none;

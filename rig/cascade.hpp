@@ -27,6 +27,10 @@ struct selection_rule {
     fastest_within_overshoot,
     // The design whose -3 dB bandwidth on the identified model is nearest the target.
     target_bandwidth,
+    // Seed 1 step 5: the stage runs no grid but a search (campaign_request::
+    // delay_search_bandwidth_hz): the longest delay whose design, at the stage's one
+    // phase margin, has a -3 dB bandwidth on the identified model >= the target.
+    delay_search,
   };
   kind rule = kind::fastest_within_overshoot;
   double max_overshoot_pct = 10.0;
@@ -46,8 +50,15 @@ struct chosen_design {
 };
 
 // The chosen design of a stage's designs, or empty with the reason none qualified.
+// The delay_search rule takes the design the campaign's search found (`search`,
+// campaign_outcome::delay_search; none: the campaign ran a grid, and none is chosen).
 std::optional<chosen_design> choose_design(const std::vector<campaign_design_summary>& designs,
-                                           const selection_rule& rule, std::string& why_none);
+                                           const selection_rule& rule, std::string& why_none,
+                                           const delay_search_report* search = nullptr);
+
+// The rule a single-loop request is chosen by: its search's (delay_search) when
+// it asks for one, else the default.
+selection_rule single_loop_rule(const campaign_request& request);
 
 struct speed_stage {
   campaign_request request;  // its inner gains are the chosen current_q design's

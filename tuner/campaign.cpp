@@ -1,6 +1,7 @@
 #include "tuner/campaign.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <map>
 #include <numbers>
 #include <stdexcept>
@@ -46,61 +47,94 @@ campaign_table run_campaign(const first_order_plant& plant, const relay_experime
   return run_relay_campaign(runner, {delays, pms, estimator, false, false});
 }
 
-target_search_result search_delay_for_bandwidth(const first_order_plant& plant, const relay_experiment_config& base,
-                                                double pm, nyquist_estimator estimator, double target, int m_min,
-                                                int m_max, const relay_settle_rule& rule) {
+namespace {
+
+// "1234 rad/s (196.4 Hz)": a bandwidth in both units, the tuner's and the request's.
+std::string bandwidth_text(double rad_s) {
+  char text[64];
+  std::snprintf(text, sizeof text, "%.6g rad/s (%.4g Hz)", rad_s, rad_s / (2.0 * std::numbers::pi));
+  return text;
+}
+
+}  // namespace
+
+bool bandwidth_non_increasing(const std::vector<delay_probe>& probes) {
+  std::map<int, std::optional<double>> by_delay;
+  for (const auto& p : probes) by_delay[p.loop_delay_samples] = p.bandwidth_rad_s;
+  std::optional<double> previous;
+  for (const auto& [delay, bw] : by_delay) {
+    if (bw && previous && *bw > *previous) return false;
+    if (bw) previous = bw;
+  }
+  return true;
+}
+
+delay_search_outcome bisect_delay_for_bandwidth(const std::function<delay_probe(int)>& probe, double target,
+                                                int m_min, int m_max) {
   if (m_min < 0 || m_max < m_min) throw std::invalid_argument("delay range: expected 0 <= m_min <= m_max");
-  target_search_result out;
-  const simulated_relay_runner runner(plant, base, rule);
-  std::map<int, std::pair<relay_identification, relay_design_row>> runs;
-  auto probe = [&](int m) -> std::optional<double> {
-    if (!runs.count(m)) {
-      auto id = runner.identify(m);
-      relay_design_row row;
-      if (id.experiment.settled) row = design_and_verify(id, estimator, pm, plant);
-      runs.emplace(m, std::make_pair(std::move(id), row));
-      out.probes.push_back({m, runs.at(m).second.achieved_bandwidth_rad_s});
+  delay_search_outcome out;
+  std::map<int, delay_probe> probed;
+  auto bandwidth_at = [&](int m) -> const delay_probe& {
+    if (!probed.count(m)) {
+      delay_probe p = probe(m);
+      p.loop_delay_samples = m;
+      out.probes.push_back(p);
+      probed.emplace(m, std::move(p));
     }
-    return runs.at(m).second.achieved_bandwidth_rad_s;
+    return probed.at(m);
   };
+  auto meets = [&](const delay_probe& p) { return p.bandwidth_rad_s && *p.bandwidth_rad_s >= target; };
   auto finish = [&](int m) {
-    // runs is ordered by delay: the verified bandwidths must not increase.
-    std::optional<double> previous;
-    for (const auto& [delay, run] : runs) {
-      const auto& bw = run.second.achieved_bandwidth_rad_s;
-      if (bw && previous && *bw > *previous) out.monotone = false;
-      if (bw) previous = bw;
-    }
+    out.monotone = bandwidth_non_increasing(out.probes);
     out.found = true;
     out.loop_delay_samples = m;
-    out.identification = runs.at(m).first;
-    out.design = runs.at(m).second;
     return out;
   };
-  const auto bw_lo = probe(m_min);
-  if (!bw_lo) {
-    out.failure_reason = "delay " + std::to_string(m_min) +
-                         " samples: no verified design (experiment not settled or margin unreachable)";
+  const delay_probe& shortest = bandwidth_at(m_min);
+  if (!shortest.bandwidth_rad_s) {
+    out.failure_reason = "delay " + std::to_string(m_min) + " samples: " + shortest.why_none;
     return out;
   }
-  if (*bw_lo < target) {
+  if (!meets(shortest)) {
     out.failure_reason = "bandwidth: the shortest delay (" + std::to_string(m_min) + " samples) already gives " +
-                         std::to_string(*bw_lo) + " rad/s < the target " + std::to_string(target) + " rad/s";
+                         bandwidth_text(*shortest.bandwidth_rad_s) + " < the target " + bandwidth_text(target);
+    out.monotone = bandwidth_non_increasing(out.probes);
     return out;
   }
-  const auto bw_hi = probe(m_max);
-  if (bw_hi && *bw_hi >= target) return finish(m_max);
-  // Invariant: bw(lo) >= target, and hi fails (below target or no design).
+  if (meets(bandwidth_at(m_max))) return finish(m_max);
+  // Invariant: lo meets the target; hi misses it (below the target, or no design).
   int lo = m_min, hi = m_max;
   while (hi - lo > 1) {
     const int mid = lo + (hi - lo) / 2;
-    const auto bw = probe(mid);
-    if (bw && *bw >= target)
+    if (meets(bandwidth_at(mid)))
       lo = mid;
     else
       hi = mid;
   }
   return finish(lo);
+}
+
+target_search_result search_delay_for_bandwidth(const first_order_plant& plant, const relay_experiment_config& base,
+                                                double pm, nyquist_estimator estimator, double target, int m_min,
+                                                int m_max, const relay_settle_rule& rule) {
+  const simulated_relay_runner runner(plant, base, rule);
+  std::map<int, std::pair<relay_identification, relay_design_row>> runs;
+  auto probe = [&](int m) {
+    auto id = runner.identify(m);
+    relay_design_row row;
+    if (id.experiment.settled) row = design_and_verify(id, estimator, pm, plant);
+    delay_probe p{m, row.achieved_bandwidth_rad_s, {}};
+    if (!p.bandwidth_rad_s) p.why_none = "no verified design (experiment not settled or margin unreachable)";
+    runs.emplace(m, std::make_pair(std::move(id), std::move(row)));
+    return p;
+  };
+  target_search_result out;
+  static_cast<delay_search_outcome&>(out) = bisect_delay_for_bandwidth(probe, target, m_min, m_max);
+  if (out.found) {
+    out.identification = runs.at(out.loop_delay_samples).first;
+    out.design = runs.at(out.loop_delay_samples).second;
+  }
+  return out;
 }
 
 }  // namespace relayrig::tuner

@@ -21,6 +21,7 @@
 //   bool predict_step() const;   score with the unit step (predicted figures) or margins only.
 // An observer (campaign_silence: none) hears each point as identified, each
 // reachable design as designed and validated, and each point when done.
+#include <functional>
 #include <numbers>
 #include <optional>
 #include <string>
@@ -189,24 +190,53 @@ campaign_table run_campaign(const first_order_plant& plant, const relay_experime
                             const std::vector<int>& loop_delays_samples, const std::vector<double>& phase_margins_deg,
                             nyquist_estimator estimator, const relay_settle_rule& rule = {});
 
-// seed 1 step 5: the largest inserted delay M in [m_min, m_max] (whole samples)
-// whose design still has a -3 dB bandwidth >= the target; longer delays give
-// slower designs, so this is the design that meets the target most closely. By
-// bisection, assuming the bandwidth decreases with M (checked on the probes: `monotone`).
-struct target_search_result {
-  bool found = false;
-  std::string failure_reason;
+// ---- seed 1 step 5: the delay for a bandwidth, by bisection ----------------
+//
+// Longer inserted delays identify points of lower frequency, and the designs on
+// them are slower: seed 1's step 5 searches the delay M whose design just meets
+// a required bandwidth. One bisection serves every way of getting a probe's
+// bandwidth: search_delay_for_bandwidth below (the relay simulated on a known
+// plant, the design verified on it) and the rig's search (rig/campaign.cpp: the
+// relay test over the bus, the design's bandwidth on the model fitted to the
+// points identified so far, never the truth).
+
+// One experiment of a search: the -3 dB bandwidth of the design at its delay.
+struct delay_probe {
   int loop_delay_samples = 0;
-  relay_identification identification;
-  relay_design_row design;
-  struct probe {
-    int loop_delay_samples;
-    std::optional<double> bandwidth_rad_s;  // empty: not settled or unreachable
-  };
-  std::vector<probe> probes;  // every experiment run, in order
+  std::optional<double> bandwidth_rad_s;  // empty: no design there (why_none says why)
+  std::string why_none;
+};
+
+struct delay_search_outcome {
+  bool found = false;
+  std::string failure_reason;  // not found: why
+  int loop_delay_samples = 0;  // found: the longest delay whose design meets the target
+  std::vector<delay_probe> probes;  // every experiment run, in order
   // The probes' bandwidths do not increase with the delay (the bisection's
   // assumption); false means the answer may not be the longest such delay.
   bool monotone = true;
+};
+
+// Whether the probes' bandwidths, taken in delay order, never increase (probes
+// without a bandwidth are passed over).
+bool bandwidth_non_increasing(const std::vector<delay_probe>& probes);
+
+// The largest whole-sample delay M in [m_min, m_max] whose design has a -3 dB
+// bandwidth >= the target, by bisection assuming the bandwidth decreases with M
+// (checked on the probes: `monotone`). `probe(M)` runs the experiment at M and
+// returns its probe; it is called once per delay: m_min first (if it misses the
+// target, nothing does), then m_max, then the midpoints. A probe without a
+// bandwidth counts as missing the target. Throws std::invalid_argument unless
+// 0 <= m_min <= m_max.
+delay_search_outcome bisect_delay_for_bandwidth(const std::function<delay_probe(int loop_delay_samples)>& probe,
+                                                double target_bandwidth_rad_s, int m_min, int m_max);
+
+// seed 1 step 5 on a simulated known plant: the bisection with each probe's
+// design verified on the plant's true sampled loop.
+struct target_search_result : delay_search_outcome {
+  using probe = delay_probe;
+  relay_identification identification;  // found: the experiment at loop_delay_samples
+  relay_design_row design;              // and its design
 };
 target_search_result search_delay_for_bandwidth(const first_order_plant& plant, const relay_experiment_config& base,
                                                 double phase_margin_deg, nyquist_estimator estimator,

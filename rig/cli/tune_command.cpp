@@ -188,8 +188,9 @@ void run_tune(const tune_flags& f, const std::atomic<bool>& stop) {
   const campaign_outcome out = run_campaign_on_rigs(*single, rig_ids, at, store.get(), obs, stop);
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   local.clear();
-  // A single loop's design is chosen by the default rule where its steps were measured.
-  print(campaign_output_json(*single, out, selection_rule{}, wall_s));
+  // A single loop's design is chosen by the default rule where its steps were
+  // measured, or is the one its delay search found.
+  print(campaign_output_json(*single, out, single_loop_rule(*single), wall_s));
   exit_for(out.status, out.error);
 }
 

@@ -300,6 +300,84 @@ TEST(CascadeOverBus, RelayAutoRangingFindsEachStagesAmplitudeOverTheBus) {
   }
 }
 
+// Seed 1 step 5 as the cascade's delay_search rule, through the shipped request:
+// each stage (current_d, current_q, then speed with the found current_q design) bisects over the delays of its range, the bandwidth of a
+// probe's design taken on the model fitted to the points identified so far (never
+// the truth), in fewer relay tests than the range's grid; it chooses the longest
+// delay whose bandwidth on the final model still meets the target, and in-process
+// (the same plant and firmware, no bus) the same delay.
+TEST(CascadeOverBus, TheDelaySearchRuleChoosesTheLongestDelayMeetingTheBandwidthInFewerRelayTestsThanTheGrid) {
+  const std::string request = std::string(RELAYRIG_SOURCE_DIR) + "/rig/campaigns/pmsm-delay-search.json";
+  const tune_run run = run_tune(request, 120s);
+  testing::child_process local({RELAYRIG_RIG, "tune", "--request", request, "--in-process"});
+  ASSERT_EQ(local.wait(60s), 0) << local.output();
+  const json in_process = json::parse(local.output(), nullptr, false);
+  ASSERT_FALSE(run.out.is_discarded()) << "rig tune printed no JSON";
+  ASSERT_EQ(run.exit_code, 0) << run.out.value("error", "");
+  for (const char* loop : {"current_d", "current_q", "speed"}) {
+    const json& s = stage(run.out, loop);
+    ASSERT_EQ(s["status"], "finished") << loop << ": " << s["error"];
+    EXPECT_EQ(s["de_energised"]["inverter_off"], true) << loop;
+    ASSERT_EQ(s["select"]["rule"], "delay_search");
+    const json& search = s["delay_search"];
+    ASSERT_TRUE(search.is_object()) << s.dump();
+    const double target_hz = search["target_bandwidth_hz"].get<double>();
+    EXPECT_DOUBLE_EQ(target_hz, s["select"]["bandwidth_hz"].get<double>());
+    // Fewer relay tests than the grid over the range would run; one point per test.
+    const int tests = search["relay_tests"].get<int>();
+    EXPECT_LT(tests, search["delays_in_range"].get<int>()) << search.dump();
+    ASSERT_EQ(s["points"].size(), static_cast<std::size_t>(tests));
+    ASSERT_EQ(search["probes"].size(), static_cast<std::size_t>(tests));
+    // The range's ends were identified first, so that a model existed at the first decision.
+    const json& probes = search["probes"];
+    EXPECT_EQ(probes.front()["delay_samples"], search["min_delay_samples"]);
+    EXPECT_EQ(probes.back()["delay_samples"], search["max_delay_samples"]);
+    EXPECT_EQ(probes.front()["point_index"], 0);
+    EXPECT_EQ(probes.back()["point_index"], 1);
+    // The points are the probes in delay order, each with its one design at the stage's margin.
+    int validated = 0;
+    for (std::size_t i = 0; i < s["points"].size(); ++i) {
+      const json& p = s["points"][i];
+      ASSERT_EQ(p["status"], "identified") << loop << ": " << p.dump();
+      EXPECT_EQ(p["delay_samples"], probes[i]["delay_samples"]);
+      EXPECT_EQ(p["index"], probes[i]["point_index"]);
+      ASSERT_EQ(p["designs"].size(), 1u);
+      validated += p["designs"][0].contains("validation");
+    }
+    // The chosen: the search's delay, the longest probed whose design's bandwidth on
+    // the final model meets the target; the next longer delay was probed and misses it
+    // (bisection ends on adjacent delays), and the bandwidth fell with the delay.
+    EXPECT_TRUE(search["monotone"].get<bool>()) << search.dump();
+    const json& chosen = s["chosen"];
+    ASSERT_TRUE(chosen.is_object()) << run.out["not_chosen"].dump();
+    const int m = chosen["delay_samples"].get<int>();
+    EXPECT_EQ(search["delay_samples"], m);
+    bool next_probed = m == search["max_delay_samples"].get<int>();
+    for (const auto& p : probes) {
+      const int d = p["delay_samples"].get<int>();
+      if (d == m) {
+        EXPECT_GE(p["bandwidth_hz"].get<double>(), target_hz) << p.dump();
+        EXPECT_NEAR(p["bandwidth_hz"].get<double>(), chosen["model_bandwidth_hz"].get<double>(), 1e-9 * target_hz);
+      }
+      if (d > m) {
+        EXPECT_LT(p["bandwidth_hz"].get<double>(), target_hz) << p.dump();
+      }
+      next_probed = next_probed || d == m + 1;
+    }
+    EXPECT_TRUE(next_probed) << search.dump();
+    char target_text[32];
+    std::snprintf(target_text, sizeof target_text, "the target %.4g Hz", target_hz);
+    EXPECT_NE(chosen["reason"].get<std::string>().find(target_text), std::string::npos) << chosen["reason"];
+    // The found design alone was stepped on the rig.
+    EXPECT_EQ(validated, 1) << loop;
+    EXPECT_TRUE(chosen.contains("measured_overshoot_pct")) << chosen.dump();
+    // In-process: the same choice.
+    ASSERT_FALSE(in_process.is_discarded());
+    EXPECT_EQ(stage(in_process, loop)["chosen"]["delay_samples"], m) << loop;
+  }
+  EXPECT_EQ(processes_naming(run.out["request"]["rig_id"].get<std::string>()), 0);
+}
+
 TEST(CascadeOverBus, BadFlagsAndRequestsExitTwoNamingTheFieldBeforeAnythingStarts) {
   const std::string cascade = write_request("bad-cascade", json::parse(R"({"loop": "cascade", "preset": "ema-pmsm-10pp",
     "current": {}, "speed": {"speed_rad_s": 50}})"));

@@ -57,7 +57,8 @@ TEST(CascadeRequest, BadFieldsAreRefusedNamingTheFieldAsSpelled) {
       {"/speed/inner_kp", 3.0, "speed.inner_kp: set by the cascade"},
       {"/current/loop", "speed", "current.loop: set by the cascade"},
       {"/relay_amplitude", "ten", "relay_amplitude: expected a number, got \"ten\""},
-      {"/select", json{{"rule", "best"}}, "select.rule: expected \"fastest_within_overshoot\" or \"target_bandwidth\""},
+      {"/select", json{{"rule", "best"}},
+       "select.rule: expected \"fastest_within_overshoot\", \"target_bandwidth\" or \"delay_search\""},
       {"/select", json{{"rule", "target_bandwidth"}}, "select.bandwidth_hz: the target_bandwidth rule needs a target"},
       {"/speed/select", json{{"rule", "fastest_within_overshoot"}, {"max_overshoot_pct", 120}},
        "speed.select.max_overshoot_pct: expected a percentage in [0, 100], got 120"},
@@ -139,6 +140,103 @@ TEST(SelectionRule, TargetBandwidthTakesTheNearestOnTheIdentifiedModel) {
   EXPECT_EQ(c->design.phase_margin_deg, 45.0);
   EXPECT_FALSE(choose_design({design(45, 1.0, 1.0, std::nullopt)}, r, why));
   EXPECT_NE(why.find("no design has a bandwidth on the identified model"), std::string::npos) << why;
+}
+
+// Seed 1 step 5 as a rule: the stage runs the search, at its one phase margin
+// over [min, max] of its delays; a request it cannot search is refused naming
+// the field, before anything starts.
+TEST(CascadeRequest, TheDelaySearchRuleMakesTheStageSearchAndRefusesWhatItCannotSearch) {
+  json j = valid_cascade();
+  j["current"]["phase_margins_deg"] = {60};
+  j["current"]["delays_samples"] = {1, 9};
+  j["current"]["select"] = {{"rule", "delay_search"}, {"bandwidth_hz", 400}};
+  j["current"]["validate"] = false;  // the rule needs no step (the found design is stepped when asked)
+  const cascade_request c = cascade_request::from_json(j);
+  EXPECT_EQ(c.current_select.rule, selection_rule::kind::delay_search);
+  EXPECT_EQ(c.current.delay_search_bandwidth_hz, 400.0);
+  EXPECT_FALSE(c.speed[0].request.delay_search_bandwidth_hz);  // the speed stage keeps its grid
+  EXPECT_EQ(c.current_select.to_json(), (json{{"rule", "delay_search"}, {"bandwidth_hz", 400.0}}));
+  const cascade_request again = cascade_request::from_json(c.to_json());
+  EXPECT_EQ(again.to_json(), c.to_json());
+  EXPECT_EQ(again.current.delay_search_bandwidth_hz, 400.0);
+  // The campaign request carries it (the store's record, a single loop's request).
+  EXPECT_EQ(c.current.to_json()["delay_search"], (json{{"bandwidth_hz", 400.0}}));
+  EXPECT_EQ(campaign_request::from_json(c.current.to_json()).delay_search_bandwidth_hz, 400.0);
+
+  struct bad_case {
+    const char* pointer;
+    json value;
+    const char* starts_with;
+  };
+  const bad_case cases[] = {
+      {"/current/phase_margins_deg", json{60, 45},
+       "current.phase_margins_deg: the delay search (seed 1 step 5) designs at one phase margin: expected exactly one, "
+       "got [60.0,45.0]"},
+      {"/current/delays_samples", json{3, 3},
+       "current.delays_samples: the delay search bisects over the whole samples in [min, max]: expected two different "
+       "delays, got [3,3]"},
+      {"/current/select/bandwidth_hz", -1, "current.select.bandwidth_hz: the delay_search rule needs a target in (0"},
+      {"/current/delay_search", json{{"bandwidth_hz", 400}}, "current.delay_search: a cascade stage asks for the search"},
+      {"/delay_search", json{{"bandwidth_hz", 400}}, "delay_search: a cascade stage asks for the search"},
+  };
+  for (const auto& bad : cases) {
+    json k = j;
+    k[json::json_pointer(bad.pointer)] = bad.value;
+    EXPECT_EQ(refusal(k).rfind(bad.starts_with, 0), 0u) << bad.pointer << " gave: " << refusal(k);
+  }
+  // The common select applies to every stage: the speed stage's two margins are refused by name.
+  json common = valid_cascade();
+  common["select"] = {{"rule", "delay_search"}, {"bandwidth_hz", 400}};
+  common["current"]["phase_margins_deg"] = {60};
+  common["speed"]["delays_samples"] = {3, 5};
+  common["speed"]["phase_margins_deg"] = {60, 45};
+  EXPECT_EQ(refusal(common).rfind("speed.phase_margins_deg: the delay search", 0), 0u) << refusal(common);
+  // A single loop's request asks for it by its own field.
+  const json single{{"rig_id", "bench1"}, {"loop", "current_d"}, {"phase_margins_deg", {60, 45}},
+                    {"delay_search", {{"bandwidth_hz", 400}}}};
+  try {
+    campaign_request::from_json(single);
+    ADD_FAILURE() << "two margins accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_EQ(std::string(e.what()).rfind("phase_margins_deg: the delay search", 0), 0u) << e.what();
+  }
+  json unknown = single;
+  unknown["phase_margins_deg"] = {60};
+  unknown["delay_search"]["bandwith_hz"] = 1;
+  EXPECT_THROW(campaign_request::from_json(unknown), std::invalid_argument);
+  unknown["delay_search"].erase("bandwith_hz");
+  const selection_rule searched = single_loop_rule(campaign_request::from_json(unknown));
+  EXPECT_EQ(searched.rule, selection_rule::kind::delay_search);
+  EXPECT_EQ(searched.target_bandwidth_hz, 400.0);
+  unknown.erase("delay_search");
+  EXPECT_EQ(single_loop_rule(campaign_request::from_json(unknown)).rule, selection_rule::kind::fastest_within_overshoot);
+}
+
+TEST(SelectionRule, DelaySearchTakesTheDesignTheSearchFoundAndSaysWhyNone) {
+  std::vector<campaign_design_summary> designs{design(60, std::nullopt, std::nullopt, 2600.0),
+                                               design(60, std::nullopt, std::nullopt, 2300.0),
+                                               design(60, std::nullopt, std::nullopt, 1900.0)};
+  for (int i = 0; i < 3; ++i) designs[i].delay_samples = 1 + 2 * i;  // the probes 1, 3, 5
+  const selection_rule r = selection_rule::from_json(json{{"rule", "delay_search"}, {"bandwidth_hz", 350.0}}, "select");
+  delay_search_report search;
+  search.target_bandwidth_rad_s = 2 * M_PI * 350.0;
+  search.min_delay_samples = 1;
+  search.max_delay_samples = 5;
+  search.probes.resize(3);
+  search.delay_samples = 3;
+  std::string why;
+  const auto c = choose_design(designs, r, why, &search);
+  ASSERT_TRUE(c) << why;
+  EXPECT_EQ(c->design.delay_samples, 3);
+  EXPECT_EQ(c->reason, "the longest delay whose design at 60 deg has a bandwidth on the identified model >= the target "
+                       "350 Hz: delay 3 samples, 366.1 Hz (3 relay tests for the 5 delays in [1, 5] samples)");
+  search.delay_samples.reset();
+  search.failure_reason = "bandwidth: the shortest delay (1 samples) already gives ...";
+  EXPECT_FALSE(choose_design(designs, r, why, &search));
+  EXPECT_EQ(why.rfind("no delay meets the target 350 Hz: bandwidth: the shortest delay", 0), 0u) << why;
+  // A stored grid, or a campaign that ran no search: nothing to choose from.
+  EXPECT_FALSE(choose_design(designs, r, why));
+  EXPECT_NE(why.find("ran a grid"), std::string::npos) << why;
 }
 
 }  // namespace

@@ -6,7 +6,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <functional>
+#include <map>
 #include <numbers>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -123,6 +126,61 @@ TEST(CampaignEngine, AchievedIsTheExactSampledLoopOfTheTustinPi) {
       ++checked;
     }
   EXPECT_EQ(checked, 6);
+}
+
+// Seed 1 step 5's bisection alone, behind its probe callback (the simulated
+// search and the rig's share it): a scripted bandwidth per delay.
+struct scripted_bandwidths {
+  std::map<int, std::optional<double>> by_delay;
+  std::vector<int> asked;
+  delay_probe operator()(int m) {
+    asked.push_back(m);
+    delay_probe p;
+    p.bandwidth_rad_s = by_delay.count(m) ? by_delay.at(m) : std::nullopt;
+    if (!p.bandwidth_rad_s) p.why_none = "not identified";
+    return p;
+  }
+};
+
+TEST(DelayBisection, FindsTheLongestDelayMeetingTheTargetProbingEachDelayOnce) {
+  scripted_bandwidths s;
+  for (int m = 1; m <= 9; ++m) s.by_delay[m] = 1000.0 / m;  // decreasing in M
+  for (int target_m = 1; target_m <= 9; ++target_m) {
+    s.asked.clear();
+    // Just below the bandwidth at target_m: target_m meets it, target_m + 1 does not.
+    const auto r = bisect_delay_for_bandwidth(std::ref(s), 1000.0 / target_m - 1e-9, 1, 9);
+    ASSERT_TRUE(r.found) << r.failure_reason;
+    EXPECT_EQ(r.loop_delay_samples, target_m);
+    EXPECT_TRUE(r.monotone);
+    // m_min first, then m_max, each delay once, and at most 2 + ceil(log2(8)) tests for 9 delays.
+    EXPECT_EQ(s.asked.front(), 1);
+    EXPECT_EQ(s.asked.at(1), 9);
+    EXPECT_EQ(std::set<int>(s.asked.begin(), s.asked.end()).size(), s.asked.size());
+    EXPECT_LE(s.asked.size(), 5u) << "target at " << target_m;
+    EXPECT_EQ(r.probes.size(), s.asked.size());
+  }
+}
+
+TEST(DelayBisection, SaysWhyNoDelayMeetsTheTargetAndFlagsANonMonotoneBandwidth) {
+  scripted_bandwidths s;
+  for (int m = 1; m <= 9; ++m) s.by_delay[m] = 1000.0 / m;
+  auto r = bisect_delay_for_bandwidth(std::ref(s), 2000.0, 1, 9);
+  EXPECT_FALSE(r.found);
+  EXPECT_EQ(s.asked, std::vector<int>{1});  // the shortest delay misses it: nothing longer can meet it
+  EXPECT_EQ(r.failure_reason.rfind("bandwidth: the shortest delay (1 samples) already gives 1000 rad/s (159.2 Hz) < the "
+                                   "target 2000 rad/s (318.3 Hz)", 0), 0u) << r.failure_reason;
+  s.by_delay[1] = std::nullopt;
+  r = bisect_delay_for_bandwidth(std::ref(s), 100.0, 1, 9);
+  EXPECT_FALSE(r.found);
+  EXPECT_EQ(r.failure_reason, "delay 1 samples: not identified");
+  // A bump the bisection steps over: the answer stands, and the probes say it may not be the longest.
+  s.by_delay[1] = 1000.0;
+  s.by_delay[5] = 1100.0;
+  r = bisect_delay_for_bandwidth(std::ref(s), 150.0, 1, 9);
+  ASSERT_TRUE(r.found);
+  EXPECT_EQ(r.loop_delay_samples, 6);  // 1000/6 >= 150 > 1000/7
+  EXPECT_FALSE(r.monotone);
+  EXPECT_THROW(bisect_delay_for_bandwidth(std::ref(s), 1.0, 5, 4), std::invalid_argument);
 }
 
 }  // namespace
