@@ -242,5 +242,54 @@ TEST(InProcess, BadFlagsExitTwoNamingTheFlagBeforeAnythingRuns) {
   }
 }
 
+// Seed 1 step 5 on a single loop ("delay_search" in the request) on seed 1's
+// first-order plant: the bisection over 1..20 samples for 390 Hz at 45 deg, each
+// probe's bandwidth on the model fitted to the points so far, finds delay 9 in 7
+// relay tests where the grid would run 20; the truth, which the search never
+// reads, agrees (delay 9's design reaches 405 Hz on the true loop, delay 10's
+// 371 Hz). A target no delay meets is named with the shortest delay's bandwidth.
+TEST(InProcess, ASingleLoopsDelaySearchFindsTheLongestDelayMeetingTheBandwidthOrSaysWhyNone) {
+  json request{{"loop", "scalar"},          {"preset", "seed1-first-order"}, {"delays_samples", {1, 20}},
+               {"phase_margins_deg", {45}}, {"relay_amplitude", 5},          {"delay_search", {{"bandwidth_hz", 390}}}};
+  const std::string path = ::testing::TempDir() + "delay-search-" + std::to_string(getpid()) + ".json";
+  std::ofstream(path) << request.dump();
+  const tune_run found = run_in_process({"--request", path});
+  ASSERT_FALSE(found.out.is_discarded()) << found.text;
+  ASSERT_EQ(found.exit_code, 0) << found.out.value("error", "");
+  const json& search = found.out["stages"][0]["delay_search"];
+  const json& chosen = found.out["chosen"]["scalar"];
+  ASSERT_TRUE(chosen.is_object()) << found.out.dump();
+  EXPECT_EQ(chosen["delay_samples"], 9) << search.dump();
+  EXPECT_EQ(search["relay_tests"], 7);
+  EXPECT_EQ(search["delays_in_range"], 20);
+  EXPECT_TRUE(search["monotone"].get<bool>());
+  EXPECT_GE(chosen["model_bandwidth_hz"].get<double>(), 390.0);
+  ASSERT_EQ(found.out["points"].size(), 7u);
+  int previous = -1;
+  for (const auto& p : found.out["points"]) {
+    const int m = p["delay_samples"].get<int>();
+    EXPECT_GT(m, previous) << "the points are the probes in delay order";
+    previous = m;
+    // Ground truth, for the score only: the true loop's bandwidth of each probe's design.
+    if (m == 9) {
+      EXPECT_GE(p["designs"][0]["bandwidth_hz"].get<double>(), 390.0) << p.dump();
+    }
+    if (m == 10) {
+      EXPECT_LT(p["designs"][0]["bandwidth_hz"].get<double>(), 390.0) << p.dump();
+    }
+    EXPECT_EQ(p["designs"][0].contains("validation"), m == 9) << "the found design alone is stepped";
+  }
+  request["delay_search"]["bandwidth_hz"] = 1e5;
+  std::ofstream(path) << request.dump();
+  const tune_run none = run_in_process({"--request", path});
+  ASSERT_FALSE(none.out.is_discarded()) << none.text;
+  EXPECT_EQ(none.out["status"], "finished");
+  EXPECT_TRUE(none.out["chosen"].empty());
+  const std::string why = none.out["not_chosen"].value("scalar", "");
+  EXPECT_EQ(why.rfind("no delay meets the target 1e+05 Hz: bandwidth: the shortest delay (1 samples) already gives", 0),
+            0u) << why;
+  EXPECT_EQ(none.out["stages"][0]["delay_search"]["relay_tests"], 2) << "the range's ends, for a model";
+}
+
 }  // namespace
 }  // namespace relayrig
