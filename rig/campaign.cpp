@@ -924,6 +924,10 @@ campaign_outcome run_campaign(const campaign_request& request, const rig_endpoin
     link.set_sample_times(first.current_sample_time_s, ts);
     const double tf = req.filter_tc_s.value_or(ts / 0.3);
     if (const std::string why = speed_request_refusal(req); !why.empty()) throw campaign_refused(why);
+    if (req.delay_search_bandwidth_hz && (req.phase_margins_deg.size() != 1 || req.delays_samples.empty()))
+      throw campaign_refused("phase_margins_deg: the delay search designs at one phase margin over a range of delays: "
+                             "expected one margin and delays, got " + json(req.phase_margins_deg).dump() + " and " +
+                             json(req.delays_samples).dump());
     const plant_facts facts = link.learn_plant(2.5);  // two periods of the ground truth and the heartbeat
     const std::string plant_name = !facts.preset.empty() ? facts.preset : "unknown";
     if (store) out.run_id = store->begin_run({out.campaign_id, req.rig_id, req.loop, plant_name, req.to_json()});
