@@ -1,7 +1,7 @@
 # rig: the orchestrator (campaigns over the bus, validation step metrics, the
 # rig's child processes) and the thin `rig` executable (rig/cli/) over it, the
 # dashboard back end and the controller service.
-add_library(relayrig_rig STATIC campaign.cpp cascade.cpp campaign_json.cpp rig_link.cpp experiment_checks.cpp step_metrics.cpp
+add_library(relayrig_rig STATIC campaign.cpp cascade.cpp campaign_json.cpp recording.cpp rig_link.cpp experiment_checks.cpp step_metrics.cpp
                               child_process.cpp local_rig.cpp in_process_rig.cpp stored_run.cpp accept/suite.cpp accept/runner.cpp
                               accept/junit.cpp
                               accept/history.cpp)

@@ -25,6 +25,7 @@
 #include "rig/accept/runner.hpp"
 #include "rig/accept/suite.hpp"
 #include "rig/cli/commands.hpp"
+#include "rig/cli/recording_flags.hpp"
 #include "rig/in_process_rig.hpp"
 #include "rig/local_rig.hpp"
 #include "store/run_store.hpp"
@@ -49,6 +50,7 @@ struct accept_flags {
   std::string store_path;
   std::string firmware_id;
   std::string lcm_url = bus::kDefaultLcmUrl;
+  recording_options record;
 };
 
 struct shard_spec {
@@ -128,6 +130,17 @@ void run_accept(const accept_flags& f, const std::atomic<bool>& stop) {
       throw usage_error("--local-defect", e.what());
     }
   }
+  if (f.record.enabled()) {
+    try {
+      f.record.check();
+    } catch (const std::invalid_argument& e) {
+      const std::string what = e.what();
+      throw usage_error(what.substr(0, what.find(": ")), what.substr(what.find(": ") + 2));
+    }
+    if (f.in_process)
+      throw usage_error("--record-log", "records the bus's traffic, and an --in-process rig has no bus: expected "
+                                        "--spawn-local, --rig-id or --rigs with it");
+  }
   if (f.firmware_id.size() > 64) throw usage_error("--firmware-id", "expected at most 64 characters, got '" + f.firmware_id + "'");
 
   // Only now does anything start: the local rigs (stopped and reaped on every way out).
@@ -160,6 +173,15 @@ void run_accept(const accept_flags& f, const std::atomic<bool>& stop) {
   std::unique_ptr<store::run_store> store;
   if (!f.store_path.empty()) store = std::make_unique<store::run_store>(f.store_path);
 
+  // The recording listens before the first case's first message (rig/recording.hpp).
+  std::optional<run_recording> recording;
+  try {
+    recording.emplace(f.record, "accept", f.lcm_url, rigs);
+  } catch (const std::invalid_argument& e) {
+    const std::string what = e.what();
+    throw usage_error(what.substr(0, what.find(": ")), what.substr(what.find(": ") + 2));
+  }
+
   accept::run_options o;
   o.lcm_url = f.lcm_url;
   o.in_process = in_process;
@@ -184,6 +206,7 @@ void run_accept(const accept_flags& f, const std::atomic<bool>& stop) {
                                                  c.utc, c.status, c.reason, c.measured.to_json()});
   };
   const accept::suite_run run = accept::run_suite(suite, o, stop);
+  const json recorded = recording->finish();
   local.clear();  // the local rigs' processes end here, reaped, before the report
 
   const std::string status = run.stopped ? "stopped" : run.failed() + run.errors() > 0 ? "failed" : "passed";
@@ -193,7 +216,11 @@ void run_accept(const accept_flags& f, const std::atomic<bool>& stop) {
     out << accept::junit_xml(run, {host_name(), started, shard_text});
     if (!out) throw std::runtime_error("--junit: cannot write '" + f.junit_path + "'");
   }
-  if (f.json) std::printf("%s\n", accept::report_json(run).dump(2).c_str());
+  if (f.json) {
+    json report = accept::report_json(run);
+    if (!recorded.is_null()) report["recording"] = recorded;
+    std::printf("%s\n", report.dump(2).c_str());
+  }
   std::fflush(stdout);
   std::cerr << fmt::format("rig accept {}: {} passed, {} failed, {} errors of {} cases in {:.1f} s (firmware {}){}\n",
                            suite.name, run.passed(), run.failed(), run.errors(), run.cases.size(), run.duration_s,
@@ -226,6 +253,7 @@ void add_accept_commands(CLI::App& app, const std::atomic<bool>& stop) {
   cmd->add_option("--store", f->store_path, "SQLite file to keep every case result in (for rig history)");
   cmd->add_option("--firmware-id", f->firmware_id, "firmware id to keep the results under (default: the controller's heartbeat)");
   cmd->add_option("--lcm-url", f->lcm_url, "LCM provider URL")->capture_default_str();
+  add_recording_flags(cmd, f->record);
   cmd->callback([f, &stop] { run_accept(*f, stop); });
 
   auto h = std::make_shared<std::pair<std::string, std::string>>("", "build/runs.sqlite");

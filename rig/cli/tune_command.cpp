@@ -14,6 +14,7 @@
 #include "rig/cascade.hpp"
 #include "rig/in_process_rig.hpp"
 #include "rig/local_rig.hpp"
+#include "rig/cli/recording_flags.hpp"
 #include "store/run_store.hpp"
 
 namespace relayrig::rig::cli {
@@ -39,6 +40,7 @@ struct tune_flags {
   bool in_process = false;
   int rigs = 1;
   std::string preset;
+  recording_options record;
 };
 
 bool flag_set(const std::vector<int>& v) { return !v.empty(); }
@@ -131,6 +133,16 @@ void run_tune(const tune_flags& f, const std::atomic<bool>& stop) {
   } catch (const std::invalid_argument& e) {
     throw CLI::ValidationError(e.what());
   }
+  if (f.record.enabled()) {
+    try {
+      f.record.check();
+    } catch (const std::invalid_argument& e) {
+      throw CLI::ValidationError(e.what());
+    }
+    if (f.in_process)
+      throw CLI::ValidationError("--record-log: records the bus's traffic, and an --in-process rig has no bus: expected "
+                                 "--spawn-local or --rig-id with it");
+  }
   if (f.rigs != 1 && !local_rigs)
     throw CLI::ValidationError("--rigs: spreads the delays over local rigs: expected with --spawn-local or "
                                "--in-process, got --rigs " + std::to_string(f.rigs) + " without either");
@@ -173,23 +185,37 @@ void run_tune(const tune_flags& f, const std::atomic<bool>& stop) {
   }
   std::unique_ptr<store::run_store> store;
   if (!f.store_path.empty()) store = std::make_unique<store::run_store>(f.store_path);
+  // The recording listens before the campaign's first message (rig/recording.hpp).
+  std::optional<run_recording> recording;
+  try {
+    recording.emplace(f.record, "tune", f.lcm_url,
+                      rig_ids.empty() ? std::vector<std::string>{single ? single->rig_id : stages->rig_id} : rig_ids);
+  } catch (const std::invalid_argument& e) {
+    throw CLI::ValidationError(e.what());
+  }
   campaign_observer obs;
   obs.on_event = [](const std::string& kind, int point, const json& payload) {
     spdlog::info("{}{} {}", kind, point >= 0 ? fmt::format(" #{}", point) : "", payload.dump().substr(0, 160));
   };
   if (stages) {
     const cascade_outcome out = run_cascade(*stages, at, store.get(), obs, stop, rig_ids);
+    const json recorded = recording->finish();
     local.clear();  // the local rig's processes end here, reaped, before the report
-    print(cascade_output_json(*stages, out));
+    json printed = cascade_output_json(*stages, out);
+    if (!recorded.is_null()) printed["recording"] = recorded;
+    print(printed);
     exit_for(out.status, out.error);
     return;
   }
   const auto t0 = std::chrono::steady_clock::now();
   const campaign_outcome out = run_campaign_on_rigs(*single, rig_ids, at, store.get(), obs, stop);
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const json recorded = recording->finish();
   local.clear();
   // A single loop's design is chosen by the default rule where its steps were measured.
-  print(campaign_output_json(*single, out, selection_rule{}, wall_s));
+  json printed = campaign_output_json(*single, out, selection_rule{}, wall_s);
+  if (!recorded.is_null()) printed["recording"] = recorded;
+  print(printed);
   exit_for(out.status, out.error);
 }
 
@@ -221,6 +247,7 @@ void add_tune_command(CLI::App& app, const std::atomic<bool>& stop) {
       ->check(CLI::Range(1, 8))
       ->capture_default_str();
   tune->add_option("--preset", flags->preset, "plantsim preset the request is for (with --spawn-local: the one started)");
+  add_recording_flags(tune, flags->record);
   tune->callback([flags, &stop] { run_tune(*flags, stop); });
 }
 
