@@ -27,6 +27,7 @@
 #include "rig/campaign_json.hpp"
 #include "rig/campaign_results.hpp"
 #include "rig/experiment_checks.hpp"
+#include "rig/relay_point.hpp"
 #include "rig/rig_link.hpp"
 #include "rig/step_metrics.hpp"
 #include "tuner/closed_loop.hpp"
@@ -63,21 +64,6 @@ struct loss_count {
   }
 };
 
-// The loop the campaign tunes, as the plant's ground truth describes it:
-// first-order plants directly; a machine's current loop at standstill as
-// 1/(L s + R) with the converter's delay as dead time. Null when unknown
-// (the speed loop depends on the current loop's design).
-std::optional<tuner::first_order_plant> true_loop_plant(const ground_truth_t& g, const std::string& loop) {
-  const double delay = g.converter_delay_steps * g.sample_time_s;
-  if (g.machine == "first-order") return tuner::first_order_plant{g.k, g.p, g.dead_time_s + delay};
-  if (loop == "current_d" && g.ld_h > 0) return tuner::first_order_plant{1.0 / g.ld_h, g.rs_ohm / g.ld_h, delay};
-  if (loop == "current_q" && g.lq_h > 0) return tuner::first_order_plant{1.0 / g.lq_h, g.rs_ohm / g.lq_h, delay};
-  return std::nullopt;
-}
-
-// The load resistor on the DC machine's armature in every campaign's scenario.
-constexpr double kLoadResistanceOhm = 10.0;
-
 // A speed-loop request without an operating speed (run_campaign takes typed
 // requests too, not only parsed ones).
 std::string speed_request_refusal(const campaign_request& r) {
@@ -86,45 +72,6 @@ std::string speed_request_refusal(const campaign_request& r) {
     return "speed_rad_s: the speed loop's relay runs about an operating speed: expected a value > 0 [rad/s], got " +
            text(r.speed_rad_s);
   return {};
-}
-
-// The true speed loop (tuner/speed_loop_model.hpp) from the plant's ground truth
-// (its parameters, the clutch in the plant's status, the scenario's load
-// resistor) and the controller's acknowledged settings: its sample times and
-// the command in force (current gains, reference w_0). Null for a machine
-// without the fields, or a compliant coupling (not modelled).
-std::optional<tuner::speed_loop_model> true_speed_loop(const ground_truth_t& g, const plant_status_t* status,
-                                                       const ctrl_ack_t& ack) {
-  if (g.machine != "pmsm" && g.machine != "pmfsm") return std::nullopt;
-  const json p = json::parse(g.parameters_json, nullptr, false);
-  if (!p.is_object()) return std::nullopt;
-  tuner::speed_loop_truth t;
-  t.rs_ohm = g.rs_ohm;
-  t.ld_h = g.ld_h;
-  t.lq_h = g.lq_h;
-  t.flux_wb = g.flux_wb;
-  t.pole_pairs = g.pole_pairs;
-  t.inertia_kgm2 = g.inertia_kgm2;  // rotor + load machine if clutched
-  t.friction_nms = g.friction_nms;
-  t.coulomb_friction_nm = p.value("coulomb_friction_nm", 0.0);
-  t.converter_delay_steps = g.converter_delay_steps;
-  t.load_connected = status && status->load_connected && p.contains("load_ke_vs_rad");
-  if (t.load_connected) {
-    if (p.value("load_coupling", std::string("rigid")) != "rigid") return std::nullopt;
-    t.load_ke_vs_rad = p.value("load_ke_vs_rad", 0.0);
-    t.load_ra_ohm = p.value("load_ra_ohm", 0.0);
-    t.load_la_h = p.value("load_la_h", 0.0);
-    t.load_resistance_ohm = kLoadResistanceOhm;
-  }
-  t.current_sample_time_s = ack.current_sample_time_s;
-  t.speed_loop_divider = ack.current_sample_time_s > 0
-                             ? static_cast<int>(std::llround(ack.speed_sample_time_s / ack.current_sample_time_s))
-                             : 0;
-  t.current_kp = ack.applied.current_kp;
-  t.current_ki = ack.applied.current_ki;
-  t.speed_rad_s = ack.applied.reference;
-  if (!t.why_invalid().empty()) return std::nullopt;
-  return tuner::speed_loop_model(t);
 }
 
 }  // namespace
@@ -397,58 +344,8 @@ class bus_relay_runner {
                            {{"sample_time_s", p.sample_time_s}, {"relay_output", rec.relay_output},
                             {"relay_input", rec.relay_input}, {"loop_input", rec.plant_input},
                             {"loop_output", rec.plant_output}});
-    tuner::relay_analysis_options opt;
-    opt.sample_time_s = p.sample_time_s;
-    opt.loop_delay_s = delay * p.sample_time_s;
-    opt.filter_tc_s = c_.filter_tc_s;
-    p.analysis = tuner::analyze_relay_record(rec, opt);
-    if (!p.identified() && speed_loop && !rec.plant_output.empty() && rec.plant_output.back() < req.speed_rad_s &&
-        !rec.relay_output.empty()) {
-      // The relay switches only once the shaft passes w_0: i_q* = bias + U did not get it there.
-      p.analysis.failure_reason += fmt::format(
-          "; the shaft reached only {:.4g} rad/s of w_0 = {:.4g} rad/s with i_q* = relay_bias + U = {:.4g} A: a load "
-          "needs relay_bias near the current that holds w_0", rec.plant_output.back(), req.speed_rad_s,
-          rec.relay_output.back());
-    }
-    if (!p.identified()) return p;
-    const tuner::nyquist_point& chosen = *p.chosen();
-    // Ground truth (never used to tune): the plant's exact sampled response
-    // (the speed loop's: the sampled loop as the firmware runs it, built from
-    // the ground truth and the settings the relay test was acknowledged with).
-    if (const auto& g = c_.link.truth()) {
-      if (speed_loop) {
-        if (auto m = true_speed_loop(*g, c_.link.status(), c_.test_ack)) {
-          const auto& t = m->truth();
-          speed_operating_point op{req.speed_rad_s, t.operating_current_a(), t.inertia_kgm2,
-                                   t.equivalent_damping_nms(), t.load_connected, std::nullopt};
-          if (!rec.relay_output.empty()) {
-            const auto [lo, hi] = std::minmax_element(rec.relay_output.begin(), rec.relay_output.end());
-            op.iq0_a_measured = 0.5 * (*lo + *hi);
-          }
-          p.operating_point = op;
-          p.truth_loop = std::make_shared<tuner::sampled_speed_loop>(std::move(*m));
-        }
-      } else if (const auto plant = true_loop_plant(*g, req.loop)) {
-        p.truth_loop = std::make_shared<tuner::sampled_plant_loop>(*plant, p.sample_time_s);
-      }
-    }
-    if (p.truth_loop)
-      p.truth = tuner::to_nyquist_point(chosen.omega_rad_s, p.truth_loop->response(chosen.omega_rad_s));
-    // A relay that saturated in practice identifies a point of the clipped
-    // loop, not of the plant: flagged, and nothing designed on it. The speed
-    // loop's relay runs about (i_q0, w_0): symmetric about them.
-    tuner::relay_record about_operating_point;
-    if (speed_loop) {
-      about_operating_point = rec;
-      for (double& y : about_operating_point.plant_output) y -= req.speed_rad_s;
-    }
-    p.saturation =
-        check_relay_saturation(speed_loop ? about_operating_point : rec, p.analysis, speed_loop ? 0.0 : req.relay_bias);
-    if (p.usable()) {
-      omega_min_ = std::min(omega_min_, chosen.omega_rad_s);
-      omega_max_ = std::max(omega_max_, chosen.omega_rad_s);
-      last_truth_ = p.truth_loop;
-    }
+    identify_relay_test(p, req, rec, c_.link.truth(), c_.link.status(), c_.test_ack);
+    band_.add(p);
     return p;
   }
 
@@ -490,16 +387,7 @@ class bus_relay_runner {
     } else {
       srec = c_.run_test(step, p.index, retries, nullptr, 0);
     }
-    step_validation v;
-    v.measured = measure_step(srec.plant_output, step.step_amplitude, p.sample_time_s);
-    v.step_amplitude = step.step_amplitude;
-    if (req.loop == "speed" && !srec.plant_input.empty()) {
-      double peak = 0.0;
-      for (const double i : srec.plant_input) peak = std::max(peak, std::abs(i - srec.plant_input.front()));
-      v.peak_current_step_a = peak;
-      if (d.scored && d.scored->peak_input_per_unit_step)
-        v.predicted_peak_current_step_a = *d.scored->peak_input_per_unit_step * std::abs(step.step_amplitude);
-    }
+    const step_validation v = measure_validation(req, srec, step.step_amplitude, p.sample_time_s, d);
     if (c_.store)
       c_.store->add_record(c_.run_id, p.index * 100 + validations_, "step",
                            {{"sample_time_s", p.sample_time_s}, {"loop_output", srec.plant_output},
@@ -510,17 +398,14 @@ class bus_relay_runner {
 
   void set_campaign_id(const std::string& id) { campaign_id_ = id; }
   // The identified band and the last usable point's truth (the Nyquist plot's true curve).
-  double omega_min() const { return omega_min_; }
-  double omega_max() const { return omega_max_; }
-  const std::shared_ptr<const tuner::true_loop>& last_truth() const { return last_truth_; }
+  const identified_band& band() const { return band_; }
 
  private:
   context c_;
   std::string campaign_id_;
   int next_index_ = 0;
   int validations_ = 0;  // of the current point (its step records' ids)
-  double omega_min_ = 1e300, omega_max_ = 0.0;
-  std::shared_ptr<const tuner::true_loop> last_truth_;
+  identified_band band_;
 };
 
 // The campaign's events and stored points, as the engine reports them.
@@ -672,29 +557,6 @@ relay_ranging_result range_relay(const campaign_request& req, double relay_limit
   return out;
 }
 
-// Every reachable design of the table, typed, with what a selection rule may
-// use: the rig's measurements and the identified model's prediction (never the truth).
-std::vector<campaign_design_summary> design_summaries(
-    const tuner::campaign_table_of<bus_relay_point, step_validation>& table) {
-  std::vector<campaign_design_summary> out;
-  for (const auto& pt : table.points)
-    for (const auto& d : pt.designs) {
-      if (!d.design.reachable) continue;
-      campaign_design_summary s;
-      s.point_index = pt.identification.index;
-      s.delay_samples = pt.loop_delay_samples;
-      s.phase_margin_deg = d.phase_margin_deg;
-      s.gains = d.design.gains;
-      if (d.validation) {
-        s.measured_overshoot_pct = d.validation->measured.overshoot_pct;
-        s.measured_rise_time_s = d.validation->measured.rise_time_s;
-      }
-      if (table.model) s.model_bandwidth_rad_s = model_bandwidth_rad_s(table.model->model, d.design.gains);
-      out.push_back(s);
-    }
-  return out;
-}
-
 }  // namespace
 
 campaign_outcome run_campaign(const campaign_request& request, const rig_endpoint& at, store::run_store* store,
@@ -819,8 +681,7 @@ campaign_outcome run_campaign(const campaign_request& request, const rig_endpoin
     for (const auto& pt : table.points)
       if (const auto f = pt.identification.estimate(tuner::nyquist_estimator::fourier)) out.fourier_points.push_back(*f);
     // The true Nyquist curve around the identified band, for the plot (ground truth).
-    if (runner.last_truth() && runner.omega_max() > 0.0)
-      out.truth_nyquist = truth_curve_json(*runner.last_truth(), runner.omega_min(), runner.omega_max());
+    out.truth_nyquist = runner.band().truth_curve();
     out.status = "finished";
   } catch (const campaign_stopped&) {
     out.status = "stopped";

@@ -23,6 +23,8 @@ void add_show_commands(CLI::App& app);
 void add_bridge_command(CLI::App& app, const std::atomic<bool>& stop);
 // rig accept: an acceptance suite on rigs (JUnit, --json, the store); rig history: its results per firmware id.
 void add_accept_commands(CLI::App& app, const std::atomic<bool>& stop);
+// rig analyze: the relay analysis of a recorded campaign (an LCM log), offline.
+void add_analyze_command(CLI::App& app);
 // rig token: add, list and revoke the dashboard's access tokens (web/tokens.hpp).
 void add_token_command(CLI::App& app);
 }  // namespace relayrig::rig::cli

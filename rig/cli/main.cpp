@@ -10,6 +10,7 @@
 //   rig token  the dashboard's access tokens (add, list, revoke)
 //   rig accept an acceptance suite on rigs, for a firmware team's CI (JUnit, exit 0/1/2)
 //   rig history a suite's results per firmware id
+//   rig analyze the relay analysis of a recorded campaign (an LCM log), offline
 // Signal handling belongs to the executable, not to the libraries: SIGINT and
 // SIGTERM only raise the stop flag that every command polls. Parsing, exit codes
 // and the error line are the shared entry's (cli/entry.hpp).
@@ -40,5 +41,6 @@ int main(int argc, char** argv) {
   cli::add_bridge_command(app, g_stop);
   cli::add_token_command(app);
   cli::add_accept_commands(app, g_stop);
+  cli::add_analyze_command(app);
   return relayrig::cli::run(app, argc, argv);
 }

@@ -76,3 +76,16 @@ target_compile_definitions(test_show_export_over_bus PRIVATE RELAYRIG_RIG="$<TAR
 add_dependencies(test_show_export_over_bus plantsim rig)
 # Serial, as its neighbours: the cascade's local lockstep rig takes both cores of a 2-core machine.
 gtest_discover_tests(test_show_export_over_bus PROPERTIES TIMEOUT 240 RUN_SERIAL TRUE)
+
+# Recordings a CI job keeps (issue 10, item 4): rig tune and rig accept --record-log over the real
+# bus (plantsim and rig ctrl as processes), rig analyze of the log against the live run, liblcm's
+# reader and its lcm-logplayer / lcm-logger, damaged logs, the cap and the retention.
+add_executable(test_recording_over_bus test_recording_over_bus.cpp)
+target_link_libraries(test_recording_over_bus PRIVATE relayrig_lcmtypes lcm::lcm GTest::gtest_main
+                                                      nlohmann_json::nlohmann_json)
+target_include_directories(test_recording_over_bus PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+target_compile_definitions(test_recording_over_bus PRIVATE RELAYRIG_RIG="$<TARGET_FILE:rig>"
+                                                           RELAYRIG_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+add_dependencies(test_recording_over_bus plantsim rig)
+# Serial, as its neighbours: each case runs a local lockstep rig, which takes both cores of a 2-core machine.
+gtest_discover_tests(test_recording_over_bus PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
