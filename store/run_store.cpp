@@ -119,6 +119,24 @@ nlohmann::json parse_or_null(const std::string& s) {
   return nlohmann::json::parse(s, nullptr, false);
 }
 
+// Adds owner and last_seen_us to a table of an older schema that lacks them.
+void add_owner_columns(sqlite3* db, const std::string& path, const char* table) {
+  bool has_owner = false;
+  {
+    statement cols(db, (std::string("PRAGMA table_info(") + table + ")").c_str());
+    while (cols.step()) has_owner = has_owner || cols.text(1) == "owner";
+  }
+  if (has_owner) return;
+  for (const char* column : {" ADD COLUMN owner TEXT", " ADD COLUMN last_seen_us INTEGER"}) {
+    char* err = nullptr;
+    if (sqlite3_exec(db, (std::string("ALTER TABLE ") + table + column).c_str(), nullptr, nullptr, &err) != SQLITE_OK) {
+      const std::string why = err ? err : "unknown";
+      sqlite3_free(err);
+      throw store_error("store '" + path + "': " + why);
+    }
+  }
+}
+
 }  // namespace
 
 std::optional<std::int64_t> parse_run_id(const std::string& text) {
@@ -150,15 +168,7 @@ run_store::run_store(const std::string& path) : path_(path) {
            owner TEXT, last_seen_us INTEGER))");
   // Stores from before owners were kept: add the columns (their running runs
   // have no owner and count as interrupted).
-  bool has_owner = false;
-  {
-    statement cols(db_, "PRAGMA table_info(runs)");
-    while (cols.step()) has_owner = has_owner || cols.text(1) == "owner";
-  }
-  if (!has_owner) {
-    exec("ALTER TABLE runs ADD COLUMN owner TEXT");
-    exec("ALTER TABLE runs ADD COLUMN last_seen_us INTEGER");
-  }
+  add_owner_columns(db_, path_, "runs");
   exec(R"(CREATE TABLE IF NOT EXISTS points(
            run_id INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,
            idx INTEGER NOT NULL, point_json TEXT NOT NULL, PRIMARY KEY(run_id, idx)))");
@@ -180,6 +190,8 @@ run_store::run_store(const std::string& path) : path_(path) {
            firmware_id TEXT NOT NULL, utc TEXT NOT NULL, status TEXT NOT NULL, reason TEXT NOT NULL,
            measured_json TEXT NOT NULL, PRIMARY KEY(acceptance_id, case_index)))");
   exec(R"(CREATE INDEX IF NOT EXISTS acceptance_runs_by_suite ON acceptance_runs(suite))");
+  // Schema 3: an acceptance run's owner, as a campaign's (interrupted runs, rig accept --resume).
+  add_owner_columns(db_, path_, "acceptance_runs");
   exec(("PRAGMA user_version = " + std::to_string(kSchemaVersion)).c_str());
   mark_interrupted_runs();
 }
@@ -193,8 +205,10 @@ int run_store::schema_version() const {
 std::int64_t run_store::begin_acceptance(const std::string& suite, const std::string& firmware_id,
                                          const nlohmann::json& info) {
   std::lock_guard lock(mutex_);
-  statement st(db_, "INSERT INTO acceptance_runs(suite, firmware_id, started_utc, status, info_json) VALUES(?,?,?,'running',?)");
-  st.bind(1, suite).bind(2, firmware_id).bind(3, utc_now()).bind(4, info.dump());
+  statement st(db_,
+               "INSERT INTO acceptance_runs(suite, firmware_id, started_utc, status, info_json, owner, last_seen_us) "
+               "VALUES(?,?,?,'running',?,?,?)");
+  st.bind(1, suite).bind(2, firmware_id).bind(3, utc_now()).bind(4, info.dump()).bind(5, this_owner()).bind(6, wall_us());
   st.step();
   return sqlite3_last_insert_rowid(db_);
 }
@@ -208,6 +222,17 @@ void run_store::add_acceptance_result(std::int64_t id, const acceptance_result& 
   st.bind(6, r.firmware_id).bind(7, r.utc.empty() ? utc_now() : r.utc).bind(8, r.status).bind(9, r.reason);
   st.bind(10, r.measured.dump());
   st.step();
+  statement seen(db_, "UPDATE acceptance_runs SET last_seen_us = ? WHERE id = ?");
+  seen.bind(1, wall_us()).bind(2, id);
+  seen.step();
+}
+
+void run_store::resume_acceptance(std::int64_t id) {
+  std::lock_guard lock(mutex_);
+  statement st(db_, "UPDATE acceptance_runs SET status = 'running', finished_utc = NULL, owner = ?, last_seen_us = ? "
+                    "WHERE id = ?");
+  st.bind(1, this_owner()).bind(2, wall_us()).bind(3, id);
+  st.step();
 }
 
 void run_store::finish_acceptance(std::int64_t id, const std::string& status, const nlohmann::json& summary) {
@@ -215,6 +240,27 @@ void run_store::finish_acceptance(std::int64_t id, const std::string& status, co
   statement st(db_, "UPDATE acceptance_runs SET status = ?, finished_utc = ?, summary_json = ? WHERE id = ?");
   st.bind(1, status).bind(2, utc_now()).bind(3, summary.dump()).bind(4, id);
   st.step();
+}
+
+std::optional<run_store::acceptance_run> run_store::find_acceptance(std::int64_t id) const {
+  std::lock_guard lock(mutex_);
+  statement st(db_, "SELECT id, suite, firmware_id, status, info_json FROM acceptance_runs WHERE id = ?");
+  st.bind(1, id);
+  if (!st.step()) return std::nullopt;
+  return acceptance_run{st.integer(0), st.text(1), st.text(2), st.text(3), parse_or_null(st.text(4))};
+}
+
+std::vector<acceptance_result> run_store::acceptance_results_of(std::int64_t id) const {
+  std::lock_guard lock(mutex_);
+  statement st(db_,
+               "SELECT case_index, case_name, loop, rig_id, firmware_id, utc, status, reason, measured_json "
+               "FROM acceptance_results WHERE acceptance_id = ? ORDER BY case_index");
+  st.bind(1, id);
+  std::vector<acceptance_result> out;
+  while (st.step())
+    out.push_back({static_cast<int>(st.integer(0)), st.text(1), st.text(2), st.text(3), st.text(4), st.text(5),
+                   st.text(6), st.text(7), parse_or_null(st.text(8))});
+  return out;
 }
 
 nlohmann::json run_store::acceptance_results(const std::string& suite) const {
@@ -306,7 +352,19 @@ int run_store::mark_interrupted_runs() {
     st.bind(1, summary.dump()).bind(2, r.id);
     st.step();
   }
-  return static_cast<int>(gone.size());
+  // Acceptance runs the same way (schema 3); the results they committed stay, for rig accept --resume.
+  std::vector<std::int64_t> gone_acceptance;
+  {
+    statement st(db_, "SELECT id, COALESCE(owner, ''), COALESCE(last_seen_us, 0) FROM acceptance_runs WHERE status = 'running'");
+    while (st.step())
+      if (!owner_alive(st.text(1), st.integer(2))) gone_acceptance.push_back(st.integer(0));
+  }
+  for (const auto id : gone_acceptance) {
+    statement st(db_, "UPDATE acceptance_runs SET status = 'interrupted' WHERE id = ? AND status = 'running'");
+    st.bind(1, id);
+    st.step();
+  }
+  return static_cast<int>(gone.size() + gone_acceptance.size());
 }
 
 void run_store::finish_run(std::int64_t run_id, const std::string& status, const nlohmann::json& summary) {

@@ -19,6 +19,7 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 struct sqlite3;
 
@@ -80,8 +81,9 @@ class run_store {
   void finish_run(std::int64_t run_id, const std::string& status, const nlohmann::json& summary);
   // The owner is alive and working on the run (call at least every few seconds).
   void touch_run(std::int64_t run_id);
-  // Marks `interrupted` every run left `running` by an owner that is gone, with
-  // the time it was last seen; returns how many. Also done by the constructor.
+  // Marks `interrupted` every run and acceptance run left `running` by an owner
+  // that is gone (a run's summary with the time it was last seen); returns how
+  // many. Also done by the constructor.
   int mark_interrupted_runs();
 
   // How long a run owned by another host may go unseen before it counts as interrupted [s].
@@ -99,12 +101,27 @@ class run_store {
   std::int64_t begin_acceptance(const std::string& suite, const std::string& firmware_id, const nlohmann::json& info);
   void add_acceptance_result(std::int64_t acceptance_id, const acceptance_result& result);
   void finish_acceptance(std::int64_t acceptance_id, const std::string& status, const nlohmann::json& summary);
+  // One acceptance run (rig accept --resume): its suite, firmware id, status
+  // ("running" until finished, "interrupted" when its process is gone; "passed",
+  // "failed", "stopped") and info
+  // ({"suite_file", "preset", "rigs", "shard", "cases"}); empty if there is none.
+  struct acceptance_run {
+    std::int64_t id = 0;
+    std::string suite, firmware_id, status;
+    nlohmann::json info;
+  };
+  std::optional<acceptance_run> find_acceptance(std::int64_t acceptance_id) const;
+  // This process takes over an interrupted or stopped acceptance run (rig accept --resume): running again, its owner now.
+  void resume_acceptance(std::int64_t acceptance_id);
+  // The case results committed for one acceptance run, by case index.
+  std::vector<acceptance_result> acceptance_results_of(std::int64_t acceptance_id) const;
   // Every case result of a suite, oldest first:
   // [{"acceptance_id","case_index","case","loop","rig_id","firmware_id","utc","status","reason","measured"}].
   nlohmann::json acceptance_results(const std::string& suite) const;
-  // The schema's version (PRAGMA user_version): 2 since the acceptance tables;
+  // The schema's version (PRAGMA user_version): 2 since the acceptance tables,
   // every open migrates an older file (tables and columns added, nothing lost).
-  static constexpr int kSchemaVersion = 2;
+  // 3 since acceptance runs keep their owner (interrupted ones marked as campaigns are).
+  static constexpr int kSchemaVersion = 3;
   int schema_version() const;
 
   // The audit log (table `audit`), newest first: [{"id","utc","token_id","role","client","method","path","status"}]

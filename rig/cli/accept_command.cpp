@@ -6,6 +6,8 @@
 // rig history: a suite's results per firmware id, and what regressed.
 #include <unistd.h>
 
+#include <csignal>
+
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -51,6 +53,8 @@ struct accept_flags {
   std::string firmware_id;
   std::string lcm_url = bus::kDefaultLcmUrl;
   recording_options record;
+  std::string resume;          // --resume ID: an acceptance run of --store to continue
+  int kill_after_results = 0;  // hidden: SIGKILL this process after the n-th committed result (tests of the store)
 };
 
 struct shard_spec {
@@ -143,6 +147,53 @@ void run_accept(const accept_flags& f, const std::atomic<bool>& stop) {
   }
   if (f.firmware_id.size() > 64) throw usage_error("--firmware-id", "expected at most 64 characters, got '" + f.firmware_id + "'");
 
+  // The store is opened first: --resume reads what its run committed before anything starts.
+  std::unique_ptr<store::run_store> store;
+  if (!f.store_path.empty()) store = std::make_unique<store::run_store>(f.store_path);
+  std::vector<std::size_t> cases = accept::shard_cases(suite.cases.size(), shard.index, shard.count);
+  std::int64_t acceptance_id = 0;
+  std::vector<accept::case_result> committed;  // --resume: the results its run committed before it stopped
+  if (!f.resume.empty()) {
+    const std::string id_text = f.resume;
+    if (!store) throw usage_error("--resume", "continues an acceptance run of a store: expected --store F with it");
+    if (!f.shard.empty())
+      throw usage_error("--resume", "continues the run's own cases (its shard): expected no --shard, got --shard " + f.shard);
+    const auto id = store::parse_run_id(id_text);
+    if (!id) throw usage_error("--resume", "expected an acceptance run id (a positive integer), got '" + id_text + "'");
+    const auto run = store->find_acceptance(*id);
+    if (!run) throw usage_error("--resume", "no acceptance run " + id_text + " in " + f.store_path);
+    if (run->suite != suite.name)
+      throw usage_error("--resume", "acceptance run " + id_text + " is of suite '" + run->suite + "': expected that " +
+                                        "suite, got '" + suite.name + "' (" + f.suite_path + ")");
+    if (run->status != "interrupted" && run->status != "stopped")
+      throw usage_error("--resume", "acceptance run " + id_text + " is " + run->status +
+                                        ": expected one that was interrupted (its process gone) or stopped");
+    cases.clear();
+    const json stored_cases = run->info.is_object() ? run->info.value("cases", json::array()) : json::array();
+    for (const auto& c : stored_cases) {
+      if (!c.is_number_unsigned() || c.get<std::size_t>() >= suite.cases.size())
+        throw usage_error("--resume", "acceptance run " + id_text + " ran case index " + c.dump() + ", which '" +
+                                          f.suite_path + "' does not have: the suite changed since");
+      cases.push_back(c.get<std::size_t>());
+    }
+    for (const auto& r : store->acceptance_results_of(*id)) {
+      const auto i = static_cast<std::size_t>(r.case_index);
+      if (i >= suite.cases.size() || suite.cases[i].name != r.case_name)
+        throw usage_error("--resume", "acceptance run " + id_text + "'s case " + std::to_string(i) + " is '" +
+                                          r.case_name + "', which '" + f.suite_path + "' does not have there: the suite changed since");
+      accept::case_result c;
+      c.index = i, c.name = r.case_name, c.loop = r.loop, c.rig_id = r.rig_id, c.firmware_id = r.firmware_id;
+      c.status = r.status, c.reason = r.reason, c.utc = r.utc;
+      c.measured = accept::measurement::from_json(r.measured);
+      committed.push_back(std::move(c));
+      cases.erase(std::remove(cases.begin(), cases.end(), i), cases.end());
+    }
+    acceptance_id = *id;
+    store->resume_acceptance(acceptance_id);
+    std::cerr << fmt::format("rig accept {}: resuming acceptance run {}: {} cases committed, {} to run\n", suite.name,
+                             acceptance_id, committed.size(), cases.size());
+  }
+
   // Only now does anything start: the local rigs (stopped and reaped on every way out).
   std::vector<std::unique_ptr<local_rig>> local;
   std::shared_ptr<in_process_rigs> in_process;
@@ -170,9 +221,6 @@ void run_accept(const accept_flags& f, const std::atomic<bool>& stop) {
       rigs.push_back(local.back()->rig_id());
     }
   }
-  std::unique_ptr<store::run_store> store;
-  if (!f.store_path.empty()) store = std::make_unique<store::run_store>(f.store_path);
-
   // The recording listens before the first case's first message (rig/recording.hpp).
   std::optional<run_recording> recording;
   try {
@@ -186,12 +234,12 @@ void run_accept(const accept_flags& f, const std::atomic<bool>& stop) {
   o.lcm_url = f.lcm_url;
   o.in_process = in_process;
   o.rig_ids = rigs;
-  o.cases = accept::shard_cases(suite.cases.size(), shard.index, shard.count);
+  o.cases = cases;
   o.firmware_id = f.firmware_id;
   o.expected_preset = suite.preset;
   const std::string started = accept::utc_now();
   const std::string shard_text = f.shard.empty() ? "" : std::to_string(shard.index) + "/" + std::to_string(shard.count);
-  std::int64_t acceptance_id = 0;
+  int commits = 0;
   std::cerr << fmt::format("rig accept {}: {} of {} cases{} on {} rig{} ({})\n", suite.name, o.cases.size(),
                            suite.cases.size(), shard_text.empty() ? "" : ", shard " + shard_text, rigs.size(),
                            rigs.size() == 1 ? "" : "s", fmt::join(rigs, ", "));
@@ -204,8 +252,16 @@ void run_accept(const accept_flags& f, const std::atomic<bool>& stop) {
           {{"suite_file", f.suite_path}, {"preset", suite.preset}, {"rigs", rigs}, {"shard", shard_text}, {"cases", o.cases}});
     store->add_acceptance_result(acceptance_id, {static_cast<int>(c.index), c.name, c.loop, c.rig_id, c.firmware_id,
                                                  c.utc, c.status, c.reason, c.measured.to_json()});
+    // A deterministic kill point for the store's tests: right after the n-th commit, no clean-up at all.
+    if (++commits == f.kill_after_results) ::raise(SIGKILL);
   };
-  const accept::suite_run run = accept::run_suite(suite, o, stop);
+  accept::suite_run run;
+  run.suite = suite.name;
+  if (!o.cases.empty()) run = accept::run_suite(suite, o, stop);  // (empty cases would mean all)
+  // A resumed run's report: the results committed before, and the rest run now.
+  run.cases.insert(run.cases.end(), committed.begin(), committed.end());
+  std::sort(run.cases.begin(), run.cases.end(),
+            [](const accept::case_result& a, const accept::case_result& b) { return a.index < b.index; });
   const json recorded = recording->finish();
   local.clear();  // the local rigs' processes end here, reaped, before the report
 
@@ -253,6 +309,11 @@ void add_accept_commands(CLI::App& app, const std::atomic<bool>& stop) {
   cmd->add_option("--store", f->store_path, "SQLite file to keep every case result in (for rig history)");
   cmd->add_option("--firmware-id", f->firmware_id, "firmware id to keep the results under (default: the controller's heartbeat)");
   cmd->add_option("--lcm-url", f->lcm_url, "LCM provider URL")->capture_default_str();
+  cmd->add_option("--resume", f->resume,
+                  "continue acceptance run ID of --store (interrupted or stopped): the cases it did not commit run, "
+                  "the report holds them all");
+  // Hidden (no group): the store's tests kill the run at a deterministic point.
+  cmd->add_option("--kill-after-results", f->kill_after_results, "")->group("")->check(CLI::Range(1, 100000));
   add_recording_flags(cmd, f->record);
   cmd->callback([f, &stop] { run_accept(*f, stop); });
 

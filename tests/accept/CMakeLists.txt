@@ -23,3 +23,14 @@ add_test(NAME accept_shipped_suite
                  --lcm-url "udpm://239.255.76.67:7711?ttl=0&recv_buf_size=2097152"
                  --junit ${CMAKE_BINARY_DIR}/tests/accept_shipped_suite.xml)
 set_tests_properties(accept_shipped_suite PROPERTIES TIMEOUT 120)
+
+# A durable store (issue 10, item 6): rig accept --spawn-local SIGKILLed after its n-th committed
+# result (--kill-after-results n), SQLite's integrity_check, and --resume to the uninterrupted table.
+add_executable(test_accept_resume_over_bus test_accept_resume_over_bus.cpp)
+target_link_libraries(test_accept_resume_over_bus PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json)
+target_include_directories(test_accept_resume_over_bus PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+target_compile_definitions(test_accept_resume_over_bus PRIVATE RELAYRIG_RIG="$<TARGET_FILE:rig>"
+                                                               RELAYRIG_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+add_dependencies(test_accept_resume_over_bus plantsim rig)
+# Serial: seven local lockstep rigs one after the other, each taking both cores of a 2-core machine.
+gtest_discover_tests(test_accept_resume_over_bus PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)

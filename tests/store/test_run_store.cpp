@@ -142,5 +142,43 @@ TEST(RunStore, RunOfADeadProcessIsInterruptedOnTheNextOpenAndALiveOnesIsNot) {
   std::filesystem::remove(path.string() + "-wal");
   std::filesystem::remove(path.string() + "-shm");
 }
+TEST(RunStore, AcceptanceRunOfADeadProcessIsInterruptedKeepsItsResultsAndCanBeTakenOver) {
+  const auto path =
+      std::filesystem::temp_directory_path() / ("relayrig-store-accept-owner-" + std::to_string(::getpid()) + ".sqlite");
+  std::filesystem::remove(path);
+  const pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    run_store store(path.string());
+    const auto a = store.begin_acceptance("s", "fw-1", {{"cases", {0, 1, 2}}});
+    store.add_acceptance_result(a, {0, "d", "current_d", "r", "fw-1", "", "passed", "", {{"overshoot_pct", 4.5}}});
+    store.add_acceptance_result(a, {1, "q", "current_q", "r", "fw-1", "", "failed", "overshoot 63 % > 25 %", {}});
+    _exit(0);  // gone without finish_acceptance, like a killed rig accept
+  }
+  int status = 0;
+  ASSERT_EQ(waitpid(child, &status, 0), child);
+  std::int64_t live = 0;
+  {
+    run_store mine(path.string());
+    live = mine.begin_acceptance("s", "fw-2", json_object());
+  }
+  run_store reopened(path.string());
+  ASSERT_TRUE(reopened.find_acceptance(1));
+  EXPECT_EQ(reopened.find_acceptance(1)->status, "interrupted");
+  EXPECT_EQ(reopened.find_acceptance(1)->info["cases"], nlohmann::json({0, 1, 2}));
+  EXPECT_EQ(reopened.find_acceptance(live)->status, "running");  // this process owns it and is alive
+  EXPECT_FALSE(reopened.find_acceptance(99));
+  const auto results = reopened.acceptance_results_of(1);
+  ASSERT_EQ(results.size(), 2u);
+  EXPECT_EQ(results[0].case_name, "d");
+  EXPECT_EQ(results[0].measured["overshoot_pct"], 4.5);
+  EXPECT_EQ(results[1].reason, "overshoot 63 % > 25 %");
+  reopened.resume_acceptance(1);
+  EXPECT_EQ(reopened.find_acceptance(1)->status, "running");
+  EXPECT_EQ(reopened.mark_interrupted_runs(), 0);  // its owner is now this live process
+  std::filesystem::remove(path);
+  std::filesystem::remove(path.string() + "-wal");
+  std::filesystem::remove(path.string() + "-shm");
+}
 }  // namespace
 }  // namespace relayrig::store
