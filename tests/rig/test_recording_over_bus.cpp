@@ -4,14 +4,12 @@
 // analyze F` re-runs the relay analysis offline. What could be wrong is checked
 // against what could not have been copied from it: the live campaign's own
 // JSON (number for number), liblcm's own reader (lcm::LogFile) and its own
-// tools (lcm-logplayer replaying the file onto a bus, lcm-logger recording it
-// again), and logs damaged or of the wrong kind.
+// lcm-logplayer playing the file into liblcm's file:// provider, and logs
+// damaged or of the wrong kind.
 #include <gtest/gtest.h>
 #include <lcm/lcm-cpp.hpp>
 
 #include <sys/stat.h>
-
-#include <csignal>
 
 #include <cstdio>
 #include <filesystem>
@@ -21,7 +19,6 @@
 #include <set>
 #include <sstream>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "relayrig/plant_status_t.hpp"
@@ -175,19 +172,17 @@ TEST(RecordingOverBus, Seed1Table1CampaignLogAnalysesOfflineToTheLivePoints) {
   EXPECT_NE(text.out.find(live["campaign_id"].get<std::string>()), std::string::npos) << text.out;
   EXPECT_NE(text.out.find("fourier"), std::string::npos) << text.out;
 
-  // lcm-logplayer replays the file onto a bus, lcm-logger records it again:
-  // the copy (liblcm's tools, not ours) analyses to the same points.
-  if (std::system("command -v lcm-logplayer >/dev/null && command -v lcm-logger >/dev/null") == 0) {
-    const std::string url = "udpm://239.255.76.67:" + std::to_string(37000 + getpid() % 20000) + "?ttl=0&recv_buf_size=2097152";
+  // lcm-logplayer (liblcm's tool, not ours) plays the file into liblcm's file://
+  // provider, which writes every message it is given as a log again: the copy
+  // analyses to the same points. (Played onto a udpm bus, a loaded host's
+  // receiver may drop datagrams, which nothing retransmits: that would test the
+  // bus, not the file.)
+  if (std::system("command -v lcm-logplayer >/dev/null") == 0) {
     const std::string copy = temp_path("replayed.lcmlog");
-    testing::child_process logger({"/usr/bin/env", "lcm-logger", "--lcm-url=" + url, "-f", "-q", copy});
-    std::this_thread::sleep_for(500ms);  // the logger's socket joins the group
-    // Ten times real time: the campaign's blocks came in bursts the same size.
-    const command_result played = run({"/usr/bin/env", "lcm-logplayer", "--lcm-url=" + url, "-s", "10", log}, true, 120s);
+    const command_result played =
+        run({"/usr/bin/env", "lcm-logplayer", "-s", "1000", "--lcm-url=file://" + copy + "?mode=w", log}, true, 120s);
     EXPECT_EQ(played.exit_code, 0) << played.out;
-    std::this_thread::sleep_for(500ms);
-    logger.send(SIGINT);
-    logger.wait(10s);
+    EXPECT_EQ(read_with_logfile(copy).size(), events.size());
     const command_result again = run({kRig, "analyze", copy, "--json"});
     ASSERT_EQ(again.exit_code, 0) << again.out.substr(0, 2000);
     const json replayed = parse_json(again);
@@ -195,7 +190,7 @@ TEST(RecordingOverBus, Seed1Table1CampaignLogAnalysesOfflineToTheLivePoints) {
     expect_same_points(live["points"], replayed["campaigns"][0]["points"]);
     fs::remove(copy);
   } else {
-    ADD_FAILURE() << "lcm-logplayer and lcm-logger (liblcm's tools) are not on PATH";
+    ADD_FAILURE() << "lcm-logplayer (liblcm's tool) is not on PATH";
   }
 
   // A log cut short (its recorder killed mid-write) is refused, the file named.
