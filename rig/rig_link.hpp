@@ -35,6 +35,7 @@
 #include "rig/campaign.hpp"
 #include "rig/experiment_checks.hpp"
 #include "rig/in_process_rig.hpp"
+#include "rig/relay_point.hpp"
 #include "tuner/relay_analysis.hpp"
 
 namespace relayrig::rig {
@@ -72,12 +73,10 @@ experiment_end run_experiment(Body&& body, const campaign_observer& observer) {
   }
 }
 
-// The load resistor on the DC machine's armature in every campaign's scenario.
-inline constexpr double kLoadResistanceOhm = 10.0;
-
 // The plant at rest for the next test: reset (seed 1), lockstep with the
 // plant's watchdog (25 timeouts of 20 ms), the rotor locked (current loops) or
-// free, the DC load machine clutched in (seed 1 Fig. 17) or out.
+// free, the DC load machine clutched in (seed 1 Fig. 17) or out, through
+// kLoadResistanceOhm (rig/relay_point.hpp).
 inline scenario_t rest_scenario(bool rotor_locked, bool load_connected) {
   scenario_t s{};
   s.reset = 1;
