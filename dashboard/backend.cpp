@@ -1,7 +1,11 @@
 #include "dashboard/backend.hpp"
 
+#include "dashboard/design_view.hpp"
+#include "dashboard/history_view.hpp"
+
 #include <fmt/core.h>
 
+#include <cctype>
 #include <chrono>
 #include <cstdio>
 #include <random>
@@ -35,6 +39,22 @@ web::http_reply reply(int status, const json& body) { return {status, body.dump(
 web::http_reply error_reply(int status, const std::string& what) { return {status, web::json_error(what), "application/json"}; }
 
 constexpr const char* kVersion = "relayrig 0.1.0";
+
+// A campaign id as rig::new_campaign_id() makes them ("c-" and hex digits), a cascade's stage's ("-k" added).
+bool valid_campaign_id(const std::string& id) {
+  if (id.empty() || id.size() > 64) return false;
+  for (const char c : id)
+    if (!std::isalnum(static_cast<unsigned char>(c)) && c != '-' && c != '_') return false;
+  return true;
+}
+
+// The <id> of `<prefix><id><action>` (POST /api/rigs/<id>/disarm, /api/campaigns/<id>/stop); nothing for another path.
+std::optional<std::string> id_before_action(const std::string& path, const std::string& prefix, const std::string& action) {
+  const std::string rest = path.substr(prefix.size());
+  const auto slash = rest.find('/');
+  if (slash == std::string::npos || rest.substr(slash) != action) return std::nullopt;
+  return rest.substr(0, slash);
+}
 
 // A query's limit=N in [1, max] (default `otherwise`); nothing for a bad one.
 std::optional<int> limit_of(const web::http_request& r, int otherwise, int max) {
@@ -85,16 +105,26 @@ backend::backend(backend_options options, store::run_store& store) : options_(st
   }, web::role::admin);
   // POST /api/rigs/<id>/disarm: anyone signed in may stop a rig.
   server_->route("POST", "/api/rigs/", [this](const web::http_request& r) {
-    const std::string rest = r.path.substr(std::string("/api/rigs/").size());
-    const auto slash = rest.find('/');
-    if (slash == std::string::npos || rest.substr(slash) != "/disarm")
-      return error_reply(404, "path: expected POST /api/rigs/<rig_id>/disarm, got POST " + r.path);
-    const std::string rig_id = rest.substr(0, slash);
-    if (!bus::valid_rig_id(rig_id))
-      return error_reply(400, "rig_id: expected 1-32 characters of [A-Za-z0-9_-], got '" + rig_id + "'");
-    const disarm_outcome d = disarm(rig_id, r.who.token_id.empty() ? r.client_address : r.who.token_id);
+    const auto rig_id = id_before_action(r.path, "/api/rigs/", "/disarm");
+    if (!rig_id) return error_reply(404, "path: expected POST /api/rigs/<rig_id>/disarm, got POST " + r.path);
+    if (!bus::valid_rig_id(*rig_id))
+      return error_reply(400, "rig_id: expected 1-32 characters of [A-Za-z0-9_-], got '" + *rig_id + "'");
+    const disarm_outcome d = disarm(*rig_id, r.who.token_id.empty() ? r.client_address : r.who.token_id);
     return reply(d.acknowledged ? 200 : 202, frames::disarm_reply(d));
   }, web::role::viewer);
+  // POST /api/campaigns/<campaign_id>/stop: an operator ends a campaign this back end runs.
+  server_->route("POST", "/api/campaigns/", [this](const web::http_request& r) {
+    const auto id_of = id_before_action(r.path, "/api/campaigns/", "/stop");
+    if (!id_of) return error_reply(404, "path: expected POST /api/campaigns/<campaign_id>/stop, got POST " + r.path);
+    const std::string& id = *id_of;
+    if (!valid_campaign_id(id))
+      return error_reply(400, "campaign_id: expected 1-64 characters of [A-Za-z0-9_-], got '" + id + "'");
+    const std::string reason =
+        "stopped from the dashboard" + (r.who.token_id.empty() ? std::string() : " by " + r.who.token_id);
+    const stop_outcome s = stop_campaign(id, reason);
+    if (s.campaign_id.empty()) return error_reply(404, "campaign " + id + ": not running on this dashboard");
+    return reply(s.ended ? 200 : 202, frames::stop_reply(s));
+  }, web::role::operator_);
   server_->route("GET", "/api/rigs", [this](const web::http_request&) {
     std::lock_guard lock(mutex_);
     return reply(200, frames::rigs_reply(rigs_));
@@ -104,14 +134,11 @@ backend::backend(backend_options options, store::run_store& store) : options_(st
     if (!limit) return error_reply(400, "limit: expected an integer in [1, 1000], got '" + r.query.at("limit") + "'");
     return reply(200, frames::runs_reply(store_.list_runs(*limit)));
   });
-  server_->route("GET", "/api/runs/", [this](const web::http_request& r) {
-    const std::string id_text = r.path.substr(std::string("/api/runs/").size());
-    const auto id = store::parse_run_id(id_text);
-    if (!id) return error_reply(400, "run id: expected a positive integer, got '" + id_text + "'");
-    auto details = store_.run_details(*id);
-    if (!details) return error_reply(404, "run " + id_text + ": no such run");
-    return reply(200, frames::run_reply(std::move(*details)));
-  });
+  // GET /api/runs/<id>, /api/runs/<id>/designs/<point>/<design>[/gains?format=json|c-header].
+  server_->route("GET", "/api/runs/", [this](const web::http_request& r) { return run_route(store_, r); });
+  // The acceptance suites' regression trend (rig history).
+  server_->route("GET", "/api/history", [this](const web::http_request& r) { return history_route(store_, r); });
+  server_->route("GET", "/api/history/", [this](const web::http_request& r) { return history_route(store_, r); });
   server_->route("POST", "/api/campaigns", [this](const web::http_request& r) {
     const json body = json::parse(r.body, nullptr, false);
     if (body.is_discarded() || !body.is_object()) return error_reply(400, "body: expected a JSON object");
@@ -189,8 +216,20 @@ std::string backend::start_cascade(const rig::cascade_request& request, bool by_
 }
 
 std::string backend::start_job(const std::string& rig_id, bool by_user, campaign_job job) {
-  std::lock_guard lock(mutex_);
+  std::unique_lock lock(mutex_);
   if (stop_.load()) throw std::runtime_error("server: stopping");
+  if (by_user) {
+    // Before the yield: rig demo, seeing its campaign end, must not take the rig down or start another.
+    note_user_action(rig_id);
+    const auto it = controls_.find(rig_id);
+    if (running_[rig_id] && it != controls_.end() && !it->second->by_user) {
+      const auto yielding = it->second;
+      yielding->stop_for("yielded to a campaign started from the dashboard");
+      spdlog::info("campaign {} on {} yields to a user's", yielding->campaign_id, rig_id);
+      campaign_ended_.wait_for(lock, duration<double>(kYieldWaitS), [&] { return !running_[rig_id]; });
+      if (stop_.load()) throw std::runtime_error("server: stopping");
+    }
+  }
   if (running_[rig_id])
     throw std::runtime_error("rig_id: a campaign is already running on rig '" + rig_id + "'");
   if (estopped_[rig_id] && !by_user)
@@ -202,11 +241,13 @@ std::string backend::start_job(const std::string& rig_id, bool by_user, campaign
   const std::string id = rig::new_campaign_id();
   auto control = std::make_shared<campaign_control>();
   control->campaign_id = id;
+  control->rig_id = rig_id;
+  control->by_user = by_user;
   controls_[rig_id] = control;
   running_[rig_id] = true;
   campaigns_[rig_id] = std::thread([this, rig_id, id, control, job = std::move(job)] {
     rig::campaign_observer obs;  // events and scope reach the browsers through the bus listener
-    obs.stop_reason = [control] { return control->emergency.load() ? std::string("emergency stop") : std::string(); };
+    obs.stop_reason = [control] { return control->stop_reason(); };
     const std::string result = job(id, obs, control->stop);
     if (result.rfind("finished", 0) == 0)
       spdlog::info("campaign {} on {} {}", id, rig_id, result);
@@ -215,6 +256,8 @@ std::string backend::start_job(const std::string& rig_id, bool by_user, campaign
     std::lock_guard l(mutex_);
     running_[rig_id] = false;
     if (controls_[rig_id] == control) controls_.erase(rig_id);
+    if (control->by_user) note_user_action(rig_id);  // the demo's hold counts from the end of a user's campaign
+    campaign_ended_.notify_all();
   });
   return id;
 }
@@ -245,9 +288,9 @@ disarm_outcome backend::disarm(const std::string& rig_id, const std::string& by)
     disarms_[rig_id] = {off, steady_clock::now() + duration_cast<steady_clock::duration>(duration<double>(kDisarmResendS)),
                         false, 0};
     estopped_[rig_id] = true;
+    note_user_action(rig_id);
     if (const auto it = controls_.find(rig_id); it != controls_.end()) {
-      it->second->emergency.store(true);
-      it->second->stop.store(true);
+      it->second->stop_for("emergency stop", /*overrides=*/true);
       out.campaign_id = it->second->campaign_id;
     }
   }
@@ -308,6 +351,36 @@ void backend::resend_disarms() {
   // The same request_id: answered from the controller's cache while it is in
   // force, applied again if a stray renewal superseded it.
   for (const auto& [rig, command] : due) publish_command(rig, command);
+}
+
+stop_outcome backend::stop_campaign(const std::string& campaign_id, const std::string& reason, double wait_s) {
+  stop_outcome out;
+  std::unique_lock lock(mutex_);
+  std::shared_ptr<campaign_control> control;
+  for (const auto& [rig, c] : controls_)
+    // The cascade's own id, or one of its stages' (`<id>-k`, as its runs and events name it).
+    if (campaign_id == c->campaign_id || campaign_id.rfind(c->campaign_id + "-", 0) == 0) control = c;
+  if (!control) return out;
+  control->stop_for(reason);
+  note_user_action(control->rig_id);
+  out.campaign_id = control->campaign_id;
+  out.rig_id = control->rig_id;
+  out.reason = control->stop_reason();
+  spdlog::warn("campaign {} on {}: {}", out.campaign_id, out.rig_id, out.reason);
+  out.ended = campaign_ended_.wait_for(lock, duration<double>(wait_s), [&] {
+    const auto it = controls_.find(out.rig_id);
+    return it == controls_.end() || it->second != control;
+  });
+  return out;
+}
+
+void backend::note_user_action(const std::string& rig_id) { user_acted_[rig_id] = steady_clock::now(); }
+
+bool backend::user_holds(const std::string& rig_id) const {
+  std::lock_guard lock(mutex_);
+  if (const auto it = controls_.find(rig_id); it != controls_.end() && it->second->by_user) return true;
+  const auto it = user_acted_.find(rig_id);
+  return it != user_acted_.end() && steady_clock::now() - it->second < duration<double>(options_.user_hold_s);
 }
 
 bool backend::emergency_stopped(const std::string& rig_id) const {

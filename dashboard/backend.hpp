@@ -49,6 +49,9 @@ struct backend_options {
   std::string tls_key_file = {};
   std::size_t max_ws_clients = 64;      // web::server_options: WebSocket clients at once (docs/web.md, "Limits")
   std::size_t max_ws_per_address = 8;   // of those, from one client address
+  // How long after a user's action on a rig (a campaign started, stopped or
+  // ended, the emergency stop) user_holds() stays true: `rig demo` starts nothing then.
+  double user_hold_s = 60.0;  // [s]
 };
 
 class backend {
@@ -65,11 +68,19 @@ class backend {
   // Starts a campaign in the background; returns its id. Throws
   // std::invalid_argument for a bad request, std::runtime_error if the rig is busy
   // or, unless `by_user`, held by an emergency stop (a user's campaign releases it).
+  // A user's campaign is never refused for one that is not a user's (`rig demo`'s):
+  // that one is stopped ("yielded to a campaign started from the dashboard"),
+  // de-energised, and the user's starts once it has ended (at most kYieldWaitS).
   std::string start_campaign(const rig::campaign_request& request, bool by_user = false);
   // The same for a cascade (rig/cascade.hpp): its stages one after the other on
   // the rig, each a campaign of its own in the store; returns the cascade's id.
   std::string start_cascade(const rig::cascade_request& request, bool by_user = false);
   bool campaign_running(const std::string& rig_id) const;
+  // A user's campaign runs on the rig, or a user acted on it (started or stopped a
+  // campaign, pressed the emergency stop) or a user's campaign ended within
+  // options.user_hold_s: the demo yields.
+  bool user_holds(const std::string& rig_id) const;
+  static constexpr double kYieldWaitS = 5.0;
   // The emergency stop: MODE_DISABLED to the rig's controller at once (re-sent for
   // kDisarmResendS), the campaign this back end runs on the rig stopped with the
   // reason "emergency stop", and, once the controller acknowledged (or after
@@ -79,6 +90,13 @@ class backend {
   disarm_outcome disarm(const std::string& rig_id, const std::string& by);
   // Since disarm(), until a user's campaign: campaigns not started by a user are refused.
   bool emergency_stopped(const std::string& rig_id) const;
+  // Stops the campaign this back end runs whose id is `campaign_id` (or, for a
+  // cascade, one of its stages `<campaign_id>-k`), with the reason `reason`: it
+  // ends "stopped" with that reason in its outcome, events and run, de-energised
+  // as on every way out. Waits at most `wait_s` for it to end. Nothing (the
+  // running campaign's id empty) when no campaign of that id runs. Thread-safe.
+  stop_outcome stop_campaign(const std::string& campaign_id, const std::string& reason, double wait_s = kStopWaitS);
+  static constexpr double kStopWaitS = 2.0;
   static constexpr double kDisarmAckWaitS = 0.5;
   static constexpr double kDisarmResendS = 1.0;
   // The rig's plant as the bus has described it so far (ground truth, heartbeats).
@@ -90,8 +108,22 @@ class backend {
   // What stops one running campaign: the back end stopping, or an emergency stop.
   struct campaign_control {
     std::atomic<bool> stop{false};
-    std::atomic<bool> emergency{false};
     std::string campaign_id;
+    std::string rig_id;
+    bool by_user = false;  // started through the API (else by this process: rig demo)
+    std::mutex reason_mutex;
+    std::string reason;  // why `stop` was raised ("emergency stop", "stopped from the dashboard by ..."); "" for a shutdown
+    void stop_for(const std::string& why, bool overrides = false) {
+      {
+        std::lock_guard lock(reason_mutex);
+        if (reason.empty() || overrides) reason = why;  // the first reason stands, but an emergency stop's
+      }
+      stop.store(true);
+    }
+    std::string stop_reason() {
+      std::lock_guard lock(reason_mutex);
+      return reason;
+    }
   };
   // A MODE_DISABLED sent by disarm(): re-sent until `until`, its acknowledgement awaited.
   struct pending_disarm {
@@ -135,7 +167,10 @@ class backend {
   std::map<std::string, plant_seen> plant_status_;  // by rig id
   std::map<std::string, pending_disarm> disarms_;   // by rig id
   std::map<std::string, bool> estopped_;            // by rig id: disarmed, no user campaign since
+  std::map<std::string, std::chrono::steady_clock::time_point> user_acted_;  // by rig id: a user's last action
+  void note_user_action(const std::string& rig_id);  // the caller holds mutex_
   std::condition_variable disarm_acked_;
+  std::condition_variable campaign_ended_;         // notified when a campaign's thread is done
   std::mutex publish_mutex_;                        // the publisher is not for concurrent use
   std::unique_ptr<bus::lcm_bus> publisher_;         // the emergency stop's, apart from the listener's
   std::int64_t next_disarm_request_ = 0;

@@ -159,6 +159,10 @@ json disarm_reply(const disarm_outcome& d) {
           {"plant_reset", d.plant_reset}};
 }
 
+json stop_reply(const stop_outcome& s) {
+  return {{"campaign_id", s.campaign_id}, {"rig_id", s.rig_id}, {"reason", s.reason}, {"ended", s.ended}};
+}
+
 json audit_reply(json store_audit) { return {{"audit", std::move(store_audit)}}; }
 
 }  // namespace frames

@@ -67,6 +67,14 @@ struct disarm_outcome {
   bool plant_reset = false;                    // a reset scenario went to the plant (not to one holding a fault)
 };
 
+// What POST /api/campaigns/<id>/stop did (dashboard::backend::stop_campaign).
+struct stop_outcome {
+  std::string campaign_id;  // the running campaign stopped ("" for none); a cascade's own id for a stage's
+  std::string rig_id;
+  std::string reason;       // its outcome's error
+  bool ended = false;       // it had ended (de-energised) within the wait
+};
+
 namespace frames {
 
 // ---- /ws frames (server → browser)
@@ -120,6 +128,7 @@ nlohmann::json runs_reply(nlohmann::json store_runs);
 nlohmann::json run_reply(nlohmann::json store_details);
 nlohmann::json campaign_accepted(std::string_view campaign_id, std::string_view rig_id);
 nlohmann::json disarm_reply(const disarm_outcome& d);
+nlohmann::json stop_reply(const stop_outcome& s);
 // The store's list_audit() as GET /api/audit returns it.
 nlohmann::json audit_reply(nlohmann::json store_audit);
 

@@ -16,8 +16,10 @@ json number_or_null(const std::optional<double>& x) { return x ? number_or_null(
 
 json nyquist_json(const tuner::nyquist_point& p) { return {{"magnitude", p.magnitude}, {"phase", p.phase_rad}}; }
 
+}  // namespace
+
 // The open loop's Bode curves of a scored design (phase unwrapped).
-json bode_json(const tuner::loop_evaluation& ev) {
+json bode_json(const tuner::loop_evaluation& ev, std::string_view of) {
   json f = json::array(), mag = json::array(), ph = json::array();
   double unwrap = 0.0, last = 0.0;
   for (std::size_t i = 0; i < ev.frequency.size(); ++i) {
@@ -32,10 +34,8 @@ json bode_json(const tuner::loop_evaluation& ev) {
     mag.push_back(20.0 * std::log10(std::abs(fp.open_loop)));
     ph.push_back(last);
   }
-  return {{"freq_hz", f}, {"mag_db", mag}, {"phase_deg", ph}, {"of", "open loop C P, ground truth"}};
+  return {{"freq_hz", f}, {"mag_db", mag}, {"phase_deg", ph}, {"of", of}};
 }
-
-}  // namespace
 
 std::string bus_relay_point::status() const {
   if (!identified()) return "not identified: " + analysis.failure_reason;

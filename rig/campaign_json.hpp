@@ -4,6 +4,8 @@
 // prints, and the dashboard's tables and plots read (docs/web.md, "Points").
 #include <nlohmann/json.hpp>
 
+#include <string_view>
+
 #include "rig/campaign_results.hpp"
 #include "rig/cascade.hpp"
 
@@ -33,6 +35,10 @@ nlohmann::json finished_point_json(const bus_campaign_point& pt);
 
 // [[re, im], ...] of the true loop's response, 201 points log-spaced over
 // [omega_min / 20, min(5 omega_max, 0.99 pi / T_s)] (the Nyquist plot's truth).
+// The Bode curves of a loop evaluated with curves (tuner::evaluate_pi_loop):
+// {"freq_hz", "mag_db", "phase_deg" (unwrapped), "of"}; the dashboard's design view uses it too.
+nlohmann::json bode_json(const tuner::loop_evaluation& ev, std::string_view of = "open loop C P, ground truth");
+
 nlohmann::json truth_curve_json(const tuner::true_loop& truth, double omega_min_rad_s, double omega_max_rad_s);
 
 // What `rig tune` prints for a single-loop campaign (docs/cascade.md, "Output"):

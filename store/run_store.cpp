@@ -233,6 +233,14 @@ nlohmann::json run_store::acceptance_results(const std::string& suite) const {
   return out;
 }
 
+std::vector<std::string> run_store::acceptance_suites() const {
+  std::lock_guard lock(mutex_);
+  statement st(db_, "SELECT DISTINCT suite FROM acceptance_runs ORDER BY suite");
+  std::vector<std::string> out;
+  while (st.step()) out.push_back(st.text(0));
+  return out;
+}
+
 run_store::~run_store() { sqlite3_close(db_); }
 
 void run_store::exec(const char* sql) {

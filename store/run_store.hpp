@@ -19,6 +19,7 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 struct sqlite3;
 
@@ -102,6 +103,8 @@ class run_store {
   // Every case result of a suite, oldest first:
   // [{"acceptance_id","case_index","case","loop","rig_id","firmware_id","utc","status","reason","measured"}].
   nlohmann::json acceptance_results(const std::string& suite) const;
+  // The suites with results, by name (the dashboard's regression trend).
+  std::vector<std::string> acceptance_suites() const;
   // The schema's version (PRAGMA user_version): 2 since the acceptance tables;
   // every open migrates an older file (tables and columns added, nothing lost).
   static constexpr int kSchemaVersion = 2;

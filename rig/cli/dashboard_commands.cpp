@@ -123,6 +123,7 @@ void add_dashboard_commands(CLI::App& app, const std::atomic<bool>& stop) {
   auto rig_id = std::make_shared<std::string>("demo");
   auto preset = std::make_shared<std::string>();
   auto campaigns = std::make_shared<int>(0);
+  auto yield_s = std::make_shared<double>(60.0);
   auto* demo = app.add_subcommand("demo", "Bring up simulated rigs, the dashboard and tuning campaigns (Ctrl-C stops)");
   add_server_flags(demo, *f);
   demo->add_option("--rig-id", *rig_id, "rig id of the seed 1 study's rig (the PMSM's is <id>-pmsm)")->capture_default_str();
@@ -131,7 +132,12 @@ void add_dashboard_commands(CLI::App& app, const std::atomic<bool>& stop) {
                    "(default: the PMSM cascade and seed 1's study, alternating)");
   demo->add_option("--campaigns", *campaigns, "jobs to run (a cascade or a study each), then exit (0 = until stopped)")
       ->check(CLI::NonNegativeNumber);
-  demo->callback([f, rig_id, preset, campaigns, &stop] {
+  demo->add_option("--yield-s", *yield_s,
+                   "after a user's action on a rig (a campaign started or stopped, the emergency stop), start "
+                   "nothing there for this long [s]; a user's campaign always stops the demo's at once")
+      ->check(CLI::Range(0.0, 86400.0))
+      ->capture_default_str();
+  demo->callback([f, rig_id, preset, campaigns, yield_s, &stop] {
     if (!bus::valid_rig_id(*rig_id)) throw CLI::ValidationError("--rig-id", bus::rig_id_expectation(*rig_id));
     if (!bus::valid_rig_id(*rig_id + "-pmsm"))
       throw CLI::ValidationError("--rig-id", bus::rig_id_expectation(*rig_id + "-pmsm"));
@@ -150,7 +156,8 @@ void add_dashboard_commands(CLI::App& app, const std::atomic<bool>& stop) {
       }
     }
     const auto started = std::chrono::steady_clock::now();
-    const dashboard::backend_options options = f->backend();
+    dashboard::backend_options options = f->backend();
+    options.user_hold_s = *yield_s;
     store::run_store store(f->store_path);
     dashboard::backend board(options, store);
     board.start();
@@ -174,12 +181,14 @@ void add_dashboard_commands(CLI::App& app, const std::atomic<bool>& stop) {
       request["rig_id"] = job.rig_id;
       request["preset"] = job.preset;
       spdlog::info("rig '{}' ({}): {}", job.rig_id, job.preset, drive ? "the cascade" : "seed 1's study");
-      // A browser may have started one through the dashboard: wait for it. After an
-      // emergency stop the demo starts nothing until a user's campaign releases the rig.
+      // The demo yields to a user: a campaign started from the page stops the demo's
+      // (dashboard::backend::start_campaign), and while it runs, or for --yield-s after
+      // a user's action, the demo starts nothing and keeps the rig up. After an
+      // emergency stop it starts nothing until a user's campaign releases the rig.
       bool told = false, started_one = false;
       while (!stop.load() && !started_one) {
         if (!rig.running()) throw std::runtime_error("rig demo: a rig process exited; see its messages above");
-        if (board.campaign_running(job.rig_id) || board.emergency_stopped(job.rig_id)) {
+        if (board.campaign_running(job.rig_id) || board.emergency_stopped(job.rig_id) || board.user_holds(job.rig_id)) {
           if (!told && board.emergency_stopped(job.rig_id))
             spdlog::warn("emergency stop: the demo's campaigns wait for one started from the page");
           told = told || board.emergency_stopped(job.rig_id);
@@ -195,7 +204,8 @@ void add_dashboard_commands(CLI::App& app, const std::atomic<bool>& stop) {
           wait_until_stopped(stop, std::chrono::milliseconds(200));  // lost the race with a browser's campaign
         }
       }
-      while (!stop.load() && board.campaign_running(job.rig_id)) wait_until_stopped(stop, std::chrono::milliseconds(200));
+      while (!stop.load() && (board.campaign_running(job.rig_id) || board.user_holds(job.rig_id)))
+        wait_until_stopped(stop, std::chrono::milliseconds(200));
       // Ctrl-C: the campaign de-energises the rig while its processes still run.
       if (stop.load()) board.stop();
       // The README's cold-start figure: how long after start the dashboard has a finished run.

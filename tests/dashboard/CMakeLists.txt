@@ -51,3 +51,11 @@ target_compile_definitions(test_cascade_over_rest PRIVATE RELAYRIG_PLANTSIM="$<T
                                                           RELAYRIG_RIG="$<TARGET_FILE:rig>")
 add_dependencies(test_cascade_over_rest plantsim rig)
 gtest_discover_tests(test_cascade_over_rest PROPERTIES TIMEOUT 180 RUN_SERIAL TRUE)  # a lockstep rig of its own (see tests/rig)
+
+# rig demo yields to a user's campaign started over REST (rig demo with its own plantsim and rig ctrl, about 30 s).
+add_executable(test_demo_yields test_demo_yields.cpp)
+target_link_libraries(test_demo_yields PRIVATE relayrig_web nlohmann_json::nlohmann_json GTest::gtest_main)
+target_include_directories(test_demo_yields PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+target_compile_definitions(test_demo_yields PRIVATE RELAYRIG_RIG="$<TARGET_FILE:rig>")
+add_dependencies(test_demo_yields plantsim rig)
+gtest_discover_tests(test_demo_yields PROPERTIES TIMEOUT 150 RUN_SERIAL TRUE)  # a lockstep rig of its own

@@ -40,6 +40,9 @@ class AuthMatrix : public ::testing::Test {
     tokens["revoked"] = web::add_token(tokens_file, web::role::admin);
     web::revoke_token(tokens_file, tokens["revoked"].id);
     run_id = store.begin_run({"c-1", rig, "scalar", "seed1-first-order", json::object()});
+    const auto acceptance = store.begin_acceptance("ema-current-loops", "fw-1", json::object());
+    store.add_acceptance_result(acceptance, {0, "current_d step", "current_d", rig, "fw-1", "2026-01-01T00:00:00Z",
+                                             "passed", "", {{"overshoot_pct", 9.0}}});
     backend_options o;
     o.lcm_url = relayrig::testing::test_lcm_url();
     o.port = 0;
@@ -106,9 +109,18 @@ TEST_F(AuthMatrix, EveryRouteAnswersEachCallerAsItsRoleAllowsByTokenAndByCookie)
       {"GET", "/api/runs", "/api/runs", "", "rest/runs", 200},
       {"GET", "/api/runs/<id>", "/api/runs/" + std::to_string(run_id), "", "rest/run", 200},
       {"GET", "/api/audit", "/api/audit", "", "rest/audit", 200},
+      // 404 for a design a viewer may read: the run has no point yet (its shapes: test_web_contract).
+      {"GET", "/api/runs/<id>/designs/<point>/<design>", "/api/runs/" + std::to_string(run_id) + "/designs/0/0", "",
+       "rest/design", 404},
+      {"GET", "/api/runs/<id>/designs/<point>/<design>/gains", "/api/runs/" + std::to_string(run_id) + "/designs/0/0/gains",
+       "", "", 404},
+      {"GET", "/api/history", "/api/history", "", "rest/suites", 200},
+      {"GET", "/api/history/<suite>", "/api/history/ema-current-loops", "", "rest/history", 200},
       {"POST", "/api/campaigns", "/api/campaigns", R"({"rig_id":")" + rig + R"(","loop":"no-such-loop"})",
        "rest/campaign_accepted", 400},
       {"POST", "/api/rigs/<id>/disarm", "/api/rigs/" + rig + "/disarm", "", "rest/disarm", 202},
+      // 404 for the stop an operator may send: no campaign of that id runs (over the bus: test_emergency_stop).
+      {"POST", "/api/campaigns/<id>/stop", "/api/campaigns/c-123/stop", "", "rest/stop", 404},
   };
   std::set<std::pair<std::string, std::string>> covered{{"GET", "/ws"}, {"POST", "/api/login"}, {"POST", "/api/logout"}};
   for (const bool by_cookie : {false, true}) {
@@ -191,6 +203,9 @@ TEST_F(AuthMatrix, BadInputIsAnsweredWithItsStatusAndTheServerKeepsServing) {
       {"POST", "/api/login", R"({"token":["a"]})", 400, "token: expected a string"},
       {"POST", "/api/rigs/bad%20id/disarm", "", 400, "rig_id: expected 1-32 characters"},
       {"POST", "/api/rigs/" + rig + "/explode", "", 404, "path: expected POST /api/rigs/<rig_id>/disarm"},
+      {"POST", "/api/campaigns/c-1/explode", "", 404, "path: expected POST /api/campaigns/<campaign_id>/stop"},
+      {"POST", "/api/campaigns/c%201/stop", "", 400, "campaign_id: expected 1-64 characters"},
+      {"POST", "/api/campaigns/c-1/stop", "", 404, "campaign c-1: not running on this dashboard"},
       {"GET", "/api/no-such-route", "", 404, "path: no route or file"},
       {"GET", "/api/runs/abc", "", 400, "run id: expected a positive integer"},
       {"GET", "/api/runs/999999", "", 404, "run 999999: no such run"},

@@ -1,4 +1,5 @@
-// The emergency stop during a relay test, across processes on the real UDP
+// The emergency stop during a relay test, and the page's stop of a campaign
+// (POST /api/campaigns/<id>/stop), across processes on the real UDP
 // multicast bus: plantsim (the PMSM preset, lockstep), the emulated controller
 // (`rig ctrl`, its lease set to 10 s so that only the stop can be what disarms it)
 // and `rig serve --tokens`. An operator starts a campaign from the REST API (an
@@ -117,30 +118,37 @@ class EmergencyStop : public ::testing::Test {
                                    const std::string& body = "") {
     return web::test::http_exchange(port, method, target, body, "Authorization: Bearer " + who.token + "\r\n");
   }
+
+  // Waits (bounded) until the dashboard has heard the plant (POST /api/campaigns checks a request against it).
+  std::string plant_heard() {
+    std::string last;
+    const bool heard = bus.wait_for(
+        [&] {
+          try {
+            const auto r = request("GET", "/api/rigs", viewer);
+            last = r.body;
+            const json rigs = json::parse(r.body);
+            for (const auto& peer : rigs["rigs"])
+              if (peer["rig_id"] == rig && peer.contains("plant")) return true;
+          } catch (const std::exception& e) {
+            last = e.what();
+          }
+          return false;
+        },
+        20s);
+    return heard ? "" : "the dashboard did not hear the plant within 20 s: " + last;
+  }
+  // A relay test on the d axis that outlasts the test (10^6 samples = 80 s of plant time).
+  json endless_relay_test() const {
+    return {{"rig_id", rig},        {"loop", "current_d"},       {"delays_samples", {5}},
+            {"relay_amplitude", 20}, {"record_samples", 1000000}, {"validate", false}};
+  }
 };
 
 TEST_F(EmergencyStop, DisarmDuringARelayTestTurnsTheInverterOffAndEndsTheCampaign) {
-  // The dashboard has heard the plant (POST /api/campaigns checks a request against it).
-  std::string last;
-  ASSERT_TRUE(bus.wait_for(
-      [&] {
-        try {
-          const auto r = request("GET", "/api/rigs", viewer);
-          last = r.body;
-          const json rigs = json::parse(r.body);
-          for (const auto& peer : rigs["rigs"])
-            if (peer["rig_id"] == rig && peer.contains("plant")) return true;
-        } catch (const std::exception& e) {
-          last = e.what();
-        }
-        return false;
-      },
-      20s))
-      << "the dashboard did not hear the plant within 20 s: " << last;
-
-  // A relay test on the d axis that outlasts the test (10^6 samples = 80 s of plant time).
-  const json campaign{{"rig_id", rig},        {"loop", "current_d"},       {"delays_samples", {5}},
-                      {"relay_amplitude", 20}, {"record_samples", 1000000}, {"validate", false}};
+  const std::string not_heard = plant_heard();
+  ASSERT_TRUE(not_heard.empty()) << not_heard;
+  const json campaign = endless_relay_test();
   EXPECT_EQ(request("POST", "/api/campaigns", viewer, campaign.dump()).status, 403);  // a viewer may not start one
   const auto accepted = request("POST", "/api/campaigns", operator_, campaign.dump());
   ASSERT_EQ(accepted.status, 202) << accepted.body;
@@ -215,6 +223,57 @@ TEST_F(EmergencyStop, DisarmDuringARelayTestTurnsTheInverterOffAndEndsTheCampaig
   const auto again = request("POST", "/api/rigs/" + rig + "/disarm", operator_);
   EXPECT_EQ(again.status, 200) << again.body;
   EXPECT_TRUE(json::parse(again.body)["campaign_id"].is_null());
+  serve.terminate();
+  EXPECT_EQ(serve.wait(10s), 0);
+}
+
+// The stop button of the page (POST /api/campaigns/<id>/stop): an operator ends a campaign started over
+// REST during its relay test; it ends "stopped" with the reason naming who, de-energised (the controller's
+// MODE_DISABLED acknowledged and the plant reporting the inverter off: the lease of 10 s cannot be what
+// disarmed it), and nothing is held: the next campaign is accepted at once.
+TEST_F(EmergencyStop, AnOperatorStopsACampaignStartedOverRestAndThePlantReportsTheInverterOff) {
+  const std::string not_heard = plant_heard();
+  ASSERT_TRUE(not_heard.empty()) << not_heard;
+  const auto accepted = request("POST", "/api/campaigns", operator_, endless_relay_test().dump());
+  ASSERT_EQ(accepted.status, 202) << accepted.body;
+  const std::string campaign_id = json::parse(accepted.body)["campaign_id"];
+  ASSERT_TRUE(bus.wait_for([&] { return bus.record_blocks > 0 && bus.status.inverter_enabled && bus.last_enabled > 0; }, 20s))
+      << "no relay test under way within 20 s";
+
+  EXPECT_EQ(request("POST", "/api/campaigns/" + campaign_id + "/stop", viewer).status, 403);  // a viewer may not
+  const auto stopped = request("POST", "/api/campaigns/" + campaign_id + "/stop", operator_);
+  ASSERT_EQ(stopped.status, 200) << stopped.body;  // 200: it ended within the answer's 2 s
+  const json s = json::parse(stopped.body);
+  const std::string reason = "stopped from the dashboard by " + operator_.id;
+  EXPECT_EQ(s["campaign_id"], campaign_id);
+  EXPECT_EQ(s["rig_id"], rig);
+  EXPECT_EQ(s["reason"], reason);
+  EXPECT_EQ(s["ended"], true);
+
+  ASSERT_TRUE(bus.wait_for([&] { return bus.finished.has_value(); }, 10s)) << "campaign_finished not heard";
+  EXPECT_EQ(bus.finished->value("status", ""), "stopped") << bus.finished->dump();
+  EXPECT_EQ(bus.finished->value("error", ""), reason) << bus.finished->dump();
+  const std::int64_t statuses_then = bus.statuses;
+  bus.wait_for([&] { return bus.statuses >= statuses_then + 3; }, 1s);  // three more reports stay off
+  ASSERT_TRUE(bus.first_off_step) << "the plant never reported the inverter off";
+  EXPECT_FALSE(bus.status.inverter_enabled);
+  EXPECT_TRUE(bus.lease_lapse.empty()) << "the lease, not the stop, disarmed it: " << bus.lease_lapse;
+
+  const json runs = json::parse(request("GET", "/api/runs", viewer).body);
+  ASSERT_EQ(runs["runs"].size(), 1u);
+  EXPECT_EQ(runs["runs"][0]["status"], "stopped");
+  const json run = json::parse(request("GET", "/api/runs/" + runs["runs"][0]["id"].dump(), viewer).body);
+  EXPECT_EQ(run["summary"]["error"], reason);
+  EXPECT_EQ(run["summary"]["de_energised"]["acknowledged"], true) << run["summary"].dump();
+  EXPECT_EQ(run["summary"]["de_energised"]["inverter_off"], true) << run["summary"].dump();
+
+  // Stopped, not held: the next campaign is accepted at once; stopping one that has ended is a 404.
+  EXPECT_EQ(request("POST", "/api/campaigns/" + campaign_id + "/stop", operator_).status, 404);
+  const auto next = request("POST", "/api/campaigns", operator_, endless_relay_test().dump());
+  ASSERT_EQ(next.status, 202) << next.body;
+  const std::string next_id = json::parse(next.body)["campaign_id"];
+  const auto ended = request("POST", "/api/campaigns/" + next_id + "/stop", operator_);
+  EXPECT_TRUE(ended.status == 200 || ended.status == 202) << ended.body;
   serve.terminate();
   EXPECT_EQ(serve.wait(10s), 0);
 }

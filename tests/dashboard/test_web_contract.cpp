@@ -5,9 +5,15 @@
 // test_web_contract_over_bus.cpp.
 #include <gtest/gtest.h>
 
+#include <complex>
+#include <map>
+#include <numbers>
 #include <set>
 
+#include "dashboard/design_view.hpp"
 #include "dashboard/frames.hpp"
+#include "dashboard/history_view.hpp"
+#include "tuner/nyquist_design.hpp"
 #include "realtime/clock.hpp"
 #include "relayrig/ctrl_command_t.hpp"
 #include "rig/campaign.hpp"
@@ -283,7 +289,31 @@ TEST(WebContract, EveryRestReplyOfTheProducerConforms) {
   ASSERT_EQ(audit["audit"].size(), 2u);
   EXPECT_TRUE(audit["audit"][0]["token_id"].is_null());  // newest first
   EXPECT_EQ(audit["audit"][1]["token_id"], "t-1a2b3c4d");
-  for (const auto id : {running, finished, failed}) EXPECT_CONFORMS(frames::run_reply(*store.run_details(id)), "rest/run");
+  for (const auto id : {running, finished, failed}) EXPECT_CONFORMS(run_view(*store.run_details(id)), "rest/run");
+  EXPECT_CONFORMS(frames::stop_reply({"c-1a2b", "bench-1", "stopped from the dashboard by t-1a2b3c4d", true}), "rest/stop");
+
+  // The regression trend: a suite on two firmware ids, the second failing a case.
+  for (const char* fw : {"fw-1", "fw-2"}) {
+    const auto a = store.begin_acceptance("ema-current-loops", fw, json::object());
+    store.add_acceptance_result(a, {0, "current_d step", "current_d", "bench-1", fw, "2026-01-01T00:00:00Z",
+                                    std::string(fw) == "fw-2" ? "failed" : "passed", "", {{"overshoot_pct", 9.0}}});
+    store.finish_acceptance(a, "passed", json::object());
+  }
+  auto get = [](const std::string& path) {
+    web::http_request r;
+    r.method = "GET";
+    r.path = path;
+    return r;
+  };
+  const auto suites = history_route(store, get("/api/history"));
+  EXPECT_EQ(suites.status, 200);
+  EXPECT_CONFORMS(json::parse(suites.body), "rest/suites");
+  EXPECT_EQ(json::parse(suites.body)["suites"], (json{"ema-current-loops"}));
+  const auto history = history_route(store, get("/api/history/ema-current-loops"));
+  ASSERT_EQ(history.status, 200) << history.body;
+  EXPECT_CONFORMS(json::parse(history.body), "rest/history");
+  EXPECT_EQ(json::parse(history.body)["regressions"].size(), 1u);
+  EXPECT_EQ(history_route(store, get("/api/history/no-such-suite")).status, 404);
 }
 
 TEST(WebContract, RunReplyLiftsThePlotsOutOfThePointsAndNamesTheUnits) {
@@ -301,6 +331,100 @@ TEST(WebContract, RunReplyLiftsThePlotsOutOfThePointsAndNamesTheUnits) {
   EXPECT_EQ(r["truth_nyquist"], (json{{0.5, -0.1}}));
   EXPECT_FALSE(r["summary"].contains("truth_nyquist"));
   EXPECT_EQ(r["units"], (json{{"u", "A"}, {"y", "rad/s"}, {"plant", "(rad/s)/A"}, {"kp", "A·s/rad"}, {"ki", "A/rad"}}));
+}
+
+// A design's curves are on the model the run's campaign fitted: points of a known
+// plant M = k e^{-Ls}/(s + p) are fitted back to it (R = p/k and L = 1/k for a
+// current loop), each design's phase margin on it is its target at the point's
+// frequency (the design put C M(jw) on the unit circle at -180 deg + phi_m, seed 1
+// eqs. 16-17), and the measured step is the record's output over the step applied.
+TEST(WebContract, ADesignIsDrawnOnTheFittedModelWithItsMarginAtTheTargetAndTheMeasuredStep) {
+  const double k = 500.0, p = 250.0, dead_time_s = 200e-6, ts = 80e-6, step_a = 2.0;
+  auto plant = [&](double w) { return k * std::exp(std::complex<double>(0, -w * dead_time_s)) / std::complex<double>(p, w); };
+  store::run_store store(":memory:");
+  const auto id = store.begin_run({"c-9", "bench-1", "current_d", "ema-pmsm-10pp", json::object()});
+  const double omegas[] = {1000.0, 2500.0};  // plant phases -88 and -113 deg: both margins reachable
+  for (int i = 0; i < 2; ++i) {
+    const auto g = plant(omegas[i]);
+    const json nyq{{"magnitude", std::abs(g)}, {"phase", std::arg(g)}};
+    json designs = json::array();
+    for (const double pm : {60.0, 45.0}) {
+      const auto d = tuner::design_pi_from_point({omegas[i], std::abs(g), std::arg(g)}, pm * std::numbers::pi / 180.0);
+      ASSERT_TRUE(d.reachable);
+      designs.push_back({{"phase_margin_deg", pm}, {"kp", d.gains.kp}, {"ki", d.gains.ki}, {"ti", d.gains.ti_s}});
+    }
+    designs.push_back({{"phase_margin_deg", 89.0}, {"status", "margin unreachable: ..."}});
+    designs[0]["validation"] = {{"overshoot_pct", 12.0}, {"rise_time_s", 2e-4}, {"settling_time_s", 1e-3},
+                                {"final_error", 0.0}, {"iae", 1e-4}, {"ise", 1e-6}, {"step_amplitude", step_a}};
+    store.add_point(id, i, {{"index", i}, {"delay_samples", 2 * i}, {"filter_tc_s", 2.7e-4}, {"sample_time_s", ts},
+                            {"experiment_retries", 0}, {"omega_rad_s", omegas[i]}, {"period_samples", 2 * 3.14159 / (omegas[i] * ts)},
+                            {"amplitude", 0.1}, {"df", nyq}, {"fourier", nyq}, {"truth", nyq}, {"status", "identified"},
+                            {"designs", designs}});
+    store.add_record(id, i * 100 + 0, "step", {{"sample_time_s", ts}, {"loop_output", {0.0, 1.0, 2.2, 2.0}}, {"loop_input", json::array()}});
+  }
+  store.finish_run(id, "finished", {{"status", "finished"}, {"error", ""}, {"truth_nyquist", nullptr}});
+  const json details = *store.run_details(id);
+
+  const json view = run_view(details);
+  EXPECT_CONFORMS(view, "rest/run");
+  // Exact data of the model's form: the fit recovers it (Levenberg-Marquardt to rounding, 1e-6 relative is loose).
+  EXPECT_NEAR(view["model"]["k"].get<double>(), k, 1e-6 * k);
+  EXPECT_NEAR(view["model"]["p_rad_s"].get<double>(), p, 1e-6 * p);
+  EXPECT_NEAR(view["model"]["dead_time_s"].get<double>(), dead_time_s, 1e-6 * dead_time_s);
+  EXPECT_NEAR(view["model"]["resistance_ohm"].get<double>(), p / k, 1e-6);
+  EXPECT_NEAR(view["model"]["inductance_h"].get<double>(), 1.0 / k, 1e-9);
+  // The default rule (fastest measured step within 10 % overshoot): the two measured steps overshoot 12 %.
+  EXPECT_TRUE(view["recommendation"]["point_index"].is_null()) << view["recommendation"].dump();
+  EXPECT_FALSE(view["recommendation"]["reason"].get<std::string>().empty());
+
+  for (int i = 0; i < 2; ++i) {
+    for (int d = 0; d < 2; ++d) {
+      const json v = design_view(details, i, d, d == 0 ? store.record(id, i * 100, "step") : std::nullopt);
+      EXPECT_CONFORMS(v, "rest/design");
+      // compute_margins refines the crossover by bisection: far below 0.01 deg and 0.01 % here.
+      EXPECT_NEAR(v["model_margins"]["phase_margin_deg"].get<double>(), d == 0 ? 60.0 : 45.0, 0.01) << i << "/" << d;
+      EXPECT_NEAR(v["model_margins"]["crossover_hz"].get<double>(), omegas[i] / (2 * std::numbers::pi), 1e-4 * omegas[i]);
+      EXPECT_TRUE(v["model_margins"]["stable"].get<bool>());
+      EXPECT_GT(v["model_bode"]["freq_hz"].size(), 10u);
+      EXPECT_GT(v["model_step"]["t_s"].size(), 10u);
+      EXPECT_TRUE(v["truth_bode"].is_null());  // this run kept no true curves
+      if (d == 0) {
+        EXPECT_EQ(v["measured_step"]["y"], (json{0.0, 0.5, 1.1, 1.0}));
+        EXPECT_EQ(v["measured_step"]["t_s"], (json{0.0, ts, 2 * ts, 3 * ts}));
+      } else {
+        EXPECT_TRUE(v["measured_step"].is_null());
+      }
+    }
+  }
+  EXPECT_EQ(validation_record_index(details, 1, 0), 100);
+  EXPECT_EQ(validation_record_index(details, 1, 1), std::nullopt);  // not validated
+  EXPECT_THROW(design_view(details, 7, 0, std::nullopt), std::out_of_range);
+  EXPECT_THROW(design_view(details, 0, 3, std::nullopt), std::out_of_range);
+  EXPECT_THROW(design_view(details, 0, 2, std::nullopt), std::invalid_argument);  // the unreachable margin
+
+  // The routes: the design, its firmware form (as rig export-gains writes it), and bad paths named.
+  auto get = [&](const std::string& path, std::map<std::string, std::string> query = {}) {
+    web::http_request r;
+    r.method = "GET";
+    r.path = path;
+    r.query = std::move(query);
+    return run_route(store, r);
+  };
+  const std::string base = "/api/runs/" + std::to_string(id) + "/designs/1/0";
+  EXPECT_EQ(get(base).status, 200);
+  const auto gains = get(base + "/gains");
+  ASSERT_EQ(gains.status, 200) << gains.body;
+  EXPECT_EQ(json::parse(gains.body)["kp"]["value"], details["points"][1]["designs"][0]["kp"]);
+  EXPECT_EQ(json::parse(gains.body)["kp"]["unit"], "V/A");
+  const auto header = get(base + "/gains", {{"format", "c-header"}});
+  ASSERT_EQ(header.status, 200) << header.body;
+  EXPECT_EQ(header.content_type, "text/x-c; charset=utf-8");
+  EXPECT_NE(header.body.find("#define RELAYRIG_CURRENT_D_KP " + details["points"][1]["designs"][0]["kp"].dump()), std::string::npos)
+      << header.body;
+  EXPECT_EQ(get(base + "/gains", {{"format", "yaml"}}).status, 400);
+  EXPECT_EQ(get("/api/runs/" + std::to_string(id) + "/designs/1/2").status, 404);
+  EXPECT_EQ(get("/api/runs/" + std::to_string(id) + "/designs/x/0").status, 400);
+  EXPECT_EQ(get("/api/runs/" + std::to_string(id) + "/plots").status, 404);
 }
 
 }  // namespace

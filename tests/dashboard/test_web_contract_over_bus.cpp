@@ -146,6 +146,14 @@ TEST_F(RunningBackEnd, EveryFrameAndReplyOfACampaignOverUdpmIsTheDocumentedShape
   EXPECT_EQ(details["points"][0]["designs"].size(), 2u);
   EXPECT_TRUE(details["bode"].is_object());          // the plant reports its ground truth
   EXPECT_TRUE(details["truth_nyquist"].is_array());
+  EXPECT_TRUE(details["model"].is_null());  // one point: no model to fit
+  // The design picker's: the reachable design with its step measured on the rig, the truth's curves kept for it.
+  const json design = rest("GET", "/api/runs/" + run_id.dump() + "/designs/0/0", 200, "rest/design");
+  ASSERT_TRUE(design["measured_step"].is_object()) << design.dump().substr(0, 800);
+  EXPECT_GT(design["measured_step"]["y"].size(), 10u);
+  EXPECT_TRUE(design["truth_bode"].is_object());
+  EXPECT_TRUE(design["model_bode"].is_null());
+  rest("GET", "/api/runs/" + run_id.dump() + "/designs/0/1", 404, "rest/error");  // the unreachable 89 deg
 
   rest("GET", "/api/health", 200, "rest/health");
   const json rigs = rest("GET", "/api/rigs", 200, "rest/rigs");

@@ -11,7 +11,7 @@ gtest_discover_tests(test_web DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 60)
 # headless Chromium via playwright-core from web/node_modules. Skipped (exit 77)
 # only when web/node_modules is absent.
 add_executable(dashboard_fixture_server dashboard_fixture_server.cpp)
-target_link_libraries(dashboard_fixture_server PRIVATE relayrig_web relayrig_dashboard_frames relayrig_store relayrig_rig)
+target_link_libraries(dashboard_fixture_server PRIVATE relayrig_web relayrig_dashboard_views relayrig_store relayrig_rig)
 
 find_program(RELAYRIG_NODE node)
 if(RELAYRIG_NODE)

@@ -23,7 +23,9 @@
 #include <thread>
 #include <vector>
 
+#include "dashboard/design_view.hpp"
 #include "dashboard/frames.hpp"
+#include "dashboard/history_view.hpp"
 #include "rig/cascade.hpp"
 #include "store/run_store.hpp"
 #include "web/server.hpp"
@@ -48,6 +50,8 @@ struct fixture_plant {
     return gain_a_per_v * std::exp(cplx(0, -omega_rad_s * dead_time_s)) / cplx(1.0, omega_rad_s * time_constant_s);
   }
 };
+
+constexpr double kStepAmplitudeA = 2.0;  // [A] the validation step of the fixture's designs
 
 json polar_json(cplx value) { return {{"magnitude", std::abs(value)}, {"phase", std::arg(value)}}; }
 
@@ -139,6 +143,7 @@ void fill_fixture(fixture_data& d) {
                     {"period_samples", periods[k]}, {"amplitude", 0.1}, {"df", polar_json(df)},
                     {"fourier", polar_json(fourier)}, {"truth", polar_json(g)}, {"status", "identified"}};
       json designs = json::array();
+      int reachable = 0;
       for (double pm : margins) {
         double kp = 0, ti = 0;
         if (!design_pi(fourier, omega, pm * pi / 180, kp, ti)) {
@@ -148,7 +153,14 @@ void fill_fixture(fixture_data& d) {
         designs.push_back({{"phase_margin_deg", pm}, {"kp", kp}, {"ki", kp / ti}, {"ti", ti},
                            {"achieved_phase_margin_deg", pm - 0.3}, {"bandwidth_hz", omega / (2 * pi) * 0.8},
                            {"validation", {{"overshoot_pct", 100 * std::exp(-pm / 19.0)}, {"rise_time_s", 3e-4},
-                                           {"settling_time_s", 1e-3}, {"final_error", 0.0}, {"iae", 1e-4}, {"ise", 1e-6}}}});
+                                           {"settling_time_s", 1e-3}, {"final_error", 0.0}, {"iae", 1e-4}, {"ise", 1e-6},
+                                           {"step_amplitude", kStepAmplitudeA}}}});
+        // The step test's record, numbered as rig/campaign.cpp numbers them (point * 100 + its reachable design).
+        json measured = json::array();
+        const json step = step_response(plant, kp, ti);
+        for (const auto& y : step["y"]) measured.push_back(kStepAmplitudeA * y.get<double>());
+        d.store.add_record(id, index * 100 + reachable++, "step",
+                           {{"sample_time_s", plant.sample_time_s}, {"loop_output", measured}, {"loop_input", json::array()}});
         if (k == 0 && designs.size() == 1) {
           point["bode"] = bode_of_loop(plant, kp, ti);
           point["step"] = step_response(plant, kp, ti);
@@ -180,6 +192,24 @@ void fill_fixture(fixture_data& d) {
     if (run != 3)
       d.store.finish_run(id, "finished",
                          {{"status", "finished"}, {"error", ""}, {"truth_nyquist", truth}, {"pole_placement", pole_placement}});
+  }
+}
+
+// An acceptance suite run on three firmware builds, the last of which regresses one
+// case (rig accept --store): the dashboard's regression trend.
+void fill_acceptance(fixture_data& d) {
+  const char* builds[] = {"relayrig-0.1.0+a1b2c3d", "relayrig-0.1.0+e4f5a6b", "relayrig-0.1.0+c7d8e9f+defect-gain"};
+  for (int b = 0; b < 3; ++b) {
+    const auto id = d.store.begin_acceptance("ema-current-loops", builds[b], json::object());
+    const bool defect = b == 2;
+    d.store.add_acceptance_result(
+        id, {0, "current_d step", "current_d", "bench-1", builds[b], "2026-01-0" + std::to_string(b + 1) + "T10:00:00Z",
+             defect ? "failed" : "passed", defect ? "overshoot 31.4 % > 25 %" : "",
+             {{"overshoot_pct", defect ? 31.4 : 9.8 + b}, {"rise_time_s", 3.1e-4 - 1e-5 * b}, {"achieved_phase_margin_deg", 59.1 - b}}});
+    d.store.add_acceptance_result(
+        id, {1, "current_q step", "current_q", "bench-1", builds[b], "2026-01-0" + std::to_string(b + 1) + "T10:01:00Z",
+             "passed", "", {{"overshoot_pct", 10.2}, {"rise_time_s", 3.0e-4}}});
+    d.store.finish_acceptance(id, defect ? "failed" : "passed", json::object());
   }
 }
 
@@ -302,6 +332,7 @@ int main(int argc, char** argv) {
   std::mutex mutex;
   fixture_data data;
   fill_fixture(data);
+  fill_acceptance(data);
   relayrig::web::server server(options);
   std::vector<json> pending_events;
 
@@ -315,12 +346,17 @@ int main(int argc, char** argv) {
   server.route("GET", "/api/runs", [&](const http_request&) {
     return http_reply{200, frames::runs_reply(data.store.list_runs()).dump()};
   });
-  server.route("GET", "/api/runs/", [&](const http_request& r) {
-    const std::string id = r.path.substr(std::string("/api/runs/").size());
-    const bool digits = !id.empty() && id.size() < 10 && id.find_first_not_of("0123456789") == std::string::npos;
-    const auto details = digits ? data.store.run_details(std::stoll(id)) : std::nullopt;
-    if (!details) return http_reply{404, relayrig::web::json_error("run id: expected one of the listed runs, got '" + id + "'")};
-    return http_reply{200, frames::run_reply(*details).dump()};
+  // The run, its designs and their firmware form, as the back end answers them.
+  server.route("GET", "/api/runs/", [&](const http_request& r) { return relayrig::dashboard::run_route(data.store, r); });
+  server.route("GET", "/api/history", [&](const http_request& r) { return relayrig::dashboard::history_route(data.store, r); });
+  server.route("GET", "/api/history/", [&](const http_request& r) { return relayrig::dashboard::history_route(data.store, r); });
+  // The stop button's answer, as the back end's when the campaign ended within its wait.
+  server.route("POST", "/api/campaigns/", [&](const http_request& r) {
+    const std::string rest = r.path.substr(std::string("/api/campaigns/").size());
+    const std::string id = rest.substr(0, rest.find('/'));
+    if (rest != id + "/stop") return http_reply{404, relayrig::web::json_error("path: expected POST /api/campaigns/<campaign_id>/stop")};
+    if (id != "c-3") return http_reply{404, relayrig::web::json_error("campaign " + id + ": not running on this dashboard")};
+    return http_reply{200, frames::stop_reply({"c-3", "bench-1", "stopped from the dashboard", true}).dump()};
   });
   server.route("POST", "/api/campaigns", [&](const http_request& r) {
     const json body = json::parse(r.body, nullptr, false);

@@ -168,6 +168,7 @@ try {
       '--disable-component-update', '--disable-sync', '--no-first-run'],
   });
   const page = browser.pages()[0] || await browser.newPage();
+  await browser.grantPermissions(['clipboard-read', 'clipboard-write'], { origin: `http://127.0.0.1:${port}` });
   const contract = parseContract(readFileSync(args.doc, 'utf8'));
   await page.addInitScript(installReadCheck, contract);
   const runDetailRequests = [];
@@ -219,6 +220,60 @@ try {
     const head = await page.textContent('#points-table thead');
     assert.match(head, /\|P\| DF \[A\/V\].*Kp \[V\/A\].*Ki = Kp\/Ti \[V\/\(A·s\)\]/);
   });
+  await check('the design picker lists every design of every delay and margin, the recommended one marked and drawn', async () => {
+    // Run 2 (the newest finished): 4 points x 2 margins.
+    const rows = await page.$$eval('#designs-table tbody tr', (trs) => trs.map((tr) => [tr.dataset.point, tr.dataset.design, tr.textContent]));
+    assert.equal(rows.length, 8, JSON.stringify(rows));
+    assert.equal(rows.filter((r) => r[2].startsWith('★')).length, 1, 'one recommended design');
+    const picked = await page.evaluate(() => window.relayrigDashboard.pickedDesign());
+    const starred = rows.find((r) => r[2].startsWith('★'));
+    assert.deepEqual([String(picked.point), String(picked.design)], [starred[0], starred[1]], 'the recommended design is drawn first');
+    assert.match(await page.textContent('#design-chosen'), /★ Recommended design/);
+    // The fixture's plant is R = 0.5 ohm, L = 2 mH; its Fourier points err by 0.4 % in magnitude, 0.002 rad in phase.
+    const rl = (await page.textContent('#model-line')).match(/R = ([\d.]+) Ω, L = ([\d.]+) mH/);
+    assert.ok(rl && Math.abs(rl[1] - 0.5) < 0.01 && Math.abs(rl[2] - 2) < 0.04, `R and L: ${rl && rl[0]}`);
+  });
+  await check('picking a design draws its model Bode with the margin marked and its measured step over the predicted', async () => {
+    await page.click('#designs-table tbody tr[data-point="0"][data-design="0"]');
+    await page.waitForFunction(() => { const p = window.relayrigDashboard.pickedDesign(); const s = window.relayrigDashboard.stepSeries();
+      return p.point === 0 && p.design === 0 && s && s.measured; }, null, { timeout: 5_000 });
+    assert.deepEqual(await page.evaluate(() => window.relayrigDashboard.stepSeries()), { model: true, truth: true, measured: true });
+    // The fixture designs on points of a first-order plant with dead time: the fitted model is that plant,
+    // so the design's margin on it is its 45 deg target (within the Fourier estimate's 0.4 % error).
+    const marks = await page.evaluate(() => window.relayrigDashboard.bodeMarks());
+    assert.ok(Math.abs(marks.pm - 45) < 1, JSON.stringify(marks));
+    assert.match(await page.textContent('#step-caption'), /measured on the rig \(step of 2\)/);
+    await page.click('#designs-table tbody tr[data-point="2"][data-design="1"]');
+    await page.waitForFunction(() => { const p = window.relayrigDashboard.pickedDesign(); return p.point === 2 && p.design === 1; }, null, { timeout: 5_000 });
+    await page.waitForFunction(() => /60°/.test(document.getElementById('design-chosen').textContent), null, { timeout: 5_000 });
+    // The truth's curves are kept for a point's first design only; the model and the measurement for every one.
+    assert.deepEqual(await page.evaluate(() => window.relayrigDashboard.stepSeries()), { model: true, truth: false, measured: true });
+    for (const selector of ['#bode-mag canvas', '#bode-phase canvas', '#step-plot canvas']) {
+      const [c] = await nonBlankPixels(page, selector);
+      assert.ok(c && c.other > 300, `${selector} nearly blank: ${JSON.stringify(c)}`);
+    }
+  });
+  await check('the picked design\'s gains copy and its firmware header downloads as rig export-gains writes it', async () => {
+    await page.click('#copy-gains');
+    await page.waitForFunction(() => document.getElementById('copy-message').textContent !== '', null, { timeout: 5_000 });
+    const copied = await page.evaluate(() => navigator.clipboard.readText().catch((e) => `unreadable: ${e}`));
+    assert.match(copied, /^Kp = [\d.e-]+ V\/A\nKi = [\d.e-]+ V\/\(A·s\)\nTs = 0\.00008 s\n$/);
+    const href = await page.$eval('#gains-header', (a) => a.getAttribute('href'));
+    assert.equal(href, '/api/runs/2/designs/2/1/gains?format=c-header');
+    const header = await page.evaluate(async (h) => { const r = await fetch(h); return [r.status, r.headers.get('content-disposition'), await r.text()]; }, href);
+    assert.equal(header[0], 200);
+    assert.match(header[1], /attachment; filename="relayrig_current_q_run2_point2_pm60\.h"/);
+    assert.match(header[2], /#define RELAYRIG_CURRENT_Q_KP [\d.e-]+/);
+  });
+  await check('the regression trend plots each case and metric across firmware ids and names the regression', async () => {
+    await page.waitForSelector('#history-plots .history-plot canvas', { timeout: 5_000 });
+    const plots = await page.$$eval('#history-plots .history-plot', (ds) => ds.map((d) => `${d.dataset.case}|${d.dataset.metric}`));
+    assert.deepEqual(plots, ['current_d step|overshoot_pct', 'current_d step|rise_time_s', 'current_d step|achieved_phase_margin_deg',
+      'current_q step|overshoot_pct', 'current_q step|rise_time_s']);
+    assert.match(await page.textContent('#history-regressions'), /current_d step: passed on relayrig-0\.1\.0\+e4f5a6b → failed on relayrig-0\.1\.0\+c7d8e9f\+defect-gain \(overshoot 31\.4 % > 25 %\)/);
+    const [c] = await nonBlankPixels(page, '#history-plots canvas');
+    assert.ok(c.other > 100, `trend plot nearly blank: ${JSON.stringify(c)}`);
+  });
   await check('every plot axis names its unit', async () => {
     const labels = await page.evaluate(() => window.relayrigDashboard.axisLabels());
     for (const [plot, axes] of Object.entries(labels)) {
@@ -266,6 +321,13 @@ try {
     assert.ok(runDetailRequests.length > before, 'no GET /api/runs/3 after an experiment_started event of its campaign');
     await page.click('#runs-table tbody tr[data-run="1"]');
     await page.waitForFunction(() => document.getElementById('details-title').textContent.includes('run 1'), null, { timeout: 5_000 });
+  });
+  await check('a running run has a stop button, which stops its campaign and says so', async () => {
+    const buttons = await page.$$eval('#runs-table .stop-run', (bs) => bs.map((b) => b.dataset.campaign));
+    assert.deepEqual(buttons, ['c-3'], 'only the running run has one');
+    await page.click('#runs-table .stop-run');
+    await page.waitForSelector('#runs-message.ok', { timeout: 5_000 });
+    assert.match(await page.textContent('#runs-message'), /Campaign c-3 on bench-1 stopped, de-energised: stopped from the dashboard/);
   });
   await check('a campaign the server refuses shows its 400 error message', async () => {
     await page.fill('#campaign-margins', '45, 120');
@@ -334,6 +396,7 @@ try {
     assert.ok(violations.includes('ws/hello: undocumented_key'), 'the read check recorded nothing');
     // Every shape the page receives was read, and the keys of the drifts found in review.
     for (const shape of ['rest/health', 'rest/rigs', 'rest/runs', 'rest/run', 'rest/campaign_accepted', 'rest/error',
+      'rest/design', 'rest/stop', 'rest/suites', 'rest/history', 'history_case',
       'ws/hello', 'ws/rigs', 'ws/status', 'ws/scope', 'ws/event', 'rig', 'run', 'point', 'nyquist_point']) {
       assert.ok(reads[shape] && reads[shape].length, `nothing read of ${shape}`);
     }
@@ -345,6 +408,29 @@ try {
   await check('the page requested nothing off the server and logged no errors', async () => {
     assert.deepEqual(offHost, []);
     assert.deepEqual(consoleErrors, []);
+  });
+
+  await check('at phone width (390 px) nothing overflows the page; at 1400 px the rigs table stays in its card', async () => {
+    mkdirSync(args.out, { recursive: true });
+    for (const width of [390, 1400]) {
+      await page.setViewportSize({ width, height: 1200 });
+      await page.waitForTimeout(500);  // the page redraws its plots 150 ms after a resize
+      const m = await page.evaluate(() => {
+        const right = (sel) => document.querySelector(sel).getBoundingClientRect().right;
+        const ths = document.querySelectorAll('#rigs-table thead th');
+        return { scroll: document.documentElement.scrollWidth, client: document.documentElement.clientWidth,
+          rigsCard: right('#rigs-card'), lastHeader: ths[ths.length - 1].getBoundingClientRect().right,
+          rigsScroll: right('#rigs-card .table-scroll'), form: document.querySelector('#campaign-card').getBoundingClientRect().left,
+          nyquist: right('#nyquist-plot'), details: right('#details-card') };
+      });
+      assert.ok(m.scroll <= m.client, `${width} px: the page is ${m.scroll} px wide (${JSON.stringify(m)})`);
+      assert.ok(m.rigsScroll <= m.rigsCard, `${width} px: the rigs table leaves its card (${JSON.stringify(m)})`);
+      assert.ok(m.nyquist <= m.details, `${width} px: the Nyquist plot leaves its card (${JSON.stringify(m)})`);
+      if (width === 1400) assert.ok(m.rigsScroll < m.form, `1400 px: the rigs table reaches the form (${JSON.stringify(m)})`);
+      await page.screenshot({ path: join(args.out, `dashboard-${width}.png`), fullPage: true });
+    }
+    await page.setViewportSize({ width: 1600, height: 1500 });
+    await page.waitForTimeout(300);
   });
 
   // Put the refused campaign back on screen for the screenshot: it shows the error box.

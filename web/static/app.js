@@ -179,14 +179,48 @@
     if (!runs.length) body.append(el('tr', {}, el('td', { colspan: 8, class: 'muted' }, 'no runs stored yet')));
     for (const r of runs) {
       const row = el('tr', { tabindex: 0, 'data-run': r.id },
-        el('td', { class: 'num' }, String(r.id)), el('td', { class: 'mono' }, r.campaign_id),
-        el('td', { class: 'mono' }, r.started_utc), el('td', { class: 'mono' }, r.rig_id), el('td', {}, r.loop),
-        el('td', {}, r.plant), el('td', {}, el('span', { class: `badge status-${r.status}` }, r.status)),
+        // The status (and a running run's stop button) second: in reach at phone width.
+        el('td', { class: 'num' }, String(r.id)),
+        el('td', {}, el('span', { class: `badge status-${r.status}` }, r.status), r.status === 'running' ? stopButton(r) : ''),
+        el('td', { class: 'mono' }, r.campaign_id), el('td', { class: 'mono' }, r.started_utc),
+        el('td', { class: 'mono' }, r.rig_id), el('td', {}, r.loop), el('td', {}, r.plant),
         el('td', { class: 'num' }, String(r.points)));
       row.addEventListener('click', () => selectRun(r.id));
       row.addEventListener('keydown', (e) => { if (e.key === 'Enter') selectRun(r.id); });
       if (String(r.id) === String(state.selectedRun)) row.classList.add('selected');
       body.append(row);
+    }
+  }
+
+  // The stop button beside a running run: POST /api/campaigns/<id>/stop (operators;
+  // a cascade's stage stops the whole cascade). The answer goes to the strip above the table.
+  function stopButton(run) {
+    return el('button', {
+      type: 'button', class: 'small stop-run', 'data-campaign': run.campaign_id,
+      title: 'stop this campaign: it ends de-energised, with the reason in its run',
+      onclick: (e) => { e.stopPropagation(); stopCampaign(run.campaign_id); },
+    }, 'stop');
+  }
+  async function stopCampaign(id) {
+    const box = $('runs-message');
+    box.hidden = false;
+    box.className = 'form-message';
+    box.textContent = `Stopping ${id} …`;
+    try {
+      const response = await fetch(`/api/campaigns/${encodeURIComponent(id)}/stop`, { method: 'POST' });
+      const body = await response.json().catch(() => ({}));
+      if (!response.ok) {
+        box.className = 'form-message error';
+        box.textContent = `Stop refused (HTTP ${response.status}): ${fromServer('rest/error', body).error || 'no reason given'}`;
+        return;
+      }
+      const s = fromServer('rest/stop', body);
+      box.className = 'form-message ok';
+      box.textContent = `Campaign ${s.campaign_id} on ${s.rig_id} ${s.ended ? 'stopped, de-energised' : 'stopping'}: ${s.reason}.`;
+      loadRuns().catch(() => {});
+    } catch (e) {
+      box.className = 'form-message error';
+      box.textContent = `Could not reach the server: ${e.message}`;
     }
   }
 
@@ -227,8 +261,8 @@
     const units = runUnits(d);
     $('details-title').textContent = `— run ${run.id}, campaign ${run.campaign_id}, ${run.loop} loop on ${run.rig_id}, ${run.plant} plant`;
     drawNyquist(d, units);
-    drawBode(d.bode);
-    drawStep(d.step);
+    renderModel(d.model, run.loop, units);
+    renderDesigns(d, units);
     renderPoints(d.points, units);
     renderSeed2(d.summary ? d.summary.pole_placement : null, units);
   }
@@ -306,7 +340,8 @@
     const vy0 = (cy - m.t - ph) / scale, vy1 = (cy - m.t) / scale;
 
     // Grid and ticks.
-    const step = niceStep(Math.max(vx1 - vx0, vy1 - vy0) / 8);
+    // About one tick per 70 px of the narrower side, so that labels never run into each other at phone width.
+    const step = niceStep(Math.max(vx1 - vx0, vy1 - vy0) / Math.max(3, Math.min(8, Math.floor(Math.min(pw, ph) / 70))));
     g.font = '11px system-ui, sans-serif';
     g.strokeStyle = '#e6e8eb'; g.fillStyle = '#555'; g.lineWidth = 1;
     g.textAlign = 'center'; g.textBaseline = 'top';
@@ -405,6 +440,177 @@
     return (f < 1.5 ? 1 : f < 3.5 ? 2 : f < 7.5 ? 5 : 10) * p;
   }
 
+  // ---------------------------------------------------------------- designs: picker, model, the picked one
+  // The tuner's fit of the identified points (docs/web.md rest/run `model`), with a
+  // current loop's R and L (M = 1/(L s + R)).
+  function renderModel(model, loop, units) {
+    const line = $('model-line');
+    if (!model) {
+      line.textContent = 'No fitted model: it needs two identified points at distinct frequencies.';
+      return;
+    }
+    const rl = model.resistance_ohm != null
+      ? ` · ${loop} plant 1/(L s + R): R = ${fmt(model.resistance_ohm, 4)} Ω, L = ${fmt(model.inductance_h * 1e3, 4)} mH` : '';
+    line.textContent = `Fitted model M(s) = k e^(−Ls)/(s + p): k = ${fmt(model.k, 4)} ${units.plant}·rad/s, ` +
+      `p = ${fmt(model.p_rad_s, 4)} rad/s, L = ${fmt(model.dead_time_s * 1e6, 4)} µs ` +
+      `(${model.points} points, RMS error ${fmt(100 * model.rms_rel_error, 3)} %)${rl}`;
+  }
+
+  // Every design of the run, one row per delay and phase margin; the recommended one
+  // marked; a click draws it (GET /api/runs/<id>/designs/<point>/<design>).
+  function renderDesigns(d, units) {
+    const table = $('designs-table');
+    const rec = d.recommendation;
+    // Overshoot and rise time as measured by the step test on the rig.
+    const head = ['', 'τ [samples]', 'φm target [deg]', `Kp [${units.kp}]`, `Ki [${units.ki}]`, 'φm achieved [deg]',
+      'overshoot [%]', 'rise [ms]', 'status'];
+    table.tHead.replaceChildren(el('tr', {}, ...head.map((h, i) => el('th', { class: i > 0 && i < head.length - 1 ? 'num' : '' }, h))));
+    const body = table.tBodies[0];
+    body.replaceChildren();
+    let first = null;
+    for (const p of d.points) {
+      (p.designs || []).forEach((g, k) => {
+        const reachable = g.kp != null;
+        const recommended = rec.point_index === p.index && rec.design_index === k;
+        const v = g.validation;
+        const row = el('tr', { class: `${reachable ? '' : 'unreachable'}${recommended ? ' recommended' : ''}`,
+          'data-point': p.index, 'data-design': k, tabindex: reachable ? 0 : -1,
+          title: recommended ? `recommended: ${rec.reason}` : (g.status || '') },
+        el('td', {}, recommended ? '★' : ''), el('td', { class: 'num' }, String(p.delay_samples)),
+        el('td', { class: 'num' }, fmt(g.phase_margin_deg, 3)), el('td', { class: 'num' }, fmt(g.kp, 4)),
+        el('td', { class: 'num' }, fmt(g.ki, 4)), el('td', { class: 'num' }, fmt(g.achieved_phase_margin_deg, 4)),
+        el('td', { class: 'num' }, fmt(v ? v.overshoot_pct : null, 3)),
+        el('td', { class: 'num' }, fmt(v && v.rise_time_s != null ? v.rise_time_s * 1e3 : null, 3)),
+        el('td', {}, reachable ? (v ? 'validated' : 'designed') : (g.status || 'no design')));
+        if (reachable) {
+          row.addEventListener('click', () => selectDesign(d, p.index, k));
+          row.addEventListener('keydown', (e) => { if (e.key === 'Enter') selectDesign(d, p.index, k); });
+          if (!first) first = [p.index, k];
+        }
+        body.append(row);
+      });
+    }
+    if (!body.rows.length) body.append(el('tr', {}, el('td', { colspan: head.length, class: 'muted' }, 'no design yet')));
+    // Keep the pick across reloads of the same run; else the recommended design, else the first.
+    const kept = state.pickedDesign && state.pickedDesign.run === d.run.id ? [state.pickedDesign.point, state.pickedDesign.design] : null;
+    const pick = kept || (rec.point_index != null ? [rec.point_index, rec.design_index] : first);
+    if (pick) selectDesign(d, pick[0], pick[1]);
+    else {
+      $('design-chosen').hidden = true;
+      drawBode(null);
+      drawStep(null);
+    }
+  }
+
+  async function selectDesign(d, point, design) {
+    state.pickedDesign = { run: d.run.id, point, design };
+    for (const row of $('designs-table').tBodies[0].rows) {
+      row.classList.toggle('selected', row.dataset.point === String(point) && row.dataset.design === String(design));
+    }
+    const base = `/api/runs/${encodeURIComponent(d.run.id)}/designs/${point}/${design}`;
+    let view;
+    try {
+      view = await getJson(base, 'rest/design');
+    } catch (e) {
+      $('design-chosen').hidden = false;
+      $('design-chosen-text').textContent = `Design ${point}/${design}: ${e.message}`;
+      return;
+    }
+    if (state.detail !== d || state.pickedDesign.point !== point || state.pickedDesign.design !== design) return;  // superseded
+    const units = runUnits(d);
+    const rec = d.recommendation;
+    const recommended = rec.point_index === point && rec.design_index === design;
+    $('design-chosen').hidden = false;
+    $('design-chosen-text').replaceChildren(
+      el('div', {}, el('b', {}, recommended ? '★ Recommended design' : 'Picked design'),
+        ` — point ${point}, τ = ${view.delay_samples} samples, φm target ${fmt(view.phase_margin_deg, 3)}°` +
+        (recommended ? ` (${rec.reason})` : '')),
+      el('div', { class: 'gains', id: 'design-gains' },
+        `Kp = ${fmt(view.kp, 6)} ${units.kp}   Ki = ${fmt(view.ki, 6)} ${units.ki}   Ts = ${fmt(view.sample_time_s * 1e6, 4)} µs`));
+    state.pickedGains = `Kp = ${view.kp} ${units.kp}\nKi = ${view.ki} ${units.ki}\nTs = ${view.sample_time_s} s\n`;
+    $('gains-header').href = `${base}/gains?format=c-header`;
+    $('gains-json').href = `${base}/gains?format=json`;
+    $('copy-message').textContent = '';
+    drawBode(view);
+    drawStep(view);
+  }
+
+  async function copyGains() {
+    const text = state.pickedGains;
+    if (!text) return;
+    try {
+      await navigator.clipboard.writeText(text);
+      $('copy-message').textContent = 'copied';
+    } catch (e) {
+      // Without clipboard permission: select the gains so that Ctrl-C copies them.
+      const range = document.createRange();
+      range.selectNodeContents($('design-gains'));
+      const sel = window.getSelection();
+      sel.removeAllRanges();
+      sel.addRange(range);
+      $('copy-message').textContent = 'selected: press Ctrl-C';
+    }
+  }
+
+  // ---------------------------------------------------------------- regression trend (rig history)
+  // The metrics a trend plots, with their units (rig/accept/history.cpp's, docs/accept.md).
+  const HISTORY_METRICS = [['overshoot_pct', 'overshoot [%]'], ['rise_time_s', 'rise time [s]'],
+    ['settling_time_s', 'settling time [s]'], ['steady_error', 'steady error [y]'], ['trip_time_s', 'trip time [s]'],
+    ['achieved_phase_margin_deg', 'φm achieved [deg]'], ['bandwidth_hz', 'bandwidth [Hz]']];
+
+  async function loadSuites() {
+    const { suites } = await getJson('/api/history', 'rest/suites');
+    const select = $('history-suite');
+    const current = select.value;
+    select.replaceChildren(...suites.map((n) => el('option', { value: n }, n)));
+    if (!suites.length) return;
+    select.value = suites.includes(current) ? current : suites[0];
+    await loadHistory(select.value);
+  }
+
+  async function loadHistory(suite) {
+    const h = await getJson(`/api/history/${encodeURIComponent(suite)}`, 'rest/history');
+    const ids = h.firmware_ids.map((f) => f.firmware_id);
+    $('history-summary').textContent = `${h.cases.length} cases on ${ids.length} firmware ids (oldest first)`;
+    const reg = $('history-regressions');
+    reg.className = h.regressions.length ? 'form-message error' : 'form-message ok';
+    reg.textContent = h.regressions.length
+      ? h.regressions.map((r) => `${r.case}: ${r.from_status} on ${r.from} → ${r.to_status} on ${r.to} (${r.reason})`).join('; ')
+      : 'no regression';
+    const box = $('history-plots');
+    for (const u of state.historyPlots || []) u.destroy();
+    state.historyPlots = [];
+    box.replaceChildren();
+    const x = ids.map((_, i) => i);
+    for (const c of h.cases) {
+      for (const [metric, label] of HISTORY_METRICS) {
+        const results = ids.map((id) => c.by_firmware[id] || null);
+        const value = (r) => (r && r.measured && typeof r.measured[metric] === 'number' ? r.measured[metric] : null);
+        const all = results.map(value);
+        if (all.every((v) => v === null)) continue;
+        const failed = results.map((r, i) => (r && r.status !== 'passed' ? all[i] : null));
+        const fig = el('div', { class: 'history-plot', 'data-case': c.case, 'data-metric': metric },
+          el('h4', {}, `${c.case} · ${label}`));
+        box.append(fig);
+        const u = new uPlot({
+          width: Math.max(200, Math.floor(fig.getBoundingClientRect().width) - 8), height: 130, legend: { show: false },
+          scales: { x: { time: false, range: [-0.5, Math.max(0.5, ids.length - 0.5)] } },
+          axes: [{ label: 'firmware id', size: 34, splits: () => x, values: (_, v) => v.map((i) => shortId(ids[i])) },
+            { label: label.slice(label.lastIndexOf('[')), size: 60, values: (_, v) => v.map((y) => fmt(y, 3)) }],
+          series: [{}, { label, stroke: '#1f5fbf', width: 1.5, spanGaps: true, points: { show: true, size: 6 } },
+            { label: 'failed', stroke: '#c0392b', paths: () => null, points: { show: true, size: 9, fill: '#c0392b' } }],
+        }, [x, all, failed], fig);
+        state.historyPlots.push(u);
+      }
+    }
+    if (!box.children.length) box.append(el('p', { class: 'muted' }, 'no numeric metric in this suite\'s results'));
+  }
+  // A firmware id as an axis label: after its version (relayrig-0.1.0+<commit>...), at most 10 characters.
+  const shortId = (id) => {
+    const tail = id && id.includes('+') ? id.slice(id.indexOf('+') + 1) : id || '';
+    return tail.length > 10 ? `${tail.slice(0, 9)}…` : tail;
+  };
+
   // ---------------------------------------------------------------- Bode and step (uPlot)
   function replacePlot(key, container, opts, data) {
     if (state.plots[key]) state.plots[key].destroy();
@@ -413,29 +619,94 @@
     if (!data) container.append(el('p', { class: 'muted empty' }, 'not available for this run'));
   }
 
-  function drawBode(bode) {
-    const ok = bode && bode.freq_hz && bode.freq_hz.length;
-    const x = { time: false, distr: 3 };
-    const freqAxis = { label: 'frequency [Hz]' };
-    replacePlot('bodeMag', $('bode-mag'), {
-      height: 190, scales: { x }, legend: { show: false },
-      axes: [freqAxis, { label: 'magnitude [dB]' }],
-      series: [{}, { label: '|L(jω)| [dB]', stroke: '#1f5fbf', width: 1.5 }, { label: '0 dB', stroke: '#999', dash: [4, 4], width: 1 }],
-    }, ok ? [bode.freq_hz, bode.mag_db, bode.freq_hz.map(() => 0)] : null);
-    replacePlot('bodePhase', $('bode-phase'), {
-      height: 190, scales: { x }, legend: { show: false },
-      axes: [freqAxis, { label: 'phase [deg]' }],
-      series: [{}, { label: '∠L(jω) [deg]', stroke: '#d9730d', width: 1.5 }, { label: '−180°', stroke: '#c0392b', dash: [4, 4], width: 1 }],
-    }, ok ? [bode.freq_hz, bode.phase_deg, bode.freq_hz.map(() => -180)] : null);
+  // Curves on different grids drawn on one x axis (uPlot.join leaves nulls between them).
+  function joined(curves) {
+    const present = curves.filter((c) => c && c.x && c.x.length);
+    if (!present.length) return null;
+    const data = uPlot.join(present.map((c) => [c.x, c.y]));
+    // Back into the order asked, a null column for a curve that is absent.
+    const out = [data[0]];
+    let k = 1;
+    for (const c of curves) out.push(c && c.x && c.x.length ? data[k++] : data[0].map(() => null));
+    return out;
   }
 
-  function drawStep(step) {
-    const ok = step && step.t_s && step.t_s.length;
+  // A vertical marker with a label, drawn on a uPlot chart after its series.
+  function marker(u, x, label, color, row) {
+    if (x == null || !Number.isFinite(x)) return;
+    const px = u.valToPos(x, 'x', true);
+    const { top, height, left, width } = u.bbox;
+    if (px < left || px > left + width) return;
+    const g = u.ctx;
+    const dpr = window.devicePixelRatio || 1;
+    g.save();
+    g.strokeStyle = color; g.fillStyle = color; g.lineWidth = dpr; g.setLineDash([4 * dpr, 3 * dpr]);
+    g.beginPath(); g.moveTo(px, top); g.lineTo(px, top + height); g.stroke();
+    g.setLineDash([]);
+    g.font = `${11 * dpr}px system-ui, sans-serif`;
+    const w = g.measureText(label).width;
+    // Right of the line if it fits, else left of it, never out of the plotting area.
+    const beside = px + 4 * dpr + w > left + width ? px - 4 * dpr - w : px + 4 * dpr;
+    const tx = Math.max(left + 2 * dpr, Math.min(beside, left + width - w - 2 * dpr));
+    g.textBaseline = 'top';
+    g.textAlign = 'left';  // uPlot leaves its axes' alignment on the context
+    g.fillText(label, tx, top + (4 + 14 * row) * dpr);
+    g.restore();
+  }
+
+  // The picked design's open loop on the fitted model (what the tuner knows), the true
+  // loop overlaid where the store kept it, and the model's margins marked.
+  function drawBode(view) {
+    const mb = view && view.model_bode, tb = view && view.truth_bode;
+    const data = joined([mb && { x: mb.freq_hz, y: mb.mag_db }, tb && { x: tb.freq_hz, y: tb.mag_db }]);
+    const phase = joined([mb && { x: mb.freq_hz, y: mb.phase_deg }, tb && { x: tb.freq_hz, y: tb.phase_deg }]);
+    const m = view && view.model_margins;
+    state.bodeMarks = m ? { pm: m.phase_margin_deg, fc: m.crossover_hz, gm: m.gain_margin_db, fp: m.phase_crossover_hz } : null;
+    const x = { time: false, distr: 3 };
+    const freqAxis = { label: 'frequency [Hz]' };
+    const annotate = (which) => (u) => {
+      const a = state.bodeMarks;
+      if (!a) return;
+      if (which === 'phase') {
+        marker(u, a.fc, `φm ${fmt(a.pm, 3)}° at ${fmt(a.fc, 3)} Hz`, '#1f5fbf', 0);
+      } else {
+        marker(u, a.fc, `crossover ${fmt(a.fc, 3)} Hz`, '#1f5fbf', 0);
+        marker(u, a.fp, `GM ${fmt(a.gm, 3)} dB at ${fmt(a.fp, 3)} Hz`, '#c0392b', 1);
+      }
+    };
+    const series = (name) => [{}, { label: `${name} C·M model`, stroke: '#1f5fbf', width: 1.5, spanGaps: true },
+      { label: `${name} C·P true`, stroke: '#555', dash: [5, 3], width: 1.2, spanGaps: true }];
+    replacePlot('bodeMag', $('bode-mag'), {
+      height: 190, scales: { x }, legend: { show: false }, hooks: { draw: [annotate('mag')] },
+      axes: [freqAxis, { label: 'magnitude [dB]' }],
+      series: [...series('|L|'), { label: '0 dB', stroke: '#999', dash: [4, 4], width: 1 }],
+    }, data ? [...data, data[0].map(() => 0)] : null);
+    replacePlot('bodePhase', $('bode-phase'), {
+      height: 190, scales: { x }, legend: { show: false }, hooks: { draw: [annotate('phase')] },
+      axes: [freqAxis, { label: 'phase [deg]' }],
+      series: [...series('∠L'), { label: '−180°', stroke: '#c0392b', dash: [4, 4], width: 1 }],
+    }, phase ? [...phase, phase[0].map(() => -180)] : null);
+    $('bode-caption').textContent = !view ? 'Bode of the picked design'
+      : `Bode of L: ${mb ? 'C·M on the fitted model (blue)' : 'no fitted model'}` +
+        `${tb ? ', the true C·P (grey, dashed)' : '; no truth kept for this design'}`;
+  }
+
+  // The picked design's step: predicted on the model, true where kept, measured on the rig.
+  function drawStep(view) {
+    const ms = view && view.model_step, ts = view && view.truth_step, rs = view && view.measured_step;
+    const data = joined([ms && { x: ms.t_s, y: ms.y }, ts && { x: ts.t_s, y: ts.y }, rs && { x: rs.t_s, y: rs.y }]);
     replacePlot('step', $('step-plot'), {
       height: 240, scales: { x: { time: false } },
       axes: [{ label: 'time [s]' }, { label: 'output / reference y/r [1]' }],
-      series: [{ label: 't [s]' }, { label: 'y / r', stroke: '#2e8b57', width: 1.5 }, { label: 'reference', stroke: '#999', dash: [4, 4], width: 1 }],
-    }, ok ? [step.t_s, step.y, step.t_s.map(() => 1)] : null);
+      series: [{ label: 't [s]' },
+        { label: 'predicted (model)', stroke: '#1f5fbf', width: 1.5, spanGaps: true },
+        { label: 'true', stroke: '#555', dash: [5, 3], width: 1.2, spanGaps: true },
+        { label: 'measured on the rig', stroke: '#d9730d', width: 1.5, spanGaps: true },
+        { label: 'reference', stroke: '#999', dash: [4, 4], width: 1 }],
+    }, data ? [...data, data[0].map(() => 1)] : null);
+    state.stepSeries = data ? { model: !!ms, truth: !!ts, measured: !!rs } : null;
+    $('step-caption').textContent = !view ? 'Closed-loop step of the picked design'
+      : `Step: predicted on the model${ts ? ', true' : ''}${rs ? `, measured on the rig (step of ${fmt(rs.step_amplitude, 3)})` : ', not measured'}`;
   }
 
   // |estimate - truth| / |truth| in the complex plane [%]: the identification error
@@ -690,6 +961,8 @@
     }
     $('campaign-form').addEventListener('submit', submitCampaign);
     $('nyquist-zoom').addEventListener('click', toggleNyquistZoom);
+    $('copy-gains').addEventListener('click', copyGains);
+    $('history-suite').addEventListener('change', () => loadHistory($('history-suite').value).catch((e) => showFatal(e.message)));
     $('nyquist-plot').addEventListener('mousemove', onNyquistHover);
     $('nyquist-plot').addEventListener('mouseleave', () => { $('nyquist-tip').hidden = true; });
     $('campaign-delays').addEventListener('input', updateGridHint);
@@ -724,6 +997,7 @@
       const { rigs } = await getJson('/api/rigs', 'rest/rigs');
       renderRigs(rigs);
       await loadRuns();
+      await loadSuites();
     } catch (e) {
       showFatal(`The server did not answer as expected: ${e.message}`);
     }
@@ -731,6 +1005,9 @@
   // For tests and the browser console: the axis labels of every uPlot chart and
   // where the Nyquist points are drawn (CSS pixels within the canvas).
   window.relayrigDashboard = {
+    pickedDesign: () => state.pickedDesign,
+    stepSeries: () => state.stepSeries,
+    bodeMarks: () => state.bodeMarks,
     nyquistMarks: () => (state.nyquistMarks || []).map((m) => ({ x: m.x, y: m.y, label: m.label })),
     axisLabels: () => Object.fromEntries(Object.entries({ scope: state.scopePlot, ...state.plots })
       .filter(([, u]) => u).map(([k, u]) => [k, u.axes.map((a) => a.label)])),
