@@ -64,6 +64,24 @@ for request in ["pmsm-cascade", "pmfsm-load"]:
     preset = d["request"].get("preset", "")
     print()
     print(f"## {request} ({preset}): {d['status']}")
+    prep = d.get("preparation", [])
+    if prep:
+        print()
+        print("### Preparation: the controller's calibration beside the truth")
+        print()
+        header("step", "controller's offset", "true", "error")
+        for p in prep:
+            if "current_offsets" in p:
+                c = p["current_offsets"]
+                for k, phase in enumerate("abc"):
+                    err = c["offset_a"][k] - c["truth_a"][k] if c.get("truth_a") else None
+                    row(f"current sensor {phase} [mA]", g(1e3 * c["offset_a"][k]),
+                        g(1e3 * c["truth_a"][k]) if c.get("truth_a") else "—", g(1e3 * err) if err is not None else "—")
+            if "resolver_alignment" in p:
+                a = p["resolver_alignment"]
+                row(f"resolver at {g(a['current_a'])} A [mrad]", g(1e3 * a["offset_rad"]),
+                    g(1e3 * a["truth_rad"]) if a.get("truth_rad") is not None else "—",
+                    g(1e3 * a["error_rad"]) if a.get("error_rad") is not None else "—")
     for s in d["stages"]:
         u = UNITS["speed" if s["loop"] == "speed" else "current"]
         print()
