@@ -139,9 +139,13 @@ TEST(InProcess, ThePmsmCascadeValidatesEveryDesignAndHitsTheRequestedMargins) {
 
 // A relay test that trips the plant's over-current protection ends the
 // campaign with the plant's reason, and the simulated drive is left off.
+// 150 V at 7 samples of delay (|P| 0.27 A/V) peaks at 32.4 A on a phase, above
+// the 30 A trip, even with the uncalibrated controller's vector 0.3 rad off
+// phase a (cos 0.3 of it on that phase); at 1 sample (|P| 0.13 A/V) the turned
+// vector's peak stays under the trip.
 TEST(InProcess, ARelayThatTripsOverCurrentEndsTheCampaignWithTheReasonAndTheInverterOff) {
   const tune_run run = run_in_process(
-      {"--preset", "ema-pmsm-10pp", "--loop", "current_d", "--delays", "1", "--relay-amplitude", "150"});
+      {"--preset", "ema-pmsm-10pp", "--loop", "current_d", "--delays", "7", "--relay-amplitude", "150"});
   ASSERT_FALSE(run.out.is_discarded()) << run.text;
   EXPECT_EQ(run.exit_code, 1);
   EXPECT_EQ(run.out["status"], "failed");
