@@ -235,8 +235,10 @@ try {
   });
   await check('picking a design draws its model Bode with the margin marked and its measured step over the predicted', async () => {
     await page.click('#designs-table tbody tr[data-point="0"][data-design="0"]');
+    // The picked design's view arrives by its own request: wait for it (the recommended design drawn
+    // before the click also has a measured step), bounded; a view without its truth then times out.
     await page.waitForFunction(() => { const p = window.relayrigDashboard.pickedDesign(); const s = window.relayrigDashboard.stepSeries();
-      return p.point === 0 && p.design === 0 && s && s.measured; }, null, { timeout: 5_000 });
+      return p.point === 0 && p.design === 0 && s && s.measured && s.truth; }, null, { timeout: 5_000 });
     assert.deepEqual(await page.evaluate(() => window.relayrigDashboard.stepSeries()), { model: true, truth: true, measured: true });
     // The fixture designs on points of a first-order plant with dead time: the fitted model is that plant,
     // so the design's margin on it is its 45 deg target (within the Fourier estimate's 0.4 % error).
