@@ -210,13 +210,8 @@ preparation_outcome align_resolver(const std::string& rig_id, const preparation_
   c.current_limit_a = current_limit_a;
   c.voltage_limit_v = voltage_limit_v;
   c.reference = spec.current_a;
-  if (spec.current_a > current_limit_a) {
-    preparation_outcome refused;
-    refused.status = "refused";
-    refused.error = fmt::format("prepare.resolver_alignment.current_a: expected at most the current limit {:g} A, got {:g}",
-                                current_limit_a, spec.current_a);
-    return refused;
-  }
+  // An alignment current beyond the limit is refused by the controller, naming `reference`
+  // (firmware/controller.cpp validate); a cascade refuses it before anything moves.
   const preparation_request::alignment used = spec;
   const json request{{"resolver_alignment", {{"current_a", spec.current_a}, {"duration_s", spec.duration_s}}},
                      {"current_kp", current_gains.kp},

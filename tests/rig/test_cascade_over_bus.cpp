@@ -17,6 +17,7 @@
 #include <thread>
 
 #include "support/child_process.hpp"
+#include "support/request_file.hpp"
 #include "support/seed1_table1.hpp"
 
 namespace relayrig {
@@ -25,11 +26,7 @@ namespace {
 using json = nlohmann::json;
 using namespace std::chrono_literals;
 
-std::string write_request(const std::string& name, const json& j) {
-  const std::string path = ::testing::TempDir() + name + "-" + std::to_string(getpid()) + ".json";
-  std::ofstream(path) << j.dump();
-  return path;
-}
+using testing::write_request;
 
 // Processes whose command line names the rig (plantsim's and rig ctrl's --rig-id).
 int processes_naming(const std::string& rig_id) {

@@ -66,12 +66,30 @@ TEST(CascadeRequest, BadFieldsAreRefusedNamingTheFieldAsSpelled) {
       {"/current/load_connected", true, "current.load_connected: the load machine matters to the speed loop only"},
       {"/speed", json::array(), "speed: expected 1 or 2 speed stages"},
       {"/current/bogus", 1, "current.bogus: unknown field"},
+      // The preparation (rig/preparation.hpp): its fields, before anything moves.
+      {"/prepare", json{{"offsets", true}}, "prepare.offsets: unknown field"},
+      {"/prepare", json{{"current_offsets", json{{"samples", 10}}}},
+       "prepare.current_offsets.samples: expected an integer in [64, 1000000]"},
+      {"/prepare", json{{"resolver_alignment", json::object()}},
+       "prepare.resolver_alignment.current_a: the alignment current: expected a value > 0 [A], got nothing"},
+      {"/prepare", json{{"resolver_alignment", json{{"current_a", 500}}}},
+       "prepare.resolver_alignment.current_a: expected at most the current limit"},
+      {"/prepare", json{{"resolver_alignment", json{{"current_a", 5}, {"duration_s", -1}}}},
+       "prepare.resolver_alignment.duration_s: expected a number in (0, 60]"},
   };
   for (const auto& c : cases) {
     json j = valid_cascade();
     j[json::json_pointer(c.pointer)] = c.value;
     EXPECT_EQ(refusal(j).rfind(c.starts_with, 0), 0u) << c.pointer << " gave: " << refusal(j);
   }
+  // A valid preparation round-trips.
+  json prepared = valid_cascade();
+  prepared["prepare"] = {{"current_offsets", true}, {"resolver_alignment", {{"current_a", 5}}}};
+  const auto c = rig::cascade_request::from_json(prepared);
+  EXPECT_EQ(c.prepare.current_offset_samples, 4096);
+  ASSERT_TRUE(c.prepare.resolver_alignment);
+  EXPECT_EQ(c.prepare.resolver_alignment->duration_s, 0.6);
+  EXPECT_EQ(rig::cascade_request::from_json(c.to_json()).to_json(), c.to_json());
   json no_speed = valid_cascade();
   no_speed.erase("speed");
   EXPECT_EQ(refusal(no_speed).rfind("speed: expected an object", 0), 0u) << refusal(no_speed);

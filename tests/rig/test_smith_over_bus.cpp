@@ -14,6 +14,7 @@
 #include <string>
 
 #include "support/child_process.hpp"
+#include "support/request_file.hpp"
 
 namespace relayrig {
 namespace {
@@ -21,11 +22,7 @@ namespace {
 using json = nlohmann::json;
 using namespace std::chrono_literals;
 
-std::string write_request(const std::string& name, const json& j) {
-  const std::string path = ::testing::TempDir() + name + "-" + std::to_string(getpid()) + ".json";
-  std::ofstream(path) << j.dump();
-  return path;
-}
+using testing::write_request;
 
 json run_tune(const std::string& request_path, const char* where, std::chrono::seconds timeout) {
   std::vector<std::string> argv{RELAYRIG_RIG, "tune", "--request", request_path, where, "--log-level", "warn"};
