@@ -205,7 +205,9 @@ std::string backend::start_campaign(const rig::campaign_request& request, bool b
 std::string backend::start_cascade(const rig::cascade_request& request, bool by_user) {
   return start_job(request.rig_id, by_user, [this, request](const std::string& id, const rig::campaign_observer& obs,
                                                             const std::atomic<bool>& stop) {
+    store_.add_cascade(id, request.to_json());  // rig tune --resume continues it from the store
     const auto out = rig::run_cascade(request, options_.lcm_url, &store_, obs, stop, {}, id);
+    store_.finish_cascade(id, out.status);
     std::string chosen;
     for (const auto& st : out.stages)
       if (st.chosen)

@@ -326,6 +326,79 @@ std::string new_campaign_id() {
 
 namespace {
 
+// A message as the store keeps it beside a test record: its LCM encoding in hex.
+template <class Msg>
+std::string hex_message(const Msg& m) {
+  std::vector<std::uint8_t> bytes(static_cast<std::size_t>(m.getEncodedSize()));
+  m.encode(bytes.data(), 0, static_cast<int>(bytes.size()));
+  static constexpr char kDigits[] = "0123456789abcdef";
+  std::string out;
+  out.reserve(2 * bytes.size());
+  for (const std::uint8_t b : bytes) out += {kDigits[b >> 4], kDigits[b & 15]};
+  return out;
+}
+
+template <class Msg>
+bool decode_hex_message(const json& text, Msg& out) {
+  if (!text.is_string()) return false;
+  const std::string& s = text.get_ref<const std::string&>();
+  if (s.size() % 2) return false;
+  std::vector<std::uint8_t> bytes(s.size() / 2);
+  auto nibble = [](char c) {
+    return c >= '0' && c <= '9' ? c - '0' : c >= 'a' && c <= 'f' ? c - 'a' + 10 : -1;
+  };
+  for (std::size_t i = 0; i < bytes.size(); ++i) {
+    const int hi = nibble(s[2 * i]), lo = nibble(s[2 * i + 1]);
+    if (hi < 0 || lo < 0) return false;
+    bytes[i] = static_cast<std::uint8_t>(hi << 4 | lo);
+  }
+  return bus::decode(bytes.data(), bytes.size(), out) == bus::decode_status::ok;
+}
+
+// What the rig said while a relay test ran (identify_relay_test's inputs
+// beside the record), kept with the record so that a resumed run analyses it
+// as the live run did.
+json test_messages_json(const ctrl_ack_t& ack, const std::optional<ground_truth_t>& truth, const plant_status_t* status) {
+  return {{"ack", hex_message(ack)},
+          {"truth", truth ? json(hex_message(*truth)) : json(nullptr)},
+          {"status", status ? json(hex_message(*status)) : json(nullptr)}};
+}
+
+// A stored test record's columns as the analysis takes them.
+tuner::relay_record record_from_json(const json& r) {
+  tuner::relay_record rec;
+  auto column = [&](const char* key, std::vector<double>& to) {
+    if (r.contains(key)) to = r.at(key).get<std::vector<double>>();
+  };
+  column("relay_output", rec.relay_output);
+  column("relay_input", rec.relay_input);
+  column("loop_input", rec.plant_input);
+  column("loop_output", rec.plant_output);
+  return rec;
+}
+
+}  // namespace
+
+campaign_resume campaign_resume::from_store(const store::run_store& store, std::int64_t run_id) {
+  const auto details = store.run_details(run_id);
+  const std::string id = std::to_string(run_id);
+  if (!details) throw std::invalid_argument("--resume: no run " + id + " in the store");
+  const json& run = details->at("run");
+  campaign_resume r;
+  r.run_id = run_id;
+  r.campaign_id = run.at("campaign_id").get<std::string>();
+  r.plant = run.at("plant").get<std::string>();
+  for (auto& kept : store.records_of(run_id)) r.records[{kept.index, kept.kind}] = std::move(kept.record);
+  return r;
+}
+
+const json* campaign_resume::record(int index, const std::string& kind) const {
+  const auto it = records.find({index, kind});
+  return it == records.end() || !it->second.is_object() ? nullptr : &it->second;
+}
+
+namespace {
+
 // The campaign engine's runner on the bus (tuner/campaign.hpp, "experiment-
 // runner seam"): each relay test and each validation step is a test on the
 // rig from rest; the truth comes from the plant's ground truth and the
@@ -349,6 +422,13 @@ class bus_relay_runner {
         run_test;
     std::function<ctrl_command_t()> base_command;
     const ctrl_ack_t& test_ack;  // the acknowledgement of the last test: the settings it ran with
+    const campaign_resume* resume;  // null, or the records of the run this one continues
+    int& tests_replayed;
+    // A replayed test resets the plant as its run did, once per try, and runs
+    // nothing: the plant numbers its experiments and draws each one's noise by
+    // that number (plantsim/executive.cpp), so the tests after it see the noise
+    // of the uninterrupted run.
+    std::function<void(int resets)> replay_resets;
   };
 
   explicit bus_relay_runner(context c) : c_(std::move(c)) {}
@@ -361,7 +441,6 @@ class bus_relay_runner {
     p.delay_samples = delay;
     p.filter_tc_s = c_.filter_tc_s;
     p.estimator = req.estimator == "df" ? tuner::nyquist_estimator::describing_function : tuner::nyquist_estimator::fourier;
-    validations_ = 0;
     ctrl_command_t relay = c_.base_command();
     relay.mode = ctrl_command_t::MODE_RELAY;
     relay.relay_amplitude = req.relay_amplitude;
@@ -374,13 +453,24 @@ class bus_relay_runner {
     c_.link.event(campaign_id_, "experiment_started", p.index,
                   {{"delay_samples", delay}, {"filter_tc_s", c_.filter_tc_s}, {"relay_amplitude", req.relay_amplitude},
                    {"sample_time_s", c_.sample_time_s}});
+    // A resumed run's stored test (with what the rig said while it ran) is analysed, not run again.
+    if (const replayed_relay_test kept = replayed_relay(p.index); kept.record) {
+      p.sample_time_s = kept.sample_time_s;
+      p.experiment_retries = kept.retries;
+      identify_relay_test(p, req, *kept.record, kept.truth, kept.status ? &*kept.status : nullptr, kept.ack);
+      c_.replay_resets(kept.retries + 1);
+      ++c_.tests_replayed;
+      band_.add(p);
+      return p;
+    }
     const tuner::relay_record rec = c_.run_test(relay, p.index, p.experiment_retries, nullptr, 0);
     p.sample_time_s = c_.link.record_sample_time_s() > 0 ? c_.link.record_sample_time_s() : c_.sample_time_s;
     if (c_.store)
       c_.store->add_record(c_.run_id, p.index, "relay",
                            {{"sample_time_s", p.sample_time_s}, {"relay_output", rec.relay_output},
                             {"relay_input", rec.relay_input}, {"loop_input", rec.plant_input},
-                            {"loop_output", rec.plant_output}});
+                            {"loop_output", rec.plant_output}, {"experiment_retries", p.experiment_retries},
+                            {"messages", test_messages_json(c_.test_ack, c_.link.truth(), c_.link.status())}});
     identify_relay_test(p, req, rec, c_.link.truth(), c_.link.status(), c_.test_ack);
     band_.add(p);
     return p;
@@ -421,6 +511,15 @@ class bus_relay_runner {
       const double dw_max = kSpeedStepKickShare * req.relay_amplitude / d.design.gains.kp;
       step.reference = req.speed_rad_s;
       step.step_amplitude = std::copysign(std::min(std::abs(req.step_amplitude), dw_max), req.step_amplitude);
+    }
+    const int record_index = p.index * 100 + validations_[p.index]++;
+    if (const json* kept = c_.resume ? c_.resume->record(record_index, "step") : nullptr) {
+      // A resumed run's stored step (the speed loop's already about w_0) is measured, not run again.
+      c_.replay_resets(kept->value("experiment_retries", 0) + 1);
+      ++c_.tests_replayed;
+      return measure_validation(req, record_from_json(*kept), step.step_amplitude, p.sample_time_s, d);
+    }
+    if (req.loop == "speed") {
       ctrl_command_t hold = step;
       hold.mode = ctrl_command_t::MODE_CLOSED_LOOP;
       hold.step_amplitude = 0.0;
@@ -434,10 +533,9 @@ class bus_relay_runner {
     }
     const step_validation v = measure_validation(req, srec, step.step_amplitude, p.sample_time_s, d);
     if (c_.store)
-      c_.store->add_record(c_.run_id, p.index * 100 + validations_, "step",
+      c_.store->add_record(c_.run_id, record_index, "step",
                            {{"sample_time_s", p.sample_time_s}, {"loop_output", srec.plant_output},
-                            {"loop_input", srec.plant_input}});
-    ++validations_;
+                            {"loop_input", srec.plant_input}, {"experiment_retries", retries}});
     return v;
   }
 
@@ -446,10 +544,33 @@ class bus_relay_runner {
   const identified_band& band() const { return band_; }
 
  private:
+  // A resumed run's relay test `index`, if stored with the messages it ran with.
+  struct replayed_relay_test {
+    std::optional<tuner::relay_record> record;
+    double sample_time_s = 0.0;
+    int retries = 0;
+    ctrl_ack_t ack{};
+    std::optional<ground_truth_t> truth;
+    std::optional<plant_status_t> status;
+  };
+  replayed_relay_test replayed_relay(int index) const {
+    replayed_relay_test t;
+    const json* kept = c_.resume ? c_.resume->record(index, "relay") : nullptr;
+    if (!kept || !kept->contains("messages")) return t;  // kept before messages were: run again
+    const json& m = kept->at("messages");
+    if (!decode_hex_message(m.at("ack"), t.ack)) return t;
+    if (!m.at("truth").is_null() && !decode_hex_message(m.at("truth"), t.truth.emplace())) return t;
+    if (!m.at("status").is_null() && !decode_hex_message(m.at("status"), t.status.emplace())) return t;
+    t.sample_time_s = kept->at("sample_time_s").get<double>();
+    t.retries = kept->value("experiment_retries", 0);
+    t.record = record_from_json(*kept);
+    return t;
+  }
+
   context c_;
   std::string campaign_id_;
   int next_index_ = 0;
-  int validations_ = 0;  // of the current point (its step records' ids)
+  std::map<int, int> validations_;  // steps run per point (their records' ids: index * 100 + n)
   identified_band band_;
 };
 
@@ -467,9 +588,13 @@ struct bus_campaign_observer {
   void validated(const bus_relay_point& p, const bus_design& d) {
     link.event(campaign_id, "validation_result", p.index, design_json(d, p));
   }
+  const campaign_observer& observer;
   void finished(const bus_campaign_point& pt) {
     json point = finished_point_json(pt);
-    if (store) store->add_point(run_id, pt.identification.index, point);
+    if (store) {
+      store->add_point(run_id, pt.identification.index, point);
+      if (observer.point_committed) observer.point_committed(run_id, pt.identification.index);
+    }
     points.push_back(std::move(point));
   }
 };
@@ -782,10 +907,10 @@ delay_search_table run_delay_search(bus_relay_runner& runner, const campaign_req
 
 campaign_outcome run_campaign(const campaign_request& request, const rig_endpoint& at, store::run_store* store,
                               const campaign_observer& observer, const std::atomic<bool>& stop,
-                              const std::string& campaign_id) {
+                              const std::string& campaign_id, const campaign_resume* resume) {
   campaign_request req = request;  // its relay amplitude may be auto-ranged (below)
   campaign_outcome out;
-  out.campaign_id = campaign_id.empty() ? new_campaign_id() : campaign_id;
+  out.campaign_id = resume ? resume->campaign_id : campaign_id.empty() ? new_campaign_id() : campaign_id;
   // The run's owner shows it is alive (store/run_store.hpp, "interrupted runs").
   auto last_touch = steady_clock::now();
   auto touch_run = [&] {
@@ -818,8 +943,10 @@ campaign_outcome run_campaign(const campaign_request& request, const rig_endpoin
     off.mode = ctrl_command_t::MODE_DISABLED;
     return link.command(off, 5.0);
   };
-  // Disables the controller and resets the plant.
+  // Disables the controller and resets the plant (counted: a resumed run's replays reset as many times).
+  int plant_resets = 0;
   auto plant_at_rest = [&] {
+    ++plant_resets;
     const ctrl_ack_t ack = disable();
     link.scenario(rest_scenario(current_loop, req.loop == "speed" && req.load_connected), 10.0);  // seed 1 Fig. 17
     return ack;
@@ -871,26 +998,52 @@ campaign_outcome run_campaign(const campaign_request& request, const rig_endpoin
                              json(req.delays_samples).dump());
     const plant_facts facts = link.learn_plant(2.5);  // two periods of the ground truth and the heartbeat
     const std::string plant_name = !facts.preset.empty() ? facts.preset : "unknown";
-    if (store) out.run_id = store->begin_run({out.campaign_id, req.rig_id, req.loop, plant_name, req.to_json()});
+    if (resume) {
+      // The run continues on the plant it began on, or not at all (nothing moved yet).
+      if (plant_name != resume->plant)
+        throw campaign_refused("--resume: run " + std::to_string(resume->run_id) + " ran on plant '" + resume->plant +
+                               "': expected rig '" + req.rig_id + "' to run it, got '" + plant_name + "'");
+      if (store) store->resume_run(resume->run_id);
+      out.run_id = resume->run_id;
+    } else if (store) {
+      out.run_id = store->begin_run({out.campaign_id, req.rig_id, req.loop, plant_name, req.to_json()});
+    }
     if (const std::string why = refusal_on_plant(req, facts); !why.empty()) throw campaign_refused(why);
     if (req.load_connected && !has_load_machine(link.truth()))
       throw campaign_refused("load_connected: rig '" + req.rig_id + "' (" + plant_name +
                              ") has no DC load machine to clutch in: expected false, got true");
     link.event(out.campaign_id, "campaign_started", -1, {{"request", req.to_json()}, {"run_id", out.run_id}, {"plant", plant_name}});
     if (req.relay_target_amplitude) {
-      const relay_ranging_result ranged = range_relay(req, relay_output_limit(req, facts), ts, tf, run_test, base_command);
-      req.relay_amplitude = ranged.relay_amplitude;
-      out.relay_ranging = relay_ranging_json(ranged);
+      // Kept as a record of its own (index -1): a resumed run's grid runs at the amplitude its tests ran at.
+      if (const json* kept = resume ? resume->record(-1, "ranging") : nullptr) {
+        req.relay_amplitude = kept->at("relay_amplitude").get<double>();
+        out.relay_ranging = kept->at("ranging");
+        for (int n = kept->value("resets", 0); n > 0; --n) plant_at_rest();  // as the runner's replays (below)
+        ++out.tests_replayed;
+      } else {
+        const int resets_before = plant_resets;
+        const relay_ranging_result ranged =
+            range_relay(req, relay_output_limit(req, facts), ts, tf, run_test, base_command);
+        const int resets_in_ranging = plant_resets - resets_before;
+        req.relay_amplitude = ranged.relay_amplitude;
+        out.relay_ranging = relay_ranging_json(ranged);
+        if (store && out.run_id)
+          store->add_record(out.run_id, -1, "ranging",
+                            {{"relay_amplitude", req.relay_amplitude}, {"ranging", out.relay_ranging},
+                             {"resets", resets_in_ranging}});
+      }
     }
 
     bus_relay_runner runner({req, link, store, out.run_id, ts, first.current_sample_time_s, tf, run_test,
-                             base_command, test_ack});
+                             base_command, test_ack, resume, out.tests_replayed, [&](int resets) {
+                               for (int n = 0; n < resets; ++n) plant_at_rest();
+                             }});
     runner.set_campaign_id(out.campaign_id);
     const tuner::campaign_grid grid{req.delays_samples, req.phase_margins_deg,
                                     req.estimator == "df" ? tuner::nyquist_estimator::describing_function
                                                           : tuner::nyquist_estimator::fourier,
                                     req.validate, true};
-    bus_campaign_observer points{link, out.campaign_id, store, out.run_id, out.points};
+    bus_campaign_observer points{link, out.campaign_id, store, out.run_id, out.points, observer};
     tuner::campaign_table_of<bus_relay_point, step_validation> table;
     if (req.delay_search_bandwidth_hz) {
       delay_search_table searched = run_delay_search(runner, req, grid.estimator, points);

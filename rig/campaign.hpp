@@ -9,6 +9,7 @@
 #include <atomic>
 #include <cstdint>
 #include <functional>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -125,6 +126,8 @@ struct campaign_observer {
   // Why the stop flag was raised, read once it was: the outcome's error ("emergency
   // stop"); none or "" leaves a stopped campaign without one (a signal).
   std::function<std::string()> stop_reason;
+  // A point and its records are committed to the store (after run_store::add_point).
+  std::function<void(std::int64_t run_id, int point_index)> point_committed;
 };
 
 // One reachable design of a campaign, typed, for a selection rule (rig/cascade.hpp).
@@ -190,6 +193,29 @@ struct campaign_outcome {
   nlohmann::json relay_ranging;
   // Seed 1 step 5 (campaign_request::delay_search_bandwidth_hz): the search, instead of a grid.
   std::optional<delay_search_report> delay_search;
+  // A resumed run (campaign_resume): the tests analysed from their stored
+  // records instead of being run again (relay tests, steps and the ranging).
+  int tests_replayed = 0;
+};
+
+// What an interrupted campaign kept in the store, to continue it (`rig tune
+// --resume RUN`): its run, campaign id, plant, and test records by (index,
+// kind). A resumed campaign runs the same request in the same order; each test
+// whose record was stored (with what the rig said while it ran: the
+// controller's acknowledgement, the plant's ground truth and status) is
+// analysed from that record, as rig analyze does from a log, instead of being
+// run again; the rest run on the rig. On a noise-free plant the table is then
+// the uninterrupted run's, number for number.
+struct campaign_resume {
+  std::int64_t run_id = 0;
+  std::string campaign_id;
+  std::string plant;  // as the run's plant reported it
+  std::map<std::pair<int, std::string>, nlohmann::json> records;
+  // The stored run `run_id` of `store`; throws std::invalid_argument naming
+  // --resume when there is none. (A finished run replays whole: a cascade's
+  // finished stages.)
+  static campaign_resume from_store(const store::run_store& store, std::int64_t run_id);
+  const nlohmann::json* record(int index, const std::string& kind) const;
 };
 
 // The -3 dB bandwidth of a PI design on a fitted model (the continuous
@@ -216,6 +242,6 @@ std::string new_campaign_id();
 // acknowledgement and the plant's inverter off.
 campaign_outcome run_campaign(const campaign_request& request, const rig_endpoint& at, store::run_store* store,
                               const campaign_observer& observer, const std::atomic<bool>& stop,
-                              const std::string& campaign_id = {});
+                              const std::string& campaign_id = {}, const campaign_resume* resume = nullptr);
 
 }  // namespace relayrig::rig

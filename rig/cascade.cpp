@@ -295,7 +295,8 @@ std::string cascade_stage::key(const std::vector<cascade_stage>& stages) const {
 
 cascade_outcome run_cascade(const cascade_request& request, const rig_endpoint& at, store::run_store* store,
                             const campaign_observer& observer, const std::atomic<bool>& stop,
-                            const std::vector<std::string>& rig_ids, const std::string& cascade_id) {
+                            const std::vector<std::string>& rig_ids, const std::string& cascade_id,
+                            const cascade_resume* resume) {
   const std::vector<std::string> rigs = rig_ids.empty() ? std::vector<std::string>{request.rig_id} : rig_ids;
   const auto t0 = std::chrono::steady_clock::now();
   cascade_outcome out;
@@ -352,9 +353,13 @@ cascade_outcome run_cascade(const cascade_request& request, const rig_endpoint& 
       stage.request.inner_kp = current_q->design.gains.kp;
       stage.request.inner_ki = current_q->design.gains.ki;
     }
+    const int k = static_cast<int>(out.stages.size()) + 1;
+    const campaign_resume* continued = nullptr;  // this stage's run, begun before an interruption
+    if (resume)
+      if (const auto it = resume->stages.find(k); it != resume->stages.end()) continued = &it->second;
     if (!cascade_id.empty() && rigs.size() == 1)
-      stage.outcome = run_campaign(stage.request, at, store, observer, stop,
-                                   cascade_id + "-" + std::to_string(out.stages.size() + 1));
+      stage.outcome = run_campaign(stage.request, at, store, observer, stop, cascade_id + "-" + std::to_string(k),
+                                   continued);
     else
       stage.outcome = run_campaign_on_rigs(stage.request, rigs, at, store, observer, stop);
     if (stage.outcome.status == "finished") {

@@ -115,8 +115,19 @@ struct cascade_outcome {
 // `rig_ids`: the rigs each stage's delays are spread over (run_campaign_on_rigs);
 // empty: the request's rig. With a `cascade_id`, stage k's campaign is
 // "<cascade_id>-<k>" (one rig), so that its events are the cascade's by prefix.
+// What an interrupted cascade kept in the store (`rig tune --resume`): the run
+// of each stage that began, by stage number k (1-based, campaign
+// "<cascade_id>-<k>"). A resumed cascade runs its request again on one rig:
+// the preparation steps run again (they calibrate the controller in hand), and
+// each stage continues its run (campaign_resume): its stored tests analysed
+// from their records, the rest run on the rig.
+struct cascade_resume {
+  std::map<int, campaign_resume> stages;
+};
+
 cascade_outcome run_cascade(const cascade_request& request, const rig_endpoint& at, store::run_store* store,
                             const campaign_observer& observer, const std::atomic<bool>& stop,
-                            const std::vector<std::string>& rig_ids = {}, const std::string& cascade_id = {});
+                            const std::vector<std::string>& rig_ids = {}, const std::string& cascade_id = {},
+                            const cascade_resume* resume = nullptr);
 
 }  // namespace relayrig::rig

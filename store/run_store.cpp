@@ -137,6 +137,15 @@ void add_owner_columns(sqlite3* db, const std::string& path, const char* table) 
   }
 }
 
+// This process takes over a run of `table` (runs, acceptance_runs) that it
+// continues: running again, its owner now, its end and summary cleared.
+void take_over(sqlite3* db, const char* table, std::int64_t id) {
+  statement st(db, (std::string("UPDATE ") + table + " SET status = 'running', finished_utc = NULL, "
+                    "summary_json = NULL, owner = ?, last_seen_us = ? WHERE id = ?").c_str());
+  st.bind(1, this_owner()).bind(2, wall_us()).bind(3, id);
+  st.step();
+}
+
 }  // namespace
 
 std::optional<std::int64_t> parse_run_id(const std::string& text) {
@@ -192,6 +201,9 @@ run_store::run_store(const std::string& path) : path_(path) {
   exec(R"(CREATE INDEX IF NOT EXISTS acceptance_runs_by_suite ON acceptance_runs(suite))");
   // Schema 3: an acceptance run's owner, as a campaign's (interrupted runs, rig accept --resume).
   add_owner_columns(db_, path_, "acceptance_runs");
+  // Schema 4: a cascade's request, for rig tune --resume.
+  exec(R"(CREATE TABLE IF NOT EXISTS cascades(
+           id TEXT PRIMARY KEY, started_utc TEXT NOT NULL, status TEXT NOT NULL, request_json TEXT NOT NULL))");
   exec(("PRAGMA user_version = " + std::to_string(kSchemaVersion)).c_str());
   mark_interrupted_runs();
 }
@@ -229,10 +241,7 @@ void run_store::add_acceptance_result(std::int64_t id, const acceptance_result& 
 
 void run_store::resume_acceptance(std::int64_t id) {
   std::lock_guard lock(mutex_);
-  statement st(db_, "UPDATE acceptance_runs SET status = 'running', finished_utc = NULL, owner = ?, last_seen_us = ? "
-                    "WHERE id = ?");
-  st.bind(1, this_owner()).bind(2, wall_us()).bind(3, id);
-  st.step();
+  take_over(db_, "acceptance_runs", id);
 }
 
 void run_store::finish_acceptance(std::int64_t id, const std::string& status, const nlohmann::json& summary) {
@@ -424,6 +433,49 @@ std::optional<nlohmann::json> run_store::record(std::int64_t run_id, int index, 
   st.bind(1, run_id).bind(2, std::int64_t{index}).bind(3, kind);
   if (!st.step()) return std::nullopt;
   return parse_or_null(st.text(0));
+}
+
+std::vector<run_store::stored_record> run_store::records_of(std::int64_t run_id) const {
+  std::lock_guard lock(mutex_);
+  statement st(db_, "SELECT idx, kind, record_json FROM records WHERE run_id = ? ORDER BY idx, kind");
+  st.bind(1, run_id);
+  std::vector<stored_record> out;
+  while (st.step()) out.push_back({static_cast<int>(st.integer(0)), st.text(1), parse_or_null(st.text(2))});
+  return out;
+}
+
+void run_store::resume_run(std::int64_t run_id) {
+  std::lock_guard lock(mutex_);
+  take_over(db_, "runs", run_id);
+}
+
+void run_store::add_cascade(const std::string& cascade_id, const nlohmann::json& request) {
+  std::lock_guard lock(mutex_);
+  statement st(db_, "INSERT INTO cascades(id, started_utc, status, request_json) VALUES(?,?,'running',?)");
+  st.bind(1, cascade_id).bind(2, utc_now()).bind(3, request.dump());
+  st.step();
+}
+
+void run_store::finish_cascade(const std::string& cascade_id, const std::string& status) {
+  std::lock_guard lock(mutex_);
+  statement st(db_, "UPDATE cascades SET status = ? WHERE id = ?");
+  st.bind(1, status).bind(2, cascade_id);
+  st.step();
+}
+
+std::optional<run_store::cascade_info> run_store::find_cascade(const std::string& cascade_id) const {
+  std::lock_guard lock(mutex_);
+  statement st(db_, "SELECT id, status, request_json FROM cascades WHERE id = ?");
+  st.bind(1, cascade_id);
+  if (!st.step()) return std::nullopt;
+  return cascade_info{st.text(0), st.text(1), parse_or_null(st.text(2))};
+}
+
+std::int64_t run_store::run_of_campaign(const std::string& campaign_id) const {
+  std::lock_guard lock(mutex_);
+  statement st(db_, "SELECT id FROM runs WHERE campaign_id = ? ORDER BY id DESC LIMIT 1");
+  st.bind(1, campaign_id);
+  return st.step() ? st.integer(0) : 0;
 }
 
 void run_store::add_audit(const audit_entry& e) {

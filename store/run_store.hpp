@@ -94,6 +94,17 @@ class run_store {
   // {"run":{...},"points":[...],"summary":{...}} or empty if there is no such run.
   std::optional<nlohmann::json> run_details(std::int64_t id) const;
   std::optional<nlohmann::json> record(std::int64_t run_id, int index, const std::string& kind) const;
+  // Every test record of a run, by index then kind (rig tune --resume replays them).
+  struct stored_record {
+    int index = 0;
+    std::string kind;
+    nlohmann::json record;
+  };
+  std::vector<stored_record> records_of(std::int64_t run_id) const;
+  // This process takes over an interrupted or stopped run (rig tune --resume):
+  // running again, its owner now, its end and summary cleared; its points and
+  // records stay.
+  void resume_run(std::int64_t run_id);
 
   // Acceptance runs (tables `acceptance_runs`, `acceptance_results`): one row
   // per `rig accept` (suite, firmware ids, shard, rigs, status), one per case,
@@ -120,10 +131,23 @@ class run_store {
   nlohmann::json acceptance_results(const std::string& suite) const;
   // The suites with results, by name (the dashboard's regression trend).
   std::vector<std::string> acceptance_suites() const;
+  // Cascades (table `cascades`, schema 4): a cascade's request as given, under
+  // its id; its stages and preparation steps are runs whose campaign ids are
+  // "<id>-<k>" and "<id>-prep<k>" (rig tune --resume continues a cascade from them).
+  void add_cascade(const std::string& cascade_id, const nlohmann::json& request);
+  void finish_cascade(const std::string& cascade_id, const std::string& status);
+  struct cascade_info {
+    std::string id, status;  // "running" until finished; then the cascade's status
+    nlohmann::json request;
+  };
+  std::optional<cascade_info> find_cascade(const std::string& cascade_id) const;
+  // The newest run of a campaign id, 0 if there is none.
+  std::int64_t run_of_campaign(const std::string& campaign_id) const;
   // The schema's version (PRAGMA user_version): 2 since the acceptance tables,
   // every open migrates an older file (tables and columns added, nothing lost).
   // 3 since acceptance runs keep their owner (interrupted ones marked as campaigns are).
-  static constexpr int kSchemaVersion = 3;
+  // 4 since cascades keep their request (rig tune --resume of a cascade).
+  static constexpr int kSchemaVersion = 4;
   int schema_version() const;
 
   // The audit log (table `audit`), newest first: [{"id","utc","token_id","role","client","method","path","status"}]

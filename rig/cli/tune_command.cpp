@@ -1,6 +1,7 @@
 #include "rig/cli/commands.hpp"
 
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <fstream>
 #include <memory>
@@ -41,6 +42,10 @@ struct tune_flags {
   int rigs = 1;
   std::string preset;
   recording_options record;
+  std::string resume;          // --resume RUN: an interrupted campaign of --store to continue
+  int kill_after_results = 0;  // hidden: SIGKILL this process after the n-th committed point (tests of the store)
+  // The flags that shape a request: a resumed run's request is the stored one.
+  std::vector<std::pair<std::string, const CLI::Option*>> request_flags;
 };
 
 bool flag_set(const std::vector<int>& v) { return !v.empty(); }
@@ -101,12 +106,90 @@ void print(const json& j) {
   std::fflush(stdout);
 }
 
+// `rig tune --resume RUN --store F`: the stored run's request, on the rig the
+// flags name (--rig-id, or a local rig of its preset; by default the rig it ran
+// on). A run that is a stage or a preparation step of a cascade resumes the
+// whole cascade (its request kept in the store's `cascades`).
+struct resumed_run {
+  std::unique_ptr<store::run_store> store;
+  campaign_resume single;            // a single-loop campaign's run
+  std::string cascade_id;            // or a cascade's
+  cascade_resume cascade;
+  json request;
+};
+
+// The cascade a campaign id belongs to ("<cascade id>-<k>", "<cascade id>-prep<k>"), "" for none.
+std::string cascade_of_campaign(const store::run_store& store, const std::string& campaign_id) {
+  const auto dash = campaign_id.rfind('-');
+  if (dash == std::string::npos || dash == 0) return {};
+  std::string k = campaign_id.substr(dash + 1);
+  if (k.rfind("prep", 0) == 0) k.erase(0, 4);
+  if (k.empty() || k.find_first_not_of("0123456789") != std::string::npos) return {};
+  const std::string id = campaign_id.substr(0, dash);
+  return store.find_cascade(id) ? id : std::string();
+}
+
+resumed_run open_resumed_run(const tune_flags& f) {
+  if (f.store_path.empty())
+    throw CLI::ValidationError("--resume: continues a run of a store: expected --store F with it");
+  for (const auto& [name, option] : f.request_flags)
+    if (option->count() > 0) {
+      std::string given;
+      for (const auto& v : option->results()) given += (given.empty() ? "" : ",") + v;
+      throw CLI::ValidationError("--resume: the run continues with its own request: expected no " + name + ", got " +
+                                 name + " " + given);
+    }
+  if (f.rigs != 1)
+    throw CLI::ValidationError("--resume: continues one rig's run: expected no --rigs, got --rigs " + std::to_string(f.rigs));
+  const auto id = store::parse_run_id(f.resume);
+  if (!id) throw CLI::ValidationError("--resume: expected a run id (a positive integer), got '" + f.resume + "'");
+  resumed_run r;
+  r.store = std::make_unique<store::run_store>(f.store_path);  // marks the runs of dead owners interrupted
+  const auto details = r.store->run_details(*id);
+  if (!details) throw CLI::ValidationError("--resume: no run " + f.resume + " in " + f.store_path);
+  // A run that a live process still owns, or one that finished, is not continued.
+  auto refuse_unless_resumable = [&](const std::string& what, const std::string& status) {
+    if (status != "interrupted" && status != "stopped" && status != "failed")
+      throw CLI::ValidationError("--resume: " + what + " is " + status +
+                                 ": expected an interrupted, stopped or failed one to continue (" + f.store_path + ")");
+  };
+  r.cascade_id = cascade_of_campaign(*r.store, details->at("run").at("campaign_id").get<std::string>());
+  if (r.cascade_id.empty()) {
+    refuse_unless_resumable("run " + f.resume, details->at("run").at("status").get<std::string>());
+    r.single = campaign_resume::from_store(*r.store, *id);
+    r.request = details->at("request");
+  } else {
+    // A killed cascade's own row stays "running": whether it lives is its runs' (their owners).
+    const auto cascade = *r.store->find_cascade(r.cascade_id);
+    if (cascade.status != "running")
+      refuse_unless_resumable("run " + f.resume + "'s cascade " + r.cascade_id, cascade.status);
+    for (const char* kind : {"-prep", "-"})
+      for (int k = 1;; ++k) {
+        const std::int64_t run = r.store->run_of_campaign(r.cascade_id + kind + std::to_string(k));
+        if (!run) break;
+        if ((*r.store->run_details(run))["run"]["status"] == "running")
+          throw CLI::ValidationError("--resume: run " + std::to_string(run) + " of cascade " + r.cascade_id +
+                                     " is running: expected an interrupted, stopped or failed one to continue (" +
+                                     f.store_path + ")");
+        if (std::string(kind) == "-") r.cascade.stages.emplace(k, campaign_resume::from_store(*r.store, run));
+      }
+    r.request = cascade.request;
+  }
+  if (!r.request.is_object())
+    throw CLI::ValidationError("--resume: run " + f.resume + " has no stored request to continue");
+  if (f.spawn_local || f.in_process) r.request.erase("rig_id");  // the local rig's own id, below
+  if (!f.rig_id.empty()) r.request["rig_id"] = f.rig_id;
+  return r;
+}
+
 void run_tune(const tune_flags& f, const std::atomic<bool>& stop) {
   json j;
   std::string preset;
+  std::optional<resumed_run> resumed;
+  if (!f.resume.empty()) resumed.emplace(open_resumed_run(f));
   const bool cascade = [&] {
     try {
-      j = request_from_flags(f);
+      j = resumed ? resumed->request : request_from_flags(f);
     } catch (const std::invalid_argument& e) {
       throw CLI::ValidationError(e.what());
     }
@@ -184,7 +267,8 @@ void run_tune(const tune_flags& f, const std::atomic<bool>& stop) {
     }
   }
   std::unique_ptr<store::run_store> store;
-  if (!f.store_path.empty()) store = std::make_unique<store::run_store>(f.store_path);
+  if (resumed) store = std::move(resumed->store);
+  else if (!f.store_path.empty()) store = std::make_unique<store::run_store>(f.store_path);
   // The recording listens before the campaign's first message (rig/recording.hpp).
   std::optional<run_recording> recording;
   try {
@@ -197,18 +281,34 @@ void run_tune(const tune_flags& f, const std::atomic<bool>& stop) {
   obs.on_event = [](const std::string& kind, int point, const json& payload) {
     spdlog::info("{}{} {}", kind, point >= 0 ? fmt::format(" #{}", point) : "", payload.dump().substr(0, 160));
   };
+  if (f.kill_after_results > 0)
+    obs.point_committed = [n = f.kill_after_results, commits = 0](std::int64_t, int) mutable {
+      if (++commits == n) ::raise(SIGKILL);  // a deterministic kill point: right after the n-th commit
+    };
   if (stages) {
-    const cascade_outcome out = run_cascade(*stages, at, store.get(), obs, stop, rig_ids);
+    // Kept under its id, so that --resume can continue it (its stages are the campaigns "<id>-<k>").
+    const std::string cascade_id = resumed ? resumed->cascade_id : new_campaign_id();
+    if (store && !resumed) store->add_cascade(cascade_id, j);
+    if (store && resumed) store->finish_cascade(cascade_id, "running");
+    const cascade_outcome out =
+        run_cascade(*stages, at, store.get(), obs, stop, rig_ids, cascade_id, resumed ? &resumed->cascade : nullptr);
+    if (store) store->finish_cascade(cascade_id, out.status);
     const json recorded = recording->finish();
     local.clear();  // the local rig's processes end here, reaped, before the report
     json printed = cascade_output_json(*stages, out);
     if (!recorded.is_null()) printed["recording"] = recorded;
+    if (resumed) {
+      int replayed = 0;
+      for (const auto& stage : out.stages) replayed += stage.outcome.tests_replayed;
+      printed["resumed"] = {{"cascade_id", cascade_id}, {"tests_replayed", replayed}};
+    }
     print(printed);
     exit_for(out.status, out.error);
     return;
   }
   const auto t0 = std::chrono::steady_clock::now();
-  const campaign_outcome out = run_campaign_on_rigs(*single, rig_ids, at, store.get(), obs, stop);
+  const campaign_outcome out = resumed ? run_campaign(*single, at, store.get(), obs, stop, {}, &resumed->single)
+                                       : run_campaign_on_rigs(*single, rig_ids, at, store.get(), obs, stop);
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const json recorded = recording->finish();
   local.clear();
@@ -216,6 +316,7 @@ void run_tune(const tune_flags& f, const std::atomic<bool>& stop) {
   // measured, or is the one its delay search found.
   json printed = campaign_output_json(*single, out, single_loop_rule(*single), wall_s);
   if (!recorded.is_null()) printed["recording"] = recorded;
+  if (resumed) printed["resumed"] = {{"run_id", out.run_id}, {"tests_replayed", out.tests_replayed}};
   print(printed);
   exit_for(out.status, out.error);
 }
@@ -249,6 +350,14 @@ void add_tune_command(CLI::App& app, const std::atomic<bool>& stop) {
       ->capture_default_str();
   tune->add_option("--preset", flags->preset, "plantsim preset the request is for (with --spawn-local: the one started)");
   add_recording_flags(tune, flags->record);
+  tune->add_option("--resume", flags->resume,
+                   "continue the interrupted (or stopped) run RUN of --store with its own request: tests it stored are "
+                   "analysed from their records, the rest run on the rig (--rig-id, --spawn-local or --in-process; "
+                   "by default the rig it ran on)");
+  tune->add_option("--kill-after-results", flags->kill_after_results, "")->group("")->check(CLI::Range(1, 100000));
+  for (const char* name : {"--request", "--loop", "--delays", "--phase-margins", "--relay-amplitude", "--filter-tc",
+                           "--estimator", "--no-validate", "--step-amplitude", "--record-samples", "--preset"})
+    flags->request_flags.emplace_back(name, tune->get_option(name));
   tune->callback([flags, &stop] { run_tune(*flags, stop); });
 }
 

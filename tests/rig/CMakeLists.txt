@@ -97,3 +97,13 @@ target_compile_definitions(test_recording_over_bus PRIVATE RELAYRIG_RIG="$<TARGE
 add_dependencies(test_recording_over_bus plantsim rig)
 # Serial, as its neighbours: each case runs a local lockstep rig, which takes both cores of a 2-core machine.
 gtest_discover_tests(test_recording_over_bus PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
+
+# A durable store for campaigns (issue 10, item 6): rig tune killed after its n-th committed point,
+# then rig tune --resume, over the bus (--spawn-local) and in-process.
+add_executable(test_tune_resume test_tune_resume.cpp)
+target_link_libraries(test_tune_resume PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json)
+target_include_directories(test_tune_resume PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+target_compile_definitions(test_tune_resume PRIVATE RELAYRIG_RIG="$<TARGET_FILE:rig>" RELAYRIG_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+add_dependencies(test_tune_resume plantsim rig)
+# Serial, as its neighbours: each run's local lockstep rig takes both cores of a 2-core machine.
+gtest_discover_tests(test_tune_resume PROPERTIES TIMEOUT 240 RUN_SERIAL TRUE)

@@ -180,5 +180,42 @@ TEST(RunStore, AcceptanceRunOfADeadProcessIsInterruptedKeepsItsResultsAndCanBeTa
   std::filesystem::remove(path.string() + "-wal");
   std::filesystem::remove(path.string() + "-shm");
 }
+TEST(RunStore, RunOfADeadProcessKeepsItsRecordsAndCanBeTakenOverByResume) {
+  const auto path =
+      std::filesystem::temp_directory_path() / ("relayrig-store-run-resume-" + std::to_string(::getpid()) + ".sqlite");
+  std::filesystem::remove(path);
+  const pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    run_store store(path.string());
+    const auto r = store.begin_run({"c-1", "rig", "scalar", "seed1-first-order", {{"delays_samples", {1, 3}}}});
+    store.add_record(r, 0, "relay", {{"loop_output", {0.5, 1.0}}});
+    store.add_record(r, 0, "step", {{"loop_output", {0.25}}});
+    store.add_record(r, -1, "ranging", {{"relay_amplitude", 2.0}});
+    store.add_point(r, 0, {{"index", 0}});
+    _exit(0);  // gone without finish_run, like a killed rig tune
+  }
+  int status = 0;
+  ASSERT_EQ(waitpid(child, &status, 0), child);
+  run_store reopened(path.string());
+  EXPECT_EQ((*reopened.run_details(1))["run"]["status"], "interrupted");
+  const auto records = reopened.records_of(1);
+  ASSERT_EQ(records.size(), 3u);  // by index, then kind
+  EXPECT_EQ(records[0].index, -1);
+  EXPECT_EQ(records[0].kind, "ranging");
+  EXPECT_EQ(records[1].kind, "relay");
+  EXPECT_EQ(records[1].record["loop_output"], nlohmann::json({0.5, 1.0}));
+  EXPECT_EQ(records[2].kind, "step");
+  EXPECT_TRUE(reopened.records_of(2).empty());
+  reopened.resume_run(1);
+  const auto resumed = *reopened.run_details(1);
+  EXPECT_EQ(resumed["run"]["status"], "running");
+  EXPECT_TRUE(resumed["summary"].is_null());             // the interruption's summary is gone
+  EXPECT_EQ(resumed["points"].size(), 1u);                // what it committed stays
+  EXPECT_EQ(reopened.mark_interrupted_runs(), 0);         // its owner is now this live process
+  std::filesystem::remove(path);
+  std::filesystem::remove(path.string() + "-wal");
+  std::filesystem::remove(path.string() + "-shm");
+}
 }  // namespace
 }  // namespace relayrig::store
