@@ -14,8 +14,8 @@ target_link_libraries(relayrig_dashboard PUBLIC relayrig_dashboard_frames relayr
 
 # What the dashboard and rig export-gains show of a run's designs: the fitted
 # model, the recommended design, one design's curves (design_view), the
-# firmware form (gains_export). Over the rig's stored runs and the tuner.
-add_library(relayrig_dashboard_views STATIC design_view.cpp gains_export.cpp history_view.cpp)
+# firmware form (gains_export), the stabilising set (region_view). Over the rig's stored runs and the tuner.
+add_library(relayrig_dashboard_views STATIC design_view.cpp gains_export.cpp history_view.cpp region_view.cpp)
 target_include_directories(relayrig_dashboard_views PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(relayrig_dashboard_views PUBLIC relayrig_dashboard_frames relayrig_rig relayrig_store relayrig_control
                       relayrig_web fmt::fmt)

@@ -9,6 +9,7 @@
 
 #include "dashboard/frames.hpp"
 #include "dashboard/gains_export.hpp"
+#include "dashboard/region_view.hpp"
 #include "rig/campaign_json.hpp"
 #include "rig/cascade.hpp"
 #include "rig/stored_run.hpp"
@@ -200,7 +201,7 @@ namespace {
 // curves (rest/design), or its firmware form (rig export-gains' JSON or C header).
 web::http_reply design_reply(const store::run_store& store, const json& details, std::int64_t run_id,
                              const std::string& tail, const web::http_request& r) {
-  const std::string usage = "path: expected /api/runs/<id>, /api/runs/<id>/designs/<point>/<design> or "
+  const std::string usage = "path: expected /api/runs/<id>, /api/runs/<id>/region, /api/runs/<id>/designs/<point>/<design> or "
                             "/api/runs/<id>/designs/<point>/<design>/gains, got " + r.path;
   std::vector<std::string> parts;
   for (std::size_t at = 1; at <= tail.size();) {
@@ -265,6 +266,7 @@ web::http_reply run_route(const store::run_store& store, const web::http_request
   auto details = store.run_details(*id);
   if (!details) return error_reply(404, "run " + id_text + ": no such run");
   if (rest == id_text) return reply(200, run_view(std::move(*details)));
+  if (rest == id_text + "/region") return reply(200, region_view(*details));
   return design_reply(store, *details, *id, rest.substr(id_text.size()), r);
 }
 

@@ -31,8 +31,8 @@ std::optional<int> validation_record_index(const nlohmann::json& store_details, 
 nlohmann::json design_view(const nlohmann::json& store_details, int point, int design,
                            const std::optional<nlohmann::json>& measured);
 
-// GET /api/runs/<id>[/designs/<point>/<design>[/gains?format=json|c-header]]
-// over the store: the run (run_view), one design (design_view), or its firmware
+// GET /api/runs/<id>[/region | /designs/<point>/<design>[/gains?format=json|c-header]]
+// over the store: the run (run_view), its stabilising set (region_view.hpp), one design (design_view), or its firmware
 // form (gains_export.hpp, as rig export-gains writes it); errors as JSON naming
 // the field (400 bad index, 404 no such run, point or design).
 web::http_reply run_route(const store::run_store& store, const web::http_request& r);

@@ -68,6 +68,11 @@ std::optional<double> ki_upper_bound(const first_order_plant& pl, double kp) {
   return best;
 }
 
+bool stabilises(const first_order_plant& pl, double kp, double ki) {
+  const auto ki_max = ki_upper_bound(pl, kp);
+  return ki_max && ki > 0.0 && ki < *ki_max;
+}
+
 std::optional<pi_stabilising_region> pi_stabilising_set(const first_order_plant& pl, int points) {
   if (!(pl.k > 0.0) || pl.p < 0.0 || !(pl.dead_time_s > 0.0)) return std::nullopt;
   pi_stabilising_region r;

@@ -29,4 +29,7 @@ std::optional<pi_stabilising_region> pi_stabilising_set(const first_order_plant&
 // outside (kp_min, kp_max). The crossings z = omega h are searched in (0, 6 pi].
 std::optional<double> ki_upper_bound(const first_order_plant& plant, double kp);
 
+// (kp, ki) strictly inside the set: kp_min < kp < kp_max and 0 < ki < ki_upper_bound(kp).
+bool stabilises(const first_order_plant& plant, double kp, double ki);
+
 }  // namespace relayrig::tuner

@@ -109,6 +109,8 @@ TEST_F(AuthMatrix, EveryRouteAnswersEachCallerAsItsRoleAllowsByTokenAndByCookie)
       {"GET", "/api/runs", "/api/runs", "", "rest/runs", 200},
       {"GET", "/api/runs/<id>", "/api/runs/" + std::to_string(run_id), "", "rest/run", 200},
       {"GET", "/api/audit", "/api/audit", "", "rest/audit", 200},
+      // 200 with a null region: the run has no point, so no fitted model (its region: test_web_contract).
+      {"GET", "/api/runs/<id>/region", "/api/runs/" + std::to_string(run_id) + "/region", "", "rest/region", 200},
       // 404 for a design a viewer may read: the run has no point yet (its shapes: test_web_contract).
       {"GET", "/api/runs/<id>/designs/<point>/<design>", "/api/runs/" + std::to_string(run_id) + "/designs/0/0", "",
        "rest/design", 404},

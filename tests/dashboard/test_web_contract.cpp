@@ -13,6 +13,9 @@
 #include "dashboard/design_view.hpp"
 #include "dashboard/frames.hpp"
 #include "dashboard/history_view.hpp"
+#include "dashboard/region_view.hpp"
+#include "tuner/delay_roots.hpp"
+#include "tuner/stability_region.hpp"
 #include "tuner/nyquist_design.hpp"
 #include "realtime/clock.hpp"
 #include "relayrig/ctrl_command_t.hpp"
@@ -333,36 +336,54 @@ TEST(WebContract, RunReplyLiftsThePlotsOutOfThePointsAndNamesTheUnits) {
   EXPECT_EQ(r["units"], (json{{"u", "A"}, {"y", "rad/s"}, {"plant", "(rad/s)/A"}, {"kp", "A·s/rad"}, {"ki", "A/rad"}}));
 }
 
-// A design's curves are on the model the run's campaign fitted: points of a known
-// plant M = k e^{-Ls}/(s + p) are fitted back to it (R = p/k and L = 1/k for a
-// current loop), each design's phase margin on it is its target at the point's
-// frequency (the design put C M(jw) on the unit circle at -180 deg + phi_m, seed 1
-// eqs. 16-17), and the measured step is the record's output over the step applied.
-TEST(WebContract, ADesignIsDrawnOnTheFittedModelWithItsMarginAtTheTargetAndTheMeasuredStep) {
-  const double k = 500.0, p = 250.0, dead_time_s = 200e-6, ts = 80e-6, step_a = 2.0;
-  auto plant = [&](double w) { return k * std::exp(std::complex<double>(0, -w * dead_time_s)) / std::complex<double>(p, w); };
-  store::run_store store(":memory:");
+// A finished current_d run of two identified points of the known plant
+// M = k e^{-Ls}/(s + p) (k = 500 A/V rad/s, p = 250 rad/s, L = 200 us, T_s = 80 us),
+// designed for 60 and 45 deg at each (seed 1 eqs. 16-17), an unreachable 89 deg,
+// each point's first design stepped on the rig by 2 A.
+struct known_plant {
+  static constexpr double k = 500.0, p = 250.0, dead_time_s = 200e-6, ts = 80e-6, step_a = 2.0;
+  static constexpr double omegas[2] = {1000.0, 2500.0};  // plant phases -88 and -113 deg: both margins reachable
+  static std::complex<double> at(double w) {
+    return k * std::exp(std::complex<double>(0, -w * dead_time_s)) / std::complex<double>(p, w);
+  }
+};
+
+std::int64_t store_known_plant_run(store::run_store& store) {
+  const double ts = known_plant::ts, step_a = known_plant::step_a;
   const auto id = store.begin_run({"c-9", "bench-1", "current_d", "ema-pmsm-10pp", json::object()});
-  const double omegas[] = {1000.0, 2500.0};  // plant phases -88 and -113 deg: both margins reachable
   for (int i = 0; i < 2; ++i) {
-    const auto g = plant(omegas[i]);
+    const double w = known_plant::omegas[i];
+    const auto g = known_plant::at(w);
     const json nyq{{"magnitude", std::abs(g)}, {"phase", std::arg(g)}};
     json designs = json::array();
     for (const double pm : {60.0, 45.0}) {
-      const auto d = tuner::design_pi_from_point({omegas[i], std::abs(g), std::arg(g)}, pm * std::numbers::pi / 180.0);
-      ASSERT_TRUE(d.reachable);
+      const auto d = tuner::design_pi_from_point({w, std::abs(g), std::arg(g)}, pm * std::numbers::pi / 180.0);
+      EXPECT_TRUE(d.reachable);
       designs.push_back({{"phase_margin_deg", pm}, {"kp", d.gains.kp}, {"ki", d.gains.ki}, {"ti", d.gains.ti_s}});
     }
     designs.push_back({{"phase_margin_deg", 89.0}, {"status", "margin unreachable: ..."}});
     designs[0]["validation"] = {{"overshoot_pct", 12.0}, {"rise_time_s", 2e-4}, {"settling_time_s", 1e-3},
                                 {"final_error", 0.0}, {"iae", 1e-4}, {"ise", 1e-6}, {"step_amplitude", step_a}};
     store.add_point(id, i, {{"index", i}, {"delay_samples", 2 * i}, {"filter_tc_s", 2.7e-4}, {"sample_time_s", ts},
-                            {"experiment_retries", 0}, {"omega_rad_s", omegas[i]}, {"period_samples", 2 * 3.14159 / (omegas[i] * ts)},
+                            {"experiment_retries", 0}, {"omega_rad_s", w}, {"period_samples", 2 * 3.14159 / (w * ts)},
                             {"amplitude", 0.1}, {"df", nyq}, {"fourier", nyq}, {"truth", nyq}, {"status", "identified"},
                             {"designs", designs}});
     store.add_record(id, i * 100 + 0, "step", {{"sample_time_s", ts}, {"loop_output", {0.0, 1.0, 2.2, 2.0}}, {"loop_input", json::array()}});
   }
   store.finish_run(id, "finished", {{"status", "finished"}, {"error", ""}, {"truth_nyquist", nullptr}});
+  return id;
+}
+
+// A design's curves are on the model the run's campaign fitted: points of a known
+// plant M = k e^{-Ls}/(s + p) are fitted back to it (R = p/k and L = 1/k for a
+// current loop), each design's phase margin on it is its target at the point's
+// frequency (the design put C M(jw) on the unit circle at -180 deg + phi_m, seed 1
+// eqs. 16-17), and the measured step is the record's output over the step applied.
+TEST(WebContract, ADesignIsDrawnOnTheFittedModelWithItsMarginAtTheTargetAndTheMeasuredStep) {
+  const double k = known_plant::k, p = known_plant::p, dead_time_s = known_plant::dead_time_s, ts = known_plant::ts;
+  const auto& omegas = known_plant::omegas;
+  store::run_store store(":memory:");
+  const auto id = store_known_plant_run(store);
   const json details = *store.run_details(id);
 
   const json view = run_view(details);
@@ -425,6 +446,81 @@ TEST(WebContract, ADesignIsDrawnOnTheFittedModelWithItsMarginAtTheTargetAndTheMe
   EXPECT_EQ(get("/api/runs/" + std::to_string(id) + "/designs/1/2").status, 404);
   EXPECT_EQ(get("/api/runs/" + std::to_string(id) + "/designs/x/0").status, 400);
   EXPECT_EQ(get("/api/runs/" + std::to_string(id) + "/plots").status, 404);
+}
+
+// The stabilising set served for a run's fitted model (D-partition, Silva, Datta
+// and Bhattacharyya, "PI stabilization of first-order systems with time delay"):
+// its K_p range is the closed form -p/k < K_p < sqrt(w1^2 + p^2)/k, w1 L the root in
+// (pi/2, pi) of z cos z + pL sin z = 0 (the first crossing curve meets K_i = 0
+// there: k K_i = w^2 cos(wL) + p w sin(wL) = 0); each design's `inside` agrees with
+// the closed loop's rightmost root by the tuner's independent root finder; gains
+// 5 % beyond the boundary are unstable, 5 % within it stable.
+TEST(WebContract, TheRegionIsTheFittedModelsStabilisingSetWithTheDesignsPlacedInIt) {
+  const double k = known_plant::k, p = known_plant::p, dead_time_s = known_plant::dead_time_s;
+  store::run_store store(":memory:");
+  const auto id = store_known_plant_run(store);
+  json details = *store.run_details(id);
+  // Newton on z cos z + pL sin z from pi/2 + pL (the root lies just above pi/2 for small pL).
+  const double pl = p * dead_time_s;
+  double z = std::numbers::pi / 2 + pl;
+  for (int i = 0; i < 50; ++i) z -= (z * std::cos(z) + pl * std::sin(z)) / (std::cos(z) - z * std::sin(z) + pl * std::cos(z));
+  const double w1 = z / dead_time_s, kp_max = std::hypot(w1, p) / k;
+  // Two designs the campaign did not make: K_p beyond the range, and K_i twice the bound at K_p = 5.
+  const auto model = tuner::first_order_plant{k, p, dead_time_s};
+  const double ki_at_5 = *tuner::ki_upper_bound(model, 5.0);
+  details["points"][0]["designs"].push_back({{"phase_margin_deg", 30.0}, {"kp", 1.1 * kp_max}, {"ki", 100.0}});
+  details["points"][0]["designs"].push_back({{"phase_margin_deg", 20.0}, {"kp", 5.0}, {"ki", 2.0 * ki_at_5}});
+
+  const json r = region_view(details);
+  EXPECT_CONFORMS(r, "rest/region");
+  ASSERT_TRUE(r["region"].is_object()) << r["reason"];
+  EXPECT_EQ(r["reason"], "");
+  // The model is fitted to exact points: k, p, L to 1e-6 relative (the fit test above), so the range too.
+  EXPECT_NEAR(r["region"]["kp_min"].get<double>(), -p / k, 1e-6);
+  EXPECT_NEAR(r["region"]["kp_max"].get<double>(), kp_max, 1e-5 * kp_max);
+  const json& kps = r["region"]["kp"];
+  const json& kis = r["region"]["ki_max"];
+  ASSERT_EQ(kps.size(), kis.size());
+  ASSERT_GT(kps.size(), 100u);
+  EXPECT_EQ(kis.front(), 0.0);
+  EXPECT_EQ(kis.back(), 0.0);
+  auto rightmost = [&](double kp, double ki) {
+    return tuner::rightmost_roots(tuner::pi_characteristic_equation::of(model, kp, ki), 1).front().real();
+  };
+  for (std::size_t i = 10; i + 10 < kps.size(); i += 30) {
+    const double kp = kps[i].get<double>(), ki = kis[i].get<double>();
+    EXPECT_LT(rightmost(kp, 0.95 * ki), 0.0) << "kp = " << kp;
+    EXPECT_GT(rightmost(kp, 1.05 * ki), 0.0) << "kp = " << kp;
+  }
+  // 4 reachable designs and the 2 added, in the points' order; the unreachable 89 deg has no gains.
+  ASSERT_EQ(r["designs"].size(), 6u);
+  int inside = 0;
+  for (const auto& d : r["designs"]) {
+    const bool stable = rightmost(d["kp"].get<double>(), d["ki"].get<double>()) < 0.0;
+    EXPECT_EQ(d["inside"].get<bool>(), stable) << d.dump();
+    inside += stable ? 1 : 0;
+  }
+  EXPECT_EQ(inside, 4);  // the campaign's designs, at their 60 and 45 deg margins on this very model
+  EXPECT_EQ(r["designs"][2]["design_index"], 3);
+  EXPECT_TRUE(r["designs"][2]["ki_max"].is_null());  // K_p beyond the range: no K_i stabilises
+  EXPECT_NEAR(r["designs"][3]["ki_max"].get<double>(), ki_at_5, 1e-9 * ki_at_5);
+
+  // Through the route; a run without points has no model, and says so.
+  web::http_request get;
+  get.method = "GET";
+  get.path = "/api/runs/" + std::to_string(id) + "/region";
+  const auto reply = run_route(store, get);
+  ASSERT_EQ(reply.status, 200) << reply.body;
+  EXPECT_CONFORMS(json::parse(reply.body), "rest/region");
+  EXPECT_EQ(json::parse(reply.body)["designs"].size(), 4u);
+  const auto empty = store.begin_run({"c-10", "bench-1", "current_d", "ema-pmsm-10pp", json::object()});
+  get.path = "/api/runs/" + std::to_string(empty) + "/region";
+  const json none = json::parse(run_route(store, get).body);
+  EXPECT_CONFORMS(none, "rest/region");
+  EXPECT_TRUE(none["region"].is_null());
+  EXPECT_NE(none["reason"].get<std::string>().find("no fitted model"), std::string::npos) << none.dump();
+  get.path = "/api/runs/" + std::to_string(id) + "/regions";
+  EXPECT_EQ(run_route(store, get).status, 404);
 }
 
 }  // namespace

@@ -115,19 +115,22 @@ struct fixture_data {
 };
 
 void fill_fixture(fixture_data& d) {
-  const fixture_plant plant;
   d.rigs = {{"bench-1", "plantsim", 1, true, "hil-01", 4211, "lockstep", 0.4, {}},
             {"bench-1", "ctrl", 1, true, "hil-01", 4215, "relay_test", 0.3, {}},
             {"bench-2", "ctrl", 0, false, "hil-02", 977, "disabled", 7.9, {}}};
-  json truth = json::array();
-  for (int i = 0; i <= 200; ++i) {
-    const double w = 2 * pi * 20.0 * std::pow(10.0, i * std::log10(6250.0 / 20.0) / 200);
-    const cplx g = plant.response(w);
-    truth.push_back({g.real(), g.imag()});
-  }
   const std::vector<int> periods = {16, 24, 32, 40};
   const std::vector<double> margins = {45, 60};
   for (int run = 1; run <= 3; ++run) {
+    // Run 1 is an older firmware's, one sample more of delay (2.5 T_s): its points lie further round,
+    // its point 0 reaches neither margin, for the page's run-versus-run overlay.
+    fixture_plant plant;
+    if (run == 1) plant.dead_time_s = 2.5 * plant.sample_time_s;
+    json truth = json::array();
+    for (int i = 0; i <= 200; ++i) {
+      const double w = 2 * pi * 20.0 * std::pow(10.0, i * std::log10(6250.0 / 20.0) / 200);
+      const cplx g = plant.response(w);
+      truth.push_back({g.real(), g.imag()});
+    }
     // Run 3 is still running, on the speed loop (its numbers are the current loop's: the web layer is tested).
     const std::string loop = run == 3 ? "speed" : "current_q";
     const json request{{"rig_id", "bench-1"}, {"loop", loop}, {"delays_samples", {0, 2, 4, 6}}, {"phase_margins_deg", margins}};

@@ -208,6 +208,83 @@ try {
     assert.match(await page.textContent('#scope-rig'), /bench-1, current_q loop/);
     assert.match(await page.textContent('#scope-caption'), /T_s = 80 µs/);
   });
+  // A digest of a canvas's pixels: equal digests, the same picture.
+  const canvasDigest = (selector) => page.$eval(selector, (c) => {
+    const { data } = c.getContext('2d').getImageData(0, 0, c.width, c.height);
+    let h = 2166136261;
+    for (let i = 0; i < data.length; i += 3) h = Math.imul(h ^ data[i], 16777619);
+    return `${c.width}x${c.height}:${h >>> 0}`;
+  });
+  const scopeView = () => page.evaluate(() => window.relayrigDashboard.scopeView());
+  await check('the scope pauses: the view holds while frames keep arriving, the lag stays live, resume returns to live', async () => {
+    await page.waitForFunction(() => { const v = window.relayrigDashboard.scopeView(); return v && v.samples >= 600; }, null, { timeout: 5_000 });
+    await page.click('#scope-pause');
+    await page.waitForTimeout(100);  // a frame already scheduled draws the frozen data once
+    const held = await scopeView();
+    const picture = await canvasDigest('#scope-plot canvas');
+    assert.equal(held.paused, true);
+    assert.equal(await page.getAttribute('#scope-pause', 'aria-pressed'), 'true');
+    await page.waitForTimeout(800);  // the fixture sends 50 scope frames a second
+    const later = await scopeView();
+    assert.ok(later.framesReceived >= held.framesReceived + 10, `frames stopped arriving: ${held.framesReceived} → ${later.framesReceived}`);
+    assert.deepEqual([later.first, later.last, later.xMin, later.xMax], [held.first, held.last, held.xMin, held.xMax], 'the paused view moved');
+    assert.equal(await canvasDigest('#scope-plot canvas'), picture, 'the paused scope was redrawn');
+    const lag = await page.textContent('#scope-lag');
+    const m = lag.match(/^paused; (\d+) frames arrived since · lag (-?[\d.]+) ms · (\d+) frames missed$/);
+    assert.ok(m && Number(m[1]) >= 10, `lag indicator: '${lag}'`);
+    assert.ok(Math.abs(Number(m[2])) < 1000, `lag of a same-host frame: '${lag}'`);
+    assert.match(await page.textContent('#scope-caption'), /paused on 48 ms ending at t = /);
+    await page.click('#scope-pause');
+    await page.waitForFunction((last) => { const v = window.relayrigDashboard.scopeView(); return !v.paused && v.last > last; }, held.last, { timeout: 3_000 });
+    assert.match(await page.textContent('#scope-lag'), /^live · lag/);
+  });
+  await check('dragging across the scope zooms its time axis, the cursor reads every trace in its unit, reset and resume restore it', async () => {
+    const live = await scopeView();
+    const over = await page.$eval('#scope-plot .u-over', (e) => { const r = e.getBoundingClientRect(); return { x: r.left, y: r.top, w: r.width, h: r.height }; });
+    await page.mouse.move(over.x + 0.25 * over.w, over.y + over.h / 2);
+    await page.mouse.down();
+    await page.mouse.move(over.x + 0.5 * over.w, over.y + over.h / 2, { steps: 6 });
+    await page.mouse.up();
+    await page.waitForFunction(() => window.relayrigDashboard.scopeView().paused, null, { timeout: 2_000 });
+    const z = await scopeView();
+    const span = live.xMax - live.xMin, zspan = z.xMax - z.xMin;
+    assert.ok(zspan > 0.15 * span && zspan < 0.35 * span, `zoomed to ${zspan} s of ${span} s`);
+    assert.ok(z.xMin > z.first && z.xMax < z.last, `the zoom lies inside the record: ${JSON.stringify(z)}`);
+    assert.match(await page.textContent('#scope-caption'), /zoomed to [\d.]+ … [\d.]+ s/);
+    assert.equal(await page.$eval('#scope-zoom-reset', (b) => b.disabled), false);
+    // The cursor read-out: the time and each trace, in the frames' units (current_q loop: V and A).
+    await page.mouse.move(over.x + 0.4 * over.w, over.y + over.h / 2);
+    const num = '-?[\\d.]+(?:e[+-]?\\d+)?';
+    const readout = new RegExp(`^t = (${num}) s · relay output ${num} V · loop input ${num} V · relay input ${num} A · loop output ${num} A$`);
+    await page.waitForFunction((re) => new RegExp(re).test(document.getElementById('scope-readout').textContent), readout.source, { timeout: 2_000 });
+    const readT = async (when) => {
+      const text = await page.textContent('#scope-readout');
+      const found = text.match(readout);
+      assert.ok(found, `cursor read-out ${when}: '${text}'`);
+      return Number(found[1]);
+    };
+    const t = await readT('hovered');
+    assert.ok(t >= z.xMin && t <= z.xMax, `cursor at t = ${t} s outside the zoom ${z.xMin} … ${z.xMax}`);
+    // From the keyboard: the arrow keys move the cursor one sample (80 µs).
+    await page.mouse.move(0, 0);
+    await page.focus('#scope-plot');
+    await page.keyboard.press('ArrowRight');
+    const t1 = await readT('after →');
+    await page.keyboard.press('ArrowRight');
+    const t2 = await readT('after → →');
+    assert.ok(Math.abs(t2 - t1 - 80e-6) < 1e-9, `one sample right: ${t1} → ${t2}`);
+    await page.click('#scope-zoom-reset');
+    const full = await scopeView();
+    assert.ok(Math.abs(full.xMin - full.first) < 1e-9 && Math.abs(full.xMax - full.last) < 1e-9, `reset: ${JSON.stringify(full)}`);
+    assert.equal(full.paused, true, 'reset keeps the view paused');
+    await page.click('#scope-zoom-in');
+    const half = await scopeView();
+    assert.ok(Math.abs((half.xMax - half.xMin) - (full.xMax - full.xMin) / 2) < 1e-9, `zoom in halves: ${JSON.stringify(half)}`);
+    await page.click('#scope-pause');
+    await page.waitForFunction((last) => { const v = window.relayrigDashboard.scopeView(); return !v.paused && v.last > last; }, full.last, { timeout: 3_000 });
+    const back = await scopeView();
+    assert.ok(Math.abs((back.xMax - back.xMin) - span) < 2e-4, `live again, unzoomed: ${JSON.stringify(back)}`);
+  });
   await check('the Nyquist, Bode and step plots of the first run have non-blank pixels', async () => {
     await page.waitForFunction(() => document.querySelectorAll('#bode-mag canvas, #bode-phase canvas, #step-plot canvas').length === 3, null, { timeout: 10_000 });
     await page.waitForTimeout(300);
@@ -308,6 +385,57 @@ try {
     assert.match(await page.textContent('#seed2-table thead'), /Kp \[V\/A\].*Ki \[V\/\(A·s\)\].*overshoot measured \[%\]/);
     assert.equal(await page.$eval('#seed2', (e) => e.hidden), false);
   });
+  await check('overlaying another run draws its design as series named after it and its points on the Nyquist plane', async () => {
+    // Run 2 is selected, its design 2/1 (tau = 4, 60 deg) picked; run 1 has one more sample of delay.
+    const options = await page.$$eval('#overlay-run option', (os) => os.map((o) => o.value));
+    assert.deepEqual(options, ['', '1'], 'the other run of the same loop (run 3 is the speed loop\'s)');
+    await page.selectOption('#overlay-run', '1');
+    await page.waitForFunction(() => { const s = window.relayrigDashboard.seriesOf('step'); return s && s.some((x) => /^run 1 /.test(x.label)); }, null, { timeout: 5_000 });
+    const step = await page.evaluate(() => window.relayrigDashboard.seriesOf('step'));
+    const named = (list, label) => list.find((x) => x.label === label) || { values: 0 };
+    assert.ok(named(step, 'run 1 measured on the rig').values > 100, JSON.stringify(step));
+    assert.ok(named(step, 'run 2 measured on the rig').values > 100, JSON.stringify(step));
+    assert.ok(named(step, 'run 1 predicted (model)').values > 10, JSON.stringify(step));
+    const mag = await page.evaluate(() => window.relayrigDashboard.seriesOf('bodeMag'));
+    assert.ok(named(mag, 'run 1 |L| C·M model').values > 10 && named(mag, 'run 2 |L| C·M model').values > 10, JSON.stringify(mag));
+    const legend = await page.$$eval('#bode-mag .u-legend .u-series', (rows) => rows.map((r) => r.textContent));
+    assert.ok(legend.some((t) => t.includes('run 1')) && legend.some((t) => t.includes('run 2')), `Bode legend: ${legend}`);
+    const line = await page.textContent('#overlay-line');
+    const m = line.match(/^run 2 vs run 1 \(the same τ and φm: τ = 4, φm 60°\): Kp ([\d.]+) vs ([\d.]+) V\/A, Ki .* V\/\(A·s\), overshoot measured/);
+    assert.ok(m && m[1] !== m[2], `overlay line: '${line}'`);
+    assert.match(await page.textContent('#nyquist-legend'), /filled: run 2 · hollow, purple: run 1/);
+    // Its marks on the Nyquist plane, in the overlay's colour #8e44ad.
+    const purple = await page.$eval('#nyquist-plot', (c) => {
+      const { data } = c.getContext('2d').getImageData(0, 0, c.width, c.height);
+      let n = 0;
+      for (let i = 0; i < data.length; i += 4) if (Math.abs(data[i] - 142) < 30 && Math.abs(data[i + 1] - 68) < 30 && Math.abs(data[i + 2] - 173) < 30) n++;
+      return n;
+    });
+    assert.ok(purple > 100, `${purple} pixels of the overlaid run on the Nyquist plane`);
+  });
+  await check('the stabilising (Kp, Ki) region of the fitted model is drawn with the designs, the picked one inside', async () => {
+    await page.waitForFunction(() => { const r = window.relayrigDashboard.regionMarks(); return r && r.picked && r.others > 0; }, null, { timeout: 5_000 });
+    const r = await page.evaluate(() => window.relayrigDashboard.regionMarks());
+    const [c] = await nonBlankPixels(page, '#region-plot canvas');
+    assert.ok(c && c.width > 100 && c.other > 300, `region canvas nearly blank: ${JSON.stringify(c)}`);
+    const reachable = await page.$$eval('#designs-table tbody tr[tabindex="0"]', (trs) => trs.length);
+    assert.equal(r.designs, reachable, 'every design with gains is a point');
+    // Inside by the boundary itself: Ki below the served boundary, interpolated at the picked Kp.
+    const { kp, ki } = r.picked;
+    assert.ok(kp > r.kpMin && kp < r.kpMax, `Kp ${kp} outside (${r.kpMin}, ${r.kpMax})`);
+    const i = r.kp.findIndex((x, k) => k + 1 < r.kp.length && x <= kp && kp <= r.kp[k + 1]);
+    const bound = r.kiMax[i] + (r.kiMax[i + 1] - r.kiMax[i]) * (kp - r.kp[i]) / (r.kp[i + 1] - r.kp[i]);
+    assert.ok(ki > 0 && ki < bound, `picked Ki ${ki} not under the boundary's ${bound}`);
+    assert.equal(r.picked.inside, true);
+    const note = (await page.textContent('#region-note')).match(/D-partition.*; (\d+) of (\d+) designs inside; picked: Kp [\d.]+, Ki [\d.e+-]+ inside$/);
+    assert.ok(note && Number(note[1]) === reachable && Number(note[2]) === reachable, `region note: ${await page.textContent('#region-note')}`);
+    const labels = await page.evaluate(() => window.relayrigDashboard.axisLabels().region);
+    assert.deepEqual(labels, ['K_p [V/A]', 'K_i [V/(A·s)]']);
+    await page.click('#region-zoom');
+    const [zoomed] = await nonBlankPixels(page, '#region-plot canvas');
+    assert.ok(zoomed.other > 300, `zoomed region nearly blank: ${JSON.stringify(zoomed)}`);
+    await page.click('#region-zoom');
+  });
   await check('clicking a run loads its details', async () => {
     await page.click('#runs-table tbody tr[data-run="3"]');
     await page.waitForFunction(() => document.getElementById('details-title').textContent.includes('run 3'), null, { timeout: 5_000 });
@@ -398,7 +526,7 @@ try {
     assert.ok(violations.includes('ws/hello: undocumented_key'), 'the read check recorded nothing');
     // Every shape the page receives was read, and the keys of the drifts found in review.
     for (const shape of ['rest/health', 'rest/rigs', 'rest/runs', 'rest/run', 'rest/campaign_accepted', 'rest/error',
-      'rest/design', 'rest/stop', 'rest/suites', 'rest/history', 'history_case',
+      'rest/design', 'rest/stop', 'rest/suites', 'rest/history', 'history_case', 'rest/region', 'region_design',
       'ws/hello', 'ws/rigs', 'ws/status', 'ws/scope', 'ws/event', 'rig', 'run', 'point', 'nyquist_point']) {
       assert.ok(reads[shape] && reads[shape].length, `nothing read of ${shape}`);
     }
@@ -414,6 +542,9 @@ try {
 
   await check('at phone width (390 px) nothing overflows the page; at 1400 px the rigs table stays in its card', async () => {
     mkdirSync(args.out, { recursive: true });
+    // With run 2 drawn over the selected run 1: the overlay's legends and line must fit too.
+    await page.selectOption('#overlay-run', '2');
+    await page.waitForFunction(() => /run 1 vs run 2/.test(document.getElementById('overlay-line').textContent), null, { timeout: 5_000 });
     for (const width of [390, 1400]) {
       await page.setViewportSize({ width, height: 1200 });
       await page.waitForTimeout(500);  // the page redraws its plots 150 ms after a resize
@@ -423,11 +554,20 @@ try {
         return { scroll: document.documentElement.scrollWidth, client: document.documentElement.clientWidth,
           rigsCard: right('#rigs-card'), lastHeader: ths[ths.length - 1].getBoundingClientRect().right,
           rigsScroll: right('#rigs-card .table-scroll'), form: document.querySelector('#campaign-card').getBoundingClientRect().left,
-          nyquist: right('#nyquist-plot'), details: right('#details-card') };
+          nyquist: right('#nyquist-plot'), details: right('#details-card'), region: right('#region-plot'),
+          scopeControls: right('#scope-card .scope-controls'), scope: right('#scope-card') };
       });
+      if (m.scroll > m.client) {
+        // Name what sticks out (outside the scrolling tables) to say what to fix.
+        m.wide = await page.evaluate((w) => [...document.querySelectorAll('body *')]
+          .filter((e) => e.getBoundingClientRect().right > w + 1 && !e.closest('.table-scroll'))
+          .slice(0, 6).map((e) => `${e.tagName.toLowerCase()}#${e.id}.${e.className} → ${Math.round(e.getBoundingClientRect().right)}`), width);
+      }
       assert.ok(m.scroll <= m.client, `${width} px: the page is ${m.scroll} px wide (${JSON.stringify(m)})`);
       assert.ok(m.rigsScroll <= m.rigsCard, `${width} px: the rigs table leaves its card (${JSON.stringify(m)})`);
       assert.ok(m.nyquist <= m.details, `${width} px: the Nyquist plot leaves its card (${JSON.stringify(m)})`);
+      assert.ok(m.region <= m.details, `${width} px: the region plot leaves its card (${JSON.stringify(m)})`);
+      assert.ok(m.scopeControls <= m.scope, `${width} px: the scope's controls leave its card (${JSON.stringify(m)})`);
       if (width === 1400) assert.ok(m.rigsScroll < m.form, `1400 px: the rigs table reaches the form (${JSON.stringify(m)})`);
       await page.screenshot({ path: join(args.out, `dashboard-${width}.png`), fullPage: true });
     }

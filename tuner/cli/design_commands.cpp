@@ -46,7 +46,7 @@ void add_zeta_wn(CLI::App& cmd, design_command_state& st) {
 nlohmann::json stabilising_set_json(const first_order_plant& plant, double kp, double ki) {
   if (!(plant.dead_time_s > 0.0) || !(plant.k > 0.0)) return nullptr;
   const auto ki_max = ki_upper_bound(plant, kp);
-  return {{"ki_max", number_or_null(ki_max ? *ki_max : NAN)}, {"inside", ki_max && ki > 0.0 && ki < *ki_max}};
+  return {{"ki_max", number_or_null(ki_max ? *ki_max : NAN)}, {"inside", stabilises(plant, kp, ki)}};
 }
 
 nlohmann::json evaluation_json(const loop_evaluation& ev, bool smith, bool curves) {

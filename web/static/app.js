@@ -31,6 +31,9 @@
     scope: null,          // { rig_id, t: [], ch: {...}, nextStep }
     scopePlot: null,
     scopeDirty: false,
+    scopeFrozen: null,    // the data shown while paused (frames keep arriving into `scope`)
+    scopeZoom: null,      // [t_min, t_max] of a drag-selected zoom [s], or null
+    scopeLive: { frames: 0, framesAtPause: 0, lagMs: null, lastSeq: null, missed: 0 },
     plots: {},            // uPlot instances of the details view
     detail: null,
   };
@@ -126,18 +129,99 @@
       ],
       series: [
         { label: 't [s]', value: (u, v) => (v == null ? '—' : v.toFixed(5)) },
-        { label: 'relay output', scale: 'u', stroke: '#1f5fbf', width: 1.5 },
-        { label: 'loop input', scale: 'u', stroke: '#7aa6e8', width: 1, dash: [4, 3] },
-        { label: 'relay input', scale: 'y', stroke: '#d9730d', width: 1.5 },
-        { label: 'loop output', scale: 'y', stroke: '#2e8b57', width: 1.5 },
+        ...SCOPE_CHANNELS.map(([name, label, scale, stroke, width, dash]) =>
+          ({ label, scale, stroke, width, dash, value: (u, v) => `${fmt(v, 4)} ${units[name]}` })),
       ],
       legend: { live: true },
+      // Drag across the time axis to zoom (uPlot's select); the page sets the scale itself so that
+      // the zoom survives the data's updates, and freezes the view (a live trace would scroll out of it).
+      cursor: { drag: { x: true, y: false, setScale: false } },
+      hooks: {
+        setSelect: [(u) => {
+          if (u.select.width < 3) return;
+          const t0 = u.posToVal(u.select.left, 'x'), t1 = u.posToVal(u.select.left + u.select.width, 'x');
+          u.setSelect({ left: 0, top: 0, width: 0, height: 0 }, false);
+          zoomScope([t0, t1]);
+        }],
+        setCursor: [(u) => showScopeReadout(u)],
+      },
     };
     state.scopePlot = new uPlot(opts, [[], [], [], [], []], container);
+  }
+  // The channels in the plot's order: [key, label, scale, colour, width, dash].
+  const SCOPE_CHANNELS = [['relay_output', 'relay output', 'u', '#1f5fbf', 1.5], ['loop_input', 'loop input', 'u', '#7aa6e8', 1, [4, 3]],
+    ['relay_input', 'relay input', 'y', '#d9730d', 1.5], ['loop_output', 'loop output', 'y', '#2e8b57', 1.5]];
+
+  // The time and each trace's value under the cursor, in the frames' units.
+  function showScopeReadout(u) {
+    const box = $('scope-readout');
+    const i = u.cursor.idx;
+    const t = i == null ? null : u.data[0][i];
+    if (t == null) { box.textContent = 'cursor: hover the plot, or focus it and use ← →'; return; }
+    const s = state.scopeFrozen || state.scope;
+    const units = (s && s.units) || UNKNOWN_SCOPE_UNITS;
+    box.textContent = `t = ${t.toFixed(6)} s · ` + SCOPE_CHANNELS.map(([name, label], k) =>
+      `${label} ${fmt(u.data[k + 1][i], 4)} ${units[name]}`).join(' · ');
+  }
+  // ← and → move the cursor a sample (Shift: ten) when the plot has the focus.
+  function onScopeKey(e) {
+    const u = state.scopePlot;
+    if (!u || !u.data[0].length || (e.key !== 'ArrowLeft' && e.key !== 'ArrowRight')) return;
+    e.preventDefault();
+    // Within the samples in view (the zoom's): from its left edge, or its right edge going left.
+    const t = u.data[0];
+    const lo = Math.max(0, t.findIndex((v) => v >= u.scales.x.min));
+    let hi = t.length - 1;
+    while (hi > lo && t[hi] > u.scales.x.max) hi--;
+    const step = (e.key === 'ArrowLeft' ? -1 : 1) * (e.shiftKey ? 10 : 1);
+    const from = u.cursor.idx == null ? (step > 0 ? lo - 1 : hi + 1) : u.cursor.idx;
+    const i = Math.max(lo, Math.min(hi, from + step));
+    u.setCursor({ left: u.valToPos(t[i], 'x'), top: u.bbox.height / (2 * (window.devicePixelRatio || 1)) });
+  }
+
+  // Pause freezes what is drawn; frames keep arriving (and are counted, their lag shown). Resume
+  // draws the live trace again, unzoomed.
+  function setScopePaused(paused) {
+    state.scopeFrozen = paused && state.scope ? snapshotScope(state.scope, state.scopePlot) : null;
+    if (!paused) state.scopeZoom = null;
+    state.scopeLive.framesAtPause = state.scopeLive.frames;
+    const button = $('scope-pause');
+    button.textContent = paused ? 'resume live' : 'pause';
+    button.setAttribute('aria-pressed', String(paused));
+    drawScope();
+  }
+  // What the plot shows now (its data are copies of the live arrays: drawScope), with the trace's units.
+  function snapshotScope(s, u) {
+    const d = u && u.data[0].length ? u.data : [s.t, ...SCOPE_CHANNELS.map(([name]) => s.ch[name])];
+    return { rig_id: s.rig_id, loop: s.loop, sampleTime: s.sampleTime, units: { ...s.units }, t: d[0].slice(),
+      ch: Object.fromEntries(SCOPE_CHANNELS.map(([name], k) => [name, d[k + 1].slice()])) };
+  }
+  function zoomScope(range) {
+    if (!state.scopeFrozen) setScopePaused(true);
+    state.scopeZoom = range ? [Math.min(...range), Math.max(...range)] : null;
+    $('scope-zoom-reset').disabled = !state.scopeZoom;
+    drawScope();
+  }
+  // Zoom in by half about the middle of the view (the keyboard's way to the drag-select).
+  function zoomScopeIn() {
+    const u = state.scopePlot;
+    if (!u || u.scales.x.min == null) return;
+    const { min, max } = u.scales.x;
+    const mid = (min + max) / 2, half = (max - min) / 4;
+    zoomScope([mid - half, mid + half]);
+  }
+  function showScopeLag() {
+    const l = state.scopeLive;
+    const lag = l.lagMs == null ? 'lag —' : `lag ${fmt(l.lagMs, 2)} ms`;
+    const since = state.scopeFrozen ? `paused; ${l.frames - l.framesAtPause} frames arrived since · ` : 'live · ';
+    $('scope-lag').textContent = `${since}${lag} · ${l.missed} frames missed`;
   }
 
   function onScope(frame) {
     const n = frame.channels.relay_output.length;
+    // The frame's lag: this clock minus the server's stamp (docs/web.md, ws/scope).
+    state.scopeLive.frames += 1;
+    state.scopeLive.lagMs = Date.now() - frame.t_wall_us / 1000;
     let s = state.scope;
     if (!s || s.rig_id !== frame.rig_id || frame.first_step !== s.nextStep || s.loop !== frame.loop) {
       // A new rig or a gap (new experiment, or frames dropped): start a fresh trace.
@@ -161,14 +245,27 @@
 
   function drawScope() {
     state.scopeDirty = false;
-    const s = state.scope;
+    showScopeLag();
+    const s = state.scopeFrozen || state.scope;
     if (!s) return;
     const units = s.units || UNKNOWN_SCOPE_UNITS;
-    if (!state.scopePlot || state.scopeUnits !== scopeUnitsKey(units)) makeScopePlot(units);
-    state.scopePlot.setData([s.t, s.ch.relay_output, s.ch.loop_input, s.ch.relay_input, s.ch.loop_output]);
+    const fresh = !state.scopePlot || state.scopeUnits !== scopeUnitsKey(units);
+    if (fresh) makeScopePlot(units);
+    // Paused: the frozen data are set once (and after a zoom or a resize), not per frame.
+    const drawn = state.scopeDrawn;
+    if (state.scopeFrozen && !fresh && drawn && drawn.data === state.scopeFrozen && drawn.zoom === state.scopeZoom) return;
+    state.scopeDrawn = { data: state.scopeFrozen, zoom: state.scopeZoom };
+    // Copies when live: the plot's data stay what it drew (pause freezes exactly that), while
+    // onScope goes on appending to the live arrays.
+    const data = [s.t, s.ch.relay_output, s.ch.loop_input, s.ch.relay_input, s.ch.loop_output];
+    state.scopePlot.setData(state.scopeFrozen ? data : data.map((a) => a.slice()));
+    if (state.scopeZoom) state.scopePlot.setScale('x', { min: state.scopeZoom[0], max: state.scopeZoom[1] });
     $('scope-rig').textContent = `— ${s.rig_id}${s.loop ? `, ${s.loop} loop` : ''}`;
-    $('scope-caption').textContent = `Sampled at T_s = ${fmt(s.sampleTime * 1e6, 3)} µs; last ${fmt(s.t.length * s.sampleTime * 1e3, 3)} ms ` +
-      '(seed 1 Fig. 5: the relay switches on the sign of the delayed, filtered error e).';
+    const shown = state.scopeFrozen ? `paused on ${fmt(s.t.length * s.sampleTime * 1e3, 3)} ms ending at t = ${fmt(s.t[s.t.length - 1], 6)} s`
+      : `last ${fmt(s.t.length * s.sampleTime * 1e3, 3)} ms`;
+    const zoom = state.scopeZoom ? `, zoomed to ${fmt(state.scopeZoom[0], 6)} … ${fmt(state.scopeZoom[1], 6)} s` : '';
+    $('scope-caption').textContent = `Sampled at T_s = ${fmt(s.sampleTime * 1e6, 3)} µs; ${shown}${zoom} ` +
+      '(seed 1 Fig. 5: the relay switches on the sign of the delayed, filtered error e). Drag across the plot to zoom.';
   }
 
   // ---------------------------------------------------------------- runs
@@ -260,8 +357,12 @@
     const run = d.run;
     const units = runUnits(d);
     $('details-title').textContent = `— run ${run.id}, campaign ${run.campaign_id}, ${run.loop} loop on ${run.rig_id}, ${run.plant} plant`;
+    if (state.overlay && String(state.overlay.id) === String(run.id)) state.overlay = null;  // not against itself
+    renderOverlayPicker(d);
     drawNyquist(d, units);
+    renderNyquistLegend(d);
     renderModel(d.model, run.loop, units);
+    loadRegion(d);
     renderDesigns(d, units);
     renderPoints(d.points, units);
     renderSeed2(d.summary ? d.summary.pole_placement : null, units);
@@ -312,18 +413,25 @@
     const pts = d.points || [];
     const polar = (p) => (p ? [p.magnitude * Math.cos(p.phase), p.magnitude * Math.sin(p.phase)] : null);
     // C(jw) P(jw) of each design at its identified point: the design puts it on the unit circle.
-    const designed = designedPoints(pts).map((p) => {
+    const designedOf = (points) => designedPoints(points).map((p) => {
       const w = p.omega_rad_s;
       const est = p.fourier || p.df;
       const c = [p.kp, -p.kp / (p.ti * w)];               // K_p (1 + 1/(j w T_i))
       const q = polar(est);
       return [c[0] * q[0] - c[1] * q[1], c[0] * q[1] + c[1] * q[0]];
     });
+    const designed = designedOf(pts);
+    // The run overlaid (another firmware's or tuning's): its estimates and its designs' C·P, hollow.
+    const other = state.overlay && state.overlay.detail;
+    const otherPts = other ? other.points || [] : [];
+    const otherEstimates = otherPts.map((p) => polar(p.fourier || p.df)).filter(Boolean);
+    const otherDesigned = other ? designedOf(otherPts) : [];
     // The view: the unit circle with every point, or (zoomed) the identified points alone.
     // The true curve only widens it as far as the points and the circle reach.
-    const identified = [];
+    const identified = [...otherEstimates];
     for (const p of pts) for (const k of ['df', 'fourier', 'truth']) if (p[k]) identified.push(polar(p[k]));
-    const all = state.nyquistZoom && identified.length ? [...identified] : [[-1, 0], [1, 0], [0, -1], [0, 1], ...identified, ...designed];
+    const all = state.nyquistZoom && identified.length ? [...identified]
+      : [[-1, 0], [1, 0], [0, -1], [0, 1], ...identified, ...designed, ...otherDesigned];
     const reach = Math.max(...all.map(([x, y]) => Math.hypot(x, y))) * 1.15;
     for (const [x, y] of d.truth_nyquist || []) if (Math.hypot(x, y) <= reach) all.push([x, y]);
     let [xmin, xmax, ymin, ymax] = [Infinity, -Infinity, Infinity, -Infinity];
@@ -391,6 +499,16 @@
       if (fo) dot(g, X(fo[0]), Y(fo[1]), '#1f5fbf', 'circle');
     }
     for (const [x, y] of designed) dot(g, X(x), Y(y), '#2e8b57', 'diamond');
+    if (other) {
+      if (other.truth_nyquist && other.truth_nyquist.length) {
+        g.strokeStyle = OVERLAY_COLOUR; g.lineWidth = 1.2; g.setLineDash([5, 3]);
+        g.beginPath();
+        other.truth_nyquist.forEach(([x, y], i) => (i ? g.lineTo(X(x), Y(y)) : g.moveTo(X(x), Y(y))));
+        g.stroke(); g.setLineDash([]);
+      }
+      for (const [x, y] of otherEstimates) ring(g, X(x), Y(y), 'circle');
+      for (const [x, y] of otherDesigned) ring(g, X(x), Y(y), 'diamond');
+    }
     g.restore();
     // Screen positions for the hover read-out.
     state.nyquistMarks = [];
@@ -426,6 +544,16 @@
     tip.style.left = `${Math.min(best.x + 12, rect.width - 260)}px`;
     tip.style.top = `${best.y + 10}px`;
     tip.hidden = false;
+  }
+
+  // The overlaid run's marks: hollow, in its own colour.
+  const OVERLAY_COLOUR = '#8e44ad';
+  function ring(g, x, y, shape) {
+    g.strokeStyle = OVERLAY_COLOUR; g.lineWidth = 1.8;
+    g.beginPath();
+    if (shape === 'diamond') { g.moveTo(x, y - 6); g.lineTo(x + 6, y); g.lineTo(x, y + 6); g.lineTo(x - 6, y); g.closePath(); }
+    else g.arc(x, y, 5, 0, 2 * Math.PI);
+    g.stroke();
   }
 
   function dot(g, x, y, color, shape) {
@@ -534,8 +662,161 @@
     $('gains-header').href = `${base}/gains?format=c-header`;
     $('gains-json').href = `${base}/gains?format=json`;
     $('copy-message').textContent = '';
-    drawBode(view);
-    drawStep(view);
+    const other = await overlayView(d, point, design);
+    if (state.detail !== d || state.pickedDesign.point !== point || state.pickedDesign.design !== design) return;  // superseded
+    state.pickedView = view;
+    showOverlayLine(d, view, other);
+    drawBode(view, other);
+    drawStep(view, other);
+    drawRegion();
+  }
+
+  // ---------------------------------------------------------------- run-versus-run overlay
+  // Another run (another firmware's, or another tuning's) drawn over the selected one: its
+  // identified points and designs on the Nyquist plane, its design of the same delay and
+  // margin (else its recommended one) on the Bode and step plots, its gains on the region.
+  function renderOverlayPicker(d) {
+    const select = $('overlay-run');
+    // Runs of the same loop only: another loop's gains and curves are in other units.
+    const others = state.runs.filter((r) => String(r.id) !== String(d.run.id) && r.points > 0 && r.loop === d.run.loop);
+    const keep = state.overlay ? String(state.overlay.id) : '';
+    select.replaceChildren(el('option', { value: '' }, 'none'),
+      ...others.map((r) => el('option', { value: String(r.id) }, `run ${r.id} (${r.campaign_id}, ${r.loop}, ${r.status})`)));
+    select.value = others.some((r) => String(r.id) === keep) ? keep : '';
+    if (!select.value) state.overlay = null;
+    $('overlay-line').textContent = state.overlay ? '' : 'pick a run to draw over this one';
+  }
+  async function pickOverlay() {
+    const id = $('overlay-run').value;
+    const d = state.detail;
+    if (!d) return;
+    if (!id) {
+      state.overlay = null;
+    } else {
+      try {
+        state.overlay = { id: Number(id), detail: await getJson(`/api/runs/${encodeURIComponent(id)}`, 'rest/run') };
+      } catch (e) {
+        state.overlay = null;
+        $('overlay-line').textContent = `run ${id}: ${e.message}`;
+      }
+    }
+    if (state.detail !== d) return;
+    drawNyquist(d, runUnits(d));
+    renderNyquistLegend(d);
+    if (state.pickedDesign && state.pickedDesign.run === d.run.id) selectDesign(d, state.pickedDesign.point, state.pickedDesign.design);
+  }
+  // The overlaid run's design to compare with point/design of d: the same delay and target margin, else its recommended, else its first.
+  function overlayDesignOf(d, point, design) {
+    const o = state.overlay && state.overlay.detail;
+    if (!o) return null;
+    const p = d.points.find((q) => q.index === point);
+    const g = p && p.designs ? p.designs[design] : null;
+    for (const q of o.points) {
+      const k = (q.designs || []).findIndex((h) => h.kp != null && g && q.delay_samples === p.delay_samples && h.phase_margin_deg === g.phase_margin_deg);
+      if (k >= 0) return { point: q.index, design: k, match: 'the same τ and φm' };
+    }
+    const rec = o.recommendation;
+    if (rec.point_index != null) return { point: rec.point_index, design: rec.design_index, match: `its recommended design (no design of τ = ${p ? p.delay_samples : '?'}, φm ${g ? fmt(g.phase_margin_deg, 3) : '?'}°)` };
+    for (const q of o.points) {
+      const k = (q.designs || []).findIndex((h) => h.kp != null);
+      if (k >= 0) return { point: q.index, design: k, match: 'its first design' };
+    }
+    return null;
+  }
+  async function overlayView(d, point, design) {
+    const pick = overlayDesignOf(d, point, design);
+    if (!pick) return null;
+    const id = state.overlay.id;
+    try {
+      const view = await getJson(`/api/runs/${encodeURIComponent(id)}/designs/${pick.point}/${pick.design}`, 'rest/design');
+      return { id, view, match: pick.match, name: `run ${id}` };
+    } catch (e) {
+      return { id, view: null, match: `${pick.match}: ${e.message}`, name: `run ${id}` };
+    }
+  }
+  function showOverlayLine(d, view, other) {
+    const line = $('overlay-line');
+    if (!other) { line.textContent = state.overlay ? `run ${state.overlay.id} has no design to compare` : 'pick a run to draw over this one'; return; }
+    const units = runUnits(d);
+    const o = other.view;
+    if (!o) { line.textContent = `run ${other.id}: ${other.match}`; return; }
+    const over = (v) => (v && v.validation ? `${fmt(v.validation.overshoot_pct, 3)} %` : 'not measured');
+    line.textContent = `run ${d.run.id} vs run ${other.id} (${other.match}: τ = ${o.delay_samples}, φm ${fmt(o.phase_margin_deg, 3)}°): ` +
+      `Kp ${fmt(view.kp, 4)} vs ${fmt(o.kp, 4)} ${units.kp}, Ki ${fmt(view.ki, 4)} vs ${fmt(o.ki, 4)} ${units.ki}, ` +
+      `overshoot measured ${over(view)} vs ${over(o)}`;
+  }
+  function renderNyquistLegend(d) {
+    const o = state.overlay;
+    $('nyquist-legend-runs').textContent = o ? `filled: run ${d.run.id} · hollow, purple: run ${o.id}` : `run ${d.run.id}`;
+  }
+
+  // ---------------------------------------------------------------- the stabilising (K_p, K_i) region
+  // GET /api/runs/<id>/region: the PI gains that stabilise the fitted model (D-partition), the
+  // run's designs in it, the picked one ringed, and the overlaid run's gains placed on it.
+  async function loadRegion(d) {
+    state.region = null;
+    try {
+      const r = await getJson(`/api/runs/${encodeURIComponent(d.run.id)}/region`, 'rest/region');
+      if (state.detail !== d) return;
+      state.region = { run: d.run.id, reply: r };
+    } catch (e) {
+      $('region-note').textContent = e.message;
+    }
+    drawRegion();
+  }
+  function toggleRegionZoom() {
+    state.regionZoom = !state.regionZoom;
+    $('region-zoom').textContent = state.regionZoom ? 'whole region' : 'zoom to designs';
+    drawRegion();
+  }
+  function drawRegion() {
+    const d = state.detail;
+    const rr = state.region && d && state.region.run === d.run.id ? state.region.reply : null;
+    const region = rr && rr.region;
+    const units = runUnits(d);
+    state.regionMarks = null;
+    if (!region) {
+      replacePlot('region', $('region-plot'), {}, null);
+      $('region-note').textContent = rr ? rr.reason : '';
+      return;
+    }
+    const picked = state.pickedDesign;
+    const designs = rr.designs.map((g) => ({ kp: g.kp, ki: g.ki, inside: g.inside, point: g.point_index, design: g.design_index,
+      picked: !!picked && picked.run === d.run.id && picked.point === g.point_index && picked.design === g.design_index }));
+    const o = state.overlay && state.overlay.detail;
+    const otherGains = [];
+    if (o) for (const p of o.points) for (const g of p.designs || []) if (g.kp != null) otherGains.push({ kp: g.kp, ki: g.ki });
+    const curve = (list) => {
+      const sorted = [...list].sort((a, b) => a.kp - b.kp);
+      return { x: sorted.map((g) => g.kp), y: sorted.map((g) => g.ki) };
+    };
+    const data = joined([{ x: region.kp, y: region.ki_max }, curve(designs.filter((g) => g.inside)),
+      curve(designs.filter((g) => !g.inside)), curve(designs.filter((g) => g.picked)), curve(otherGains)]);
+    // Zoomed: the designs' neighbourhood (they sit low in a set that reaches far up in K_i).
+    const near = [...designs, ...otherGains];
+    const zoom = state.regionZoom && near.length ? {
+      x: [Math.min(region.kp_min, ...near.map((g) => g.kp)), Math.max(...near.map((g) => g.kp)) * 1.3],
+      y: [0, Math.max(...near.map((g) => g.ki)) * 1.6] } : null;
+    const scatter = (label, stroke, fill, size) => ({ label, stroke, fill, paths: () => null, points: { show: true, size, fill, stroke, width: 2 } });
+    const run = `run ${d.run.id}`;
+    replacePlot('region', $('region-plot'), {
+      height: 240,
+      scales: { x: { time: false, ...(zoom ? { range: zoom.x } : {}) }, y: zoom ? { range: zoom.y } : {} },
+      axes: [{ label: `K_p [${units.kp}]` }, { label: `K_i [${units.ki}]`, size: 64, values: (_, v) => v.map((y) => fmt(y, 3)) }],
+      series: [{ label: `K_p [${units.kp}]` },
+        { label: 'stabilising set', stroke: '#2e8b57', fill: 'rgba(46, 139, 87, 0.12)', width: 1.5, spanGaps: true },
+        scatter(`${run} designs`, '#1f5fbf', '#1f5fbf', 7),
+        scatter(`${run} outside`, '#c0392b', '#ffffff', 8),
+        scatter('picked', '#d9730d', 'rgba(0,0,0,0)', 15),
+        scatter(o ? `run ${state.overlay.id} gains` : 'other run', OVERLAY_COLOUR, '#ffffff', 8)],
+      legend: { live: false },
+    }, data);
+    const chosen = designs.find((g) => g.picked);
+    state.regionMarks = { kp: region.kp, kiMax: region.ki_max, kpMin: region.kp_min, kpMax: region.kp_max,
+      picked: chosen ? { kp: chosen.kp, ki: chosen.ki, inside: chosen.inside } : null, designs: designs.length, others: otherGains.length };
+    const out = designs.filter((g) => !g.inside).length;
+    $('region-note').textContent = `${rr.region.of}. ${fmt(region.kp_min, 4)} < Kp < ${fmt(region.kp_max, 4)} ${units.kp}; ` +
+      `${designs.length - out} of ${designs.length} designs inside` + (chosen ? `; picked: Kp ${fmt(chosen.kp, 4)}, Ki ${fmt(chosen.ki, 4)} ${chosen.inside ? 'inside' : 'OUTSIDE'}` : '');
   }
 
   async function copyGains() {
@@ -659,10 +940,13 @@
 
   // The picked design's open loop on the fitted model (what the tuner knows), the true
   // loop overlaid where the store kept it, and the model's margins marked.
-  function drawBode(view) {
+  function drawBode(view, other) {
     const mb = view && view.model_bode, tb = view && view.truth_bode;
-    const data = joined([mb && { x: mb.freq_hz, y: mb.mag_db }, tb && { x: tb.freq_hz, y: tb.mag_db }]);
-    const phase = joined([mb && { x: mb.freq_hz, y: mb.phase_deg }, tb && { x: tb.freq_hz, y: tb.phase_deg }]);
+    const ob = other && other.view && other.view.model_bode;
+    const extra = (key) => (other ? [ob && { x: ob.freq_hz, y: ob[key] }] : []);
+    const data = joined([mb && { x: mb.freq_hz, y: mb.mag_db }, tb && { x: tb.freq_hz, y: tb.mag_db }, ...extra('mag_db')]);
+    const phase = joined([mb && { x: mb.freq_hz, y: mb.phase_deg }, tb && { x: tb.freq_hz, y: tb.phase_deg }, ...extra('phase_deg')]);
+    const run = other ? `run ${state.detail.run.id} ` : '';
     const m = view && view.model_margins;
     state.bodeMarks = m ? { pm: m.phase_margin_deg, fc: m.crossover_hz, gm: m.gain_margin_db, fp: m.phase_crossover_hz } : null;
     const x = { time: false, distr: 3 };
@@ -677,34 +961,45 @@
         marker(u, a.fp, `GM ${fmt(a.gm, 3)} dB at ${fmt(a.fp, 3)} Hz`, '#c0392b', 1);
       }
     };
-    const series = (name) => [{}, { label: `${name} C·M model`, stroke: '#1f5fbf', width: 1.5, spanGaps: true },
-      { label: `${name} C·P true`, stroke: '#555', dash: [5, 3], width: 1.2, spanGaps: true }];
+    const series = (name) => [{}, { label: `${run}${name} C·M model`, stroke: '#1f5fbf', width: 1.5, spanGaps: true },
+      { label: `${run}${name} C·P true`, stroke: '#555', dash: [5, 3], width: 1.2, spanGaps: true },
+      ...(other ? [{ label: `${other.name} ${name} C·M model`, stroke: OVERLAY_COLOUR, width: 1.5, spanGaps: true }] : [])];
+    // The legend only with an overlay: then it names both runs.
+    const legend = { show: !!other, live: false };
     replacePlot('bodeMag', $('bode-mag'), {
-      height: 190, scales: { x }, legend: { show: false }, hooks: { draw: [annotate('mag')] },
+      height: 190, scales: { x }, legend, hooks: { draw: [annotate('mag')] },
       axes: [freqAxis, { label: 'magnitude [dB]' }],
       series: [...series('|L|'), { label: '0 dB', stroke: '#999', dash: [4, 4], width: 1 }],
     }, data ? [...data, data[0].map(() => 0)] : null);
     replacePlot('bodePhase', $('bode-phase'), {
-      height: 190, scales: { x }, legend: { show: false }, hooks: { draw: [annotate('phase')] },
+      height: 190, scales: { x }, legend, hooks: { draw: [annotate('phase')] },
       axes: [freqAxis, { label: 'phase [deg]' }],
       series: [...series('∠L'), { label: '−180°', stroke: '#c0392b', dash: [4, 4], width: 1 }],
     }, phase ? [...phase, phase[0].map(() => -180)] : null);
     $('bode-caption').textContent = !view ? 'Bode of the picked design'
       : `Bode of L: ${mb ? 'C·M on the fitted model (blue)' : 'no fitted model'}` +
-        `${tb ? ', the true C·P (grey, dashed)' : '; no truth kept for this design'}`;
+        `${tb ? ', the true C·P (grey, dashed)' : '; no truth kept for this design'}` +
+        `${ob ? `; ${other.name}'s C·M on its own model (purple)` : ''}`;
   }
 
   // The picked design's step: predicted on the model, true where kept, measured on the rig.
-  function drawStep(view) {
+  function drawStep(view, other) {
     const ms = view && view.model_step, ts = view && view.truth_step, rs = view && view.measured_step;
-    const data = joined([ms && { x: ms.t_s, y: ms.y }, ts && { x: ts.t_s, y: ts.y }, rs && { x: rs.t_s, y: rs.y }]);
+    const ov = other && other.view;
+    const oms = ov && ov.model_step, ors = ov && ov.measured_step;
+    const data = joined([ms && { x: ms.t_s, y: ms.y }, ts && { x: ts.t_s, y: ts.y }, rs && { x: rs.t_s, y: rs.y },
+      ...(other ? [oms && { x: oms.t_s, y: oms.y }, ors && { x: ors.t_s, y: ors.y }] : [])]);
+    const run = other ? `run ${state.detail.run.id} ` : '';
+    const name = other && other.name;
     replacePlot('step', $('step-plot'), {
       height: 240, scales: { x: { time: false } },
       axes: [{ label: 'time [s]' }, { label: 'output / reference y/r [1]' }],
       series: [{ label: 't [s]' },
-        { label: 'predicted (model)', stroke: '#1f5fbf', width: 1.5, spanGaps: true },
-        { label: 'true', stroke: '#555', dash: [5, 3], width: 1.2, spanGaps: true },
-        { label: 'measured on the rig', stroke: '#d9730d', width: 1.5, spanGaps: true },
+        { label: `${run}predicted (model)`, stroke: '#1f5fbf', width: 1.5, spanGaps: true },
+        { label: `${run}true`, stroke: '#555', dash: [5, 3], width: 1.2, spanGaps: true },
+        { label: `${run}measured on the rig`, stroke: '#d9730d', width: 1.5, spanGaps: true },
+        ...(other ? [{ label: `${name} predicted (model)`, stroke: OVERLAY_COLOUR, dash: [2, 2], width: 1.2, spanGaps: true },
+          { label: `${name} measured on the rig`, stroke: OVERLAY_COLOUR, width: 1.5, spanGaps: true }] : []),
         { label: 'reference', stroke: '#999', dash: [4, 4], width: 1 }],
     }, data ? [...data, data[0].map(() => 1)] : null);
     state.stepSeries = data ? { model: !!ms, truth: !!ts, measured: !!rs } : null;
@@ -872,12 +1167,22 @@
   }
 
   // ---------------------------------------------------------------- WebSocket
+  // Broadcast frames carry `seq`: a gap is that many frames the server dropped for this client.
+  const BROADCAST_TYPES = new Set(['rigs', 'status', 'scope', 'event']);
+  function countSeq(seq) {
+    const l = state.scopeLive;
+    if (l.lastSeq !== null && seq > l.lastSeq + 1) l.missed += seq - l.lastSeq - 1;
+    l.lastSeq = seq;
+  }
   let socket = null;
   let retryMs = 500;
   function connect() {
     const badge = $('ws-state');
     socket = new WebSocket(`${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}/ws`);
-    socket.onopen = () => { badge.textContent = 'live: connected'; badge.className = 'badge badge-ok'; retryMs = 500; };
+    socket.onopen = () => {
+      badge.textContent = 'live: connected'; badge.className = 'badge badge-ok'; retryMs = 500;
+      state.scopeLive.lastSeq = null;  // frames broadcast while disconnected are not a queue's drops
+    };
     socket.onclose = () => {
       badge.textContent = 'live: reconnecting'; badge.className = 'badge badge-bad';
       setTimeout(connect, retryMs);
@@ -888,6 +1193,7 @@
       try { frame = JSON.parse(m.data); } catch (e) { return; }
       if (frame === null || typeof frame !== 'object') return;
       frame = fromServer(`ws/${frame.type}`, frame);
+      if (BROADCAST_TYPES.has(frame.type)) countSeq(frame.seq);
       switch (frame.type) {
         case 'hello': $('server-version').textContent = `server ${frame.version}`; break;
         case 'rigs': renderRigs(frame.rigs); break;
@@ -954,6 +1260,8 @@
   // ---------------------------------------------------------------- start
   function redrawAll() {
     if (state.scopePlot) state.scopePlot.setSize({ width: widthOf($('scope-plot')), height: 260 });
+    // At once, to the new width: the details' redraw below waits for its design's requests.
+    for (const u of Object.values(state.plots)) if (u) u.setSize({ width: widthOf(u.root.parentNode), height: u.height });
     if (state.detail) renderDetail(state.detail);
   }
 
@@ -964,7 +1272,13 @@
     }
     $('campaign-form').addEventListener('submit', submitCampaign);
     $('nyquist-zoom').addEventListener('click', toggleNyquistZoom);
+    $('scope-pause').addEventListener('click', () => setScopePaused(!state.scopeFrozen));
+    $('scope-zoom-in').addEventListener('click', zoomScopeIn);
+    $('scope-zoom-reset').addEventListener('click', () => zoomScope(null));
+    $('scope-plot').addEventListener('keydown', onScopeKey);
     $('copy-gains').addEventListener('click', copyGains);
+    $('overlay-run').addEventListener('change', pickOverlay);
+    $('region-zoom').addEventListener('click', toggleRegionZoom);
     $('history-suite').addEventListener('change', () => loadHistory($('history-suite').value).catch((e) => showFatal(e.message)));
     $('nyquist-plot').addEventListener('mousemove', onNyquistHover);
     $('nyquist-plot').addEventListener('mouseleave', () => { $('nyquist-tip').hidden = true; });
@@ -1009,7 +1323,21 @@
   // where the Nyquist points are drawn (CSS pixels within the canvas).
   window.relayrigDashboard = {
     pickedDesign: () => state.pickedDesign,
+    // What the scope shows: its x range and the times of its first and last samples, and the frames received.
+    scopeView: () => {
+      const u = state.scopePlot;
+      if (!u) return null;
+      const t = u.data[0];
+      return { xMin: u.scales.x.min, xMax: u.scales.x.max, first: t[0], last: t[t.length - 1], samples: t.length,
+        paused: !!state.scopeFrozen, framesReceived: state.scopeLive.frames };
+    },
     stepSeries: () => state.stepSeries,
+    // The overlay: each plot's series labels with the number of values each draws.
+    seriesOf: (key) => {
+      const u = state.plots[key];
+      return u ? u.series.map((x, i) => ({ label: x.label, values: u.data[i].filter((v) => v != null).length })) : null;
+    },
+    regionMarks: () => state.regionMarks,
     bodeMarks: () => state.bodeMarks,
     nyquistMarks: () => (state.nyquistMarks || []).map((m) => ({ x: m.x, y: m.y, label: m.label })),
     axisLabels: () => Object.fromEntries(Object.entries({ scope: state.scopePlot, ...state.plots })
