@@ -33,7 +33,7 @@
     scopeDirty: false,
     scopeFrozen: null,    // the data shown while paused (frames keep arriving into `scope`)
     scopeZoom: null,      // [t_min, t_max] of a drag-selected zoom [s], or null
-    scopeLive: { frames: 0, framesAtPause: 0, lagMs: null, lastSeq: null, missed: 0 },
+    scopeLive: { frames: 0, framesAtPause: 0, lagMs: null, arrivedMs: null, lastSeq: null, missed: 0 },
     plots: {},            // uPlot instances of the details view
     detail: null,
   };
@@ -184,6 +184,7 @@
   function setScopePaused(paused) {
     state.scopeFrozen = paused && state.scope ? snapshotScope(state.scope, state.scopePlot) : null;
     if (!paused) state.scopeZoom = null;
+    $('scope-zoom-reset').disabled = !state.scopeZoom;
     state.scopeLive.framesAtPause = state.scopeLive.frames;
     const button = $('scope-pause');
     button.textContent = paused ? 'resume live' : 'pause';
@@ -210,9 +211,12 @@
     const mid = (min + max) / 2, half = (max - min) / 4;
     zoomScope([mid - half, mid + half]);
   }
+  // Also once a second (main): a lag that is no longer news says so.
   function showScopeLag() {
     const l = state.scopeLive;
-    const lag = l.lagMs == null ? 'lag —' : `lag ${fmt(l.lagMs, 2)} ms`;
+    const quiet = l.arrivedMs == null ? 0 : Date.now() - l.arrivedMs;
+    const lag = l.lagMs == null ? 'lag —' : quiet > 2000 ? `no frame for ${fmt(quiet / 1000, 2)} s (the last lagged ${fmt(l.lagMs, 2)} ms)`
+      : `lag ${fmt(l.lagMs, 2)} ms`;
     const since = state.scopeFrozen ? `paused; ${l.frames - l.framesAtPause} frames arrived since · ` : 'live · ';
     $('scope-lag').textContent = `${since}${lag} · ${l.missed} frames missed`;
   }
@@ -221,7 +225,8 @@
     const n = frame.channels.relay_output.length;
     // The frame's lag: this clock minus the server's stamp (docs/web.md, ws/scope).
     state.scopeLive.frames += 1;
-    state.scopeLive.lagMs = Date.now() - frame.t_wall_us / 1000;
+    state.scopeLive.arrivedMs = Date.now();
+    state.scopeLive.lagMs = state.scopeLive.arrivedMs - frame.t_wall_us / 1000;
     let s = state.scope;
     if (!s || s.rig_id !== frame.rig_id || frame.first_step !== s.nextStep || s.loop !== frame.loop) {
       // A new rig or a gap (new experiment, or frames dropped): start a fresh trace.
@@ -703,6 +708,7 @@
     if (state.detail !== d) return;
     drawNyquist(d, runUnits(d));
     renderNyquistLegend(d);
+    drawRegion();
     if (state.pickedDesign && state.pickedDesign.run === d.run.id) selectDesign(d, state.pickedDesign.point, state.pickedDesign.design);
   }
   // The overlaid run's design to compare with point/design of d: the same delay and target margin, else its recommended, else its first.
@@ -1276,6 +1282,7 @@
     $('scope-zoom-in').addEventListener('click', zoomScopeIn);
     $('scope-zoom-reset').addEventListener('click', () => zoomScope(null));
     $('scope-plot').addEventListener('keydown', onScopeKey);
+    setInterval(() => { if (state.scopeLive.frames) showScopeLag(); }, 1000);
     $('copy-gains').addEventListener('click', copyGains);
     $('overlay-run').addEventListener('change', pickOverlay);
     $('region-zoom').addEventListener('click', toggleRegionZoom);

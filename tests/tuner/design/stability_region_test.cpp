@@ -66,6 +66,25 @@ TEST(StabilityRegion, Seed2DesignsLieInside) {
   }
 }
 
+TEST(StabilityRegion, StabilisesIsTheSignOfTheRightmostRoot) {
+  // On a grid over and beyond the set: inside exactly where every closed-loop root is in the
+  // left half plane (cells 4 % or more from the boundary, where the root finder's sign is certain).
+  const auto r = *pi_stabilising_set(kSeed2, 21);
+  int inside = 0, outside = 0;
+  for (double kp = -1.5; kp <= 7.5; kp += 0.75) {
+    for (double ki = -0.2; ki <= 3.0; ki += 0.4) {
+      const auto bound = ki_upper_bound(kSeed2, kp);
+      if (bound && (std::abs(ki - *bound) < 0.04 * *bound || std::abs(ki) < 0.05)) continue;
+      if (std::abs(kp - r.kp_min) < 0.05 || std::abs(kp - r.kp_max) < 0.05) continue;
+      const bool stable = rightmost_real(kSeed2, kp, ki) < 0.0;
+      EXPECT_EQ(stabilises(kSeed2, kp, ki), stable) << "kp = " << kp << ", ki = " << ki;
+      (stable ? inside : outside) += 1;
+    }
+  }
+  EXPECT_GT(inside, 5);
+  EXPECT_GT(outside, 20);
+}
+
 TEST(StabilityRegion, UndefinedWithoutDeadTimeOrWithNegativeGain) {
   EXPECT_FALSE(pi_stabilising_set(first_order_plant{1.0, 1.0, 0.0}));
   EXPECT_FALSE(pi_stabilising_set(first_order_plant{-1.0, 1.0, 1.0}));
