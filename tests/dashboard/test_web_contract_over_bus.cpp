@@ -154,6 +154,12 @@ TEST_F(RunningBackEnd, EveryFrameAndReplyOfACampaignOverUdpmIsTheDocumentedShape
   EXPECT_TRUE(design["truth_bode"].is_object());
   EXPECT_TRUE(design["model_bode"].is_null());
   rest("GET", "/api/runs/" + run_id.dump() + "/designs/0/1", 404, "rest/error");  // the unreachable 89 deg
+  // The stabilising region needs the model: null, and why (a fitted model's: test_web_contract).
+  const json region = rest("GET", "/api/runs/" + run_id.dump() + "/region", 200, "rest/region");
+  EXPECT_TRUE(region["region"].is_null());
+  EXPECT_NE(region["reason"].get<std::string>().find("no fitted model"), std::string::npos) << region.dump();
+  EXPECT_EQ(region["designs"].size(), 1u);  // the reachable design, placed nowhere
+  EXPECT_TRUE(region["designs"][0]["inside"].is_null());
 
   rest("GET", "/api/health", 200, "rest/health");
   const json rigs = rest("GET", "/api/rigs", 200, "rest/rigs");
