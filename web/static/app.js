@@ -689,7 +689,7 @@
       ...others.map((r) => el('option', { value: String(r.id) }, `run ${r.id} (${r.campaign_id}, ${r.loop}, ${r.status})`)));
     select.value = others.some((r) => String(r.id) === keep) ? keep : '';
     if (!select.value) state.overlay = null;
-    $('overlay-line').textContent = state.overlay ? '' : 'pick a run to draw over this one';
+    if (!state.overlay) $('overlay-line').textContent = 'pick a run to draw over this one';  // else kept until its design's redraw
   }
   async function pickOverlay() {
     const id = $('overlay-run').value;
