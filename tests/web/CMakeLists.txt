@@ -26,6 +26,19 @@ if(RELAYRIG_NODE)
   set_tests_properties(web_dashboard_renders_fixture_data_in_headless_chromium PROPERTIES
     SKIP_RETURN_CODE 77 TIMEOUT 120 RUN_SERIAL TRUE)
 
+  # The dashboard end to end against a real rig: plantsim (PMSM), rig ctrl and rig serve --tokens as processes
+  # over udpm (./rig.sh test runs CTest in a private network namespace), the page in headless Chromium: a
+  # viewer refused, an operator's cascade from the form, the design picker, the emergency stop (about 40 s).
+  add_test(NAME web_dashboard_runs_a_cascade_and_the_emergency_stop_on_a_real_rig_in_headless_chromium
+    COMMAND ${RELAYRIG_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/rig_e2e_test.mjs
+            --rig $<TARGET_FILE:rig> --plantsim $<TARGET_FILE:plantsim>
+            --node-modules ${CMAKE_SOURCE_DIR}/web/node_modules
+            --doc ${CMAKE_SOURCE_DIR}/docs/web.md
+            --out ${CMAKE_BINARY_DIR}/tests/web)
+  # Alone: a lockstep rig of its own and a headless Chromium (as the fixture test above).
+  set_tests_properties(web_dashboard_runs_a_cascade_and_the_emergency_stop_on_a_real_rig_in_headless_chromium PROPERTIES
+    SKIP_RETURN_CODE 77 TIMEOUT 180 RUN_SERIAL TRUE)
+
   # The check ./rig.sh setup runs of the machine's Node.js against web/package-lock.json.
   add_test(NAME web_setup_check_refuses_a_node_outside_the_pinned_engines
     COMMAND ${RELAYRIG_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/check_pins_test.mjs

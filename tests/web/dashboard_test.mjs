@@ -9,108 +9,16 @@
 //
 // Exit 0 pass, 1 fail, 77 skipped (web/node_modules absent: `npm ci` not run).
 import { spawn } from 'node:child_process';
-import { existsSync, mkdtempSync, mkdirSync, readFileSync, rmSync } from 'node:fs';
-import { createRequire } from 'node:module';
-import { tmpdir } from 'node:os';
-import { join, resolve } from 'node:path';
+import { mkdirSync, readFileSync } from 'node:fs';
+import { join } from 'node:path';
 import { once } from 'node:events';
 import assert from 'node:assert/strict';
+import { checks, installReadCheck, launchBrowser, loadChromium, nonBlankPixels, parseArgs, parseContract } from './browser_support.mjs';
 
-const args = Object.fromEntries(process.argv.slice(2).reduce((pairs, v, i, all) => {
-  if (v.startsWith('--')) pairs.push([v.slice(2), all[i + 1]]);
-  return pairs;
-}, []));
-const SKIP = 77;
-const CHROMIUM = '/usr/bin/chromium';
-
-if (!args['node-modules'] || !existsSync(join(args['node-modules'], 'playwright-core'))) {
-  console.log(`SKIP: ${args['node-modules']}/playwright-core is absent (run npm ci in web/)`);
-  process.exit(SKIP);
-}
-if (!existsSync(CHROMIUM)) {
-  console.error(`FAIL: ${CHROMIUM} is missing (Debian package chromium; ./rig.sh setup installs it)`);
-  process.exit(1);
-}
-const require = createRequire(join(resolve(args['node-modules']), 'noop.js'));
-const { chromium } = require('playwright-core');
+const args = parseArgs(process.argv.slice(2));
+const chromium = loadChromium(args['node-modules']);
 
 const overall = setTimeout(() => { console.error('FAIL: the test took longer than 90 s'); process.exit(1); }, 90_000);
-
-// The shape tables of docs/web.md: { shape: { key path: [type alternatives] } }, from
-// the lines after each `<!-- contract: NAME -->` (the C++ reader is
-// tests/dashboard/web_contract.hpp; docs/web.md gives the grammar).
-function parseContract(markdown) {
-  const shapes = {};
-  let name = null, header = null;
-  for (const line of markdown.split('\n')) {
-    const marker = line.match(/^<!-- contract: (\S+) -->/);
-    if (marker) { name = marker[1]; header = null; continue; }
-    if (!name) continue;
-    if (!line.startsWith('|')) { if (header) name = null; continue; }
-    const cells = line.replace(/\\\|/g, '\u0000').split('|').slice(1, -1)
-      .map((c) => c.replace(/\u0000/g, '|').replaceAll('`', '').trim());
-    if (!header) { header = cells; continue; }
-    if (cells[0].startsWith('---') || header.join('|') !== 'key|type|unit|required|meaning') continue;
-    (shapes[name] ||= {})[cells[0]] = cells[1].split(' or ').map((t) => t.trim());
-  }
-  return shapes;
-}
-
-// Runs in the page before app.js: window.relayrigCheckReads(shape, value), which
-// app.js's fromServer() hands every JSON value from the server to, returns the value
-// wrapped in Proxies that record each key the page reads, following the types of the
-// table into nested objects, arrays of tables and referenced tables. A key the
-// table does not list for that shape is a violation.
-function installReadCheck(shapes) {
-  const violations = [];
-  const reads = {};
-  const isShape = (t) => Object.prototype.hasOwnProperty.call(shapes, t);
-  const ignored = new Set(['then', 'toJSON']);  // asked by await and JSON.stringify of any object
-  function typed(shape, path, types, value) {
-    if (value === null || typeof value !== 'object') return value;
-    for (const t of types) {
-      if (Array.isArray(value)) {
-        if (t.endsWith('[]')) return isShape(t.slice(0, -2)) ? arrayOf(t.slice(0, -2), value) : value;
-      } else if (isShape(t)) {
-        return objectOf(t, '', value);
-      } else if (t === 'object') {
-        return objectOf(shape, path, value);
-      } else if (t === 'object (open)') {
-        return value;
-      }
-    }
-    return value;
-  }
-  function objectOf(shape, prefix, value) {
-    return new Proxy(value, {
-      get(target, key, receiver) {
-        const v = Reflect.get(target, key, receiver);
-        if (typeof key !== 'string' || ignored.has(key)) return v;
-        const path = prefix ? `${prefix}.${key}` : key;
-        (reads[shape] ||= new Set()).add(path);
-        const types = shapes[shape][path];
-        if (!types) { violations.push(`${shape}: ${path}`); return v; }
-        return typed(shape, path, types, v);
-      },
-    });
-  }
-  function arrayOf(shape, value) {
-    return new Proxy(value, {
-      get(target, key, receiver) {
-        const v = Reflect.get(target, key, receiver);
-        return typeof key === 'string' && /^\d+$/.test(key) ? typed(shape, '', [shape], v) : v;
-      },
-    });
-  }
-  window.relayrigCheckReads = (shape, value) => {
-    if (!isShape(shape)) { violations.push(`${shape}: no such table in docs/web.md`); return value; }
-    return typed(shape, '', [shape], value);
-  };
-  window.relayrigContractReads = () => ({
-    violations: [...violations],
-    reads: Object.fromEntries(Object.entries(reads).map(([k, v]) => [k, [...v].sort()])),
-  });
-}
 
 async function startServer() {
   const child = spawn(args.server, ['--port', '0', '--seconds', '120'], { stdio: ['ignore', 'pipe', 'inherit'] });
@@ -127,47 +35,14 @@ async function startServer() {
   return { child, port };
 }
 
-// Counts pixels of a canvas that differ from its most common colour.
-async function nonBlankPixels(page, selector) {
-  return page.$$eval(selector, (canvases) => canvases.map((c) => {
-    const g = c.getContext('2d');
-    const { data } = g.getImageData(0, 0, c.width, c.height);
-    const counts = new Map();
-    for (let i = 0; i < data.length; i += 4 * 7) {
-      const key = (data[i] << 24) | (data[i + 1] << 16) | (data[i + 2] << 8) | data[i + 3];
-      counts.set(key, (counts.get(key) || 0) + 1);
-    }
-    let top = 0, total = 0;
-    for (const n of counts.values()) { total += n; top = Math.max(top, n); }
-    return { width: c.width, height: c.height, other: total - top };
-  }));
-}
-
-const results = [];
-async function check(name, body) {
-  try {
-    await body();
-    results.push([name, true]);
-    console.log(`ok - ${name}`);
-  } catch (e) {
-    results.push([name, false]);
-    console.log(`not ok - ${name}\n  ${String(e.message).split('\n').join('\n  ')}`);
-  }
-}
+const { check, results } = checks();
 
 const { child, port } = await startServer();
-const profile = mkdtempSync(join(tmpdir(), 'relayrig-chromium-'));
-let browser;
+let closeBrowser;
 try {
-  // A fresh profile directory (playwright passes it as --user-data-dir).
-  browser = await chromium.launchPersistentContext(profile, {
-    executablePath: CHROMIUM,
-    headless: true,
-    viewport: { width: 1600, height: 1500 },
-    args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-background-networking',
-      '--disable-component-update', '--disable-sync', '--no-first-run'],
-  });
-  const page = browser.pages()[0] || await browser.newPage();
+  const launched = await launchBrowser(chromium, { width: 1600, height: 1500 });
+  closeBrowser = launched.close;
+  const { browser, page } = launched;
   await browser.grantPermissions(['clipboard-read', 'clipboard-write'], { origin: `http://127.0.0.1:${port}` });
   const contract = parseContract(readFileSync(args.doc, 'utf8'));
   await page.addInitScript(installReadCheck, contract);
@@ -448,10 +323,9 @@ try {
   results.push(['the dashboard test ran to the end', false]);
   console.log(`not ok - the dashboard test ran to the end\n  ${e.stack}`);
 } finally {
-  if (browser) await browser.close().catch(() => {});
+  if (closeBrowser) await closeBrowser();
   child.kill('SIGTERM');
   await Promise.race([once(child, 'exit'), new Promise((r) => setTimeout(r, 3000))]);
-  rmSync(profile, { recursive: true, force: true });
   clearTimeout(overall);
 }
 const failed = results.filter(([, ok]) => !ok).length;

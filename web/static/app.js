@@ -790,6 +790,7 @@
       phase_margins_deg: parseList($('campaign-margins').value, loop === 'cascade' ? 'current.phase_margins_deg' : 'phase_margins_deg', false),
       relay_amplitude: Number($('campaign-amplitude').value),
       relay_target_amplitude: optionalNumber('campaign-target'),
+      record_samples: optionalNumber('campaign-record'),
     };
     // Fields beside the stages apply to every stage (docs/cascade.md).
     const common = {
@@ -843,6 +844,7 @@
       } else {
         message.className = 'form-message ok';
         message.textContent = `Campaign ${reply.campaign_id} started on ${body.rig_id}.`;
+        trackProgress(reply.campaign_id, body);
         loadRuns().catch(() => {});
       }
     } catch (e) {
@@ -853,8 +855,45 @@
     }
   }
 
+  // ---------------------------------------------------------------- campaign progress
+  // The campaign this page started, point k of n over its stages (a cascade's are the
+  // campaigns <id>-1, -2, -3: current_d, current_q, speed; docs/cascade.md), moved on by
+  // its experiment_started and campaign_finished events.
+  function trackProgress(id, body) {
+    const stages = body.loop !== 'cascade' ? [{ loop: body.loop, n: body.delays_samples.length }]
+      : [['current_d', body.current], ['current_q', body.current], ...[].concat(body.speed).map((s) => ['speed', s])]
+        .map(([loop, s]) => ({ loop, n: s.delays_samples.length }));
+    state.progress = { id, stages, total: stages.reduce((a, s) => a + s.n, 0) };
+    showProgress(0, `${id}: started`);
+  }
+  function showProgress(done, text) {
+    $('campaign-progress').hidden = false;
+    $('campaign-progress-bar').max = state.progress.total;
+    $('campaign-progress-bar').value = done;
+    $('campaign-progress-text').textContent = text;
+  }
+  function onProgressEvent(e) {
+    const p = state.progress;
+    if (!p) return;
+    const stage = p.stages.length === 1 ? (e.campaign_id === p.id ? 0 : -1)
+      : e.campaign_id.startsWith(`${p.id}-`) ? Number(e.campaign_id.slice(p.id.length + 1)) - 1 : -1;
+    if (!(stage >= 0 && stage < p.stages.length)) return;
+    const before = p.stages.slice(0, stage).reduce((a, s) => a + s.n, 0);
+    const where = p.stages.length > 1 ? `, stage ${stage + 1} of ${p.stages.length} (${p.stages[stage].loop})` : '';
+    if (e.kind === 'experiment_started' && e.point_index != null) {
+      showProgress(before + e.point_index, `${p.id}: point ${before + e.point_index + 1} of ${p.total}${where}`);
+    } else if (e.kind === 'campaign_finished') {
+      const status = e.payload.status;
+      const last = stage === p.stages.length - 1 || status !== 'finished';
+      showProgress(status === 'finished' ? before + p.stages[stage].n : $('campaign-progress-bar').value,
+        `${p.id}: ${last ? status : `point ${before + p.stages[stage].n} of ${p.total}`}${where}` +
+        `${e.payload.error ? `: ${e.payload.error}` : ''}`);
+    }
+  }
+
   // ---------------------------------------------------------------- events
   function onEvent(e) {
+    onProgressEvent(e);
     const list = $('events');
     if (list.firstElementChild && list.firstElementChild.classList.contains('muted')) list.replaceChildren();
     const payload = e.payload && Object.keys(e.payload).length ? JSON.stringify(e.payload) : '';
