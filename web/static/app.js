@@ -865,7 +865,10 @@
         .map(([loop, s]) => ({ loop, n: s.delays_samples.length }));
     state.progress = { id, stages, total: stages.reduce((a, s) => a + s.n, 0) };
     showProgress(0, `${id}: started`);
+    // Its first events may have come over /ws before the POST's answer.
+    for (const e of recentEvents) onProgressEvent(e);
   }
+  const recentEvents = [];  // the last few events, for a campaign whose id the page learns after them
   function showProgress(done, text) {
     $('campaign-progress').hidden = false;
     $('campaign-progress-bar').max = state.progress.total;
@@ -893,6 +896,8 @@
 
   // ---------------------------------------------------------------- events
   function onEvent(e) {
+    recentEvents.push(e);
+    if (recentEvents.length > 16) recentEvents.shift();
     onProgressEvent(e);
     const list = $('events');
     if (list.firstElementChild && list.firstElementChild.classList.contains('muted')) list.replaceChildren();
