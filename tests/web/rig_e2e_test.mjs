@@ -236,6 +236,19 @@ try {
     assert.ok(new Set(values).size === POINTS + 1, `the bar did not advance point by point: ${JSON.stringify(seen)}`);
     console.log(`# cascade finished (${elapsed()}); the bar showed ${JSON.stringify(seen.map(([v, m, t]) => `${v}/${m} ${t.replace(`${cascadeId}: `, '')}`))}`);
   });
+  await check('the scope followed the stages, current_d and current_q in V and A, then speed in A and rad/s', async () => {
+    const seen = await page.evaluate(() => window.e2eSeen.scope);
+    const units = { current_d: 'time [s]|relay output u [V]|relay input e, output y [A]',
+      current_q: 'time [s]|relay output u [V]|relay input e, output y [A]', speed: 'time [s]|relay output u [A]|relay input e, output y [rad/s]' };
+    const loops = [];
+    for (const [rigText, labels] of seen) {
+      const loop = (rigText.match(/, (\w+) loop$/) || [])[1];
+      if (!loop) continue;
+      assert.equal(labels, units[loop], `${loop}: ${labels}`);
+      if (loops.at(-1) !== loop) loops.push(loop);
+    }
+    assert.deepEqual(loops, ['current_d', 'current_q', 'speed']);
+  });
   await page.screenshot({ path: join(args.out, 'e2e-cascade.png'), fullPage: true });
 
   // ---------------------------------------------------------------- 3. the design picker
