@@ -17,7 +17,9 @@ namespace relayrig::bus {
 // 5: sensor calibration: ctrl_command_t MODE_CALIBRATE_CURRENTS and MODE_ALIGN_ANGLE, the calibration
 //    in force in ctrl_ack_t, ground_truth_t.resolver_offset_rad; ctrl_command_t.smith_model_k,
 //    smith_model_p_rad_s, smith_model_dead_time_s: the Smith predictor.
-inline constexpr std::int32_t kContractVersion = 5;
+// 6: bus authentication: bus_auth_t, the last field of ctrl_command_t, scenario_t and test_record_t
+//    (HMAC-SHA256 and a counter under --bus-key; bus/auth.hpp).
+inline constexpr std::int32_t kContractVersion = 6;
 
 // UDP multicast on the host only: ttl=0 keeps every datagram on this machine.
 // recv_buf_size asks the kernel for a 2 MiB socket receive buffer (Linux grants

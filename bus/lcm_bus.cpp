@@ -17,7 +17,8 @@ std::string regex_quote(const std::string& channel) {
   return out;
 }
 
-lcm_bus::lcm_bus(const std::string& url) : url_(url) {
+lcm_bus::lcm_bus(const std::string& url, std::shared_ptr<const bus_key> key)
+    : url_(url), key_(std::move(key)), signer_(key_ ? std::make_unique<auth_signer>(key_) : nullptr) {
   lcm_ = lcm_create(url.c_str());
   if (!lcm_)
     throw bus_error("--lcm-url: LCM could not open '" + url +

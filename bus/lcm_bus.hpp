@@ -14,8 +14,10 @@
 #include <string>
 #include <vector>
 
+#include "bus/auth.hpp"
 #include "bus/codec.hpp"
 #include "bus/dispatch.hpp"
+#include "realtime/clock.hpp"
 
 struct _lcm_t;
 struct _lcm_subscription_t;
@@ -29,25 +31,39 @@ std::string regex_quote(const std::string& channel);
 class lcm_bus {
  public:
   // Opens the LCM provider at `url` (e.g. kDefaultLcmUrl); throws bus_error naming
-  // the URL when LCM refuses it (bad URL, no multicast route).
-  explicit lcm_bus(const std::string& url);
+  // the URL when LCM refuses it (bad URL, no multicast route). With a bus `key`
+  // (by default this process's, --bus-key: bus/auth.hpp), the types that carry
+  // bus_auth_t are signed when published and delivered only when authentic.
+  explicit lcm_bus(const std::string& url, std::shared_ptr<const bus_key> key = process_bus_key());
   ~lcm_bus();
   lcm_bus(const lcm_bus&) = delete;
   lcm_bus& operator=(const lcm_bus&) = delete;
 
   const std::string& url() const { return url_; }
+  const std::shared_ptr<const bus_key>& key() const { return key_; }
 
   // Publishes raw bytes; returns false if LCM failed to send. Real-time safe
   // for messages below one datagram (udpm sends them in place).
   bool publish_raw(const char* channel, const void* data, int size);
 
-  // Encodes into an internal buffer and publishes. Not for concurrent use.
+  // Encodes into an internal buffer and publishes (signed: publish_encoded). Not
+  // for concurrent use.
   template <class Msg>
   bool publish(const std::string& channel, const Msg& msg) {
     const int size = msg.getEncodedSize();
     if (static_cast<std::size_t>(size) > scratch_.size()) scratch_.resize(static_cast<std::size_t>(size));
     if (msg.encode(scratch_.data(), 0, size) < 0) return false;
-    return publish_raw(channel.c_str(), scratch_.data(), size);
+    return publish_encoded<Msg>(channel.c_str(), scratch_.data(), size);
+  }
+
+  // Publishes a Msg already encoded into `data` (`size` bytes, the whole
+  // message): a type that carries bus_auth_t is first signed in place when the
+  // bus has a key (false, nothing sent, if it cannot be). Not for concurrent use.
+  template <class Msg>
+  bool publish_encoded(const char* channel, std::uint8_t* data, int size) {
+    if constexpr (authenticated_message<Msg>)
+      if (signer_ && !signer_->sign(channel, data, static_cast<std::size_t>(size), realtime::wall_utime())) return false;
+    return publish_raw(channel, data, size);
   }
 
   // Calls `on_message(msg, info)` for every message on `channel` that decodes as
@@ -58,13 +74,13 @@ class lcm_bus {
   // must end the caller's loop sets a flag the loop reads).
   template <class Msg, class Handler>
   void subscribe(const std::string& channel, Handler on_message) {
-    add_subscription(dispatch_.add<Msg>(channel, std::move(on_message)), regex_quote(channel));
+    add_subscription(dispatch_.add<Msg>(channel, std::move(on_message), key_), regex_quote(channel));
   }
   // The same for every channel matching an LCM regular expression (anchored),
   // e.g. "RIG\\..*\\.HEARTBEAT".
   template <class Msg, class Handler>
   void subscribe_matching(const std::string& channel_regex, Handler on_message) {
-    add_subscription(dispatch_.add<Msg>(channel_regex, std::move(on_message)), channel_regex);
+    add_subscription(dispatch_.add<Msg>(channel_regex, std::move(on_message), key_), channel_regex);
   }
 
   // Waits at most `timeout` for traffic, then dispatches every message already
@@ -86,11 +102,17 @@ class lcm_bus {
   std::int64_t handler_errors() const { return dispatch_.handler_errors(); }
   std::string last_handler_error() const { return dispatch_.last_handler_error(); }
 
+  // With a key: what this bus's subscriptions refused, by kind (also in
+  // rejection_counts::auth_refused).
+  auth_refusals auth_refused() const { return dispatch_.auth_refused(); }
+
  private:
   void add_subscription(subscription_base& sub, const std::string& regex);
   static void on_raw(const _lcm_recv_buf_t* rbuf, const char* channel, void* user);
 
   std::string url_;
+  std::shared_ptr<const bus_key> key_;
+  std::unique_ptr<auth_signer> signer_;  // with a key
   _lcm_t* lcm_ = nullptr;
   int fd_ = -1;
   message_dispatch dispatch_;

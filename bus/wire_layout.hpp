@@ -4,6 +4,7 @@
 // Change it with the .lcm file: tests/bus/test_codec.cpp checks that each
 // layout walks the generated encoder's bytes of a sample exactly to their end.
 #include "bus/wire_check.hpp"
+#include "relayrig/bus_auth_t.hpp"
 #include "relayrig/ctrl_ack_t.hpp"
 #include "relayrig/ctrl_command_t.hpp"
 #include "relayrig/ground_truth_t.hpp"
@@ -63,6 +64,15 @@ struct layout<scalar_actuation_t> {
 };
 
 template <>
+struct layout<bus_auth_t> {
+  static bool fields(reader& r) {
+    return r.i32()      // key_id
+           && r.i64(2)  // sender_id, counter
+           && r.i8(32); // hmac[32]
+  }
+};
+
+template <>
 struct layout<ctrl_command_t> {
   static bool fields(reader& r) {
     return r.i64(2)      // utime, request_id
@@ -72,7 +82,8 @@ struct layout<ctrl_command_t> {
            && r.f64()    // relay_filter_tc_s
            && r.i32()    // record_samples
            && r.f64()    // lease_s
-           && r.f64(3);  // smith_model_k, smith_model_p_rad_s, smith_model_dead_time_s
+           && r.f64(3)   // smith_model_k, smith_model_p_rad_s, smith_model_dead_time_s
+           && r.nested<bus_auth_t>();  // auth (contract 6)
   }
 };
 
@@ -97,7 +108,8 @@ struct layout<test_record_t> {
            && r.i32()         // count
            && r.i8()          // last_block
            && r.f64()         // sample_time_s
-           && r.f64(4 * 64);  // relay_output, relay_input, loop_input, loop_output [64]
+           && r.f64(4 * 64)   // relay_output, relay_input, loop_input, loop_output [64]
+           && r.nested<bus_auth_t>();  // auth (contract 6)
   }
 };
 
@@ -122,7 +134,7 @@ struct layout<scenario_t> {
               && r.i64()   // seed
               && r.i8();   // num_faults (its range is the plant's check: a refusal, not malformed)
     for (int i = 0; ok && i < 16; ++i) ok = r.nested<scenario_fault_t>();  // faults[16], fixed
-    return ok;
+    return ok && r.nested<bus_auth_t>();  // auth (contract 6)
   }
 };
 

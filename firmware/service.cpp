@@ -66,8 +66,12 @@ struct controller_service::impl {
     return static_cast<std::int64_t>((c.lease_s > 0 ? c.lease_s : opt.lease_s) * 1e9);
   }
 
-  void on_command(const ctrl_command_t& cmd) {
+  void on_command(const ctrl_command_t& received) {
     ++hk_commands;
+    // The trailer authenticated this message (bus/auth.hpp); it is not a setting, and
+    // the acknowledgement's `applied` copy carries none.
+    ctrl_command_t cmd = received;
+    cmd.auth = {};
     ctrl_ack_t ack{};
     switch (gate.take(cmd, ack)) {
       case command_gate::verdict::hand_on: {
@@ -123,8 +127,11 @@ struct controller_service::impl {
 
   std::string heartbeat_state() const {
     const int kind = sensors_kind.load(std::memory_order_relaxed);
-    if (kind == 0) return "waiting for sensors; " + state;
-    return std::string(kind == 1 ? "stepping scalar" : "stepping phase") + "; " + state;
+    std::string s = kind == 0 ? "waiting for sensors; " + state
+                              : std::string(kind == 1 ? "stepping scalar" : "stepping phase") + "; " + state;
+    // With a bus key, the commands it refused (docs/security.md, "The bus").
+    if (const auto r = hk_lcm.auth_refused(); r.total() > 0) s += "; " + bus::auth_refusal_text(r);
+    return s;
   }
 
   void housekeeping_loop() {
@@ -183,7 +190,9 @@ struct controller_service::impl {
 
   // Housekeeping: publishes the record blocks the real-time thread encoded.
   void publish_records() {
-    while (records_out.pop(record_out_)) hk_lcm.publish_raw(record_channel.c_str(), record_out_.bytes.data(), record_out_.size);
+    // Signed here with a bus key (bus/auth.hpp), off the real-time thread.
+    while (records_out.pop(record_out_))
+      hk_lcm.publish_encoded<test_record_t>(record_channel.c_str(), record_out_.bytes.data(), record_out_.size);
   }
 
   // Commands are latched at a step boundary: before every step, and after every
@@ -318,6 +327,8 @@ struct controller_service::impl {
     s.refused = hk_refused;
     s.rejected_messages = (lcm ? lcm->total_rejections().total() : udp->total_rejections().total()) +
                           hk_lcm.total_rejections().total();
+    s.bus_key = hk_lcm.key() != nullptr;
+    s.auth_refused = hk_lcm.auth_refused();
     return s;
   }
 

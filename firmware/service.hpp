@@ -21,6 +21,7 @@
 #include <memory>
 #include <string>
 
+#include "bus/auth.hpp"
 #include "firmware/controller.hpp"
 #include "realtime/thread_setup.hpp"
 
@@ -68,7 +69,9 @@ struct service_summary {
   std::int64_t record_blocks = 0;
   std::int64_t record_blocks_dropped = 0;  // the queue to the housekeeping thread was full
   std::int64_t lease_lapses = 0;       // armed modes ended because their lease was not renewed
-  std::int64_t rejected_messages = 0;  // malformed or foreign-fingerprint messages
+  std::int64_t rejected_messages = 0;  // malformed, foreign-fingerprint or (with a bus key) refused messages
+  bool bus_key = false;                // commands are authenticated (--bus-key)
+  bus::auth_refusals auth_refused{};   // commands the bus key refused, by kind (counted in rejected_messages too)
   std::string transport;               // of the real-time channels: "udp" or "lcm"
   realtime::thread_grant rt{};         // what the real-time thread asked for and got (realtime_plant only)
 };

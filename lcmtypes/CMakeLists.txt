@@ -2,6 +2,7 @@
 # generated at build time into the build tree.
 relayrig_add_lcm_types(relayrig_lcmtypes PACKAGE relayrig TYPES
   heartbeat_t.lcm
+  bus_auth_t.lcm
   phase_sensors_t.lcm
   scalar_sensors_t.lcm
   phase_actuation_t.lcm

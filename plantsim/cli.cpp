@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "bus/contract.hpp"
+#include "cli/bus_key_flag.hpp"
 #include "cli/validators.hpp"
 #include "plantsim/offline_runs.hpp"
 #include "plantsim/presets.hpp"
@@ -120,6 +121,8 @@ int run_cli(int argc, const char* const* argv, std::ostream& out, std::ostream& 
   run->add_option("--rig-id", o.rig_id, "rig id (channel names RIG.<id>.*)")->required()->check(rig_id());
   run->add_option("--mode", mode, "lockstep or realtime")->required()->check(CLI::IsMember({"lockstep", "realtime"}));
   run->add_option("--lcm-url", o.lcm_url, "LCM provider URL")->capture_default_str();
+  std::string bus_key;
+  cli::add_bus_key_flag(run, bus_key);
   run->add_option("--steps", o.steps, "end after N steps and print a JSON summary")
       ->check(whole_number(1, INT64_MAX / 2));
   run->add_option("--seed", o.seed, "run seed of the sensor noise")
@@ -180,6 +183,7 @@ int run_cli(int argc, const char* const* argv, std::ostream& out, std::ostream& 
   run->add_flag("--rt-halt", k.halt_on_overruns, "realtime: end the run at once when --rt-overruns is exceeded");
   int run_exit = cli::kSuccess;
   run->callback(loading_presets([&] {
+    cli::use_bus_key_flag(bus_key);
     o.config = run_preset.load();
     o.realtime = mode == "realtime";
     o.stop = stop;

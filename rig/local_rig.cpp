@@ -1,5 +1,7 @@
 #include "rig/local_rig.hpp"
 
+#include "bus/auth.hpp"
+
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -42,13 +44,15 @@ local_rig::local_rig(local_rig_options o) : options_(std::move(o)) {
   static int count = 0;
   if (options_.rig_id.empty()) options_.rig_id = unique_local_rig_id(count++);
   const std::string bin = options_.bin_dir.empty() ? executable_dir() : options_.bin_dir;
-  plant_ = std::make_unique<child_process>(std::vector<std::string>{bin + "/plantsim", "run", "--preset", options_.preset,
-                                                                    "--rig-id", options_.rig_id, "--mode", "lockstep",
-                                                                    "--lcm-url", options_.lcm_url,
-                                                                    "--lockstep-transport", options_.lockstep_transport},
-                                         true);
+  std::vector<std::string> plant{bin + "/plantsim", "run", "--preset", options_.preset, "--rig-id", options_.rig_id,
+                                 "--mode", "lockstep", "--lcm-url", options_.lcm_url,
+                                 "--lockstep-transport", options_.lockstep_transport};
   std::vector<std::string> ctrl{bin + "/rig", "ctrl", "--rig-id", options_.rig_id, "--lcm-url", options_.lcm_url,
                                 "--lockstep-transport", options_.lockstep_transport};
+  // The rig speaks this process's bus key (--bus-key), if it has one: its file, not its bytes, on the command line.
+  if (const auto key = bus::process_bus_key(); key && !key->path().empty())
+    for (auto* args : {&plant, &ctrl}) args->insert(args->end(), {"--bus-key", key->path()});
+  plant_ = std::make_unique<child_process>(plant, true);
   // The emulated firmware is built for the machine's nameplate, as a real DSP's is.
   if (const int pp = preset_pole_pairs(bin, options_.preset); pp > 0) {
     ctrl.push_back("--pole-pairs");

@@ -6,6 +6,7 @@
 // and the way out that de-energises the rig (docs/lcm-contract.md, "Lease" and
 // "Faults end experiments"). Not real-time; one thread.
 #include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
 
 #include <algorithm>
 #include <atomic>
@@ -412,8 +413,16 @@ class rig_link {
   }
   void poll() {
     if (port_) port_->wait(milliseconds(10));
-    else lcm_->wait(milliseconds(10));
+    else lcm_->wait(milliseconds(10)), log_auth_refusals();
     if (on_poll_) on_poll_();
+  }
+  // With a bus key: a refused record (or other message) is logged as it comes,
+  // with the kinds so far (docs/security.md); rig tune's output counts them.
+  void log_auth_refusals() {
+    const bus::auth_refusals r = lcm_->auth_refused();
+    if (r.total() == auth_refusals_logged_) return;
+    auth_refusals_logged_ = r.total();
+    spdlog::warn("rig '{}': {}", rig_, bus::auth_refusal_text(r));
   }
 
   // Renews the lease of the armed command and ends the experiment on a fault.
@@ -521,6 +530,7 @@ class rig_link {
     overdue_since_.reset();
   }
 
+  std::int64_t auth_refusals_logged_ = 0;
   std::unique_ptr<bus::lcm_bus> lcm_;      // on the bus
   std::unique_ptr<in_process_port> port_;  // or in this process
   std::string rig_;

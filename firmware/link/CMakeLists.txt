@@ -16,6 +16,7 @@ relayrig_add_lcm_c_types(relayrig_fwlink_types PACKAGE relayrig SOURCE_DIR ${CMA
   phase_actuation_t.lcm
   scalar_sensors_t.lcm
   scalar_actuation_t.lcm
+  bus_auth_t.lcm
   ctrl_command_t.lcm
   ctrl_ack_t.lcm
   test_record_t.lcm

@@ -14,16 +14,17 @@ extern "C" {
 #endif
 
 /* relayrig::bus::kContractVersion; a test checks that the two agree. */
-#define RRLINK_CONTRACT_VERSION 5  /* 3: scenario faults, the realtime verdict; 4: heartbeat_t.firmware_id;
+#define RRLINK_CONTRACT_VERSION 6  /* 3: scenario faults, the realtime verdict; 4: heartbeat_t.firmware_id;
                                     5: sensor calibration (ctrl_command_t modes 4-5, ctrl_ack_t offsets) and
-                                    ctrl_command_t's Smith predictor */
+                                    ctrl_command_t's Smith predictor; 6: bus_auth_t in ctrl_command_t and
+                                    test_record_t (the link sends it zero: it holds no bus key) */
 
 /* Longest rig id ([A-Za-z0-9_-]) and longest LCM channel name (LCM_MAX_CHANNEL_NAME_LENGTH). */
 #define RRLINK_MAX_RIG_ID 32
 #define RRLINK_MAX_CHANNEL 63
 
-/* Largest payload the link carries: test_record_t, 2093 bytes encoded, is the largest type. */
-#define RRLINK_MAX_PAYLOAD 2112
+/* Largest payload the link carries: test_record_t, 2145 bytes encoded (contract 6), is the largest type. */
+#define RRLINK_MAX_PAYLOAD 2176
 
 /* The channels a controller under test exchanges, RIG.<rig_id>.<NAME>. The number is the port byte
  * of a serial frame (docs/real-dsp.md, "Serial line"); 0 is no port. Never renumber: a board's

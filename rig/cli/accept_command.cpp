@@ -20,6 +20,7 @@
 #include <fmt/ranges.h>
 
 #include "bus/contract.hpp"
+#include "cli/bus_key_flag.hpp"
 #include "cli/entry.hpp"
 #include "firmware/firmware_id.hpp"
 #include "rig/accept/history.hpp"
@@ -315,7 +316,12 @@ void add_accept_commands(CLI::App& app, const std::atomic<bool>& stop) {
   // Hidden (no group): the store's tests kill the run at a deterministic point.
   cmd->add_option("--kill-after-results", f->kill_after_results, "")->group("")->check(CLI::Range(1, 100000));
   add_recording_flags(cmd, f->record);
-  cmd->callback([f, &stop] { run_accept(*f, stop); });
+  auto bus_key = std::make_shared<std::string>();
+  relayrig::cli::add_bus_key_flag(cmd, *bus_key);
+  cmd->callback([f, bus_key, &stop] {
+    relayrig::cli::use_bus_key_flag(*bus_key);
+    run_accept(*f, stop);
+  });
 
   auto h = std::make_shared<std::pair<std::string, std::string>>("", "build/runs.sqlite");
   auto as_json = std::make_shared<bool>(false);

@@ -4,6 +4,7 @@
 #include <fmt/core.h>
 
 #include "bus/contract.hpp"
+#include "cli/bus_key_flag.hpp"
 #include "cli/entry.hpp"
 #include "firmware/service.hpp"
 #include "realtime/thread_setup.hpp"
@@ -17,6 +18,8 @@ void add_ctrl_command(CLI::App& app, const std::atomic<bool>& stop) {
   auto* cmd = app.add_subcommand("ctrl", "Run the emulated DSP firmware (controller under test) on the bus");
   cmd->add_option("--rig-id", ctrl->rig_id, "rig id (channels RIG.<id>.*)")->required();
   cmd->add_option("--lcm-url", ctrl->lcm_url, "LCM provider URL")->capture_default_str();
+  auto bus_key = std::make_shared<std::string>();
+  relayrig::cli::add_bus_key_flag(cmd, *bus_key);
   cmd->add_option("--pole-pairs", ctrl->firmware.pole_pairs, "pole pairs the firmware is built for")
       ->check(CLI::Range(1, 100))
       ->capture_default_str();
@@ -63,9 +66,10 @@ void add_ctrl_command(CLI::App& app, const std::atomic<bool>& stop) {
                   "run a deliberately broken firmware (none, current-sensor-sign, no-anti-windup) to show that an "
                   "acceptance suite fails it")
       ->capture_default_str();
-  cmd->callback([ctrl, defect, &stop] {
+  cmd->callback([ctrl, defect, bus_key, &stop] {
     if (!bus::valid_rig_id(ctrl->rig_id))
       throw relayrig::cli::usage_error("--rig-id", bus::rig_id_expectation(ctrl->rig_id));
+    relayrig::cli::use_bus_key_flag(*bus_key);
     try {
       ctrl->firmware.defect = firmware::firmware_defect_of(*defect);
     } catch (const std::invalid_argument& e) {
@@ -81,9 +85,10 @@ void add_ctrl_command(CLI::App& app, const std::atomic<bool>& stop) {
     };
     fmt::print(
         "{{\"steps\":{},\"resent\":{},\"ahead\":{},\"commands\":{},\"refused\":{},\"record_blocks\":{},\"record_blocks_dropped\":{},"
-        "\"rejected_messages\":{},\"lease_lapses\":{},\"transport\":\"{}\",\"realtime_setup\":{{\"sched_fifo\":{},"
+        "\"rejected_messages\":{},\"bus_auth\":{{\"key\":{},\"refused\":{}}},\"lease_lapses\":{},\"transport\":\"{}\",\"realtime_setup\":{{\"sched_fifo\":{},"
         "\"mlockall\":{},\"cpu_affinity\":{}}}}}\n",
-        s.steps, s.resent, s.ahead, s.commands, s.refused, s.record_blocks, s.record_blocks_dropped, s.rejected_messages, s.lease_lapses,
+        s.steps, s.resent, s.ahead, s.commands, s.refused, s.record_blocks, s.record_blocks_dropped, s.rejected_messages,
+        s.bus_key, bus::auth_refusals_json(s.auth_refused), s.lease_lapses,
         s.transport, grant(s.rt.fifo), grant(s.rt.memory), grant(s.rt.affinity));
   });
 }

@@ -6,6 +6,7 @@
 #include <spdlog/spdlog.h>
 
 #include "bus/contract.hpp"
+#include "cli/bus_key_flag.hpp"
 #include "cli/entry.hpp"
 #include "dashboard/backend.hpp"
 #include "rig/campaign.hpp"
@@ -29,9 +30,12 @@ struct server_flags {
   std::vector<std::string> allowed_hosts;
   std::string tls_cert, tls_key;
   std::size_t max_ws_clients = 64, max_ws_per_address = 8;
+  std::string bus_key;
 
-  // The back end's options, after the checks that name a flag (exit 2).
+  // The back end's options, after the checks that name a flag (exit 2); sets
+  // this process's bus key (--bus-key) before the back end opens the bus.
   dashboard::backend_options backend() const {
+    relayrig::cli::use_bus_key_flag(bus_key);
     if (tokens_file.empty() && !web::is_loopback_address(address))
       throw relayrig::cli::usage_error(
           "--address", "expected a loopback address (127.0.0.1, ::1) without --tokens FILE, got '" + address +
@@ -71,6 +75,7 @@ struct server_flags {
 
 void add_server_flags(CLI::App* cmd, server_flags& f) {
   cmd->add_option("--lcm-url", f.lcm_url, "LCM provider URL")->capture_default_str();
+  relayrig::cli::add_bus_key_flag(cmd, f.bus_key);
   cmd->add_option("--store", f.store_path, "SQLite file of the runs")->capture_default_str();
   cmd->add_option("--address", f.address, "address the dashboard listens on (beyond loopback: --tokens)")
       ->capture_default_str();

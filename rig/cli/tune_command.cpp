@@ -8,7 +8,9 @@
 #include <fmt/core.h>
 #include <spdlog/spdlog.h>
 
+#include "bus/auth.hpp"
 #include "bus/contract.hpp"
+#include "cli/bus_key_flag.hpp"
 #include "rig/campaign.hpp"
 #include "rig/campaign_json.hpp"
 #include "rig/cascade.hpp"
@@ -96,7 +98,9 @@ void exit_for(const std::string& status, const std::string& error) {
   if (status == "failed") throw std::runtime_error("campaign failed: " + error);
 }
 
-void print(const json& j) {
+void print(json j) {
+  // With --bus-key: the records (and anything else) the bus key refused, by kind (docs/security.md).
+  if (bus::process_bus_key()) j["bus_auth"] = {{"refused", json::parse(bus::auth_refusals_json(bus::process_auth_refusals()))}};
   std::printf("%s\n", j.dump(2).c_str());
   std::fflush(stdout);
 }
@@ -249,7 +253,12 @@ void add_tune_command(CLI::App& app, const std::atomic<bool>& stop) {
       ->capture_default_str();
   tune->add_option("--preset", flags->preset, "plantsim preset the request is for (with --spawn-local: the one started)");
   add_recording_flags(tune, flags->record);
-  tune->callback([flags, &stop] { run_tune(*flags, stop); });
+  auto bus_key = std::make_shared<std::string>();
+  relayrig::cli::add_bus_key_flag(tune, *bus_key);
+  tune->callback([flags, bus_key, &stop] {
+    relayrig::cli::use_bus_key_flag(*bus_key);
+    run_tune(*flags, stop);
+  });
 }
 
 }  // namespace relayrig::rig::cli

@@ -2,8 +2,10 @@ add_executable(bus_test_peer bus_test_peer.cpp)
 target_link_libraries(bus_test_peer PRIVATE relayrig_bus)
 
 add_executable(test_bus test_codec.cpp test_lockstep_rules.cpp test_heartbeat.cpp test_two_process.cpp
-                        test_udp_bus.cpp test_scenario_json.cpp)
-target_link_libraries(test_bus PRIVATE relayrig_bus relayrig_fwlink_posix GTest::gtest_main nlohmann_json::nlohmann_json)
+                        test_udp_bus.cpp test_scenario_json.cpp test_bus_auth.cpp)
+find_package(OpenSSL 3 REQUIRED)
+target_link_libraries(test_bus PRIVATE relayrig_bus relayrig_fwlink_posix GTest::gtest_main nlohmann_json::nlohmann_json
+                      OpenSSL::Crypto)
 target_include_directories(test_bus PRIVATE ${CMAKE_SOURCE_DIR}/tests)
 target_compile_definitions(test_bus PRIVATE RELAYRIG_BUS_TEST_PEER="$<TARGET_FILE:bus_test_peer>")
 add_dependencies(test_bus bus_test_peer)

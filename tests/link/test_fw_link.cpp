@@ -225,7 +225,7 @@ TEST_F(FwLink, RecordBlocksDecodeInCpp) {
   const auto blocks = out.on(RRLINK_PORT_RECORD);
   ASSERT_EQ(blocks.size(), 1u);
   test_record_t b;
-  ASSERT_EQ(b.decode(blocks[0].payload.data(), 0, static_cast<int>(blocks[0].payload.size())), 2093);
+  ASSERT_EQ(b.decode(blocks[0].payload.data(), 0, static_cast<int>(blocks[0].payload.size())), 2145);  // contract 6: + bus_auth_t (52 bytes)
   EXPECT_EQ(b.first_step, 640);
   EXPECT_DOUBLE_EQ(b.loop_output[63], 31.5);
 }

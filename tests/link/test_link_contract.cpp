@@ -96,7 +96,7 @@ TEST(LinkContract, EncodedSizesFitTheLinksBuffers) {
   EXPECT_EQ(cpp_encoded(sample<phase_actuation_t>()).size(), 75u);
   EXPECT_EQ(cpp_encoded(sample<scalar_sensors_t>()).size(), 37u);
   EXPECT_EQ(cpp_encoded(sample<scalar_actuation_t>()).size(), 33u);
-  EXPECT_EQ(cpp_encoded(sample<test_record_t>()).size(), 2093u);
+  EXPECT_EQ(cpp_encoded(sample<test_record_t>()).size(), 2145u);  // contract 6: + bus_auth_t (52 bytes)
   EXPECT_LE(cpp_encoded(sample<phase_actuation_t>()).size(), static_cast<std::size_t>(RRLINK_MAX_ANSWER));
   EXPECT_LE(cpp_encoded(sample<test_record_t>()).size(), static_cast<std::size_t>(RRLINK_MAX_PAYLOAD));
 }

@@ -13,6 +13,15 @@ target_compile_definitions(test_rig_over_bus PRIVATE RELAYRIG_PLANTSIM="$<TARGET
 add_dependencies(test_rig_over_bus plantsim rig)
 gtest_discover_tests(test_rig_over_bus PROPERTIES TIMEOUT 120)
 
+# Bus authentication between the rig's processes (--bus-key; docs/security.md).
+add_executable(test_bus_auth_over_bus test_bus_auth_over_bus.cpp)
+target_link_libraries(test_bus_auth_over_bus PRIVATE relayrig_bus GTest::gtest_main nlohmann_json::nlohmann_json)
+target_include_directories(test_bus_auth_over_bus PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+target_compile_definitions(test_bus_auth_over_bus PRIVATE RELAYRIG_PLANTSIM="$<TARGET_FILE:plantsim>"
+                                                          RELAYRIG_RIG="$<TARGET_FILE:rig>")
+add_dependencies(test_bus_auth_over_bus plantsim rig)
+gtest_discover_tests(test_bus_auth_over_bus PROPERTIES TIMEOUT 300)
+
 add_executable(test_plant_lockstep test_plant_lockstep.cpp)
 target_link_libraries(test_plant_lockstep PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json)
 target_include_directories(test_plant_lockstep PRIVATE ${CMAKE_SOURCE_DIR}/tests)

@@ -109,6 +109,12 @@ inline ctrl_command_t sample<ctrl_command_t>() {
   m.relay_delay_samples = 5;
   m.relay_filter_tc_s = 80e-6 / 0.3;
   m.record_samples = 4096;
+  // Contract 6: a trailer with every field set, so that a layout or codec that misplaces it shows.
+  m.auth.key_id = 0x5a5a1234;
+  m.auth.sender_id = 0x0102030405060708;
+  m.auth.counter = 1700000000000002;
+  m.auth.hmac[0] = -7;
+  m.auth.hmac[31] = 99;
   return m;
 }
 template <>
