@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 #include <sys/stat.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <set>
@@ -146,15 +147,14 @@ TEST_F(BusAuthOverBus, AForgedOrReplayedCommandStartsNothingAndTheControllerCoun
 
 // A forger who hears the campaign's relay command (commands are not secret)
 // answers it at once with a whole record of its own: a clean relay cycle of 100
-// samples instead of the plant's 16. With the key the campaign refuses every
-// forged block and identifies the plant from the genuine record.
-TEST_F(BusAuthOverBus, AForgedRecordIsRefusedAndTheCampaignFinishesOnTheGenuineOne) {
-  bus::lcm_bus forger(url, nullptr);
-  const std::string records = bus::channel(rig, ch::kTestRecord);
-  std::set<std::int64_t> answered;
-  int forged_blocks = 0;
-  forger.subscribe<ctrl_command_t>(bus::channel(rig, ch::kCtrlCommand), [&](const ctrl_command_t& c, const bus::message_info&) {
-    if (c.mode != ctrl_command_t::MODE_RELAY || c.record_samples <= 0 || !answered.insert(c.request_id).second) return;
+// samples instead of the plant's 16 at one sample of delay.
+struct record_forger {
+  record_forger(bus::lcm_bus& bus, const std::string& rig) : bus_(bus), records_(bus::channel(rig, ch::kTestRecord)) {
+    bus.subscribe<ctrl_command_t>(bus::channel(rig, ch::kCtrlCommand),
+                                  [this](const ctrl_command_t& c, const bus::message_info&) { answer(c); });
+  }
+  void answer(const ctrl_command_t& c) {
+    if (c.mode != ctrl_command_t::MODE_RELAY || c.record_samples <= 0 || !answered_.insert(c.request_id).second) return;
     for (int first = 0; first < c.record_samples; first += 64) {
       test_record_t r{};
       r.utime = realtime::wall_utime();
@@ -170,18 +170,40 @@ TEST_F(BusAuthOverBus, AForgedRecordIsRefusedAndTheCampaignFinishesOnTheGenuineO
         r.loop_output[i] = std::sin(2 * 3.141592653589793 * (n % 100) / 100.0);
         r.relay_input[i] = -r.loop_output[i];
       }
-      forger.publish(records, r);
-      ++forged_blocks;
+      bus_.publish(records_, r);
+      ++blocks;
     }
-  });
-  testing::child_process tune{{RELAYRIG_RIG, "tune", "--rig-id", rig, "--lcm-url", url, "--loop", "scalar", "--delays",
-                               "1", "--phase-margins", "60", "--no-validate", "--bus-key", key}};
-  const auto deadline = std::chrono::steady_clock::now() + 120s;
-  while (tune.running() && std::chrono::steady_clock::now() < deadline) forger.wait(5ms);
-  ASSERT_EQ(tune.wait(1s), 0) << tune.output();
-  ASSERT_GT(forged_blocks, 0) << "the forger never heard the campaign's relay command";
+  }
+  int blocks = 0;
 
-  const auto out = nlohmann::json::parse(tune.output());
+ private:
+  bus::lcm_bus& bus_;
+  std::string records_;
+  std::set<std::int64_t> answered_;
+};
+
+// rig tune (one relay test at one sample of delay, no validation) while the forger listens; its JSON output.
+nlohmann::json tune_beside_a_forger(const std::string& rig, const std::string& url, const std::string& key,
+                                    int& forged_blocks) {
+  bus::lcm_bus bus(url, nullptr);  // the forger holds no key
+  record_forger forger(bus, rig);
+  std::vector<std::string> argv{RELAYRIG_RIG, "tune", "--rig-id", rig, "--lcm-url", url, "--loop", "scalar",
+                                "--delays", "1", "--phase-margins", "60", "--no-validate"};
+  if (!key.empty()) argv.insert(argv.end(), {"--bus-key", key});
+  testing::child_process tune{argv};
+  const auto deadline = std::chrono::steady_clock::now() + 120s;
+  while (tune.running() && std::chrono::steady_clock::now() < deadline) bus.wait(5ms);
+  const int code = tune.wait(1s);
+  forged_blocks = forger.blocks;
+  EXPECT_EQ(code, 0) << tune.output();
+  return nlohmann::json::parse(tune.output(), nullptr, false);
+}
+
+// With the key the campaign refuses every forged block and identifies the plant from the genuine record.
+TEST_F(BusAuthOverBus, AForgedRecordIsRefusedAndTheCampaignFinishesOnTheGenuineOne) {
+  int forged_blocks = 0;
+  const auto out = tune_beside_a_forger(rig, url, key, forged_blocks);
+  ASSERT_GT(forged_blocks, 0) << "the forger never heard the campaign's relay command";
   ASSERT_EQ(out["status"], "finished") << out.dump();
   ASSERT_EQ(out["points"].size(), 1u);
   // Seed 1 Table 1: 781.25 Hz at one sample of delay, a period of 16 samples at 80 us (the forged one: 100).
@@ -189,6 +211,22 @@ TEST_F(BusAuthOverBus, AForgedRecordIsRefusedAndTheCampaignFinishesOnTheGenuineO
   const auto& refused = out["bus_auth"]["refused"];
   EXPECT_GE(refused["unauthenticated"].get<int>(), 1) << out.dump();
   EXPECT_LE(refused["unauthenticated"].get<int>(), forged_blocks) << out.dump();
+}
+
+// The problem the key solves, measured: without it the same forger's record is the campaign's result.
+TEST(NoBusKeyOverBus, TheForgedRecordBecomesTheCampaignsResult) {
+  const std::string rig = testing::unique_rig_id("nobuskey");
+  const std::string url = testing::test_lcm_url();
+  testing::child_process plant{{RELAYRIG_PLANTSIM, "run", "--preset", "seed1-first-order", "--rig-id", rig, "--mode",
+                                "lockstep", "--lcm-url", url}};
+  testing::child_process ctrl{{RELAYRIG_RIG, "ctrl", "--rig-id", rig, "--lcm-url", url}};
+  int forged_blocks = 0;
+  const auto out = tune_beside_a_forger(rig, url, "", forged_blocks);
+  ASSERT_GT(forged_blocks, 0);
+  ASSERT_EQ(out["points"].size(), 1u) << out.dump();
+  RecordProperty("forged_point", out["points"][0].dump());
+  EXPECT_EQ(out["points"][0].value("period_samples", 0.0), 100.0) << out["points"][0].dump();
+  EXPECT_FALSE(out.contains("bus_auth")) << out.dump();
 }
 
 TEST_F(BusAuthOverBus, ACampaignWithTheKeyOnEveryProcessCompletesAndRefusesNothing) {
