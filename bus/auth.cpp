@@ -191,7 +191,7 @@ auth_verdict auth_verifier::check(const char* channel, const std::uint8_t* data,
     // Authentic from here: the sender holds the key. Is it fresh, and new?
     const auto sender_id = static_cast<std::int64_t>(get_be(t + kSenderAt, 8));
     const auto counter = static_cast<std::int64_t>(get_be(t + kCounterAt, 8));
-    if (counter <= 0 || sender_id == 0) return auth_verdict::replayed;  // no signer sends these
+    if (counter <= 0 || sender_id <= 0) return auth_verdict::replayed;  // no signer sends these
     // Compared as differences of int64 that cannot overflow: both are > 0.
     if (counter < now_utime - kBusAuthWindowUs || counter - kBusAuthWindowUs > now_utime) return auth_verdict::stale;
     sender* known = nullptr;

@@ -247,6 +247,23 @@ TEST_F(BusAuthOverBus, ACampaignWithTheKeyOnEveryProcessCompletesAndRefusesNothi
   EXPECT_EQ(summary["bus_auth"]["refused"]["unauthenticated"], 0) << summary.dump();
 }
 
+// --spawn-local passes the file on: the rig it starts signs its records with the
+// campaign's key (a controller without it would send records the campaign refuses).
+TEST(BusKeySpawnLocal, TheLocalRigGetsTheKeyAndTheCampaignFinishes) {
+  const auto dir = std::filesystem::temp_directory_path() / ("busauth-spawn-" + std::to_string(getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string key = write_key(dir / "rig.key", 'c', 0600);
+  testing::child_process tune{{RELAYRIG_RIG, "tune", "--spawn-local", "--preset", "seed1-first-order", "--lcm-url",
+                               testing::test_lcm_url(), "--loop", "scalar", "--delays", "1", "--phase-margins", "60",
+                               "--no-validate", "--bus-key", key}};
+  ASSERT_EQ(tune.wait(120s), 0) << tune.output();
+  const auto out = nlohmann::json::parse(tune.output());
+  EXPECT_EQ(out["status"], "finished") << out.dump();
+  EXPECT_EQ(out["points"][0]["period_samples"].get<double>(), 16.0) << out.dump();
+  EXPECT_EQ(out["bus_auth"]["refused"]["unauthenticated"], 0) << out.dump();
+  std::filesystem::remove_all(dir);
+}
+
 // A key file that cannot serve stops every process before it opens the bus: exit 2, the flag named.
 TEST(BusKeyFlag, EveryProcessRefusesAMissingOrReadableOrShortKeyFile) {
   const auto dir = std::filesystem::temp_directory_path() / ("busauth-flags-" + std::to_string(getpid()));
