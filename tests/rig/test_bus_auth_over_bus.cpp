@@ -22,6 +22,7 @@
 #include "relayrig/ctrl_command_t.hpp"
 #include "relayrig/heartbeat_t.hpp"
 #include "relayrig/plant_status_t.hpp"
+#include "relayrig/scenario_t.hpp"
 #include "relayrig/test_record_t.hpp"
 #include "support/bus_wait.hpp"
 #include "support/child_process.hpp"
@@ -66,11 +67,11 @@ class BusAuthOverBus : public ::testing::Test {
   }
 };
 
-TEST_F(BusAuthOverBus, AForgedOrReplayedCommandStartsNothingAndTheControllerCountsIt) {
+TEST_F(BusAuthOverBus, AForgedOrReplayedCommandOrScenarioStartsNothingAndIsCounted) {
   bus::lcm_bus forger(url, nullptr);  // no key: what anyone on the group can send
   std::string ctrl_state;
   std::set<std::int64_t> acked;
-  std::int64_t statuses = 0, statuses_energised = 0, forged_records = 0;
+  std::int64_t statuses = 0, statuses_energised = 0, forged_records = 0, forged_scenario_answers = 0;
   forger.subscribe<heartbeat_t>(bus::channel(rig, ch::kHeartbeat), [&](const heartbeat_t& h, const bus::message_info&) {
     if (h.role == "ctrl") ctrl_state = h.state;
   });
@@ -79,6 +80,7 @@ TEST_F(BusAuthOverBus, AForgedOrReplayedCommandStartsNothingAndTheControllerCoun
   forger.subscribe<plant_status_t>(bus::channel(rig, ch::kPlantStatus), [&](const plant_status_t& s, const bus::message_info&) {
     ++statuses;
     if (s.inverter_enabled) ++statuses_energised;
+    if (s.last_request_id == 6161) ++forged_scenario_answers;
   });
   forger.subscribe<test_record_t>(bus::channel(rig, ch::kTestRecord), [&](const test_record_t& r, const bus::message_info&) {
     if (r.request_id == 4242 || r.request_id == 4343) ++forged_records;
@@ -93,6 +95,16 @@ TEST_F(BusAuthOverBus, AForgedOrReplayedCommandStartsNothingAndTheControllerCoun
     forger.publish(commands, relay_test(4242));
     testing::listen_until(forger, [] { return false; }, 100ms);
   }
+  // A forged scenario (the rotor unlocked, a load torque): the plant applies nothing and answers nothing.
+  scenario_t forged_scenario{};
+  forged_scenario.utime = realtime::wall_utime();
+  forged_scenario.request_id = 6161;
+  forged_scenario.reset = 1;
+  forged_scenario.load_torque_nm = 5.0;
+  forged_scenario.load_resistance_ohm = 1.0;
+  forged_scenario.lockstep_timeout_us = 20000;
+  forged_scenario.watchdog_timeouts = 25;
+  forger.publish(bus::channel(rig, ch::kScenario), forged_scenario);
   // Under another key.
   bus::lcm_bus wrong_key(url, std::make_shared<const bus::bus_key>(std::vector<std::uint8_t>(32, 0xbb)));
   wrong_key.publish(commands, relay_test(4343));
@@ -143,6 +155,12 @@ TEST_F(BusAuthOverBus, AForgedOrReplayedCommandStartsNothingAndTheControllerCoun
   EXPECT_EQ(refused["wrong_key"], 1) << summary.dump();
   EXPECT_EQ(refused["replayed"], 1) << summary.dump();
   EXPECT_EQ(summary["refused"], 0) << summary.dump();  // the command gate never saw them
+
+  EXPECT_EQ(forged_scenario_answers, 0);
+  plant.terminate();
+  ASSERT_EQ(plant.wait(10s), 0);
+  const auto plant_summary = nlohmann::json::parse(plant.output());
+  EXPECT_EQ(plant_summary["bus_auth"]["refused"]["unauthenticated"], 1) << plant_summary.dump();
 }
 
 // A forger who hears the campaign's relay command (commands are not secret)
