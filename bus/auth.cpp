@@ -6,13 +6,14 @@
 #include <openssl/rand.h>
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <cctype>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <limits>
 #include <mutex>
-#include <sstream>
+#include <iterator>
 #include <utility>
 
 namespace relayrig::bus {
@@ -70,29 +71,31 @@ std::shared_ptr<const bus_key> bus_key::load(const std::string& path) {
                         "): expected mode 0600 (chmod 600 '" + path + "')");
   std::ifstream in(path);
   if (!in) throw bus_key_error(where + ": cannot read it");
-  std::stringstream text;
-  text << in.rdbuf();
-  std::string s = text.str();
-  const auto first = s.find_first_not_of(" \t\r\n");
-  const auto last = s.find_last_not_of(" \t\r\n");
-  s = first == std::string::npos ? std::string() : s.substr(first, last - first + 1);
+  std::string s((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   std::vector<std::uint8_t> bytes;
+  bytes.reserve(s.size() / 2 + 1);  // filled in place: no copy of the key is left behind by a reallocation
+  // The key's digits and bytes are wiped on every way out.
+  struct wipe {
+    std::string& text;
+    std::vector<std::uint8_t>& bytes;
+    ~wipe() { OPENSSL_cleanse(text.data(), text.size()), OPENSSL_cleanse(bytes.data(), bytes.size()); }
+  } wiped{s, bytes};
+  const std::size_t first = std::min(s.find_first_not_of(" \t\r\n"), s.size());
+  const std::size_t end = s.find_last_not_of(" \t\r\n") + 1;  // 0 when all blank
+  const std::size_t digits = end > first ? end - first : 0;
   const std::string expected = "expected at least " + std::to_string(2 * kMinBusKeyBytes) +
                                " hex digits (openssl rand -hex " + std::to_string(kMinBusKeyBytes) + ")";
-  if (s.size() % 2 != 0) throw bus_key_error(where + ": " + expected + ", got an odd number (" + std::to_string(s.size()) + ")");
-  for (std::size_t i = 0; i < s.size(); i += 2) {
-    const auto hex = [&](char c) -> int {
-      if (!std::isxdigit(static_cast<unsigned char>(c)))
-        throw bus_key_error(where + ": " + expected + ", got a character that is not a hex digit at offset " +
-                            std::to_string(i));
-      return std::isdigit(static_cast<unsigned char>(c)) ? c - '0' : std::tolower(static_cast<unsigned char>(c)) - 'a' + 10;
-    };
-    bytes.push_back(static_cast<std::uint8_t>(hex(s[i]) * 16 + hex(s[i + 1])));
-  }
-  if (bytes.size() < kMinBusKeyBytes)
-    throw bus_key_error(where + ": " + expected + ", got " + std::to_string(s.size()));
-  OPENSSL_cleanse(s.data(), s.size());
-  return std::make_shared<const bus_key>(std::move(bytes), path);
+  if (digits % 2 != 0) throw bus_key_error(where + ": " + expected + ", got an odd number (" + std::to_string(digits) + ")");
+  const auto hex = [&](std::size_t at) -> int {
+    const auto c = static_cast<unsigned char>(s[at]);
+    if (!std::isxdigit(c))
+      throw bus_key_error(where + ": " + expected + ", got a character that is not a hex digit at offset " +
+                          std::to_string(at - first));
+    return std::isdigit(c) ? c - '0' : std::tolower(c) - 'a' + 10;
+  };
+  for (std::size_t i = first; i < first + digits; i += 2) bytes.push_back(static_cast<std::uint8_t>(hex(i) * 16 + hex(i + 1)));
+  if (bytes.size() < kMinBusKeyBytes) throw bus_key_error(where + ": " + expected + ", got " + std::to_string(digits));
+  return std::make_shared<const bus_key>(bytes, path);
 }
 
 std::array<std::uint8_t, kBusAuthMacBytes> bus_auth_mac(const bus_key& key, const char* channel, const void* data,

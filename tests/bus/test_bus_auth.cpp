@@ -259,7 +259,7 @@ TEST_F(BusKeyFile, BadFilesAreRefusedNamingTheFileAndWhy) {
   EXPECT_NE(refusal(short_key).find("expected at least 64 hex digits"), std::string::npos) << refusal(short_key);
   EXPECT_NE(refusal(short_key).find("got 62"), std::string::npos) << refusal(short_key);
   const auto not_hex = write("text.key", std::string(63, 'd') + "g", 0600);
-  EXPECT_NE(refusal(not_hex).find("not a hex digit at offset 62"), std::string::npos) << refusal(not_hex);
+  EXPECT_NE(refusal(not_hex).find("not a hex digit at offset 63"), std::string::npos) << refusal(not_hex);
   EXPECT_NE(refusal(dir.string()).find("expected a regular file"), std::string::npos) << refusal(dir.string());
 }
 
