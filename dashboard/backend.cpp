@@ -220,19 +220,23 @@ std::string backend::start_cascade(const rig::cascade_request& request, bool by_
 std::string backend::start_job(const std::string& rig_id, bool by_user, campaign_job job) {
   std::unique_lock lock(mutex_);
   if (stop_.load()) throw std::runtime_error("server: stopping");
+  // A user's campaign takes the rig from the demo's at once: the demo's is
+  // stopped, and the user's campaign thread (not the server's I/O thread that
+  // asked) waits for it to end, de-energised, before it starts.
+  std::shared_ptr<campaign_control> yielding;
+  std::thread yielding_thread;
   if (by_user) {
     // Before the yield: rig demo, seeing its campaign end, must not take the rig down or start another.
     note_user_action(rig_id);
     const auto it = controls_.find(rig_id);
     if (running_[rig_id] && it != controls_.end() && !it->second->by_user) {
-      const auto yielding = it->second;
+      yielding = it->second;
       yielding->stop_for("yielded to a campaign started from the dashboard");
       spdlog::info("campaign {} on {} yields to a user's", yielding->campaign_id, rig_id);
-      campaign_ended_.wait_for(lock, duration<double>(kYieldWaitS), [&] { return !running_[rig_id]; });
-      if (stop_.load()) throw std::runtime_error("server: stopping");
+      yielding_thread = std::move(campaigns_[rig_id]);
     }
   }
-  if (running_[rig_id])
+  if (running_[rig_id] && !yielding)
     throw std::runtime_error("rig_id: a campaign is already running on rig '" + rig_id + "'");
   if (estopped_[rig_id] && !by_user)
     throw std::runtime_error("rig_id: rig '" + rig_id +
@@ -247,7 +251,9 @@ std::string backend::start_job(const std::string& rig_id, bool by_user, campaign
   control->by_user = by_user;
   controls_[rig_id] = control;
   running_[rig_id] = true;
-  campaigns_[rig_id] = std::thread([this, rig_id, id, control, job = std::move(job)] {
+  campaigns_[rig_id] = std::thread([this, rig_id, id, control, job = std::move(job),
+                                    yielding_thread = std::move(yielding_thread)]() mutable {
+    if (yielding_thread.joinable()) yielding_thread.join();  // the demo's campaign, ended and de-energised
     rig::campaign_observer obs;  // events and scope reach the browsers through the bus listener
     obs.stop_reason = [control] { return control->stop_reason(); };
     const std::string result = job(id, obs, control->stop);
@@ -256,8 +262,11 @@ std::string backend::start_job(const std::string& rig_id, bool by_user, campaign
     else
       spdlog::warn("campaign {} on {} {}", id, rig_id, result);
     std::lock_guard l(mutex_);
-    running_[rig_id] = false;
-    if (controls_[rig_id] == control) controls_.erase(rig_id);
+    // A campaign that yielded leaves the rig to the one that took it over.
+    if (controls_[rig_id] == control) {
+      controls_.erase(rig_id);
+      running_[rig_id] = false;
+    }
     if (control->by_user) note_user_action(rig_id);  // the demo's hold counts from the end of a user's campaign
     campaign_ended_.notify_all();
   });

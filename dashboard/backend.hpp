@@ -70,7 +70,9 @@ class backend {
   // or, unless `by_user`, held by an emergency stop (a user's campaign releases it).
   // A user's campaign is never refused for one that is not a user's (`rig demo`'s):
   // that one is stopped ("yielded to a campaign started from the dashboard"),
-  // de-energised, and the user's starts once it has ended (at most kYieldWaitS).
+  // and the user's is accepted at once; its thread starts it once the other has
+  // ended, de-energised (a stopped campaign ends within its 10 ms stop poll and
+  // the bounded de-energising). No server thread waits for it.
   std::string start_campaign(const rig::campaign_request& request, bool by_user = false);
   // The same for a cascade (rig/cascade.hpp): its stages one after the other on
   // the rig, each a campaign of its own in the store; returns the cascade's id.
@@ -80,7 +82,6 @@ class backend {
   // campaign, pressed the emergency stop) or a user's campaign ended within
   // options.user_hold_s: the demo yields.
   bool user_holds(const std::string& rig_id) const;
-  static constexpr double kYieldWaitS = 5.0;
   // The emergency stop: MODE_DISABLED to the rig's controller at once (re-sent for
   // kDisarmResendS), the campaign this back end runs on the rig stopped with the
   // reason "emergency stop", and, once the controller acknowledged (or after

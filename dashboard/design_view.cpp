@@ -43,7 +43,7 @@ json hz_or_null(const std::optional<double>& w) { return w ? number_or_null(*w /
 
 }  // namespace
 
-json run_view(json details) {
+json run_view(json details, const rig::selection_rule& rule) {
   std::optional<tuner::model_fit_result> fit;
   std::vector<rig::stored_design> designs;
   std::string unreadable;
@@ -71,12 +71,14 @@ json run_view(json details) {
   } else {
     out["model"] = nullptr;
   }
-  // The design the cascade's default rule would choose among the run's (rig/cascade.hpp).
-  const rig::selection_rule rule;
-  json rec{{"rule", rule.to_json()}, {"point_index", nullptr}, {"design_index", nullptr}, {"reason", ""}};
+  // The design the run's rule chooses among its designs (rig/cascade.hpp). A
+  // search's design needs its search report, which the store does not keep:
+  // such a run is recommended by the default rule, and says so.
+  const rig::selection_rule by = rule.rule == rig::selection_rule::kind::delay_search ? rig::selection_rule{} : rule;
+  json rec{{"rule", by.to_json()}, {"point_index", nullptr}, {"design_index", nullptr}, {"reason", ""}};
   std::string why_none = unreadable.empty() ? "" : "the stored designs: " + unreadable;
   if (unreadable.empty()) {
-    if (const auto chosen = rig::choose_design(rig::summaries_of(designs), rule, why_none)) {
+    if (const auto chosen = rig::choose_design(rig::summaries_of(designs), by, why_none)) {
       for (const auto& d : designs) {
         if (d.summary.point_index != chosen->design.point_index ||
             d.summary.phase_margin_deg != chosen->design.phase_margin_deg)
@@ -92,6 +94,9 @@ json run_view(json details) {
     }
   }
   if (rec["point_index"].is_null()) rec["reason"] = why_none.empty() ? "no design chosen" : why_none;
+  if (by.rule != rule.rule)
+    rec["reason"] = "by the default rule (the run searched its delay, and the store keeps no search report): " +
+                    rec["reason"].get<std::string>();
   out["recommendation"] = rec;
   return out;
 }
@@ -265,7 +270,10 @@ web::http_reply run_route(const store::run_store& store, const web::http_request
   if (!id) return error_reply(400, "run id: expected a positive integer, got '" + id_text + "'");
   auto details = store.run_details(*id);
   if (!details) return error_reply(404, "run " + id_text + ": no such run");
-  if (rest == id_text) return reply(200, run_view(std::move(*details)));
+  if (rest == id_text) {
+    const rig::selection_rule rule = rig::stored_run_rule(store, *details);
+    return reply(200, run_view(std::move(*details), rule));
+  }
   if (rest == id_text + "/region") return reply(200, region_view(*details));
   return design_reply(store, *details, *id, rest.substr(id_text.size()), r);
 }

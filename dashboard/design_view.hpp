@@ -10,14 +10,17 @@
 
 #include <optional>
 
+#include "rig/cascade.hpp"
 #include "store/run_store.hpp"
 #include "web/server.hpp"
 
 namespace relayrig::dashboard {
 
 // frames::run_reply of the store's run_details, with the run's `model` and the
-// `recommendation` (rig::choose_design, the default rule) added: GET /api/runs/<id>.
-nlohmann::json run_view(nlohmann::json store_details);
+// `recommendation` (rig::choose_design by `rule`: the run's own,
+// rig::stored_run_rule; its cascade stage's select where it is a stage) added:
+// GET /api/runs/<id>.
+nlohmann::json run_view(nlohmann::json store_details, const rig::selection_rule& rule = {});
 
 // The store's record index of the step test of design `design` of the point whose
 // `index` is `point` (rig/campaign.cpp numbers them point * 100 + the design's

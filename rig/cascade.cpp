@@ -381,4 +381,32 @@ cascade_outcome run_cascade(const cascade_request& request, const rig_endpoint& 
   return out;
 }
 
+std::string cascade_of_campaign(const store::run_store& store, const std::string& campaign_id) {
+  const auto dash = campaign_id.rfind('-');
+  if (dash == std::string::npos || dash == 0) return {};
+  std::string k = campaign_id.substr(dash + 1);
+  if (k.rfind("prep", 0) == 0) k.erase(0, 4);
+  if (k.empty() || k.find_first_not_of("0123456789") != std::string::npos) return {};
+  const std::string id = campaign_id.substr(0, dash);
+  return store.find_cascade(id) ? id : std::string();
+}
+
+selection_rule stored_run_rule(const store::run_store& store, const nlohmann::json& run_details) {
+  try {
+    const std::string campaign_id = run_details.at("run").at("campaign_id").get<std::string>();
+    if (const std::string cascade = cascade_of_campaign(store, campaign_id); !cascade.empty()) {
+      const std::string k = campaign_id.substr(cascade.size() + 1);
+      if (k.rfind("prep", 0) != 0) {
+        const cascade_request request = cascade_request::from_json(store.find_cascade(cascade)->request);
+        const std::size_t stage = std::stoul(k);  // 1, 2: the current loops; 3, ...: the speed stages
+        if (stage == 1 || stage == 2) return request.current_select;
+        if (stage >= 3 && stage - 3 < request.speed.size()) return request.speed[stage - 3].select;
+      }
+    }
+    return single_loop_rule(campaign_request::from_json(run_details.at("request")));
+  } catch (const std::exception&) {
+    return selection_rule{};  // a request of an older store: the default
+  }
+}
+
 }  // namespace relayrig::rig

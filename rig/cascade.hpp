@@ -61,6 +61,16 @@ std::optional<chosen_design> choose_design(const std::vector<campaign_design_sum
 // it asks for one, else the default.
 selection_rule single_loop_rule(const campaign_request& request);
 
+// The cascade of `store` a campaign id belongs to: "<cascade id>" for its
+// stages "<cascade id>-<k>" and preparation steps "<cascade id>-prep<k>" (with
+// the cascade's request kept in the store's `cascades`), "" for none.
+std::string cascade_of_campaign(const store::run_store& store, const std::string& campaign_id);
+
+// The rule a stored run's design was chosen by: its cascade stage's select
+// (the stage k of its campaign id), else its request's (single_loop_rule);
+// the default for a run whose request no longer parses.
+selection_rule stored_run_rule(const store::run_store& store, const nlohmann::json& run_details);
+
 struct speed_stage {
   campaign_request request;  // its inner gains are the chosen current_q design's
   selection_rule select;

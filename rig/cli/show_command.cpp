@@ -41,8 +41,9 @@ using relayrig::cli::usage_error;
 constexpr const char* kDefaultStore = "build/runs.sqlite";
 
 // The run's stored details, or exit 2 naming RUN or --store. A store that is not
-// there is not created: these commands only read.
-json load_run(const std::string& run_text, const std::string& store_path) {
+// there is not created: these commands only read. `rule` (optional): the rule
+// its design was chosen by (rig::stored_run_rule).
+json load_run(const std::string& run_text, const std::string& store_path, selection_rule* rule = nullptr) {
   const auto id = store::parse_run_id(run_text);
   if (!id) throw usage_error("RUN", "expected a run id (a positive integer, as `rig runs` lists them), got '" + run_text + "'");
   struct stat st {};
@@ -52,6 +53,7 @@ json load_run(const std::string& run_text, const std::string& store_path) {
   const store::run_store store(store_path);
   auto details = store.run_details(*id);
   if (!details) throw usage_error("RUN", "no run " + run_text + " in " + store_path);
+  if (rule) *rule = stored_run_rule(store, *details);
   return std::move(*details);
 }
 
@@ -340,7 +342,9 @@ void add_show_commands(CLI::App& app) {
     if (s->csv == s->json)
       throw usage_error("--csv/--json", s->csv ? "one format: expected --csv or --json, got both"
                                                : "a format: expected --csv or --json, got neither");
-    const json shown = dashboard::run_view(load_run(s->run, s->store_path));
+    selection_rule rule;
+    json details = load_run(s->run, s->store_path, &rule);
+    const json shown = dashboard::run_view(std::move(details), rule);
     if (s->json) std::printf("%s\n", shown.dump(2).c_str());
     else std::printf("%s", run_csv(shown).c_str());
   });

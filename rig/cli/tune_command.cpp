@@ -122,17 +122,6 @@ struct resumed_run {
   json request;
 };
 
-// The cascade a campaign id belongs to ("<cascade id>-<k>", "<cascade id>-prep<k>"), "" for none.
-std::string cascade_of_campaign(const store::run_store& store, const std::string& campaign_id) {
-  const auto dash = campaign_id.rfind('-');
-  if (dash == std::string::npos || dash == 0) return {};
-  std::string k = campaign_id.substr(dash + 1);
-  if (k.rfind("prep", 0) == 0) k.erase(0, 4);
-  if (k.empty() || k.find_first_not_of("0123456789") != std::string::npos) return {};
-  const std::string id = campaign_id.substr(0, dash);
-  return store.find_cascade(id) ? id : std::string();
-}
-
 resumed_run open_resumed_run(const tune_flags& f) {
   if (f.store_path.empty())
     throw CLI::ValidationError("--resume: continues a run of a store: expected --store F with it");

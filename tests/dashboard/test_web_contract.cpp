@@ -348,9 +348,9 @@ struct known_plant {
   }
 };
 
-std::int64_t store_known_plant_run(store::run_store& store) {
+std::int64_t store_known_plant_run(store::run_store& store, const std::string& campaign_id = "c-9") {
   const double ts = known_plant::ts, step_a = known_plant::step_a;
-  const auto id = store.begin_run({"c-9", "bench-1", "current_d", "ema-pmsm-10pp", json::object()});
+  const auto id = store.begin_run({campaign_id, "bench-1", "current_d", "ema-pmsm-10pp", json::object()});
   for (int i = 0; i < 2; ++i) {
     const double w = known_plant::omegas[i];
     const auto g = known_plant::at(w);
@@ -455,6 +455,39 @@ TEST(WebContract, ADesignIsDrawnOnTheFittedModelWithItsMarginAtTheTargetAndTheMe
 // there: k K_i = w^2 cos(wL) + p w sin(wL) = 0); each design's `inside` agrees with
 // the closed loop's rightmost root by the tuner's independent root finder; gains
 // 5 % beyond the boundary are unstable, 5 % within it stable.
+// A cascade stage's run is recommended by its stage's own rule, kept with the
+// cascade's request in the store: the same measured steps (12 % overshoot) are
+// refused by the default rule (10 %) and chosen by a stage that allows 25 %.
+TEST(WebContract, AStageOfACascadeIsRecommendedByItsStagesRule) {
+  store::run_store store(":memory:");
+  json cascade = json::parse(R"({"loop": "cascade", "rig_id": "bench-1", "preset": "ema-pmsm-10pp",
+      "current": {"delays_samples": [1, 3], "phase_margins_deg": [60, 45]},
+      "speed": {"delays_samples": [3], "speed_rad_s": 50, "select": {"rule": "target_bandwidth", "bandwidth_hz": 5}},
+      "select": {"rule": "fastest_within_overshoot", "max_overshoot_pct": 25}})");
+  store.add_cascade("c-7", cascade);
+  const auto stage = store_known_plant_run(store, "c-7-1");
+  const auto alone = store_known_plant_run(store, "c-8-1");  // no such cascade: a run of its own
+  web::http_request get{"GET", "/api/runs/" + std::to_string(stage), {}, "", "127.0.0.1"};
+  const json view = json::parse(run_route(store, get).body);
+  EXPECT_EQ(view["recommendation"]["rule"], (json{{"rule", "fastest_within_overshoot"}, {"max_overshoot_pct", 25.0}}));
+  EXPECT_EQ(view["recommendation"]["point_index"], 0) << view["recommendation"].dump();
+  EXPECT_EQ(view["recommendation"]["design_index"], 0);
+  get.path = "/api/runs/" + std::to_string(alone);
+  const json other = json::parse(run_route(store, get).body);
+  EXPECT_EQ(other["recommendation"]["rule"]["max_overshoot_pct"], 10.0);
+  EXPECT_TRUE(other["recommendation"]["point_index"].is_null());
+  // The rule of each stage: the current loops' (stages 1, 2) and the speed stage's (3); a preparation step's is none of them.
+  EXPECT_EQ(rig::stored_run_rule(store, {{"run", {{"campaign_id", "c-7-2"}}}, {"request", nullptr}}).max_overshoot_pct, 25.0);
+  EXPECT_EQ(rig::stored_run_rule(store, {{"run", {{"campaign_id", "c-7-3"}}}, {"request", nullptr}}).rule,
+            rig::selection_rule::kind::target_bandwidth);
+  EXPECT_EQ(rig::stored_run_rule(store, {{"run", {{"campaign_id", "c-7-prep1"}}}, {"request", nullptr}}).max_overshoot_pct,
+            10.0);
+  EXPECT_EQ(rig::cascade_of_campaign(store, "c-7-3"), "c-7");
+  EXPECT_EQ(rig::cascade_of_campaign(store, "c-7-prep2"), "c-7");
+  EXPECT_EQ(rig::cascade_of_campaign(store, "c-7-x"), "");
+  EXPECT_EQ(rig::cascade_of_campaign(store, "c-8-1"), "");
+}
+
 TEST(WebContract, TheRegionIsTheFittedModelsStabilisingSetWithTheDesignsPlacedInIt) {
   const double k = known_plant::k, p = known_plant::p, dead_time_s = known_plant::dead_time_s;
   store::run_store store(":memory:");
