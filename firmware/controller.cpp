@@ -384,8 +384,12 @@ void controller::step_phase(const phase_sensors_t& s, phase_actuation_t& a) {
       (active_.loop == ctrl_command_t::LOOP_SCALAR && !aligning)) {
     a.inverter_enable = 0;
     for (int i = 0; i < 3; ++i) a.phase_voltage_v[i] = a.duty[i] = 0.0;
+    // The speed estimate restarts with the loop: a test that follows from rest
+    // must not turn its first speed period's voltages by the angle advance of
+    // the previous test's last speed (test independence, docs/lcm-contract.md).
     have_theta_ = false;
     have_speed_period_ = false;
+    speed_rad_s_ = 0.0;
     // A plant fault (or bad sensors) ends the test record with the samples
     // before it (contract 4): the orchestrator reads the trip's time from it.
     if (bad) end_record();

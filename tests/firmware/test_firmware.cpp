@@ -517,6 +517,62 @@ std::array<double, 3> phase_currents(double id, double iq, double theta) {
   return {ia, ib, -ia - ib};
 }
 
+// Test independence: a test from rest runs the same whatever ran before it. A
+// shaft spun by the previous test leaves the firmware a speed estimate; once
+// disabled (the campaign disables before each plant reset) the estimate must
+// not survive into the next test, where it would turn the first speed period's
+// voltages by the angle advance (1.5 T_s p w: 0.12 rad at 100 rad/s).
+TEST(Controller, ATestFromRestDoesNotInheritThePreviousTestsSpeedEstimate) {
+  constexpr double kWm = 100.0;  // [rad/s] mechanical speed of the shaft the first history spins
+  auto history = [](bool spin_first) {
+    controller ctrl({});
+    ctrl_ack_t ack{};
+    std::int64_t step = 0;
+    phase_sensors_t s{};
+    s.dc_link_v = 270.0;
+    phase_actuation_t a{};
+    auto run = [&](int steps, double wm_rad_s, std::vector<double>* volts) {
+      for (int n = 0; n < steps; ++n, ++step) {
+        const double theta = std::fmod(0.3 + 10.0 * wm_rad_s * kTs * static_cast<double>(step), 2.0 * std::numbers::pi);
+        const auto i = phase_currents(0.0, 1.0, theta);
+        for (int k = 0; k < 3; ++k) s.phase_current_a[k] = i[static_cast<std::size_t>(k)];
+        s.rotor_angle_rad = theta;
+        s.step = step;
+        ctrl.step_phase(s, a);
+        if (volts) volts->insert(volts->end(), a.phase_voltage_v, a.phase_voltage_v + 3);
+      }
+    };
+    auto relay = valid_command();
+    relay.loop = ctrl_command_t::LOOP_CURRENT_Q;
+    relay.mode = ctrl_command_t::MODE_RELAY;
+    relay.relay_amplitude = 10.0;
+    relay.record_samples = 0;
+    auto off = relay;
+    off.mode = ctrl_command_t::MODE_DISABLED;
+    // The first 1000 steps: a test on a spinning shaft, or the controller off at rest.
+    relay.request_id = 1;
+    ctrl.command(spin_first ? relay : off, ack);
+    run(1000, spin_first ? kWm : 0.0, nullptr);
+    const double estimate_before = ctrl.speed_estimate_rad_s();
+    // Disabled while the plant is reset to rest, then the same test from rest.
+    off.request_id = 2;
+    ctrl.command(off, ack);
+    run(50, 0.0, nullptr);
+    relay.request_id = 3;
+    ctrl.command(relay, ack);
+    std::vector<double> volts;
+    run(200, 0.0, &volts);
+    return std::make_pair(estimate_before, volts);
+  };
+  const auto [spun_estimate, after_spin] = history(true);
+  const auto [rest_estimate, after_rest] = history(false);
+  EXPECT_NEAR(spun_estimate, kWm, 1e-6);  // the first history did leave an estimate behind
+  EXPECT_EQ(rest_estimate, 0.0);
+  ASSERT_EQ(after_spin.size(), after_rest.size());
+  for (std::size_t n = 0; n < after_spin.size(); ++n)
+    ASSERT_EQ(after_spin[n], after_rest[n]) << "sample " << n / 3 << ", phase " << n % 3;
+}
+
 TEST(Calibration, TheInverterStaysOffAndTheMeanReadingsBecomeTheOffsetsSubtractedFromThenOn) {
   controller ctrl({});
   ctrl_ack_t ack{};
