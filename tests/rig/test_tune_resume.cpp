@@ -212,9 +212,13 @@ TEST(TuneResumeInProcess, RangingAndSeed2DesignsResumeToTheSameTable) {
 // each stage's run. Its committed points are replayed number for number. The
 // tests it runs after them are not bit-identical to the uninterrupted run's:
 // the plant's noise is drawn per experiment, and the replays reset the plant as
-// the tests did (so the noise is the same), but a test of this preset still
-// depends on the tests run before it on the rig (current q: by about 1e-5 of
-// its amplitude), and a replay runs none; docs/cascade.md, "Resuming".
+// the tests did (so the noise is the same), but the firmware's speed periods
+// are counted from the plant's absolute step (docs/lcm-contract.md), and a
+// replay does not step the plant for as long as its test did, so the first
+// speed window of the tests after it has another phase (current q: the angle
+// advance by about 1e-5 of the amplitudes). (This test also found a test that
+// inherited the previous test's speed estimate: a disabled controller now
+// clears it.) docs/cascade.md, "Resuming".
 TEST(TuneResumeInProcess, ACascadeKilledInAnyStageReplaysItsCommittedPointsAndFinishesEveryStage) {
   const std::string dir = temp_dir("tune-resume-cascade");
   kill_and_resume({RELAYRIG_RIG, "tune", "--request", std::string(RELAYRIG_SOURCE_DIR) + "/rig/campaigns/pmsm-cascade.json",
