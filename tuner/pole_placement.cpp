@@ -172,7 +172,15 @@ pole_placement_outcome design_lambert_w_pi(const first_order_plant& plant, doubl
   // Dominance from an independent root finder (collocation + Newton), not from k.
   const auto eq = pi_characteristic_equation::of(plant, d.gains.kp, d.gains.ki);
   d.rightmost = rightmost_roots(eq, std::max(rightmost_count, 3));
-  const double tol = 1e-7 * (1.0 + std::abs(poles.first));
+  // A simple root is found to about 1e-7 of its size. A double one (zeta = 1:
+  // the assigned pair coincides) only to about the square root of that: near a
+  // root of multiplicity 2, f(s) ~ f''/2 (s - r)^2, so Newton's stopping
+  // residual delta leaves |s - r| ~ sqrt(2 delta / |f''|), and the finder
+  // reports it as two roots a few 1e-7 of its size apart (seen: 4e-7 on a
+  // current loop's model), which a 1e-7 test would count as a root right of the
+  // assigned one.
+  const bool double_pole = !poles.complex_pair && poles.first == poles.second;
+  const double tol = (double_pole ? std::sqrt(1e-7) : 1e-7) * (1.0 + std::abs(poles.first));
   auto is_assigned = [&](complex_d r) {
     return std::abs(r - poles.first) < tol || std::abs(r - std::conj(poles.second)) < tol;
   };

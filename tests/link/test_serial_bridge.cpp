@@ -170,5 +170,55 @@ TEST(SerialBridge, TenThousandLockstepStepsThroughACorruptingCableWithNothingLos
   EXPECT_EQ(br["bus"].value("errors", -1), 0);
 }
 
+// The bridge's real-time use (issue 12, item 4): a realtime plant, paced by the
+// wall clock at 80 us, answered by `fw-udp --serial --realtime` through `rig
+// bridge` and a clean pseudo-terminal pair (no baud limit), SCHED_OTHER as every
+// test's realtime processes (docs/realtime.md, "Defaults"). The plant takes the
+// board's answers from the bridge on the real-time port; what a pty's latency
+// costs is the run's own verdict, reported by the plant, never a timed assertion.
+TEST(SerialBridge, ARealtimePlantTakesItsAnswersThroughTheBridge) {
+  const std::string rig = testing::unique_rig_id("serialrt");
+  const std::string url = testing::isolated_lcm_url();
+  pty bridge_side, board_side;
+  cable_direction to_board(1 << 30), to_bridge(1 << 30);  // a clean cable: nothing damaged
+  std::atomic<bool> stop{false};
+  std::thread cable(run_cable, bridge_side.master, board_side.master, std::ref(to_board), std::ref(to_bridge),
+                    std::cref(stop));
+  constexpr int kSteps = 12500;  // 1 s of plant time
+  json p, b, br;
+  {
+    testing::child_process bridge({RELAYRIG_RIG, "bridge", "--serial", bridge_side.path, "--rig-id", rig, "--lcm-url",
+                                   url, "--baud", "921600"});
+    testing::child_process board({RELAYRIG_FW_UDP, "--serial", board_side.path, "--rig-id", rig, "--baud", "921600",
+                                  "--realtime", "--idle-exit", "1"});
+    std::this_thread::sleep_for(300ms);
+    testing::child_process plant({RELAYRIG_PLANTSIM, "run", "--preset", "ema-pmsm-10pp", "--rig-id", rig, "--mode",
+                                  "realtime", "--lcm-url", url, "--steps", std::to_string(kSteps), "--rt-priority", "0",
+                                  "--rt-cpu", "-1"});
+    EXPECT_EQ(plant.wait(60s), 0) << plant.output();
+    EXPECT_EQ(board.wait(10s), 0);
+    bridge.terminate();
+    EXPECT_EQ(bridge.wait(10s), 0);
+    p = testing::parse(plant);
+    b = testing::parse(board);
+    br = testing::parse(bridge);
+  }
+  stop = true;
+  cable.join();
+  EXPECT_EQ(b.value("transport", ""), "serial");
+  // The answers crossed the line and the bridge, and the plant took them (as for fw-udp on the bus:
+  // FwUdpOverBus.ARealtimePlantTakesItsAnswersOnTheRealtimePort).
+  EXPECT_GT(p.value("answers_accepted", 0), kSteps / 10) << p.dump();
+  EXPECT_GT(b.value("steps", 0), kSteps / 10) << b.dump();
+  EXPECT_GT(br["to_line"].value("SENSORS", 0), kSteps / 10) << br.dump();
+  EXPECT_EQ(br["bus"].value("errors", -1), 0);
+  EXPECT_EQ(br["line"].value("errors", -1), 0);  // a clean cable
+  EXPECT_EQ(b["link"].value("errors", -1), 0);
+  // The run's verdict is there, whichever it is (a pty and three processes on a shared 2-core machine).
+  ASSERT_TRUE(p.contains("realtime")) << p.dump();
+  RecordProperty("answers_accepted", std::to_string(p.value("answers_accepted", 0)));
+  RecordProperty("verdict", p["realtime"].dump());
+}
+
 }  // namespace
 }  // namespace relayrig

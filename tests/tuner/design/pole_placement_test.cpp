@@ -103,9 +103,28 @@ TEST(PolePlacement, DoubleAndDistinctRealPoles) {
   const auto eq = pi_characteristic_equation::of(kSeed2, d1.gains.kp, d1.gains.ki);
   EXPECT_LT(std::abs(eq.value(-0.3)), 1e-14);
   EXPECT_LT(std::abs(eq.derivative(-0.3)), 1e-14);  // double root
+  EXPECT_TRUE(d1.dominant);
   const auto d2 = *design_lambert_w_pi(kSeed2, 1.5, 0.3).design;
   EXPECT_FALSE(d2.assigned.complex_pair);
   EXPECT_TRUE(d2.dominant);
+}
+
+// A double pole (zeta = 1) is reported by the root finder as two roots a few
+// 1e-7 of its size apart; it is still the assigned, dominant pair. 400 current
+// loops' models near the PMSM preset's (k ~ 500 A/(V s), p ~ 250 1/s, h ~ 120
+// us, omega_n h = 0.3): with a 1e-7 tolerance 8 of them were called not
+// dominant, each with its next root 5 times further left.
+TEST(PolePlacement, ADoublePoleIsDominantThoughTheRootFinderSplitsIt) {
+  for (int i = 0; i < 400; ++i) {
+    first_order_plant p;
+    p.k = 500 + i * 0.37;
+    p.p = 250 + i * 0.11;
+    p.dead_time_s = 1.2e-4 * (1 + i * 1e-4);
+    const auto o = design_lambert_w_pi(p, 1.0, 0.3 / p.dead_time_s);
+    ASSERT_TRUE(o.design) << i << ": " << o.failure;
+    EXPECT_TRUE(o.design->dominant) << i;
+    EXPECT_LT(o.design->rightmost[2].real(), 4.0 * o.design->assigned.first.real()) << i;  // a clear gap
+  }
 }
 
 TEST(PolePlacement, OverflowingRequestIsRefusedNotReportedAsSuccess) {
