@@ -225,9 +225,14 @@ try {
   });
   await check(`the progress bar goes through point 1 to ${POINTS} of ${POINTS} and the cascade finishes`, async () => {
     // On the record of what the page showed (kept every 20 ms), so that its last entry is the end.
-    await page.waitForFunction((id) => window.e2eSeen.progress.at(-1)[2] === `${id}: finished, stage 3 of 3 (speed)`,
+    // Each text ends with the time since the start, and, while the cascade runs, the time left.
+    await page.waitForFunction((id) => window.e2eSeen.progress.at(-1)[2].startsWith(`${id}: finished, stage 3 of 3 (speed) (`),
       cascadeId, { timeout: 90_000 });
     const seen = await page.evaluate(() => window.e2eSeen.progress);
+    const timing = /\(([0-9.]+) s(, about ([0-9.]+) s left)?\)$/;
+    for (const [, , t] of seen) if (t) assert.match(t, timing, JSON.stringify(seen));  // "" before the start
+    assert.equal(timing.exec(seen.at(-1)[2])[2], undefined, `no time left once finished: ${seen.at(-1)[2]}`);
+    assert.ok(seen.some(([, , t]) => /about [0-9.]+ s left\)$/.test(t)), `no time left shown while running: ${JSON.stringify(seen)}`);
     const points = seen.map(([, , t]) => (t.match(new RegExp(`point (\\d) of ${POINTS}`)) || [])[1]).filter(Boolean).map(Number);
     for (let k = 1; k <= POINTS; k++) assert.ok(points.includes(k), `point ${k} of ${POINTS} never shown: ${JSON.stringify(seen)}`);
     const values = seen.map(([v]) => v);
@@ -235,6 +240,14 @@ try {
     assert.deepEqual(seen.at(-1).slice(0, 2), [POINTS, POINTS], JSON.stringify(seen));
     assert.ok(new Set(values).size === POINTS + 1, `the bar did not advance point by point: ${JSON.stringify(seen)}`);
     console.log(`# cascade finished (${elapsed()}); the bar showed ${JSON.stringify(seen.map(([v, m, t]) => `${v}/${m} ${t.replace(`${cascadeId}: `, '')}`))}`);
+  });
+  await check('the events read as sentences with their units, the raw data one click away', async () => {
+    const readable = await page.evaluate(() => [...document.querySelectorAll('#events li .readable')].map((n) => n.textContent));
+    for (const pattern of [/^relay test: τ = \d+ samples, U = [0-9.]+, T_s = (80|4000) µs$/, /^identified: ω = [0-9.]+ rad\/s, \|P\| = /,
+      /^designed for φm 60°: K_p = /, /^step on the rig, φm 60°: overshoot [0-9.]+ %/, /^finished$/])
+      assert.ok(readable.some((t) => pattern.test(t)), `no event reads ${pattern}: ${JSON.stringify(readable.slice(0, 12))}`);
+    const raw = await page.$$eval('#events li details.payload', (d) => d.length);
+    assert.ok(raw > 0, 'no event keeps its raw data');
   });
   await check('the scope followed the stages, current_d and current_q in V and A, then speed in A and rad/s', async () => {
     const seen = await page.evaluate(() => window.e2eSeen.scope);
@@ -371,7 +384,7 @@ try {
     writeFileSync(join(args.out, 'e2e-estop.json'), `${JSON.stringify(figures, null, 2)}\n`);
 
     // The campaign ended "stopped" with the reason, de-energised, in the page and in its run.
-    await page.waitForFunction((c) => document.getElementById('campaign-progress-text').textContent === `${c}: stopped: emergency stop`,
+    await page.waitForFunction((c) => document.getElementById('campaign-progress-text').textContent.startsWith(`${c}: stopped: emergency stop (`),
       campaignId, { timeout: 10_000 });
     await page.waitForFunction((c) => [...document.querySelectorAll('#runs-table tbody tr')]
       .some((tr) => tr.cells[2].textContent === c && tr.cells[1].textContent === 'stopped'), campaignId, { timeout: 10_000 });

@@ -997,8 +997,13 @@
       ...(other ? [oms && { x: oms.t_s, y: oms.y }, ors && { x: ors.t_s, y: ors.y }] : [])]);
     const run = other ? `run ${state.detail.run.id} ` : '';
     const name = other && other.name;
+    // The time axis spans what was predicted and measured: the true step may be
+    // kept for longer (60 periods of its point), which would squeeze them.
+    const ends = [ms, rs, oms, ors].filter((c) => c && c.t_s && c.t_s.length).map((c) => c.t_s[c.t_s.length - 1]);
+    const horizon = ends.length ? Math.max(...ends) : null;
     replacePlot('step', $('step-plot'), {
-      height: 240, scales: { x: { time: false } },
+      height: 240,
+      scales: { x: { time: false, range: (u, min, max) => [min, horizon != null && horizon > min ? Math.min(max, horizon) : max] } },
       axes: [{ label: 'time [s]' }, { label: 'output / reference y/r [1]' }],
       series: [{ label: 't [s]' },
         { label: `${run}predicted (model)`, stroke: '#1f5fbf', width: 1.5, spanGaps: true },
@@ -1164,17 +1169,22 @@
     const stages = body.loop !== 'cascade' ? [{ loop: body.loop, n: body.delays_samples.length }]
       : [['current_d', body.current], ['current_q', body.current], ...[].concat(body.speed).map((s) => ['speed', s])]
         .map(([loop, s]) => ({ loop, n: s.delays_samples.length }));
-    state.progress = { id, stages, total: stages.reduce((a, s) => a + s.n, 0) };
+    state.progress = { id, stages, total: stages.reduce((a, s) => a + s.n, 0), started_ms: Date.now() };
     showProgress(0, `${id}: started`);
     // Its first events may have come over /ws before the POST's answer.
     for (const e of recentEvents) onProgressEvent(e);
   }
   const recentEvents = [];  // the last few events, for a campaign whose id the page learns after them
-  function showProgress(done, text) {
+  // Point k of n, the time since the campaign was started from this page, and,
+  // while it runs, the time left at the pace of the points done so far.
+  function showProgress(done, text, running = true) {
+    const p = state.progress;
     $('campaign-progress').hidden = false;
-    $('campaign-progress-bar').max = state.progress.total;
+    $('campaign-progress-bar').max = p.total;
     $('campaign-progress-bar').value = done;
-    $('campaign-progress-text').textContent = text;
+    const elapsed_s = (Date.now() - p.started_ms) / 1000;
+    const eta = running && done > 0 && done < p.total ? `, about ${fmt((elapsed_s / done) * (p.total - done), 2)} s left` : '';
+    $('campaign-progress-text').textContent = `${text} (${fmt(elapsed_s, 3)} s${eta})`;
   }
   function onProgressEvent(e) {
     const p = state.progress;
@@ -1191,11 +1201,32 @@
       const last = stage === p.stages.length - 1 || status !== 'finished';
       showProgress(status === 'finished' ? before + p.stages[stage].n : $('campaign-progress-bar').value,
         `${p.id}: ${last ? status : `point ${before + p.stages[stage].n} of ${p.total}`}${where}` +
-        `${e.payload.error ? `: ${e.payload.error}` : ''}`);
+        `${e.payload.error ? `: ${e.payload.error}` : ''}`, !last);
     }
   }
 
   // ---------------------------------------------------------------- events
+  // An event in words, with its units (the raw payload stays one click away).
+  function describeEvent(e) {
+    const q = e.payload || {};
+    const g = (k) => (q[k] != null ? fmt(q[k], 4) : '—');
+    switch (e.kind) {
+      case 'campaign_started': return `started on ${q.plant || 'the rig'}${q.run_id ? `, run ${q.run_id}` : ''}`;
+      case 'experiment_started':
+        return `relay test: τ = ${g('delay_samples')} samples, U = ${g('relay_amplitude')}, T_s = ${q.sample_time_s != null ? fmt(q.sample_time_s * 1e6, 4) : '—'} µs`;
+      case 'point_identified':
+        return `identified: ω = ${g('omega_rad_s')} rad/s${q.fourier ? `, |P| = ${fmt(q.fourier.magnitude, 4)}, ∠P = ${fmt(deg(q.fourier.phase), 4)}°` : ''}${q.status && q.status !== 'identified' ? ` (${q.status})` : ''}`;
+      case 'gains_designed': return `designed for φm ${g('phase_margin_deg')}°: K_p = ${g('kp')}, K_i = ${g('ki')}`;
+      case 'validation_result':
+        return `step on the rig, φm ${g('phase_margin_deg')}°: overshoot ${q.validation ? fmt(q.validation.overshoot_pct, 3) : '—'} %` +
+          (q.validation && q.validation.rise_time_s != null ? `, rise ${fmt(q.validation.rise_time_s * 1e3, 3)} ms` : '');
+      case 'pole_placement_design': return `${q.method || 'seed 2'}: K_p = ${g('kp')}, K_i = ${g('ki')}${q.failure ? ` (${q.failure})` : ''}`;
+      case 'campaign_finished': return `${q.status || 'ended'}${q.error ? `: ${q.error}` : ''}`;
+      case 'error': return q.error || 'error';
+      default: return '';
+    }
+  }
+
   function onEvent(e) {
     recentEvents.push(e);
     if (recentEvents.length > 16) recentEvents.shift();
@@ -1207,7 +1238,9 @@
     list.prepend(el('li', { class: `event kind-${e.kind}` },
       el('span', { class: 'mono muted' }, time), ' ', el('b', {}, e.kind), ' ',
       el('span', { class: 'mono' }, `${e.campaign_id}${e.point_index != null ? ` #${e.point_index}` : ''}`), ' ',
-      el('span', { class: 'mono muted payload' }, payload)));
+      el('span', { class: 'readable' }, describeEvent(e)),
+      payload ? el('details', { class: 'payload' }, el('summary', {}, 'data'), el('span', { class: 'mono muted' }, payload))
+        : ''));
     while (list.children.length > EVENTS_KEPT) list.lastElementChild.remove();
     if (e.kind === 'campaign_finished' || e.kind === 'campaign_started') loadRuns().catch(() => {});
     // A running run's details follow its campaign: the campaign stores a point before
