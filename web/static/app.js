@@ -6,6 +6,9 @@
 (function () {
   const $ = (id) => document.getElementById(id);
   const SCOPE_WINDOW_SAMPLES = 600;    // shown history of the live scope (48 ms at 80 us)
+  // A scope frame later than this beyond the least lag seen (the clocks' offset
+  // plus the path's own delay) shows the past: dropped and counted, not drawn.
+  const SCOPE_STALE_MS = 1000;
   const EVENTS_KEPT = 60;
 
   // Units come from the server with the data (docs/web.md, "Loops and their units"):
@@ -33,7 +36,7 @@
     scopeDirty: false,
     scopeFrozen: null,    // the data shown while paused (frames keep arriving into `scope`)
     scopeZoom: null,      // [t_min, t_max] of a drag-selected zoom [s], or null
-    scopeLive: { frames: 0, framesAtPause: 0, lagMs: null, arrivedMs: null, lastSeq: null, missed: 0 },
+    scopeLive: { frames: 0, framesAtPause: 0, lagMs: null, arrivedMs: null, lastSeq: null, missed: 0, floorMs: null, stale: 0 },
     plots: {},            // uPlot instances of the details view
     detail: null,
   };
@@ -218,7 +221,7 @@
     const lag = l.lagMs == null ? 'lag —' : quiet > 2000 ? `no frame for ${fmt(quiet / 1000, 2)} s (the last lagged ${fmt(l.lagMs, 2)} ms)`
       : `lag ${fmt(l.lagMs, 2)} ms`;
     const since = state.scopeFrozen ? `paused; ${l.frames - l.framesAtPause} frames arrived since · ` : 'live · ';
-    $('scope-lag').textContent = `${since}${lag} · ${l.missed} frames missed`;
+    $('scope-lag').textContent = `${since}${lag} · ${l.missed} frames missed` + (l.stale ? ` · ${l.stale} stale dropped` : '');
   }
 
   function onScope(frame) {
@@ -227,6 +230,14 @@
     state.scopeLive.frames += 1;
     state.scopeLive.arrivedMs = Date.now();
     state.scopeLive.lagMs = state.scopeLive.arrivedMs - frame.t_wall_us / 1000;
+    // A frame that comes too late is not queued for drawing: the scope shows now, not a backlog.
+    const live = state.scopeLive;
+    live.floorMs = live.floorMs == null ? live.lagMs : Math.min(live.floorMs, live.lagMs);
+    if (live.lagMs - live.floorMs > SCOPE_STALE_MS) {
+      live.stale += 1;
+      showScopeLag();
+      return;
+    }
     let s = state.scope;
     if (!s || s.rig_id !== frame.rig_id || frame.first_step !== s.nextStep || s.loop !== frame.loop) {
       // A new rig or a gap (new experiment, or frames dropped): start a fresh trace.
@@ -1413,8 +1424,10 @@
       if (!u) return null;
       const t = u.data[0];
       return { xMin: u.scales.x.min, xMax: u.scales.x.max, first: t[0], last: t[t.length - 1], samples: t.length,
-        paused: !!state.scopeFrozen, framesReceived: state.scopeLive.frames };
+        paused: !!state.scopeFrozen, framesReceived: state.scopeLive.frames, staleDropped: state.scopeLive.stale };
     },
+    // A scope frame as if it came over /ws (the browser test's stale frame).
+    feedScope: (frame) => onScope(frame),
     stepSeries: () => state.stepSeries,
     // The overlay: each plot's series labels with the number of values each draws.
     seriesOf: (key) => {
