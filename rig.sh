@@ -15,7 +15,7 @@ DEBIAN_PACKAGES=(
   libboost-dev nlohmann-json3-dev libeigen3-dev libcli11-dev libspdlog-dev libfmt-dev
   liblcm-dev liblcm-bin
   libgtest-dev libgmock-dev googletest libbenchmark-dev
-  libsqlite3-dev libssl-dev
+  libsqlite3-dev sqlite3 libssl-dev
   iproute2 util-linux
   nodejs chromium python3 python3-websockets
 )
