@@ -12,7 +12,9 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <string>
 #include <thread>
+#include <vector>
 
 #include "firmware/link/serial_frame.h"
 #include "bus_peer.hpp"
@@ -118,32 +120,51 @@ void run_cable(int a, int b, cable_direction& a_to_b, cable_direction& b_to_a, c
   }
 }
 
-TEST(SerialBridge, TenThousandLockstepStepsThroughACorruptingCableWithNothingLost) {
-  const std::string rig = testing::unique_rig_id("serial");
+// What the three processes of a serial rig printed: plantsim, the board (fw-udp
+// --serial) and rig bridge, run through a pty pair joined by `cable`'s two
+// directions. `board_flags` and `plant_flags` are added to their commands.
+struct serial_run {
+  json plant, board, bridge;
+};
+
+serial_run run_through_bridge(const std::string& name, cable_direction& to_board, cable_direction& to_bridge,
+                              const std::vector<std::string>& board_flags, const std::vector<std::string>& plant_flags) {
+  const std::string rig = testing::unique_rig_id(name);
   const std::string url = testing::isolated_lcm_url();
   pty bridge_side, board_side;
-  cable_direction to_board(500), to_bridge(500);
   std::atomic<bool> stop{false};
   std::thread cable(run_cable, bridge_side.master, board_side.master, std::ref(to_board), std::ref(to_bridge),
                     std::cref(stop));
-  json p, b, br;
+  serial_run out;
   {
     testing::child_process bridge({RELAYRIG_RIG, "bridge", "--serial", bridge_side.path, "--rig-id", rig, "--lcm-url",
                                    url, "--baud", "921600"});
-    testing::child_process board({RELAYRIG_FW_UDP, "--serial", board_side.path, "--rig-id", rig, "--baud", "921600",
-                                  "--idle-exit", "1"});
-    testing::child_process plant({RELAYRIG_PLANTSIM, "run", "--preset", "ema-pmsm-10pp", "--rig-id", rig, "--mode",
-                                  "lockstep", "--lcm-url", url, "--steps", "10000", "--watchdog-timeouts", "100"});
+    std::vector<std::string> board_argv{RELAYRIG_FW_UDP, "--serial", board_side.path, "--rig-id", rig, "--baud",
+                                        "921600", "--idle-exit", "1"};
+    board_argv.insert(board_argv.end(), board_flags.begin(), board_flags.end());
+    testing::child_process board(board_argv);
+    std::vector<std::string> plant_argv{RELAYRIG_PLANTSIM, "run", "--preset", "ema-pmsm-10pp", "--rig-id", rig,
+                                        "--lcm-url", url};
+    plant_argv.insert(plant_argv.end(), plant_flags.begin(), plant_flags.end());
+    testing::child_process plant(plant_argv);
     EXPECT_EQ(plant.wait(60s), 0) << plant.output();
     EXPECT_EQ(board.wait(10s), 0);
     bridge.terminate();  // SIGTERM: the bridge stops and prints its summary
     EXPECT_EQ(bridge.wait(10s), 0);
-    p = testing::parse(plant);
-    b = testing::parse(board);
-    br = testing::parse(bridge);
+    out.plant = testing::parse(plant);
+    out.board = testing::parse(board);
+    out.bridge = testing::parse(bridge);
   }
   stop = true;
   cable.join();
+  return out;
+}
+
+TEST(SerialBridge, TenThousandLockstepStepsThroughACorruptingCableWithNothingLost) {
+  cable_direction to_board(500), to_bridge(500);
+  const serial_run run = run_through_bridge("serial", to_board, to_bridge, {},
+                                            {"--mode", "lockstep", "--steps", "10000", "--watchdog-timeouts", "100"});
+  const json &p = run.plant, &b = run.board, &br = run.bridge;
 
   testing::expect_clean_lockstep(p, b, 10000);
   EXPECT_EQ(b.value("transport", ""), "serial");
@@ -177,34 +198,12 @@ TEST(SerialBridge, TenThousandLockstepStepsThroughACorruptingCableWithNothingLos
 // board's answers from the bridge on the real-time port; what a pty's latency
 // costs is the run's own verdict, reported by the plant, never a timed assertion.
 TEST(SerialBridge, ARealtimePlantTakesItsAnswersThroughTheBridge) {
-  const std::string rig = testing::unique_rig_id("serialrt");
-  const std::string url = testing::isolated_lcm_url();
-  pty bridge_side, board_side;
   cable_direction to_board(1 << 30), to_bridge(1 << 30);  // a clean cable: nothing damaged
-  std::atomic<bool> stop{false};
-  std::thread cable(run_cable, bridge_side.master, board_side.master, std::ref(to_board), std::ref(to_bridge),
-                    std::cref(stop));
   constexpr int kSteps = 12500;  // 1 s of plant time
-  json p, b, br;
-  {
-    testing::child_process bridge({RELAYRIG_RIG, "bridge", "--serial", bridge_side.path, "--rig-id", rig, "--lcm-url",
-                                   url, "--baud", "921600"});
-    testing::child_process board({RELAYRIG_FW_UDP, "--serial", board_side.path, "--rig-id", rig, "--baud", "921600",
-                                  "--realtime", "--idle-exit", "1"});
-    std::this_thread::sleep_for(300ms);
-    testing::child_process plant({RELAYRIG_PLANTSIM, "run", "--preset", "ema-pmsm-10pp", "--rig-id", rig, "--mode",
-                                  "realtime", "--lcm-url", url, "--steps", std::to_string(kSteps), "--rt-priority", "0",
-                                  "--rt-cpu", "-1"});
-    EXPECT_EQ(plant.wait(60s), 0) << plant.output();
-    EXPECT_EQ(board.wait(10s), 0);
-    bridge.terminate();
-    EXPECT_EQ(bridge.wait(10s), 0);
-    p = testing::parse(plant);
-    b = testing::parse(board);
-    br = testing::parse(bridge);
-  }
-  stop = true;
-  cable.join();
+  const serial_run run = run_through_bridge("serialrt", to_board, to_bridge, {"--realtime"},
+                                            {"--mode", "realtime", "--steps", std::to_string(kSteps), "--rt-priority",
+                                             "0", "--rt-cpu", "-1"});
+  const json &p = run.plant, &b = run.board, &br = run.bridge;
   EXPECT_EQ(b.value("transport", ""), "serial");
   // The answers crossed the line and the bridge, and the plant took them (as for fw-udp on the bus:
   // FwUdpOverBus.ARealtimePlantTakesItsAnswersOnTheRealtimePort).

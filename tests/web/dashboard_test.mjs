@@ -124,6 +124,19 @@ try {
     // The live trace went on: a frame of another rig would have started a fresh one.
     await page.waitForFunction((last) => window.relayrigDashboard.scopeView().last > last, after.last, { timeout: 3_000 });
     assert.ok((await scopeView()).samples >= 600);
+    // A clock stepped 5 s: a second of frames all that late is a new offset, not a backlog, and the next is drawn.
+    const rebased = await page.evaluate(() => {
+      const frame = (i) => ({ rig_id: 'late-rig', loop: 'current_q', first_step: i, sample_time_s: 8e-5,
+        t_wall_us: (Date.now() - 5000) * 1000, seq: 0, channels: { relay_output: [9], loop_input: [9], relay_input: [9], loop_output: [9] } });
+      const d = window.relayrigDashboard;
+      const before = d.scopeView().staleDropped;
+      for (let i = 0; i < 50; i++) d.feedScope(frame(i));
+      const dropped = d.scopeView().staleDropped - before;
+      d.feedScope(frame(50));
+      return { dropped, after: d.scopeView().staleDropped - before };
+    });
+    assert.deepEqual(rebased, { dropped: 50, after: 50 }, JSON.stringify(rebased));
+    await page.waitForFunction(() => window.relayrigDashboard.scopeView().samples >= 600, null, { timeout: 5_000 });
   });
   await check('dragging across the scope zooms its time axis, the cursor reads every trace in its unit, reset and resume restore it', async () => {
     const live = await scopeView();

@@ -9,6 +9,10 @@
   // A scope frame later than this beyond the least lag seen (the clocks' offset
   // plus the path's own delay) shows the past: dropped and counted, not drawn.
   const SCOPE_STALE_MS = 1000;
+  // So many stale frames in a row (a second of frames at the relay record's
+  // pace) are no backlog but a new offset (a clock stepped): the least lag is
+  // taken again from the next frame, and the lag shown says how late they are.
+  const SCOPE_STALE_REBASE_FRAMES = 50;
   const EVENTS_KEPT = 60;
 
   // Units come from the server with the data (docs/web.md, "Loops and their units"):
@@ -36,7 +40,7 @@
     scopeDirty: false,
     scopeFrozen: null,    // the data shown while paused (frames keep arriving into `scope`)
     scopeZoom: null,      // [t_min, t_max] of a drag-selected zoom [s], or null
-    scopeLive: { frames: 0, framesAtPause: 0, lagMs: null, arrivedMs: null, lastSeq: null, missed: 0, floorMs: null, stale: 0 },
+    scopeLive: { frames: 0, framesAtPause: 0, lagMs: null, arrivedMs: null, lastSeq: null, missed: 0, floorMs: null, stale: 0, staleRun: 0 },
     plots: {},            // uPlot instances of the details view
     detail: null,
   };
@@ -232,12 +236,15 @@
     state.scopeLive.lagMs = state.scopeLive.arrivedMs - frame.t_wall_us / 1000;
     // A frame that comes too late is not queued for drawing: the scope shows now, not a backlog.
     const live = state.scopeLive;
+    if (live.staleRun >= SCOPE_STALE_REBASE_FRAMES) live.floorMs = null;
     live.floorMs = live.floorMs == null ? live.lagMs : Math.min(live.floorMs, live.lagMs);
     if (live.lagMs - live.floorMs > SCOPE_STALE_MS) {
       live.stale += 1;
+      live.staleRun += 1;
       showScopeLag();
       return;
     }
+    live.staleRun = 0;
     let s = state.scope;
     if (!s || s.rig_id !== frame.rig_id || frame.first_step !== s.nextStep || s.loop !== frame.loop) {
       // A new rig or a gap (new experiment, or frames dropped): start a fresh trace.
