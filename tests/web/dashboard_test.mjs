@@ -113,31 +113,6 @@ try {
     await page.waitForFunction((last) => { const v = window.relayrigDashboard.scopeView(); return !v.paused && v.last > last; }, held.last, { timeout: 3_000 });
     assert.match(await page.textContent('#scope-lag'), /^live · lag/);
   });
-  await check('a scope frame 5 s late is dropped and counted, not drawn', async () => {
-    const before = await scopeView();
-    await page.evaluate(() => window.relayrigDashboard.feedScope({ rig_id: 'late-rig', loop: 'current_q', first_step: 0,
-      sample_time_s: 8e-5, t_wall_us: (Date.now() - 5000) * 1000, seq: 0,
-      channels: { relay_output: [9], loop_input: [9], relay_input: [9], loop_output: [9] } }));
-    const after = await scopeView();
-    assert.equal(after.staleDropped, before.staleDropped + 1);
-    await page.waitForFunction(() => /· 1 stale dropped$/.test(document.getElementById('scope-lag').textContent), null, { timeout: 2_000 });
-    // The live trace went on: a frame of another rig would have started a fresh one.
-    await page.waitForFunction((last) => window.relayrigDashboard.scopeView().last > last, after.last, { timeout: 3_000 });
-    assert.ok((await scopeView()).samples >= 600);
-    // A clock stepped 5 s: a second of frames all that late is a new offset, not a backlog, and the next is drawn.
-    const rebased = await page.evaluate(() => {
-      const frame = (i) => ({ rig_id: 'late-rig', loop: 'current_q', first_step: i, sample_time_s: 8e-5,
-        t_wall_us: (Date.now() - 5000) * 1000, seq: 0, channels: { relay_output: [9], loop_input: [9], relay_input: [9], loop_output: [9] } });
-      const d = window.relayrigDashboard;
-      const before = d.scopeView().staleDropped;
-      for (let i = 0; i < 50; i++) d.feedScope(frame(i));
-      const dropped = d.scopeView().staleDropped - before;
-      d.feedScope(frame(50));
-      return { dropped, after: d.scopeView().staleDropped - before };
-    });
-    assert.deepEqual(rebased, { dropped: 50, after: 50 }, JSON.stringify(rebased));
-    await page.waitForFunction(() => window.relayrigDashboard.scopeView().samples >= 600, null, { timeout: 5_000 });
-  });
   await check('dragging across the scope zooms its time axis, the cursor reads every trace in its unit, reset and resume restore it', async () => {
     const live = await scopeView();
     const over = await page.$eval('#scope-plot .u-over', (e) => { const r = e.getBoundingClientRect(); return { x: r.left, y: r.top, w: r.width, h: r.height }; });
@@ -184,6 +159,31 @@ try {
     await page.waitForFunction((last) => { const v = window.relayrigDashboard.scopeView(); return !v.paused && v.last > last; }, full.last, { timeout: 3_000 });
     const back = await scopeView();
     assert.ok(Math.abs((back.xMax - back.xMin) - span) < 2e-4, `live again, unzoomed: ${JSON.stringify(back)}`);
+  });
+  await check('a scope frame 5 s late is dropped and counted, not drawn', async () => {
+    const before = await scopeView();
+    await page.evaluate(() => window.relayrigDashboard.feedScope({ rig_id: 'late-rig', loop: 'current_q', first_step: 0,
+      sample_time_s: 8e-5, t_wall_us: (Date.now() - 5000) * 1000, seq: 0,
+      channels: { relay_output: [9], loop_input: [9], relay_input: [9], loop_output: [9] } }));
+    const after = await scopeView();
+    assert.equal(after.staleDropped, before.staleDropped + 1);
+    await page.waitForFunction(() => /· 1 stale dropped$/.test(document.getElementById('scope-lag').textContent), null, { timeout: 2_000 });
+    // The live trace went on: a frame of another rig would have started a fresh one.
+    await page.waitForFunction((last) => window.relayrigDashboard.scopeView().last > last, after.last, { timeout: 3_000 });
+    assert.ok((await scopeView()).samples >= 600);
+    // A clock stepped 5 s: a second of frames all that late is a new offset, not a backlog, and the next is drawn.
+    const rebased = await page.evaluate(() => {
+      const frame = (i) => ({ rig_id: 'late-rig', loop: 'current_q', first_step: i, sample_time_s: 8e-5,
+        t_wall_us: (Date.now() - 5000) * 1000, seq: 0, channels: { relay_output: [9], loop_input: [9], relay_input: [9], loop_output: [9] } });
+      const d = window.relayrigDashboard;
+      const before = d.scopeView().staleDropped;
+      for (let i = 0; i < 50; i++) d.feedScope(frame(i));
+      const dropped = d.scopeView().staleDropped - before;
+      d.feedScope(frame(50));
+      return { dropped, after: d.scopeView().staleDropped - before };
+    });
+    assert.deepEqual(rebased, { dropped: 50, after: 50 }, JSON.stringify(rebased));
+    await page.waitForFunction(() => window.relayrigDashboard.scopeView().samples >= 600, null, { timeout: 5_000 });
   });
   await check('the Nyquist, Bode and step plots of the first run have non-blank pixels', async () => {
     await page.waitForFunction(() => document.querySelectorAll('#bode-mag canvas, #bode-phase canvas, #step-plot canvas').length === 3, null, { timeout: 10_000 });
