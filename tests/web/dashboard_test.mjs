@@ -161,13 +161,21 @@ try {
     assert.ok(Math.abs((back.xMax - back.xMin) - span) < 2e-4, `live again, unzoomed: ${JSON.stringify(back)}`);
   });
   await check('a scope frame 5 s late is dropped and counted, not drawn', async () => {
-    const before = await scopeView();
-    await page.evaluate(() => window.relayrigDashboard.feedScope({ rig_id: 'late-rig', loop: 'current_q', first_step: 0,
-      sample_time_s: 8e-5, t_wall_us: (Date.now() - 5000) * 1000, seq: 0,
-      channels: { relay_output: [9], loop_input: [9], relay_input: [9], loop_output: [9] } }));
-    const after = await scopeView();
+    // In one evaluation, so that no live frame comes between (one the browser took
+    // too late on a loaded machine is dropped and counted as well).
+    const { before, after } = await page.evaluate(() => {
+      const d = window.relayrigDashboard;
+      const before = d.scopeView();
+      d.feedScope({ rig_id: 'late-rig', loop: 'current_q', first_step: 0,
+        sample_time_s: 8e-5, t_wall_us: (Date.now() - 5000) * 1000, seq: 0,
+        channels: { relay_output: [9], loop_input: [9], relay_input: [9], loop_output: [9] } });
+      return { before, after: d.scopeView() };
+    });
     assert.equal(after.staleDropped, before.staleDropped + 1);
-    await page.waitForFunction(() => /· 1 stale dropped$/.test(document.getElementById('scope-lag').textContent), null, { timeout: 2_000 });
+    await page.waitForFunction((n) => {
+      const m = /· (\d+) stale dropped$/.exec(document.getElementById('scope-lag').textContent);
+      return m && Number(m[1]) >= n;
+    }, after.staleDropped, { timeout: 2_000 });
     // The live trace went on: a frame of another rig would have started a fresh one.
     await page.waitForFunction((last) => window.relayrigDashboard.scopeView().last > last, after.last, { timeout: 3_000 });
     assert.ok((await scopeView()).samples >= 600);
@@ -176,10 +184,13 @@ try {
       const frame = (i) => ({ rig_id: 'late-rig', loop: 'current_q', first_step: i, sample_time_s: 8e-5,
         t_wall_us: (Date.now() - 5000) * 1000, seq: 0, channels: { relay_output: [9], loop_input: [9], relay_input: [9], loop_output: [9] } });
       const d = window.relayrigDashboard;
+      // A frame on time first: a live frame the browser took too late to (a stall on a
+      // loaded machine) would otherwise have begun the run of stale frames already.
+      d.feedScope({ ...frame(0), t_wall_us: Date.now() * 1000 });
       const before = d.scopeView().staleDropped;
-      for (let i = 0; i < 50; i++) d.feedScope(frame(i));
+      for (let i = 1; i <= 50; i++) d.feedScope(frame(i));
       const dropped = d.scopeView().staleDropped - before;
-      d.feedScope(frame(50));
+      d.feedScope(frame(51));
       return { dropped, after: d.scopeView().staleDropped - before };
     });
     assert.deepEqual(rebased, { dropped: 50, after: 50 }, JSON.stringify(rebased));
