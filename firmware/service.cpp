@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <limits>
 #include <optional>
+#include <pthread.h>
 #include <thread>
 
 #include <spdlog/spdlog.h>
@@ -136,6 +137,7 @@ struct controller_service::impl {
 
   void housekeeping_loop() {
     using namespace std::chrono;
+    pthread_setname_np(pthread_self(), kHousekeepingThreadName);  // as top -H and /proc show it
     bus::heartbeat_publisher heartbeat(hk_lcm, opt.rig_id, "ctrl");
     heartbeat.set_firmware_id(announced_firmware_id(opt));
     std::int64_t reported_rejections = 0;
@@ -271,13 +273,14 @@ struct controller_service::impl {
     using namespace std::chrono;
     // The one wait of the real-time thread, bounded; 5 ms also bounds how long
     // a command waits for its step boundary while no sensors come. On the UDP
-    // transport it is a busy-poll while the plant steps (a blocked receiver
-    // wakes tens of microseconds late here: docs/realtime.md).
+    // transport, with rt_poll "spin", it is a busy-poll while the plant steps
+    // (a blocked receiver on a CPU of its own wakes tens of microseconds late
+    // here: docs/realtime.md); "block" waits in ppoll, woken by the plant's send.
     if (udp && !opt.realtime_plant) {
       udp->wait(milliseconds(5));  // lockstep: the next sensors follow this answer, not a schedule
     } else if (udp) {
       const bool stepping = ctrl.steps() > 0 && realtime::monotonic_ns() - last_sensor_ns < kBusyPollIdleNs;
-      if (stepping) {
+      if (stepping && spin_for_sensors) {
         // The plant sends at absolute deadlines, one period apart: sleep to a
         // guard before the next sensors are due on its schedule (the core is
         // free meanwhile, and a thread that sleeps is scheduled at once when it
@@ -302,9 +305,11 @@ struct controller_service::impl {
   }
 
   service_summary run() {
+    // The housekeeping thread first: a thread inherits its creator's policy and
+    // CPU, and it must not take the real-time thread's SCHED_FIFO or its CPU.
+    start_housekeeping();
     if (opt.realtime_plant) summary_.rt = realtime::apply_to_this_thread(opt.rt);
     if (const auto w = summary_.rt.warnings(); !w.empty()) spdlog::warn("{}", w);
-    start_housekeeping();
     last_sensor_ns = realtime::monotonic_ns();
     while (loop_body()) {
     }
@@ -333,6 +338,7 @@ struct controller_service::impl {
   }
 
   service_options opt;
+  const bool spin_for_sensors = opt.rt_poll == "spin";  // rt_poll, read once: the loop compares no strings
   const std::atomic<bool>& stop_;
   bus::lcm_bus hk_lcm;  // housekeeping thread: commands, acknowledgements, heartbeat
   // Real-time thread: sensors, actuation, record, on one of the two.

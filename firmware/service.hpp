@@ -52,10 +52,19 @@ struct service_options {
   // realtime_plant: what the real-time thread asks for (SCHED_FIFO, mlockall,
   // CPU affinity; all opt-in), reported in the summary.
   realtime::thread_request rt{};
+  // realtime_plant on the UDP transport: how the real-time thread waits for
+  // the next sensors. "block": in ppoll (on the plant's CPU at a priority above
+  // it, the plant's send wakes it at once); "spin": sleep to 30 us before they
+  // are due on the plant's schedule, then busy-poll (on a CPU of its own, where
+  // a wake-up from idle costs tens of microseconds).
+  std::string rt_poll = "block";
   // heartbeat_t.firmware_id (contract 4); empty: default_firmware_id(), with
   // "+defect-<name>" for a deliberately broken build (firmware.defect).
   std::string firmware_id;
 };
+
+// The name of the service's housekeeping thread (/proc/<pid>/task/*/comm).
+inline constexpr const char* kHousekeepingThreadName = "ctrl-housekeep";
 
 // The firmware id a service with these options announces.
 std::string announced_firmware_id(const service_options& options);

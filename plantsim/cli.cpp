@@ -134,15 +134,15 @@ int run_cli(int argc, const char* const* argv, std::ostream& out, std::ostream& 
   run->add_option("--watchdog-timeouts", o.watchdog_timeouts, "lockstep: consecutive timeouts before the watchdog")
       ->check(whole_number(1, 1000000))
       ->capture_default_str();
-  o.rt_priority = realtime::kDefaultFifoPriority;
-  o.rt_cpu = realtime::default_cpu(realtime::realtime_role::plant);
+  o.rt_priority = realtime::kPlantFifoPriority;
+  o.rt_cpu = realtime::default_realtime_cpu();
   run->add_option("--rt-priority", o.rt_priority,
                   "realtime: ask for SCHED_FIFO at this priority (0 = do not; SCHED_OTHER where refused)")
       ->check(whole_number(0, 99))
       ->capture_default_str();
   run->add_flag("--mlockall", o.lock_memory, "realtime: lock the process's memory");
   run->add_option("--rt-cpu", o.rt_cpu,
-                  "realtime: pin the real-time thread to this CPU (-1 = do not; default the last CPU)")
+                  "realtime: pin the real-time thread to this CPU (-1 = do not; default the last CPU, the controller's too)")
       ->check(whole_number(-1, 1023))
       ->capture_default_str();
   run->add_option("--rt-transport", o.rt_transport,

@@ -556,10 +556,13 @@ struct plant_process::impl {
         return;
       }
     }
-    // After a long stall (hypervisor, page fault) do not try to catch up by
-    // running periods back to back: skip them, counted as misses.
+    // After a stall (hypervisor, page fault) do not catch up by running the
+    // lost periods back to back: skip them, counted as misses, and keep the
+    // schedule. Catching up made every stall of 0.6-0.8 ms a run of 11-15
+    // overruns; this way a stall is one overrun, and a run of overruns means a
+    // period's work that does not fit in its period.
     const std::int64_t behind = finished - rt.deadline_ns;
-    if (behind > 10 * period_ns_) {
+    if (behind >= period_ns_) {
       const std::int64_t skipped = behind / period_ns_;
       deadline_misses_ += skipped;
       if (judged) {

@@ -19,15 +19,14 @@ void note(grant& g, bool ok) {
 
 }  // namespace
 
-int default_cpu(realtime_role role) {
+int default_realtime_cpu() {
   cpu_set_t set;
   CPU_ZERO(&set);
   if (sched_getaffinity(0, sizeof set, &set) != 0 || CPU_COUNT(&set) < 2) return -1;
-  // The last allowed CPU, and the one before it.
-  int last = -1, before = -1;
+  int last = -1;
   for (int c = 0; c < CPU_SETSIZE; ++c)
-    if (CPU_ISSET(c, &set)) before = last, last = c;
-  return role == realtime_role::plant ? last : before;
+    if (CPU_ISSET(c, &set)) last = c;
+  return last;
 }
 
 thread_grant apply_to_this_thread(const thread_request& r) {

@@ -40,14 +40,17 @@ struct thread_grant {
 };
 
 // The defaults of a realtime run's command line (docs/realtime.md, "Defaults"):
-// SCHED_FIFO at kDefaultFifoPriority, asked and reported, running SCHED_OTHER
-// where refused; and the plant's and the controller's real-time threads each on
-// a CPU of its own, so that neither time-shares a core with the other: the
-// plant on the last CPU the process may use, the controller on the one before.
-inline constexpr int kDefaultFifoPriority = 80;
-enum class realtime_role { plant, controller };
+// SCHED_FIFO, asked and reported, running SCHED_OTHER where refused; and the
+// plant's and the controller's real-time threads on one CPU, the last the
+// process may use, the rest left to everything else. The controller's priority
+// is above the plant's: the plant's sensors wake it at once, its step runs
+// inside the plant's period, and the plant's spin before its deadline is never
+// interrupted. Measured here: two vCPUs that both wake every period are stalled
+// by the host about 20 times as often as one (docs/realtime.md, "Placement").
+inline constexpr int kPlantFifoPriority = 80;
+inline constexpr int kControllerFifoPriority = 81;
 // -1 (not pinned) when the process may use fewer than two CPUs.
-int default_cpu(realtime_role role);
+int default_realtime_cpu();
 
 // Applies `r` to the calling thread (and, for mlockall, the process).
 thread_grant apply_to_this_thread(const thread_request& r);

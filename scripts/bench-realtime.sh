@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Realtime mode, PMSM preset at 80 us, against `rig ctrl --realtime`, default
 # flags: RUNS runs of STEPS periods each (default 3 x 250,000), with HOG=1 a CPU
-# hog pinned to CPU HOG_CPU (default 1) for the whole of each run (bounded by
+# hog pinned to CPU HOG_CPU (default 0: the core the real-time threads leave to
+# everything else; 1 puts it beside them) for the whole of each run (bounded by
 # `timeout`). Prints one JSON object: the machine, the load before the runs,
 # every run's plantsim summary (its "realtime" verdict) and rig ctrl summary,
 # and the median of the runs' figures (docs/realtime.md).
@@ -12,7 +13,7 @@ BUILD=$1
 STEPS=${STEPS:-250000}
 RUNS=${RUNS:-3}
 HOG=${HOG:-0}
-HOG_CPU=${HOG_CPU:-1}
+HOG_CPU=${HOG_CPU:-0}
 PRESET=${PRESET:-ema-pmsm-10pp}
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT

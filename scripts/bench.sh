@@ -34,9 +34,11 @@ if [ -x "$BUILD/bin/plantsim" ] && "$BUILD/bin/plantsim" run --help >/dev/null 2
   run cascade ./rig.sh _in-private-net scripts/bench-cascade.sh "$BUILD"
   run ws_load ./rig.sh _in-private-net scripts/bench-ws-load.sh "$BUILD"
   # Realtime at 80 us against rig ctrl --realtime, 3 x 250,000 periods, default flags: on the machine
-  # as it is, then with a CPU hog on the other core (which must break the contract: docs/realtime.md).
+  # as it is, with a CPU hog on the other core, and with one beside the real-time threads (each run's
+  # verdict says whether it met its contract: docs/realtime.md).
   echo "   load before the realtime runs: $(cut -d' ' -f1-3 /proc/loadavg)" >&2
   run realtime ./rig.sh _in-private-net scripts/bench-realtime.sh "$BUILD"
   run realtime_hog env HOG=1 ./rig.sh _in-private-net scripts/bench-realtime.sh "$BUILD"
+  run realtime_hog_beside env HOG=1 HOG_CPU=1 ./rig.sh _in-private-net scripts/bench-realtime.sh "$BUILD"
 fi
 echo "done: $OUT" >&2

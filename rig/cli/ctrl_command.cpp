@@ -48,15 +48,20 @@ void add_ctrl_command(CLI::App& app, const std::atomic<bool>& stop) {
                   "same) or liblcm")
       ->check(CLI::IsMember({"udp", "lcm"}))
       ->capture_default_str();
-  ctrl->rt.fifo_priority = realtime::kDefaultFifoPriority;
-  ctrl->rt.cpu = realtime::default_cpu(realtime::realtime_role::controller);
+  ctrl->rt.fifo_priority = realtime::kControllerFifoPriority;
+  ctrl->rt.cpu = realtime::default_realtime_cpu();
   cmd->add_option("--rt-priority", ctrl->rt.fifo_priority,
                   "realtime: ask for SCHED_FIFO at this priority (0 = do not; SCHED_OTHER where refused)")
       ->check(CLI::Range(0, 99))
       ->capture_default_str();
   cmd->add_option("--rt-cpu", ctrl->rt.cpu,
-                  "realtime: pin the real-time thread to this CPU (-1 = do not; default the CPU before the last)")
+                  "realtime: pin the real-time thread to this CPU (-1 = do not; default the last CPU, the plant's too)")
       ->check(CLI::Range(-1, 1023))
+      ->capture_default_str();
+  cmd->add_option("--rt-poll", ctrl->rt_poll,
+                  "realtime: wait for the sensors on the socket (block: on the plant's CPU, its send wakes this "
+                  "thread at once) or busy-poll from 30 us before they are due (spin: on a CPU of its own)")
+      ->check(CLI::IsMember({"block", "spin"}))
       ->capture_default_str();
   cmd->add_flag("--mlockall", ctrl->rt.lock_memory, "realtime: lock the process's memory");
   cmd->add_option("--firmware-id", ctrl->firmware_id,
@@ -86,10 +91,10 @@ void add_ctrl_command(CLI::App& app, const std::atomic<bool>& stop) {
     fmt::print(
         "{{\"steps\":{},\"resent\":{},\"ahead\":{},\"commands\":{},\"refused\":{},\"record_blocks\":{},\"record_blocks_dropped\":{},"
         "\"rejected_messages\":{},\"bus_auth\":{{\"key\":{},\"refused\":{}}},\"lease_lapses\":{},\"transport\":\"{}\",\"realtime_setup\":{{\"sched_fifo\":{},"
-        "\"mlockall\":{},\"cpu_affinity\":{}}}}}\n",
+        "\"mlockall\":{},\"cpu_affinity\":{},\"poll\":\"{}\"}}}}\n",
         s.steps, s.resent, s.ahead, s.commands, s.refused, s.record_blocks, s.record_blocks_dropped, s.rejected_messages,
         s.bus_key, bus::auth_refusals_json(s.auth_refused), s.lease_lapses,
-        s.transport, grant(s.rt.fifo), grant(s.rt.memory), grant(s.rt.affinity));
+        s.transport, grant(s.rt.fifo), grant(s.rt.memory), grant(s.rt.affinity), ctrl->rt_poll);
   });
 }
 

@@ -13,3 +13,8 @@ target_link_libraries(test_service_allocations PRIVATE relayrig_firmware_service
                       GTest::gtest_main)
 target_include_directories(test_service_allocations PRIVATE ${CMAKE_SOURCE_DIR}/tests)
 gtest_discover_tests(test_service_allocations)
+
+# The real-time thread's set-up and the housekeeping thread's (SCHED_FIFO where permitted).
+add_executable(test_service_threads test_service_threads.cpp)
+target_link_libraries(test_service_threads PRIVATE relayrig_firmware_service GTest::gtest_main)
+gtest_discover_tests(test_service_threads)

@@ -1,7 +1,7 @@
 // The body of the controller service's real-time loop (firmware/service.hpp,
 // controller_service::loop_body) allocates nothing on its thread, as seen by
-// the malloc-level guard (support/alloc_counter.hpp): the bounded wait (or the
-// busy-poll), the controller step of every sensor message it brings, the
+// the malloc-level guard (support/alloc_counter.hpp): the bounded wait (in
+// ppoll, or the busy-poll of --rt-poll spin), the controller step of every sensor message it brings, the
 // answer, the test record's blocks, commands latched at the step boundary and
 // their events handed back. A plant plays in another thread over the real udpm
 // provider (the test runs in the private network namespace); the housekeeping
@@ -82,12 +82,13 @@ class plant_thread {
   std::thread thread_;
 };
 
-loop_outcome run_loop_bodies(bool realtime_plant, const std::string& rig) {
+loop_outcome run_loop_bodies(bool realtime_plant, const std::string& rig, const std::string& rt_poll = "block") {
   std::atomic<bool> stop{false};
   service_options o;
   o.rig_id = rig;
   o.lcm_url = kUrl;
   o.realtime_plant = realtime_plant;
+  o.rt_poll = rt_poll;
   controller_service service(o, stop);
   EXPECT_EQ(service.on_udp(), realtime_plant);
   service.start_housekeeping();
@@ -140,14 +141,24 @@ TEST(ControllerServiceLoop, LockstepBodyOverLiblcmAllocatesNothing) {
   EXPECT_EQ(r.allocations, 0);
 }
 
-TEST(ControllerServiceLoop, RealtimeBodyOverTheUdpTransportAllocatesNothing) {
-  const auto r = run_loop_bodies(true, "svc-alloc-rt");
+// A realtime loop over the UDP transport: stepped, recorded, answered, acknowledged, and no allocation.
+void expect_realtime_loop_allocates_nothing(const loop_outcome& r) {
   EXPECT_EQ(r.summary.transport, "udp");
   EXPECT_TRUE(r.acknowledged);
   EXPECT_GT(r.measured_steps, 0);
   EXPECT_GT(r.measured_record_blocks, 0);
   EXPECT_GT(r.plant_answers, 0);
   EXPECT_EQ(r.allocations, 0);
+}
+
+TEST(ControllerServiceLoop, RealtimeBodyOverTheUdpTransportAllocatesNothing) {
+  expect_realtime_loop_allocates_nothing(run_loop_bodies(true, "svc-alloc-rt"));
+}
+
+// The same with the busy-poll of a controller on a CPU of its own (the plant
+// thread here sends when answered, not on a schedule: the spin then waits).
+TEST(ControllerServiceLoop, RealtimeBodyThatBusyPollsAllocatesNothing) {
+  expect_realtime_loop_allocates_nothing(run_loop_bodies(true, "svc-alloc-rts", "spin"));
 }
 
 }  // namespace
