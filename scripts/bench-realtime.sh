@@ -8,12 +8,14 @@
 # and the median of the runs' figures (docs/realtime.md).
 # Must run inside a private network namespace (scripts/bench.sh arranges it):
 #   scripts/bench-realtime.sh BUILD
+# RT_FLAGS go to both ends (e.g. RT_FLAGS="--rt-priority 0": SCHED_OTHER).
 set -euo pipefail
 BUILD=$1
 STEPS=${STEPS:-250000}
 RUNS=${RUNS:-3}
 HOG=${HOG:-0}
 HOG_CPU=${HOG_CPU:-0}
+read -r -a rt_flags <<<"${RT_FLAGS:-}"
 PRESET=${PRESET:-ema-pmsm-10pp}
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
@@ -27,10 +29,10 @@ for i in $(seq 1 "$RUNS"); do
     timeout "$bound_s" taskset -c "$HOG_CPU" sh -c 'while :; do :; done' &
     hog=$!
   fi
-  timeout "$bound_s" "$BUILD/bin/rig" ctrl --rig-id "$rig" --realtime --idle-exit 1 >"$tmp/ctrl-$i.json" 2>"$tmp/ctrl-$i.err" &
+  timeout "$bound_s" "$BUILD/bin/rig" ctrl --rig-id "$rig" --realtime --idle-exit 1 ${rt_flags[@]+"${rt_flags[@]}"} >"$tmp/ctrl-$i.json" 2>"$tmp/ctrl-$i.err" &
   ctrl=$!
   sleep 0.5
-  "$BUILD/bin/plantsim" run --preset "$PRESET" --rig-id "$rig" --mode realtime --steps "$STEPS" \
+  "$BUILD/bin/plantsim" run --preset "$PRESET" --rig-id "$rig" --mode realtime --steps "$STEPS" ${rt_flags[@]+"${rt_flags[@]}"} \
     >"$tmp/plant-$i.json" 2>"$tmp/plant-$i.err"
   wait "$ctrl" || true
   if [ -n "$hog" ]; then kill "$hog" 2>/dev/null || true; wait "$hog" 2>/dev/null || true; fi
