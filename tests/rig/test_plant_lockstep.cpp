@@ -1,8 +1,9 @@
 // plantsim and the emulated controller as two processes on the real UDP
 // multicast bus, in lockstep for 100,000 steps: no step lost, duplicated or
 // reordered, for a drive preset (converter delay: two steps in flight) and for
-// the first-order plant (one in flight). Throughput is measured by
-// scripts/bench.sh, not asserted here.
+// the first-order plant (one in flight); and in realtime, with each way `rig
+// ctrl --realtime` waits for the sensors (--rt-poll). Throughput and timing are
+// measured by scripts/bench.sh, not asserted here.
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -70,6 +71,43 @@ TEST(PlantLockstep, FirstOrderPlantRunsHundredThousandStepsWithOneInFlightAndNot
   EXPECT_EQ(r.plant.value("converter_delay_steps", -1), 0);
   expect_clean(r, 100000);
 }
+
+// A realtime plant (1 s at 80 us) against `rig ctrl --realtime --rt-poll MODE`:
+// `block` waits in ppoll, woken by the plant's send (the default, for a
+// controller on the plant's CPU); `spin` busy-polls from just before the
+// sensors are due (for a controller on a CPU of its own). SCHED_OTHER and no
+// pinning, as every test's realtime processes (docs/realtime.md, "Defaults"):
+// what a loaded host costs is the run's verdict, not asserted; a tenth of the
+// periods answered is required (as for fw-udp, FwUdpOverBus), where a
+// controller that never woke for its sensors answers none.
+class PlantRealtime : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(PlantRealtime, RigCtrlAnswersTheSensorsOnTheRealtimePort) {
+  constexpr int kSteps = 12500;
+  const std::string poll = GetParam();
+  const std::string rig = testing::unique_rig_id("rt-" + poll);
+  const std::string url = testing::test_lcm_url();
+  testing::child_process ctrl({RELAYRIG_RIG, "ctrl", "--rig-id", rig, "--lcm-url", url, "--realtime", "--rt-poll",
+                               poll, "--rt-priority", "0", "--rt-cpu", "-1", "--idle-exit", "1"});
+  testing::child_process plant({RELAYRIG_PLANTSIM, "run", "--preset", "ema-pmsm-10pp", "--rig-id", rig, "--mode",
+                                "realtime", "--lcm-url", url, "--steps", std::to_string(kSteps), "--rt-priority", "0",
+                                "--rt-cpu", "-1"});
+  ASSERT_EQ(plant.wait(60s), 0) << plant.output();
+  ASSERT_EQ(ctrl.wait(10s), 0) << ctrl.output();
+  const auto p = nlohmann::json::parse(plant.output(), nullptr, false);
+  const auto c = nlohmann::json::parse(ctrl.output(), nullptr, false);
+  ASSERT_FALSE(p.is_discarded()) << plant.output();
+  ASSERT_FALSE(c.is_discarded()) << ctrl.output();
+  EXPECT_EQ(c["realtime_setup"].value("poll", ""), poll);
+  EXPECT_EQ(c.value("transport", ""), "udp");
+  EXPECT_GT(p.value("answers_accepted", 0), kSteps / 10) << p.dump();
+  EXPECT_GT(c.value("steps", 0), kSteps / 10) << c.dump();
+  EXPECT_EQ(p.value("faults", -1), 0) << p.dump();
+  ASSERT_TRUE(p.contains("realtime")) << p.dump();
+  RecordProperty("verdict", p["realtime"].dump());
+}
+
+INSTANTIATE_TEST_SUITE_P(Poll, PlantRealtime, ::testing::Values("block", "spin"));
 
 }  // namespace
 }  // namespace relayrig
