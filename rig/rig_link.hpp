@@ -412,8 +412,12 @@ class rig_link {
     else lcm_->publish(channel, msg);
   }
   void poll() {
-    if (port_) port_->wait(milliseconds(10));
-    else lcm_->wait(milliseconds(10)), log_auth_refusals();
+    if (port_) {
+      port_->wait(milliseconds(10));
+    } else {
+      lcm_->wait(milliseconds(10));
+      log_auth_refusals();
+    }
     if (on_poll_) on_poll_();
   }
   // With a bus key: a refused record (or other message) is logged as it comes,
