@@ -256,7 +256,15 @@ std::string backend::start_job(const std::string& rig_id, bool by_user, campaign
     if (yielding_thread.joinable()) yielding_thread.join();  // the demo's campaign, ended and de-energised
     rig::campaign_observer obs;  // events and scope reach the browsers through the bus listener
     obs.stop_reason = [control] { return control->stop_reason(); };
-    const std::string result = job(id, obs, control->stop);
+    // A job that throws (the store refused a write: busy past its timeout, a
+    // full disk) ends with its reason; it must not take the server with it.
+    // The campaign's own exits have de-energised the rig by then.
+    std::string result;
+    try {
+      result = job(id, obs, control->stop);
+    } catch (const std::exception& e) {
+      result = std::string("failed: ") + e.what();
+    }
     if (result.rfind("finished", 0) == 0)
       spdlog::info("campaign {} on {} {}", id, rig_id, result);
     else

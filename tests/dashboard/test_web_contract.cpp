@@ -448,13 +448,6 @@ TEST(WebContract, ADesignIsDrawnOnTheFittedModelWithItsMarginAtTheTargetAndTheMe
   EXPECT_EQ(get("/api/runs/" + std::to_string(id) + "/plots").status, 404);
 }
 
-// The stabilising set served for a run's fitted model (D-partition, Silva, Datta
-// and Bhattacharyya, "PI stabilization of first-order systems with time delay"):
-// its K_p range is the closed form -p/k < K_p < sqrt(w1^2 + p^2)/k, w1 L the root in
-// (pi/2, pi) of z cos z + pL sin z = 0 (the first crossing curve meets K_i = 0
-// there: k K_i = w^2 cos(wL) + p w sin(wL) = 0); each design's `inside` agrees with
-// the closed loop's rightmost root by the tuner's independent root finder; gains
-// 5 % beyond the boundary are unstable, 5 % within it stable.
 // A cascade stage's run is recommended by its stage's own rule, kept with the
 // cascade's request in the store: the same measured steps (12 % overshoot) are
 // refused by the default rule (10 %) and chosen by a stage that allows 25 %.
@@ -488,6 +481,13 @@ TEST(WebContract, AStageOfACascadeIsRecommendedByItsStagesRule) {
   EXPECT_EQ(rig::cascade_of_campaign(store, "c-8-1"), "");
 }
 
+// The stabilising set served for a run's fitted model (D-partition, Silva, Datta
+// and Bhattacharyya, "PI stabilization of first-order systems with time delay"):
+// its K_p range is the closed form -p/k < K_p < sqrt(w1^2 + p^2)/k, w1 L the root in
+// (pi/2, pi) of z cos z + pL sin z = 0 (the first crossing curve meets K_i = 0
+// there: k K_i = w^2 cos(wL) + p w sin(wL) = 0); each design's `inside` agrees with
+// the closed loop's rightmost root by the tuner's independent root finder; gains
+// 5 % beyond the boundary are unstable, 5 % within it stable.
 TEST(WebContract, TheRegionIsTheFittedModelsStabilisingSetWithTheDesignsPlacedInIt) {
   const double k = known_plant::k, p = known_plant::p, dead_time_s = known_plant::dead_time_s;
   store::run_store store(":memory:");

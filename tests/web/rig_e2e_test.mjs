@@ -43,6 +43,11 @@ const PRESET = 'ema-pmsm-10pp';
 
 // ------------------------------------------------------------------ processes
 const children = [];
+// Every way out (the overall timeout's process.exit, an unhandled rejection) kills what is still running:
+// the finally block's orderly stop does not run on those.
+process.on('exit', () => {
+  for (const { child } of children) if (child.exitCode === null && child.signalCode === null) child.kill('SIGKILL');
+});
 function start(name, argv) {
   const log = createWriteStream(join(args.out, `e2e-${name}.log`));
   const child = spawn(argv[0], argv.slice(1), { stdio: ['ignore', 'pipe', 'pipe'] });

@@ -189,7 +189,8 @@
   // Pause freezes what is drawn; frames keep arriving (and are counted, their lag shown). Resume
   // draws the live trace again, unzoomed.
   function setScopePaused(paused) {
-    state.scopeFrozen = paused && state.scope ? snapshotScope(state.scope, state.scopePlot) : null;
+    paused = paused && !!state.scope;  // nothing drawn yet: nothing to hold
+    state.scopeFrozen = paused ? snapshotScope(state.scope, state.scopePlot) : null;
     if (!paused) state.scopeZoom = null;
     $('scope-zoom-reset').disabled = !state.scopeZoom;
     state.scopeLive.framesAtPause = state.scopeLive.frames;
@@ -280,7 +281,7 @@
     state.scopeDrawn = { data: state.scopeFrozen, zoom: state.scopeZoom };
     // Copies when live: the plot's data stay what it drew (pause freezes exactly that), while
     // onScope goes on appending to the live arrays.
-    const data = [s.t, s.ch.relay_output, s.ch.loop_input, s.ch.relay_input, s.ch.loop_output];
+    const data = [s.t, ...SCOPE_CHANNELS.map(([name]) => s.ch[name])];
     state.scopePlot.setData(state.scopeFrozen ? data : data.map((a) => a.slice()));
     if (state.scopeZoom) state.scopePlot.setScale('x', { min: state.scopeZoom[0], max: state.scopeZoom[1] });
     $('scope-rig').textContent = `— ${s.rig_id}${s.loop ? `, ${s.loop} loop` : ''}`;
@@ -716,12 +717,16 @@
     if (!id) {
       state.overlay = null;
     } else {
+      let reply = null, error = null;
       try {
-        state.overlay = { id: Number(id), detail: await getJson(`/api/runs/${encodeURIComponent(id)}`, 'rest/run') };
+        reply = await getJson(`/api/runs/${encodeURIComponent(id)}`, 'rest/run');
       } catch (e) {
-        state.overlay = null;
-        $('overlay-line').textContent = `run ${id}: ${e.message}`;
+        error = e;
       }
+      // A later pick (of this overlay or of the run itself) supersedes this reply.
+      if (state.detail !== d || $('overlay-run').value !== id) return;
+      state.overlay = reply ? { id: Number(id), detail: reply } : null;
+      if (error) $('overlay-line').textContent = `run ${id}: ${error.message}`;
     }
     if (state.detail !== d) return;
     drawNyquist(d, runUnits(d));
@@ -784,7 +789,8 @@
       if (state.detail !== d) return;
       state.region = { run: d.run.id, reply: r };
     } catch (e) {
-      $('region-note').textContent = e.message;
+      if (state.detail !== d) return;
+      state.region = { run: d.run.id, error: e.message };
     }
     drawRegion();
   }
@@ -795,13 +801,15 @@
   }
   function drawRegion() {
     const d = state.detail;
-    const rr = state.region && d && state.region.run === d.run.id ? state.region.reply : null;
+    const mine = state.region && d && state.region.run === d.run.id ? state.region : null;
+    const rr = mine && mine.reply;
     const region = rr && rr.region;
     const units = runUnits(d);
     state.regionMarks = null;
     if (!region) {
       replacePlot('region', $('region-plot'), {}, null);
-      $('region-note').textContent = rr ? rr.reason : '';
+      // Why there is none: the server's reason, or the request's error.
+      $('region-note').textContent = rr ? rr.reason : mine ? mine.error : '';
       return;
     }
     const picked = state.pickedDesign;
@@ -1441,7 +1449,8 @@
       const u = state.plots[key];
       return u ? u.series.map((x, i) => ({ label: x.label, values: u.data[i].filter((v) => v != null).length })) : null;
     },
-    regionMarks: () => state.regionMarks,
+    // With the top of the K_i axis as drawn (uPlot sets its scales when it draws).
+    regionMarks: () => state.regionMarks && { ...state.regionMarks, kiShown: state.plots.region ? state.plots.region.scales.y.max : null },
     bodeMarks: () => state.bodeMarks,
     nyquistMarks: () => (state.nyquistMarks || []).map((m) => ({ x: m.x, y: m.y, label: m.label })),
     axisLabels: () => Object.fromEntries(Object.entries({ scope: state.scopePlot, ...state.plots })
