@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <cmath>
 #include <map>
+#include <set>
 #include <numbers>
 #include <random>
 #include <sstream>
@@ -460,6 +461,7 @@ class bus_relay_runner {
       identify_relay_test(p, req, *kept.record, kept.truth, kept.status ? &*kept.status : nullptr, kept.ack);
       c_.replay_resets(kept.retries + 1);
       ++c_.tests_replayed;
+      replayed_points_.insert(p.index);
       band_.add(p);
       return p;
     }
@@ -513,8 +515,10 @@ class bus_relay_runner {
       step.step_amplitude = std::copysign(std::min(std::abs(req.step_amplitude), dw_max), req.step_amplitude);
     }
     const int record_index = p.index * 100 + validations_[p.index]++;
-    if (const json* kept = c_.resume ? c_.resume->record(record_index, "step") : nullptr) {
-      // A resumed run's stored step (the speed loop's already about w_0) is measured, not run again.
+    // A resumed run's stored step (the speed loop's already about w_0) is measured, not run again; only
+    // a replayed point's: a point whose relay test ran again has new designs, whose steps run too.
+    const bool replayed_point = replayed_points_.count(p.index) > 0;
+    if (const json* kept = replayed_point ? c_.resume->record(record_index, "step") : nullptr) {
       c_.replay_resets(kept->value("experiment_retries", 0) + 1);
       ++c_.tests_replayed;
       return measure_validation(req, record_from_json(*kept), step.step_amplitude, p.sample_time_s, d);
@@ -571,6 +575,7 @@ class bus_relay_runner {
   std::string campaign_id_;
   int next_index_ = 0;
   std::map<int, int> validations_;  // steps run per point (their records' ids: index * 100 + n)
+  std::set<int> replayed_points_;    // points whose relay test a resumed run analysed from its record
   identified_band band_;
 };
 
@@ -998,20 +1003,23 @@ campaign_outcome run_campaign(const campaign_request& request, const rig_endpoin
                              json(req.delays_samples).dump());
     const plant_facts facts = link.learn_plant(2.5);  // two periods of the ground truth and the heartbeat
     const std::string plant_name = !facts.preset.empty() ? facts.preset : "unknown";
-    if (resume) {
-      // The run continues on the plant it began on, or not at all (nothing moved yet).
-      if (plant_name != resume->plant)
-        throw campaign_refused("--resume: run " + std::to_string(resume->run_id) + " ran on plant '" + resume->plant +
-                               "': expected rig '" + req.rig_id + "' to run it, got '" + plant_name + "'");
-      if (store) store->resume_run(resume->run_id);
-      out.run_id = resume->run_id;
-    } else if (store) {
-      out.run_id = store->begin_run({out.campaign_id, req.rig_id, req.loop, plant_name, req.to_json()});
-    }
+    // The run continues on the plant it began on, or not at all (nothing moved yet).
+    if (resume && plant_name != resume->plant)
+      throw campaign_refused("--resume: run " + std::to_string(resume->run_id) + " ran on plant '" + resume->plant +
+                             "': expected rig '" + req.rig_id + "' to run it, got '" + plant_name + "'");
+    // A new run is kept from here, refused or not; a resumed one is taken over
+    // only once nothing refuses it (a refusal leaves it as it was, to resume).
+    if (!resume && store) out.run_id = store->begin_run({out.campaign_id, req.rig_id, req.loop, plant_name, req.to_json()});
     if (const std::string why = refusal_on_plant(req, facts); !why.empty()) throw campaign_refused(why);
     if (req.load_connected && !has_load_machine(link.truth()))
       throw campaign_refused("load_connected: rig '" + req.rig_id + "' (" + plant_name +
                              ") has no DC load machine to clutch in: expected false, got true");
+    if (resume) {
+      if (store && !store->resume_run(resume->run_id))
+        throw campaign_refused("--resume: run " + std::to_string(resume->run_id) +
+                               " was taken over by another process meanwhile");
+      out.run_id = resume->run_id;
+    }
     link.event(out.campaign_id, "campaign_started", -1, {{"request", req.to_json()}, {"run_id", out.run_id}, {"plant", plant_name}});
     if (req.relay_target_amplitude) {
       // Kept as a record of its own (index -1): a resumed run's grid runs at the amplitude its tests ran at.

@@ -138,12 +138,15 @@ void add_owner_columns(sqlite3* db, const std::string& path, const char* table) 
 }
 
 // This process takes over a run of `table` (runs, acceptance_runs) that it
-// continues: running again, its owner now, its end and summary cleared.
-void take_over(sqlite3* db, const char* table, std::int64_t id) {
+// continues: running again, its owner now, its end and summary cleared. One
+// statement, and only if no process runs it: of two that resume the same run at
+// once, one takes it and the other gets false.
+bool take_over(sqlite3* db, const char* table, std::int64_t id) {
   statement st(db, (std::string("UPDATE ") + table + " SET status = 'running', finished_utc = NULL, "
-                    "summary_json = NULL, owner = ?, last_seen_us = ? WHERE id = ?").c_str());
+                    "summary_json = NULL, owner = ?, last_seen_us = ? WHERE id = ? AND status <> 'running'").c_str());
   st.bind(1, this_owner()).bind(2, wall_us()).bind(3, id);
   st.step();
+  return sqlite3_changes(db) == 1;
 }
 
 }  // namespace
@@ -239,9 +242,9 @@ void run_store::add_acceptance_result(std::int64_t id, const acceptance_result& 
   seen.step();
 }
 
-void run_store::resume_acceptance(std::int64_t id) {
+bool run_store::resume_acceptance(std::int64_t id) {
   std::lock_guard lock(mutex_);
-  take_over(db_, "acceptance_runs", id);
+  return take_over(db_, "acceptance_runs", id);
 }
 
 void run_store::finish_acceptance(std::int64_t id, const std::string& status, const nlohmann::json& summary) {
@@ -444,9 +447,9 @@ std::vector<run_store::stored_record> run_store::records_of(std::int64_t run_id)
   return out;
 }
 
-void run_store::resume_run(std::int64_t run_id) {
+bool run_store::resume_run(std::int64_t run_id) {
   std::lock_guard lock(mutex_);
-  take_over(db_, "runs", run_id);
+  return take_over(db_, "runs", run_id);
 }
 
 void run_store::add_cascade(const std::string& cascade_id, const nlohmann::json& request) {

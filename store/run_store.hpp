@@ -103,8 +103,8 @@ class run_store {
   std::vector<stored_record> records_of(std::int64_t run_id) const;
   // This process takes over an interrupted or stopped run (rig tune --resume):
   // running again, its owner now, its end and summary cleared; its points and
-  // records stay.
-  void resume_run(std::int64_t run_id);
+  // records stay. False, and nothing changed, when a process runs it already.
+  [[nodiscard]] bool resume_run(std::int64_t run_id);
 
   // Acceptance runs (tables `acceptance_runs`, `acceptance_results`): one row
   // per `rig accept` (suite, firmware ids, shard, rigs, status), one per case,
@@ -122,8 +122,9 @@ class run_store {
     nlohmann::json info;
   };
   std::optional<acceptance_run> find_acceptance(std::int64_t acceptance_id) const;
-  // This process takes over an interrupted or stopped acceptance run (rig accept --resume): running again, its owner now.
-  void resume_acceptance(std::int64_t acceptance_id);
+  // This process takes over an interrupted or stopped acceptance run (rig accept --resume): running again, its owner
+  // now. False, and nothing changed, when a process runs it already.
+  [[nodiscard]] bool resume_acceptance(std::int64_t acceptance_id);
   // The case results committed for one acceptance run, by case index.
   std::vector<acceptance_result> acceptance_results_of(std::int64_t acceptance_id) const;
   // Every case result of a suite, oldest first:

@@ -190,7 +190,8 @@ void run_accept(const accept_flags& f, const std::atomic<bool>& stop) {
       cases.erase(std::remove(cases.begin(), cases.end(), i), cases.end());
     }
     acceptance_id = *id;
-    store->resume_acceptance(acceptance_id);
+    if (!store->resume_acceptance(acceptance_id))
+      throw usage_error("--resume", "acceptance run " + id_text + " was taken over by another process meanwhile");
     std::cerr << fmt::format("rig accept {}: resuming acceptance run {}: {} cases committed, {} to run\n", suite.name,
                              acceptance_id, committed.size(), cases.size());
   }

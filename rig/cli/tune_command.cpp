@@ -282,10 +282,12 @@ void run_tune(const tune_flags& f, const std::atomic<bool>& stop) {
     // Kept under its id, so that --resume can continue it (its stages are the campaigns "<id>-<k>").
     const std::string cascade_id = resumed ? resumed->cascade_id : new_campaign_id();
     if (store && !resumed) store->add_cascade(cascade_id, j);
+    // A resumed cascade is running again; refused (another plant, nothing moved), it is left as it was, to resume.
+    const std::string status_before = store && resumed ? store->find_cascade(cascade_id)->status : "";
     if (store && resumed) store->finish_cascade(cascade_id, "running");
     const cascade_outcome out =
         run_cascade(*stages, at, store.get(), obs, stop, rig_ids, cascade_id, resumed ? &resumed->cascade : nullptr);
-    if (store) store->finish_cascade(cascade_id, out.status);
+    if (store) store->finish_cascade(cascade_id, resumed && out.status == "refused" ? status_before : out.status);
     const json recorded = recording->finish();
     local.clear();  // the local rig's processes end here, reaped, before the report
     json printed = cascade_output_json(*stages, out);

@@ -108,19 +108,40 @@ TEST(RunStore, UnwritablePathIsAnErrorNamingIt) {
 // a run whose owner is alive (here: this very process) is left alone.
 namespace relayrig::store {
 namespace {
-TEST(RunStore, RunOfADeadProcessIsInterruptedOnTheNextOpenAndALiveOnesIsNot) {
-  const auto path =
-      std::filesystem::temp_directory_path() / ("relayrig-store-owner-" + std::to_string(::getpid()) + ".sqlite");
-  std::filesystem::remove(path);
+// A store file of this test's own, its WAL files with it, removed at the end.
+struct temp_store_file {
+  explicit temp_store_file(const std::string& name)
+      : path(std::filesystem::temp_directory_path() / ("relayrig-store-" + name + "-" + std::to_string(::getpid()) + ".sqlite")) {
+    remove();
+  }
+  ~temp_store_file() { remove(); }
+  void remove() const {
+    for (const char* suffix : {"", "-wal", "-shm"}) std::filesystem::remove(path.string() + suffix);
+  }
+  std::filesystem::path path;
+};
+
+// `write` in a child process that exits without finishing what it began, like a killed one.
+template <class Write>
+void in_a_process_that_dies(Write write) {
   const pid_t child = fork();
   ASSERT_GE(child, 0);
   if (child == 0) {
-    run_store store(path.string());
-    store.begin_run({"c-dead", "bench", "scalar", "seed1-first-order", nlohmann::json::object()});
-    _exit(0);  // gone without finish_run, like a killed campaign
+    write();
+    _exit(0);
   }
   int status = 0;
   ASSERT_EQ(waitpid(child, &status, 0), child);
+}
+
+TEST(RunStore, RunOfADeadProcessIsInterruptedOnTheNextOpenAndALiveOnesIsNot) {
+  const temp_store_file file("owner");
+  const auto& path = file.path;
+  // Gone without finish_run, like a killed campaign.
+  in_a_process_that_dies([&] {
+    run_store store(path.string());
+    store.begin_run({"c-dead", "bench", "scalar", "seed1-first-order", nlohmann::json::object()});
+  });
   std::int64_t live = 0;
   {
     run_store mine(path.string());
@@ -138,25 +159,17 @@ TEST(RunStore, RunOfADeadProcessIsInterruptedOnTheNextOpenAndALiveOnesIsNot) {
   ASSERT_TRUE(details);
   EXPECT_EQ((*details)["summary"]["status"], "interrupted");
   EXPECT_EQ(reopened.mark_interrupted_runs(), 0);  // nothing more to mark
-  std::filesystem::remove(path);
-  std::filesystem::remove(path.string() + "-wal");
-  std::filesystem::remove(path.string() + "-shm");
 }
 TEST(RunStore, AcceptanceRunOfADeadProcessIsInterruptedKeepsItsResultsAndCanBeTakenOver) {
-  const auto path =
-      std::filesystem::temp_directory_path() / ("relayrig-store-accept-owner-" + std::to_string(::getpid()) + ".sqlite");
-  std::filesystem::remove(path);
-  const pid_t child = fork();
-  ASSERT_GE(child, 0);
-  if (child == 0) {
+  const temp_store_file file("accept-owner");
+  const auto& path = file.path;
+  // Gone without finish_acceptance, like a killed rig accept.
+  in_a_process_that_dies([&] {
     run_store store(path.string());
     const auto a = store.begin_acceptance("s", "fw-1", {{"cases", {0, 1, 2}}});
     store.add_acceptance_result(a, {0, "d", "current_d", "r", "fw-1", "", "passed", "", {{"overshoot_pct", 4.5}}});
     store.add_acceptance_result(a, {1, "q", "current_q", "r", "fw-1", "", "failed", "overshoot 63 % > 25 %", {}});
-    _exit(0);  // gone without finish_acceptance, like a killed rig accept
-  }
-  int status = 0;
-  ASSERT_EQ(waitpid(child, &status, 0), child);
+  });
   std::int64_t live = 0;
   {
     run_store mine(path.string());
@@ -173,30 +186,23 @@ TEST(RunStore, AcceptanceRunOfADeadProcessIsInterruptedKeepsItsResultsAndCanBeTa
   EXPECT_EQ(results[0].case_name, "d");
   EXPECT_EQ(results[0].measured["overshoot_pct"], 4.5);
   EXPECT_EQ(results[1].reason, "overshoot 63 % > 25 %");
-  reopened.resume_acceptance(1);
+  EXPECT_TRUE(reopened.resume_acceptance(1));
   EXPECT_EQ(reopened.find_acceptance(1)->status, "running");
+  EXPECT_FALSE(reopened.resume_acceptance(1));  // running: a second resume is refused
   EXPECT_EQ(reopened.mark_interrupted_runs(), 0);  // its owner is now this live process
-  std::filesystem::remove(path);
-  std::filesystem::remove(path.string() + "-wal");
-  std::filesystem::remove(path.string() + "-shm");
 }
 TEST(RunStore, RunOfADeadProcessKeepsItsRecordsAndCanBeTakenOverByResume) {
-  const auto path =
-      std::filesystem::temp_directory_path() / ("relayrig-store-run-resume-" + std::to_string(::getpid()) + ".sqlite");
-  std::filesystem::remove(path);
-  const pid_t child = fork();
-  ASSERT_GE(child, 0);
-  if (child == 0) {
+  const temp_store_file file("run-resume");
+  const auto& path = file.path;
+  // Gone without finish_run, like a killed rig tune.
+  in_a_process_that_dies([&] {
     run_store store(path.string());
     const auto r = store.begin_run({"c-1", "rig", "scalar", "seed1-first-order", {{"delays_samples", {1, 3}}}});
     store.add_record(r, 0, "relay", {{"loop_output", {0.5, 1.0}}});
     store.add_record(r, 0, "step", {{"loop_output", {0.25}}});
     store.add_record(r, -1, "ranging", {{"relay_amplitude", 2.0}});
     store.add_point(r, 0, {{"index", 0}});
-    _exit(0);  // gone without finish_run, like a killed rig tune
-  }
-  int status = 0;
-  ASSERT_EQ(waitpid(child, &status, 0), child);
+  });
   run_store reopened(path.string());
   EXPECT_EQ((*reopened.run_details(1))["run"]["status"], "interrupted");
   const auto records = reopened.records_of(1);
@@ -207,15 +213,13 @@ TEST(RunStore, RunOfADeadProcessKeepsItsRecordsAndCanBeTakenOverByResume) {
   EXPECT_EQ(records[1].record["loop_output"], nlohmann::json({0.5, 1.0}));
   EXPECT_EQ(records[2].kind, "step");
   EXPECT_TRUE(reopened.records_of(2).empty());
-  reopened.resume_run(1);
+  EXPECT_TRUE(reopened.resume_run(1));
+  EXPECT_FALSE(reopened.resume_run(1));  // running: a second resume is refused
   const auto resumed = *reopened.run_details(1);
   EXPECT_EQ(resumed["run"]["status"], "running");
   EXPECT_TRUE(resumed["summary"].is_null());             // the interruption's summary is gone
   EXPECT_EQ(resumed["points"].size(), 1u);                // what it committed stays
   EXPECT_EQ(reopened.mark_interrupted_runs(), 0);         // its owner is now this live process
-  std::filesystem::remove(path);
-  std::filesystem::remove(path.string() + "-wal");
-  std::filesystem::remove(path.string() + "-shm");
 }
 }  // namespace
 }  // namespace relayrig::store
