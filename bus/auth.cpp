@@ -98,8 +98,8 @@ std::shared_ptr<const bus_key> bus_key::load(const std::string& path) {
   return std::make_shared<const bus_key>(bytes, path);
 }
 
-std::array<std::uint8_t, kBusAuthMacBytes> bus_auth_mac(const bus_key& key, const char* channel, const void* data,
-                                                       std::size_t size) {
+std::optional<std::array<std::uint8_t, kBusAuthMacBytes>> bus_auth_mac(const bus_key& key, const char* channel,
+                                                                      const void* data, std::size_t size) {
   std::array<std::uint8_t, kBusAuthMacBytes> mac{};
   EVP_MAC* hmac = EVP_MAC_fetch(nullptr, "HMAC", nullptr);
   EVP_MAC_CTX* ctx = hmac ? EVP_MAC_CTX_new(hmac) : nullptr;
@@ -114,8 +114,7 @@ std::array<std::uint8_t, kBusAuthMacBytes> bus_auth_mac(const bus_key& key, cons
                   EVP_MAC_final(ctx, mac.data(), &n, mac.size()) == 1 && n == mac.size();
   EVP_MAC_CTX_free(ctx);
   EVP_MAC_free(hmac);
-  // Never a usable MAC on failure: a random one matches nothing.
-  if (!ok) RAND_bytes(mac.data(), static_cast<int>(mac.size()));
+  if (!ok) return std::nullopt;  // never a usable MAC on failure
   return mac;
 }
 
@@ -135,7 +134,8 @@ bool auth_signer::sign(const char* channel, std::uint8_t* data, std::size_t size
   put_be(t + kSenderAt, static_cast<std::uint64_t>(sender_id_), 8);
   put_be(t + kCounterAt, static_cast<std::uint64_t>(counter), 8);
   const auto mac = bus_auth_mac(*key_, channel, data, size - kBusAuthMacBytes);
-  std::memcpy(t + kMacAt, mac.data(), mac.size());
+  if (!mac) return false;
+  std::memcpy(t + kMacAt, mac->data(), mac->size());
   last_counter_ = counter;
   return true;
 }
@@ -190,7 +190,7 @@ auth_verdict auth_verifier::check(const char* channel, const std::uint8_t* data,
     if (key_id == 0) return auth_verdict::unauthenticated;
     if (key_id != key_->id()) return auth_verdict::wrong_key;
     const auto mac = bus_auth_mac(*key_, channel, data, size - kBusAuthMacBytes);
-    if (CRYPTO_memcmp(mac.data(), t + kMacAt, mac.size()) != 0) return auth_verdict::bad_mac;
+    if (!mac || CRYPTO_memcmp(mac->data(), t + kMacAt, mac->size()) != 0) return auth_verdict::bad_mac;
     // Authentic from here: the sender holds the key. Is it fresh, and new?
     const auto sender_id = static_cast<std::int64_t>(get_be(t + kSenderAt, 8));
     const auto counter = static_cast<std::int64_t>(get_be(t + kCounterAt, 8));

@@ -13,6 +13,7 @@
 // port (the controller's housekeeping thread signs the record its real-time
 // thread encoded), not in a real-time step.
 #include <array>
+#include <optional>
 #include <atomic>
 #include <concepts>
 #include <cstddef>
@@ -81,9 +82,10 @@ class bus_key {
   std::string path_;
 };
 
-// HMAC-SHA256 under `key` of `channel`, one 0 byte, and `size` bytes of `data`.
-std::array<std::uint8_t, kBusAuthMacBytes> bus_auth_mac(const bus_key& key, const char* channel, const void* data,
-                                                       std::size_t size);
+// HMAC-SHA256 under `key` of `channel`, one 0 byte, and `size` bytes of `data`;
+// nullopt when OpenSSL fails to compute it (then nothing is signed, nothing accepted).
+std::optional<std::array<std::uint8_t, kBusAuthMacBytes>> bus_auth_mac(const bus_key& key, const char* channel,
+                                                                      const void* data, std::size_t size);
 
 // Signs encoded messages of one sender. Not for concurrent use (one per bus).
 class auth_signer {

@@ -50,8 +50,11 @@ local_rig::local_rig(local_rig_options o) : options_(std::move(o)) {
   std::vector<std::string> ctrl{bin + "/rig", "ctrl", "--rig-id", options_.rig_id, "--lcm-url", options_.lcm_url,
                                 "--lockstep-transport", options_.lockstep_transport};
   // The rig speaks this process's bus key (--bus-key), if it has one: its file, not its bytes, on the command line.
-  if (const auto key = bus::process_bus_key(); key && !key->path().empty())
+  if (const auto key = bus::process_bus_key()) {
+    // A key from bytes has no file to pass: the rig would run without it and refuse every message signed with it.
+    if (key->path().empty()) throw std::invalid_argument("local rig: this process's bus key has no file to pass on");
     for (auto* args : {&plant, &ctrl}) args->insert(args->end(), {"--bus-key", key->path()});
+  }
   plant_ = std::make_unique<child_process>(plant, true);
   // The emulated firmware is built for the machine's nameplate, as a real DSP's is.
   if (const int pp = preset_pole_pairs(bin, options_.preset); pp > 0) {

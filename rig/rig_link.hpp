@@ -215,7 +215,7 @@ class rig_link {
     if (!ok)
       throw campaign_failure("plant: no plant_status_t answering scenario " + std::to_string(s.request_id) + " on " +
                              bus::channel(rig_, bus::channel_name::kPlantStatus) + " within " + text(timeout_s) +
-                             " s: is plantsim running for rig '" + rig_ + "'?");
+                             " s: is plantsim running for rig '" + rig_ + "'?" + silence_hints());
     if (s.reset) reset_request_ = s.request_id;
   }
 
@@ -240,7 +240,7 @@ class rig_link {
     if (!acked)
       throw campaign_failure("controller: no ctrl_ack_t for command " + std::to_string(c.request_id) + " on " +
                              bus::channel(rig_, bus::channel_name::kCtrlAck) + " within " + text(timeout_s) +
-                             " s: is the controller under test (rig ctrl) running?");
+                             " s: is the controller under test (rig ctrl) running?" + silence_hints());
     if (!ack_.accepted) throw campaign_failure("controller refused the command: " + ack_.reason);
     if (c.mode != ctrl_command_t::MODE_DISABLED) {
       armed_ = c;
@@ -302,7 +302,7 @@ class rig_link {
     if (!wait_until([&] { return record_done_ || record_end_overdue(); }, timeout_s))
       throw campaign_failure("controller: test record of command " + std::to_string(record_request_) +
                              " incomplete after " + text(timeout_s) + " s (" +
-                             std::to_string(record_.plant_output.size()) + " samples)");
+                             std::to_string(record_.plant_output.size()) + " samples)" + silence_hints());
     if (!record_error_.empty()) {
       // A record ended short may have been ended by a trip (contract 4: the
       // controller ends it at the first sensors that carry a fault), whose status
@@ -334,7 +334,7 @@ class rig_link {
     if (!wait_until([&] { return record_done_ || plant_tripped() || record_end_overdue(); }, timeout_s))
       throw campaign_failure("controller: test record of command " + std::to_string(record_request_) +
                              " incomplete after " + text(timeout_s) + " s (" +
-                             std::to_string(record_.plant_output.size()) + " samples)");
+                             std::to_string(record_.plant_output.size()) + " samples)" + silence_hints());
     if (plant_tripped()) {
       wait_until([&] { return record_done_; }, kTripRecordWaitS);
       return record_;
@@ -419,6 +419,17 @@ class rig_link {
       log_auth_refusals();
     }
     if (on_poll_) on_poll_();
+  }
+  // What the rig's peers said that may explain a silence: a bus key one end
+  // lacks or does not share shows here, not only as the timeout it causes.
+  std::string silence_hints() const {
+    std::string s;
+    if (!ctrl_state_.empty()) s += "; rig ctrl's heartbeat says: " + ctrl_state_;
+    if (have_status_ && status_.rejected_messages > 0)
+      s += "; the plant rejected " + std::to_string(status_.rejected_messages) + " messages";
+    if (lcm_)
+      if (const bus::auth_refusals r = lcm_->auth_refused(); r.total() > 0) s += "; here, " + bus::auth_refusal_text(r);
+    return s;
   }
   // With a bus key: a refused record (or other message) is logged as it comes,
   // with the kinds so far (docs/security.md); rig tune's output counts them.

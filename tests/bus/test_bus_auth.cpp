@@ -74,7 +74,8 @@ TEST(BusAuth, TheMacIsHmacSha256OfTheChannelAZeroByteAndTheMessage) {
        reinterpret_cast<const unsigned char*>(input.data()), input.size(), expected, &n);
   ASSERT_EQ(n, 32u);
   const auto mac = bus_auth_mac(*key, kChannel, payload.data(), payload.size());
-  EXPECT_EQ(std::vector<std::uint8_t>(mac.begin(), mac.end()), std::vector<std::uint8_t>(expected, expected + 32));
+  ASSERT_TRUE(mac);
+  EXPECT_EQ(std::vector<std::uint8_t>(mac->begin(), mac->end()), std::vector<std::uint8_t>(expected, expected + 32));
 }
 
 TEST(BusAuth, ASignedCommandIsAcceptedAndStillDecodes) {
@@ -196,7 +197,8 @@ TEST(BusAuth, TheCounterNeverWraps) {
   for (int i = 0; i < 4; ++i) t[i] = static_cast<std::uint8_t>(static_cast<std::uint32_t>(key->id()) >> (24 - 8 * i));
   t[11] = 1;  // sender_id 1
   const auto mac = bus_auth_mac(*key, kChannel, bytes.data(), bytes.size() - kBusAuthMacBytes);
-  std::copy(mac.begin(), mac.end(), bytes.end() - kBusAuthMacBytes);
+  ASSERT_TRUE(mac);
+  std::copy(mac->begin(), mac->end(), bytes.end() - kBusAuthMacBytes);
   EXPECT_EQ(verifier.check(kChannel, bytes.data(), bytes.size(), kNow), auth_verdict::replayed);
 }
 

@@ -265,6 +265,21 @@ TEST_F(BusAuthOverBus, ACampaignWithTheKeyOnEveryProcessCompletesAndRefusesNothi
   EXPECT_EQ(summary["bus_auth"]["refused"]["unauthenticated"], 0) << summary.dump();
 }
 
+// A campaign without the rig's key: the controller refuses its commands, so it
+// hears no acknowledgement. The failure says why (the controller's heartbeat
+// counts what it refused), not only that it timed out.
+TEST_F(BusAuthOverBus, ACampaignWithoutTheKeyFailsNamingTheRefusals) {
+  testing::child_process tune{{RELAYRIG_RIG, "tune", "--rig-id", rig, "--lcm-url", url, "--loop", "scalar", "--delays",
+                               "3", "--phase-margins", "60"}};
+  EXPECT_NE(tune.wait(120s), 0) << tune.output();
+  const auto out = nlohmann::json::parse(tune.output(), nullptr, false);
+  ASSERT_FALSE(out.is_discarded()) << tune.output();
+  const std::string error = out.value("error", "");
+  EXPECT_NE(error.find("no ctrl_ack_t"), std::string::npos) << error;
+  EXPECT_NE(error.find("bus key refused"), std::string::npos) << error;
+  EXPECT_NE(error.find("unauthenticated"), std::string::npos) << error;
+}
+
 // --spawn-local passes the file on: the rig it starts signs its records with the
 // campaign's key (a controller without it would send records the campaign refuses).
 TEST(BusKeySpawnLocal, TheLocalRigGetsTheKeyAndTheCampaignFinishes) {
