@@ -16,6 +16,7 @@
 
 #include <fmt/core.h>
 
+#include "bus/auth.hpp"
 #include "bus/codec.hpp"
 #include "bus/contract.hpp"
 #include "relayrig/ctrl_ack_t.hpp"
@@ -114,6 +115,8 @@ struct parsed_log {
   std::vector<logged_test> tests;
   std::vector<logged_event> events;
   std::set<std::string> channels;
+  bool bus_key = false;               // records checked with this process's bus key (--bus-key)
+  bus::auth_refusals records_refused;  // records the key refused, by kind: never analysed
 };
 
 // The same block checks as the live campaign's (rig/rig_link.hpp, on_record).
@@ -152,6 +155,11 @@ parsed_log parse(const std::vector<logged_message>& messages) {
   std::map<std::pair<std::string, std::int64_t>, std::size_t> test_of;  // (rig, request id) -> test
   std::map<std::string, ground_truth_t> truth;
   std::map<std::string, plant_status_t> status;
+  // With a bus key, a record is taken only as the live campaign takes it: signed
+  // with the key, fresh at the time it was logged, never a replay (bus/auth.hpp).
+  // The recorder keeps every datagram it heard, a forger's too.
+  std::optional<bus::auth_verifier> verifier;
+  if (const auto key = bus::process_bus_key()) verifier.emplace(key), out.bus_key = true;
   for (std::size_t i = 0; i < messages.size(); ++i) {
     const auto& m = messages[i];
     out.channels.insert(m.channel);
@@ -173,6 +181,7 @@ parsed_log parse(const std::vector<logged_message>& messages) {
       t.ack = a;
       out.tests.push_back(std::move(t));
     } else if (name == ch::kTestRecord) {
+      if (verifier && verifier->check(m.channel.c_str(), m.data.data(), size, m.utime) != bus::auth_verdict::ok) continue;
       test_record_t r{};
       if (bus::decode(data, size, r) != bus::decode_status::ok) continue;
       const auto it = test_of.find({rig, r.request_id});
@@ -194,6 +203,7 @@ parsed_log parse(const std::vector<logged_message>& messages) {
       out.events.push_back({rig, i, e.campaign_id, e.kind, e.point_index, json::parse(e.payload_json, nullptr, false)});
     }
   }
+  if (verifier) out.records_refused = verifier->refusals();
   for (auto& t : out.tests) {
     if (!t.done && t.error.empty())
       t.error = "test record: the log ends before its last block (" + std::to_string(t.record.plant_output.size()) +
@@ -388,12 +398,16 @@ json analyze_recording(const std::string& path) {
       }
     campaigns.push_back(analyze_campaign(path, log, *starts[i], end));
   }
-  return {{"log", path}, {"events", messages.size()}, {"campaigns", campaigns}};
+  json out{{"log", path}, {"events", messages.size()}, {"campaigns", campaigns}};
+  if (log.bus_key) out["bus_auth"] = {{"key", true}, {"records_refused", json::parse(bus::auth_refusals_json(log.records_refused))}};
+  return out;
 }
 
 std::string analysis_text(const json& a) {
   std::string out = fmt::format("{}: {} events, {} campaign(s)\n", a.value("log", ""), a.value("events", 0),
                                 a["campaigns"].size());
+  if (a.contains("bus_auth"))
+    out += fmt::format("bus key: records refused {}\n", a["bus_auth"]["records_refused"].dump());
   for (const auto& c : a["campaigns"]) {
     out += fmt::format("\ncampaign {} on rig {} (loop {}, status {}): {} points\n", c.value("campaign_id", ""),
                        c.value("rig_id", ""), c["request"].value("loop", ""), c.value("status", ""), c["points"].size());

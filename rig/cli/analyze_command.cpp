@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <memory>
 
+#include "cli/bus_key_flag.hpp"
 #include "cli/entry.hpp"
 #include "rig/cli/commands.hpp"
 #include "rig/log_analysis.hpp"
@@ -18,7 +19,10 @@ void add_analyze_command(CLI::App& app) {
                                             "--record-log) and print its points as the live run did");
   cmd->add_option("LOG", *path, "LCM log (rig tune --record-log, lcm-logger)")->required();
   cmd->add_flag("--json", *as_json, "print the analysis as JSON (each campaign as rig tune prints it)");
-  cmd->callback([path, as_json] {
+  auto bus_key = std::make_shared<std::string>();
+  relayrig::cli::add_bus_key_flag(cmd, *bus_key);  // a record of the rig's is taken only signed with its key
+  cmd->callback([path, as_json, bus_key] {
+    relayrig::cli::use_bus_key_flag(*bus_key);
     nlohmann::json analysis;
     try {
       analysis = analyze_recording(*path);

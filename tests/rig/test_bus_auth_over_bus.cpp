@@ -202,12 +202,13 @@ struct record_forger {
 
 // rig tune (one relay test at one sample of delay, no validation) while the forger listens; its JSON output.
 nlohmann::json tune_beside_a_forger(const std::string& rig, const std::string& url, const std::string& key,
-                                    int& forged_blocks) {
+                                    int& forged_blocks, const std::string& record_log = "") {
   bus::lcm_bus bus(url, nullptr);  // the forger holds no key
   record_forger forger(bus, rig);
   std::vector<std::string> argv{RELAYRIG_RIG, "tune", "--rig-id", rig, "--lcm-url", url, "--loop", "scalar",
                                 "--delays", "1", "--phase-margins", "60", "--no-validate"};
   if (!key.empty()) argv.insert(argv.end(), {"--bus-key", key});
+  if (!record_log.empty()) argv.insert(argv.end(), {"--record-log", record_log});
   testing::child_process tune{argv};
   const auto deadline = std::chrono::steady_clock::now() + 120s;
   while (tune.running() && std::chrono::steady_clock::now() < deadline) bus.wait(5ms);
@@ -220,7 +221,8 @@ nlohmann::json tune_beside_a_forger(const std::string& rig, const std::string& u
 // With the key the campaign refuses every forged block and identifies the plant from the genuine record.
 TEST_F(BusAuthOverBus, AForgedRecordIsRefusedAndTheCampaignFinishesOnTheGenuineOne) {
   int forged_blocks = 0;
-  const auto out = tune_beside_a_forger(rig, url, key, forged_blocks);
+  const std::string log = (dir / "forged.lcmlog").string();
+  const auto out = tune_beside_a_forger(rig, url, key, forged_blocks, log);
   ASSERT_GT(forged_blocks, 0) << "the forger never heard the campaign's relay command";
   ASSERT_EQ(out["status"], "finished") << out.dump();
   ASSERT_EQ(out["points"].size(), 1u);
@@ -229,6 +231,16 @@ TEST_F(BusAuthOverBus, AForgedRecordIsRefusedAndTheCampaignFinishesOnTheGenuineO
   const auto& refused = out["bus_auth"]["refused"];
   EXPECT_GE(refused["unauthenticated"].get<int>(), 1) << out.dump();
   EXPECT_LE(refused["unauthenticated"].get<int>(), forged_blocks) << out.dump();
+  // The recording holds the forger's blocks too (it keeps what it heard); `rig analyze` with the
+  // key takes the records as the campaign did, and finds the same point.
+  testing::child_process analyze{{RELAYRIG_RIG, "analyze", log, "--json", "--bus-key", key}};
+  ASSERT_EQ(analyze.wait(60s), 0) << analyze.output();
+  const auto a = nlohmann::json::parse(analyze.output(), nullptr, false);
+  ASSERT_FALSE(a.is_discarded()) << analyze.output();
+  ASSERT_EQ(a["campaigns"].size(), 1u) << a.dump();
+  ASSERT_EQ(a["campaigns"][0]["points"].size(), 1u) << a.dump();
+  EXPECT_EQ(a["campaigns"][0]["points"][0]["period_samples"].get<double>(), 16.0) << a["campaigns"][0]["points"][0].dump();
+  EXPECT_GE(a["bus_auth"]["records_refused"]["unauthenticated"].get<int>(), 1) << a.dump();
 }
 
 // The problem the key solves, measured: without it the same forger's record is the campaign's result.
