@@ -7,4 +7,4 @@ add_library(relayrig_bus STATIC auth.cpp contract.cpp dispatch.cpp lcm_bus.cpp u
                                 scenario_json.cpp json_fields.cpp)
 target_include_directories(relayrig_bus PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(relayrig_bus PUBLIC relayrig_lcmtypes relayrig_realtime lcm::lcm nlohmann_json::nlohmann_json
-                      relayrig_fwlink PRIVATE relayrig_fwlink_posix OpenSSL::Crypto)
+                      relayrig_fwlink PRIVATE relayrig_fwlink_posix relayrig_secrets OpenSSL::Crypto)

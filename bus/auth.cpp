@@ -1,19 +1,18 @@
 #include "bus/auth.hpp"
 
+#include "secrets/private_file.hpp"
+
 #include <openssl/core_names.h>
 #include <openssl/crypto.h>
 #include <openssl/evp.h>
 #include <openssl/rand.h>
-#include <sys/stat.h>
 
 #include <algorithm>
 #include <cctype>
 #include <cstdio>
 #include <cstring>
-#include <fstream>
 #include <limits>
 #include <mutex>
-#include <iterator>
 #include <utility>
 
 namespace relayrig::bus {
@@ -39,12 +38,6 @@ struct refusal_totals {
 };
 refusal_totals totals;
 
-std::string octal_mode(unsigned mode) {
-  char buf[8];
-  std::snprintf(buf, sizeof buf, "%04o", mode & 07777u);
-  return buf;
-}
-
 }  // namespace
 
 bus_key::bus_key(std::vector<std::uint8_t> bytes, std::string path) : bytes_(std::move(bytes)), path_(std::move(path)) {
@@ -63,15 +56,12 @@ bus_key::~bus_key() { OPENSSL_cleanse(bytes_.data(), bytes_.size()); }
 
 std::shared_ptr<const bus_key> bus_key::load(const std::string& path) {
   const std::string where = "'" + path + "'";
-  struct stat st {};
-  if (::stat(path.c_str(), &st) != 0) throw bus_key_error(where + ": cannot read it (" + std::strerror(errno) + ")");
-  if (!S_ISREG(st.st_mode)) throw bus_key_error(where + ": expected a regular file");
-  if ((st.st_mode & 077) != 0)
-    throw bus_key_error(where + " is readable or writable by group or others (mode " + octal_mode(st.st_mode) +
-                        "): expected mode 0600 (chmod 600 '" + path + "')");
-  std::ifstream in(path);
-  if (!in) throw bus_key_error(where + ": cannot read it");
-  std::string s((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::string s;
+  try {
+    s = secrets::read_private_file(path);
+  } catch (const secrets::private_file_error& e) {
+    throw bus_key_error(where + ": " + e.what());
+  }
   std::vector<std::uint8_t> bytes;
   bytes.reserve(s.size() / 2 + 1);  // filled in place: no copy of the key is left behind by a reallocation
   // The key's digits and bytes are wiped on every way out.

@@ -9,7 +9,7 @@ add_library(relayrig_web STATIC server.cpp dispatch.cpp request_target.cpp stati
 target_include_directories(relayrig_web PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(relayrig_web
   PUBLIC Threads::Threads
-  PRIVATE Boost::headers nlohmann_json::nlohmann_json OpenSSL::SSL OpenSSL::Crypto)
+  PRIVATE Boost::headers nlohmann_json::nlohmann_json relayrig_secrets OpenSSL::SSL OpenSSL::Crypto)
 
 # The dashboard is staged into the build tree: web/static plus the npm packages'
 # dist files (web/node_modules, installed by `npm ci` from web/package-lock.json)

@@ -1,5 +1,7 @@
 #include "web/tokens.hpp"
 
+#include "secrets/private_file.hpp"
+
 #include <fcntl.h>
 #include <sys/file.h>
 #include <sys/stat.h>
@@ -83,22 +85,13 @@ std::string serialise(const std::vector<token_record>& records) {
   return json{{"format", kFormat}, {"tokens", tokens}}.dump(2) + "\n";
 }
 
-// The file's text, after checking that only its owner may read it.
+// The file's text, after checking that only its owner may read it (secrets/private_file.hpp).
 std::string read_private_file(const std::string& path) {
-  struct stat st {};
-  if (::stat(path.c_str(), &st) != 0) throw file_error(path, std::string("cannot read: ") + std::strerror(errno));
-  if (!S_ISREG(st.st_mode)) throw file_error(path, "expected a regular file");
-  if ((st.st_mode & 077) != 0) {
-    char mode[8];
-    std::snprintf(mode, sizeof mode, "%04o", static_cast<unsigned>(st.st_mode & 07777));
-    throw file_error(path, std::string("mode ") + mode + " lets other users read it; expected 0600 (chmod 600 '" +
-                               path + "')");
+  try {
+    return secrets::read_private_file(path);
+  } catch (const secrets::private_file_error& e) {
+    throw file_error(path, e.what());
   }
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw file_error(path, std::string("cannot read: ") + std::strerror(errno));
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
 }
 
 // Replaces the file atomically with `text`, mode 0600.

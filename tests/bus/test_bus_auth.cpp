@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <openssl/hmac.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <cstdio>
 #include <filesystem>
@@ -263,6 +264,16 @@ TEST_F(BusKeyFile, BadFilesAreRefusedNamingTheFileAndWhy) {
   const auto not_hex = write("text.key", std::string(63, 'd') + "g", 0600);
   EXPECT_NE(refusal(not_hex).find("not a hex digit at offset 63"), std::string::npos) << refusal(not_hex);
   EXPECT_NE(refusal(dir.string()).find("expected a regular file"), std::string::npos) << refusal(dir.string());
+  // A FIFO in the key's place is refused, not waited on (the open does not block).
+  const auto fifo = (dir / "fifo.key").string();
+  ASSERT_EQ(mkfifo(fifo.c_str(), 0600), 0);
+  EXPECT_NE(refusal(fifo).find("expected a regular file"), std::string::npos) << refusal(fifo);
+  // Another user's key (as ssh, this user's or root's only): root can hand a file to uid 65534.
+  if (geteuid() == 0) {
+    const auto theirs = write("theirs.key", hex, 0600);
+    ASSERT_EQ(chown(theirs.c_str(), 65534, 65534), 0);
+    EXPECT_NE(refusal(theirs).find("owned by uid 65534"), std::string::npos) << refusal(theirs);
+  }
 }
 
 // What a bus with a key does: sign what it publishes, deliver only what is authentic.
