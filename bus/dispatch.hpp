@@ -97,6 +97,7 @@ class message_dispatch {
   // recent one (counting happens on the real-time path, logging outside it).
   rejection_counts take_rejections(std::string* last_channel = nullptr, std::string* last_kind = nullptr);
   rejection_counts total_rejections() const { return total_rejections_; }
+  rejection_counts pending_rejections() const { return pending_rejections_; }  // since the last take_rejections
   std::int64_t handler_errors() const { return handler_errors_; }
   std::string last_handler_error() const { return last_handler_error_.data(); }
   // Refusals of the bus key by kind, over every subscription (all zero without a key).

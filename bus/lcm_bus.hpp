@@ -95,6 +95,17 @@ class lcm_bus {
     return dispatch_.take_rejections(last_channel, last_kind);
   }
   rejection_counts total_rejections() const { return dispatch_.total_rejections(); }
+  // The line to log about what was rejected since the last line, at most one a
+  // second (a flood of forgeries is one line a second), else empty: "rejected 3
+  // message(s), last on RIG.r1.RECORD: unauthenticated".
+  std::string rejections_report() {
+    const auto now = std::chrono::steady_clock::now();
+    if (dispatch_.pending_rejections().total() == 0 || now - last_rejections_report_ < std::chrono::seconds(1)) return {};
+    last_rejections_report_ = now;
+    std::string channel, kind;
+    const rejection_counts rejected = take_rejections(&channel, &kind);
+    return "rejected " + std::to_string(rejected.total()) + " message(s), last on " + channel + ": " + kind;
+  }
 
   // Exceptions thrown by subscription handlers since construction, caught in
   // the dispatch, with the what() of the most recent one (truncated to 127
@@ -115,6 +126,7 @@ class lcm_bus {
   std::unique_ptr<auth_signer> signer_;  // with a key
   _lcm_t* lcm_ = nullptr;
   int fd_ = -1;
+  std::chrono::steady_clock::time_point last_rejections_report_{};
   message_dispatch dispatch_;
   std::vector<std::uint8_t> scratch_ = std::vector<std::uint8_t>(4096);
 };

@@ -140,21 +140,12 @@ struct controller_service::impl {
     pthread_setname_np(pthread_self(), kHousekeepingThreadName);  // as top -H and /proc show it
     bus::heartbeat_publisher heartbeat(hk_lcm, opt.rig_id, "ctrl");
     heartbeat.set_firmware_id(announced_firmware_id(opt));
-    std::int64_t reported_rejections = 0;
-    auto last_log = steady_clock::now();
     while (!rt_done.load(std::memory_order_acquire)) {
       hk_lcm.wait(milliseconds(2));
       acknowledge_taken();
       publish_records();
       heartbeat.poll(heartbeat_state());
-      const auto now = steady_clock::now();
-      if (now - last_log > seconds(1) && hk_lcm.total_rejections().total() != reported_rejections) {
-        last_log = now;
-        std::string channel, kind;
-        const auto rejected = hk_lcm.take_rejections(&channel, &kind);
-        reported_rejections += rejected.total();
-        spdlog::warn("rejected {} message(s), last on {}: {}", rejected.total(), channel, kind);
-      }
+      if (const std::string report = hk_lcm.rejections_report(); !report.empty()) spdlog::warn("{}", report);
     }
   }
 

@@ -748,9 +748,8 @@ struct plant_process::impl {
     status_.deadline_misses = r.deadline_misses;
     status_.late_commands = r.late_commands;
     status_.rejected_messages = r.rejected_messages + hk_bus_.total_rejections().total();
-    // With --bus-key: a refused scenario is logged as it comes (docs/security.md, "The bus").
-    if (const auto refused = hk_bus_.auth_refused(); refused.total() != auth_refusals_logged_)
-      auth_refusals_logged_ = refused.total(), spdlog::warn("{}", bus::auth_refusal_text(refused));
+    // A rejected message (with --bus-key: a refused scenario) is logged with its channel (docs/security.md, "The bus").
+    if (const std::string report = hk_bus_.rejections_report(); !report.empty()) spdlog::warn("{}", report);
     status_.realtime_verdict = plant_status_t::REALTIME_NOT_JUDGED;
     status_.judged_periods = 0;
     status_.realtime_violations.clear();
@@ -853,7 +852,6 @@ struct plant_process::impl {
   std::int64_t timeouts_ = 0, retransmits_ = 0, watchdog_trips_ = 0, deadline_misses_ = 0;
   std::int64_t link_answers_ = 0, link_duplicates_ = 0, link_stale_ = 0, link_unexpected_ = 0;
   std::int64_t mode_mismatches_ = 0;
-  std::int64_t auth_refusals_logged_ = 0;  // housekeeping thread
   std::int64_t link_rejected_ = 0;  // lockstep: stale or never-published answers the link dropped
   duration_histogram lateness_{};   // judged periods' start lateness
   duration_histogram execution_{};  // judged periods' execution time

@@ -416,7 +416,8 @@ class rig_link {
       port_->wait(milliseconds(10));
     } else {
       lcm_->wait(milliseconds(10));
-      log_auth_refusals();
+      // A rejected message (with a bus key: a refused record) is logged with its channel; rig tune's output counts them.
+      if (const std::string report = lcm_->rejections_report(); !report.empty()) spdlog::warn("rig '{}': {}", rig_, report);
     }
     if (on_poll_) on_poll_();
   }
@@ -430,14 +431,6 @@ class rig_link {
     if (lcm_)
       if (const bus::auth_refusals r = lcm_->auth_refused(); r.total() > 0) s += "; here, " + bus::auth_refusal_text(r);
     return s;
-  }
-  // With a bus key: a refused record (or other message) is logged as it comes,
-  // with the kinds so far (docs/security.md); rig tune's output counts them.
-  void log_auth_refusals() {
-    const bus::auth_refusals r = lcm_->auth_refused();
-    if (r.total() == auth_refusals_logged_) return;
-    auth_refusals_logged_ = r.total();
-    spdlog::warn("rig '{}': {}", rig_, bus::auth_refusal_text(r));
   }
 
   // Renews the lease of the armed command and ends the experiment on a fault.
@@ -545,7 +538,6 @@ class rig_link {
     overdue_since_.reset();
   }
 
-  std::int64_t auth_refusals_logged_ = 0;
   std::unique_ptr<bus::lcm_bus> lcm_;      // on the bus
   std::unique_ptr<in_process_port> port_;  // or in this process
   std::string rig_;
